@@ -7,3 +7,6 @@
 
 pub mod integrate;
 pub mod segway;
+pub mod fmi2;
+pub mod fmus;
+pub mod package;

@@ -1,0 +1,107 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="SegwayPlant" guid="{e50e6b76-3755-5ca8-921c-a2c83bb75669}" description="Planar two-wheeled Segway (wheel plus rod) driven by a wheel torque, with the rider&apos;s hold of the rod" generationTool="segway-fmu 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+  <CoSimulation modelIdentifier="SegwayPlant" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="false" providesDirectionalDerivative="false"/>
+  <UnitDefinitions>
+    <Unit name="kg">
+      <BaseUnit kg="1"/>
+    </Unit>
+    <Unit name="m">
+      <BaseUnit m="1"/>
+    </Unit>
+    <Unit name="kg.m2">
+      <BaseUnit kg="1" m="2"/>
+    </Unit>
+    <Unit name="m/s2">
+      <BaseUnit m="1" s="-2"/>
+    </Unit>
+    <Unit name="1">
+      <BaseUnit/>
+    </Unit>
+    <Unit name="N.m">
+      <BaseUnit kg="1" m="2" s="-2"/>
+    </Unit>
+    <Unit name="m/s">
+      <BaseUnit m="1" s="-1"/>
+    </Unit>
+    <Unit name="rad">
+      <BaseUnit rad="1"/>
+    </Unit>
+    <Unit name="rad/s">
+      <BaseUnit s="-1" rad="1"/>
+    </Unit>
+  </UnitDefinitions>
+  <TypeDefinitions>
+    <SimpleType name="Dynamics" description="Which form of the equations of motion the plant integrates">
+      <Enumeration>
+        <Item name="nonlinear" value="1" description="the full nonlinear equations of motion"/>
+        <Item name="linear" value="2" description="the paper&apos;s linear state space about theta = 0 (s&apos; = A s + B T)"/>
+        <Item name="small_angle" value="3" description="the paper&apos;s code&apos;s variant: sin(theta) -&gt; theta, cos(theta) -&gt; 1, theta*omega^2 terms kept"/>
+      </Enumeration>
+    </SimpleType>
+  </TypeDefinitions>
+  <LogCategories>
+    <Category name="logEvents" description="Model events: mode switches, the rider&apos;s hold, the rod turning over"/>
+    <Category name="logStatusWarning" description="Calls that returned fmi2Warning"/>
+    <Category name="logStatusDiscard" description="Calls that returned fmi2Discard"/>
+    <Category name="logStatusError" description="Calls that returned fmi2Error"/>
+    <Category name="logStatusFatal" description="Calls that returned fmi2Fatal"/>
+    <Category name="logCalls" description="Every FMI function call with its arguments"/>
+    <Category name="logAll" description="All of the categories above"/>
+  </LogCategories>
+  <DefaultExperiment startTime="0" stopTime="1" stepSize="0.001"/>
+  <ModelVariables>
+    <ScalarVariable name="wheel_mass" valueReference="0" description="M: mass of the wheel and base (positive)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="kg" min="0" start="3.5"/>
+    </ScalarVariable>
+    <ScalarVariable name="rod_mass" valueReference="1" description="m: mass of the rod (positive)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="kg" min="0" start="2"/>
+    </ScalarVariable>
+    <ScalarVariable name="wheel_radius" valueReference="2" description="R: wheel radius (positive)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="m" min="0" start="0.05"/>
+    </ScalarVariable>
+    <ScalarVariable name="wheel_inertia" valueReference="3" description="I_w: moment of inertia of the wheel (positive)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="kg.m2" min="0" start="0.004375"/>
+    </ScalarVariable>
+    <ScalarVariable name="rod_inertia" valueReference="4" description="I_r: moment of inertia of the rod about its centre of mass (positive)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="kg.m2" min="0" start="0.02667"/>
+    </ScalarVariable>
+    <ScalarVariable name="rod_length" valueReference="5" description="l: distance from the axle to the rod&apos;s centre of mass (positive)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="m" min="0" start="2"/>
+    </ScalarVariable>
+    <ScalarVariable name="gravity" valueReference="6" description="g: gravitational acceleration (not negative)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="m/s2" min="0" start="9.81"/>
+    </ScalarVariable>
+    <ScalarVariable name="torque_ratio" valueReference="7" description="K: the rod receives -K*T when the wheel receives the torque T" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="1" start="6"/>
+    </ScalarVariable>
+    <ScalarVariable name="dynamics" valueReference="8" description="Which form of the equations of motion to integrate" causality="parameter" variability="fixed" initial="exact">
+      <Enumeration declaredType="Dynamics" start="1"/>
+    </ScalarVariable>
+    <ScalarVariable name="torque" valueReference="9" description="T: wheel torque; the rod receives -K*T" causality="input" variability="continuous">
+      <Real unit="N.m" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="hold" valueReference="10" description="While true the rider holds the rod: theta stays where it was when the hold began, omega = 0" causality="input" variability="discrete">
+      <Boolean start="false"/>
+    </ScalarVariable>
+    <ScalarVariable name="x" valueReference="11" description="Wheel position" causality="output" variability="continuous" initial="exact">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="v" valueReference="12" description="Wheel velocity" causality="output" variability="continuous" initial="exact">
+      <Real unit="m/s" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="theta" valueReference="13" description="Rod tilt from the vertical, positive toward +x" causality="output" variability="continuous" initial="exact">
+      <Real unit="rad" start="0.2617993877991494"/>
+    </ScalarVariable>
+    <ScalarVariable name="omega" valueReference="14" description="Rod tilt rate" causality="output" variability="continuous" initial="exact">
+      <Real unit="rad/s" start="0"/>
+    </ScalarVariable>
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs>
+      <Unknown index="12" dependencies=""/>
+      <Unknown index="13" dependencies=""/>
+      <Unknown index="14" dependencies=""/>
+      <Unknown index="15" dependencies=""/>
+    </Outputs>
+  </ModelStructure>
+</fmiModelDescription>

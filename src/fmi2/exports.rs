@@ -1,0 +1,655 @@
+//! The FMI 2.0 Co-Simulation C API: the only module with `unsafe` code.
+//!
+//! Every export is a few lines that hand the call to [`guard`]: a NULL check of the instance, the state
+//! machine's check, `catch_unwind` (a panic becomes `fmi2Fatal`, never an unwind into the master), and the
+//! conversion of `Result` into `fmi2Status` with a log message on failure. Pointers from the master become slices
+//! and strings only through the helpers below, which return typed errors (`n == 0` is an empty slice whatever the
+//! pointer; NULL with `n > 0` is an error).
+#![allow(unsafe_code, non_snake_case, non_camel_case_types, non_upper_case_globals)]
+
+use std::any::Any;
+use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use super::instance::Component;
+use super::logging::{LogSink, Logger};
+use super::state::Function;
+use super::status::{Fault, FmiResult, Status};
+
+pub type fmi2Component = *mut c_void;
+pub type fmi2ComponentEnvironment = *mut c_void;
+pub type fmi2FMUstate = *mut c_void;
+pub type fmi2ValueReference = c_uint;
+pub type fmi2Real = f64;
+pub type fmi2Integer = c_int;
+pub type fmi2Boolean = c_int;
+pub type fmi2Char = c_char;
+pub type fmi2String = *const fmi2Char;
+pub type fmi2Byte = c_char;
+pub type fmi2Status = c_int;
+pub type fmi2Type = c_int;
+pub type fmi2StatusKind = c_int;
+
+pub const fmi2ModelExchange: fmi2Type = 0;
+pub const fmi2CoSimulation: fmi2Type = 1;
+
+pub type fmi2CallbackLogger = unsafe extern "C" fn(
+    fmi2ComponentEnvironment,
+    fmi2String,
+    fmi2Status,
+    fmi2String,
+    fmi2String,
+    ...
+);
+
+/// `fmi2CallbackFunctions`, laid out as the standard's header declares it.
+#[repr(C)]
+pub struct fmi2CallbackFunctions {
+    pub logger: Option<fmi2CallbackLogger>,
+    pub allocateMemory: Option<unsafe extern "C" fn(usize, usize) -> *mut c_void>,
+    pub freeMemory: Option<unsafe extern "C" fn(*mut c_void)>,
+    pub stepFinished: Option<unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2Status)>,
+    pub componentEnvironment: fmi2ComponentEnvironment,
+}
+
+/// The master's logger callback and its environment pointer, copied out of `fmi2CallbackFunctions` at
+/// instantiation (the standard does not promise the struct outlives the call).
+struct MasterLogger {
+    logger: fmi2CallbackLogger,
+    environment: fmi2ComponentEnvironment,
+}
+
+// SAFETY: the environment pointer is only ever handed back to the master's own callback; the standard makes the
+// master responsible for calling an instance from one thread at a time.
+unsafe impl Send for MasterLogger {}
+
+/// A C string of `text`, with any NUL byte (which C cannot carry) replaced.
+fn c_string(text: &str) -> CString {
+    CString::new(text.replace('\0', "\u{FFFD}")).unwrap_or_default()
+}
+
+impl LogSink for MasterLogger {
+    fn log(&self, instance_name: &str, status: Status, category: &str, message: &str) {
+        let (name, category, message) = (c_string(instance_name), c_string(category), c_string(message));
+        // SAFETY: the callback is the master's, called with valid NUL-terminated strings. The message always
+        // goes through a "%s" format: the logger is printf-like and a '%' in a message must not be read as one.
+        unsafe {
+            (self.logger)(
+                self.environment,
+                name.as_ptr(),
+                status as fmi2Status,
+                category.as_ptr(),
+                c"%s".as_ptr(),
+                message.as_ptr(),
+            )
+        }
+    }
+}
+
+fn panic_text(payload: &(dyn Any + Send)) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        s.to_string()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "unknown panic".to_string()
+    }
+}
+
+/// The instance behind a component pointer, or `None` for NULL.
+///
+/// SAFETY: `c` must be NULL or a pointer returned by `fmi2Instantiate` and not yet freed; the master calls an
+/// instance from one thread at a time.
+unsafe fn component<'a>(c: fmi2Component) -> Option<&'a mut Box<dyn Component>> {
+    (c as *mut Box<dyn Component>).as_mut()
+}
+
+/// Run `body` for the instance behind `c` as FMI function `f`: the one path every export takes.
+fn guard(c: fmi2Component, f: Function, body: impl FnOnce(&mut dyn Component) -> FmiResult) -> fmi2Status {
+    // SAFETY: see `component`.
+    let Some(instance) = (unsafe { component(c) }) else {
+        return Status::Error as fmi2Status;
+    };
+    let outcome = catch_unwind(AssertUnwindSafe(|| {
+        instance.begin(f)?;
+        body(instance.as_mut())
+    }));
+    let fault = match outcome {
+        Ok(Ok(())) => return Status::Ok as fmi2Status,
+        Ok(Err(fault)) => fault,
+        Err(payload) => Fault::fatal(format!("internal error: {}", panic_text(payload.as_ref()))),
+    };
+    // Reporting must not unwind either; if it panics too, the status is still returned.
+    catch_unwind(AssertUnwindSafe(|| instance.fail(f, &fault))).unwrap_or(Status::Fatal) as fmi2Status
+}
+
+fn check_pointer<T>(p: *const T, n: usize, what: &str) -> FmiResult {
+    if p.is_null() {
+        return Err(Fault::error(format!("{what} is NULL but its length is {n}")));
+    }
+    if (p as usize) % std::mem::align_of::<T>() != 0 {
+        return Err(Fault::error(format!("{what} is not aligned for its type")));
+    }
+    if n.checked_mul(std::mem::size_of::<T>()).is_none_or(|bytes| bytes > isize::MAX as usize) {
+        return Err(Fault::error(format!("{what} has an impossible length {n}")));
+    }
+    Ok(())
+}
+
+/// The master's array `p[0..n]`, read-only.
+///
+/// SAFETY: where `p` is not NULL, it must point to `n` valid values of `T` for the duration of the call.
+unsafe fn input<'a, T>(p: *const T, n: usize, what: &str) -> FmiResult<&'a [T]> {
+    if n == 0 {
+        return Ok(&[]);
+    }
+    check_pointer(p, n, what)?;
+    Ok(std::slice::from_raw_parts(p, n))
+}
+
+/// The master's array `p[0..n]`, to write into.
+///
+/// SAFETY: where `p` is not NULL, it must point to `n` writable values of `T` for the duration of the call.
+unsafe fn output<'a, T>(p: *mut T, n: usize, what: &str) -> FmiResult<&'a mut [T]> {
+    if n == 0 {
+        return Ok(&mut []);
+    }
+    check_pointer(p, n, what)?;
+    Ok(std::slice::from_raw_parts_mut(p, n))
+}
+
+/// A string argument: NULL and text that is not UTF-8 are errors.
+///
+/// SAFETY: where `p` is not NULL, it must point to a NUL-terminated string.
+unsafe fn text<'a>(p: *const c_char, what: &str) -> FmiResult<&'a str> {
+    if p.is_null() {
+        return Err(Fault::error(format!("{what} is NULL")));
+    }
+    CStr::from_ptr(p).to_str().map_err(|_| Fault::error(format!("{what} is not valid UTF-8")))
+}
+
+/// An array of string arguments.
+///
+/// SAFETY: as for `input` and `text`.
+unsafe fn texts<'a>(p: *const fmi2String, n: usize, what: &str) -> FmiResult<Vec<&'a str>> {
+    input(p, n, what)?.iter().enumerate().map(|(i, &s)| text(s, &format!("{what}[{i}]"))).collect()
+}
+
+fn to_bool(b: fmi2Boolean) -> bool {
+    b != 0
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// Inquire and instantiate
+// ------------------------------------------------------------------------------------------------------------
+
+#[no_mangle]
+pub extern "C" fn fmi2GetTypesPlatform() -> *const c_char {
+    c"default".as_ptr()
+}
+
+#[no_mangle]
+pub extern "C" fn fmi2GetVersion() -> *const c_char {
+    c"2.0".as_ptr()
+}
+
+/// Why an instantiation is refused, reported through the master's logger when there is one.
+fn refuse(logger: &Logger, message: &str) -> fmi2Component {
+    logger.log(Status::Error, super::LogCategory::Error, &format!("fmi2Instantiate: {message}"));
+    std::ptr::null_mut()
+}
+
+/// SAFETY: the pointers must be NULL or valid as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Instantiate(
+    instanceName: fmi2String,
+    fmuType: fmi2Type,
+    fmuGUID: fmi2String,
+    fmuResourceLocation: fmi2String,
+    functions: *const fmi2CallbackFunctions,
+    visible: fmi2Boolean,
+    loggingOn: fmi2Boolean,
+) -> fmi2Component {
+    let _ = visible; // There is nothing to show: these FMUs have no user interface.
+    let Some(functions) = functions.as_ref() else {
+        return std::ptr::null_mut();
+    };
+    let Some(callback) = functions.logger else {
+        return std::ptr::null_mut();
+    };
+    let sink = || Box::new(MasterLogger { logger: callback, environment: functions.componentEnvironment });
+    let name = if instanceName.is_null() {
+        None
+    } else {
+        // An instance name only labels log messages: take it whatever its encoding.
+        Some(CStr::from_ptr(instanceName).to_string_lossy().into_owned())
+    };
+    let reporter = Logger::new(sink(), name.clone().unwrap_or_default(), true);
+    let outcome = catch_unwind(AssertUnwindSafe(|| -> Result<fmi2Component, String> {
+        let name = match name {
+            Some(name) if !name.is_empty() => name,
+            Some(_) => return Err("instanceName is empty".into()),
+            None => return Err("instanceName is NULL".into()),
+        };
+        if fmuType != fmi2CoSimulation {
+            return Err(match fmuType {
+                fmi2ModelExchange => "Model Exchange was requested, but this FMU supports Co-Simulation only".into(),
+                other => format!("fmuType = {other} is neither fmi2ModelExchange nor fmi2CoSimulation"),
+            });
+        }
+        let guid = text(fmuGUID, "fmuGUID").map_err(|f| f.message)?;
+        let resources = if fmuResourceLocation.is_null() {
+            None
+        } else {
+            Some(text(fmuResourceLocation, "fmuResourceLocation").map_err(|f| f.message)?.to_string())
+        };
+        let logger = Logger::new(sink(), name, to_bool(loggingOn));
+        let instance = crate::fmus::instantiate(guid, logger, to_bool(loggingOn), resources).ok_or_else(|| {
+            format!("fmuGUID {guid} is not the GUID of any FMU this binary implements ({})", crate::fmus::known())
+        })?;
+        Ok(Box::into_raw(Box::new(instance)) as fmi2Component)
+    }));
+    match outcome {
+        Ok(Ok(c)) => c,
+        Ok(Err(message)) => refuse(&reporter, &message),
+        Err(payload) => refuse(&reporter, &format!("internal error: {}", panic_text(payload.as_ref()))),
+    }
+}
+
+/// SAFETY: `c` must be NULL or an instance not yet freed.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
+    if c.is_null() {
+        return;
+    }
+    // SAFETY: `c` came from `Box::into_raw` in `fmi2Instantiate`.
+    let instance = Box::from_raw(c as *mut Box<dyn Component>);
+    let _ = catch_unwind(AssertUnwindSafe(move || drop(instance)));
+}
+
+/// SAFETY: pointers as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetDebugLogging(
+    c: fmi2Component,
+    loggingOn: fmi2Boolean,
+    nCategories: usize,
+    categories: *const fmi2String,
+) -> fmi2Status {
+    guard(c, Function::SetDebugLogging, |i| {
+        let categories = texts(categories, nCategories, "categories")?;
+        i.set_debug_logging(to_bool(loggingOn), &categories)
+    })
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// Initialization, termination, reset
+// ------------------------------------------------------------------------------------------------------------
+
+/// SAFETY: `c` as for every export.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetupExperiment(
+    c: fmi2Component,
+    toleranceDefined: fmi2Boolean,
+    tolerance: fmi2Real,
+    startTime: fmi2Real,
+    stopTimeDefined: fmi2Boolean,
+    stopTime: fmi2Real,
+) -> fmi2Status {
+    let tolerance = to_bool(toleranceDefined).then_some(tolerance);
+    let stop = to_bool(stopTimeDefined).then_some(stopTime);
+    guard(c, Function::SetupExperiment, |i| i.setup_experiment(tolerance, startTime, stop))
+}
+
+/// SAFETY: `c` as for every export.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
+    guard(c, Function::EnterInitializationMode, |i| i.enter_initialization_mode())
+}
+
+/// SAFETY: `c` as for every export.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
+    guard(c, Function::ExitInitializationMode, |i| i.exit_initialization_mode())
+}
+
+/// SAFETY: `c` as for every export.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
+    guard(c, Function::Terminate, |i| i.terminate())
+}
+
+/// SAFETY: `c` as for every export.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
+    guard(c, Function::Reset, |i| i.reset())
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// Getting and setting variables
+// ------------------------------------------------------------------------------------------------------------
+
+/// SAFETY: arrays of `nvr` elements, as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetReal(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Real,
+) -> fmi2Status {
+    guard(c, Function::GetReal, |i| i.get_real(input(vr, nvr, "vr")?, output(value, nvr, "value")?))
+}
+
+/// SAFETY: arrays of `nvr` elements, as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetInteger(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Integer,
+) -> fmi2Status {
+    guard(c, Function::GetInteger, |i| i.get_integer(input(vr, nvr, "vr")?, output(value, nvr, "value")?))
+}
+
+/// SAFETY: arrays of `nvr` elements, as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetBoolean(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Boolean,
+) -> fmi2Status {
+    guard(c, Function::GetBoolean, |i| i.get_boolean(input(vr, nvr, "vr")?, output(value, nvr, "value")?))
+}
+
+/// SAFETY: arrays of `nvr` elements, as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetString(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2String,
+) -> fmi2Status {
+    guard(c, Function::GetString, |i| {
+        output(value, nvr, "value")?;
+        i.get_string(input(vr, nvr, "vr")?)
+    })
+}
+
+/// SAFETY: arrays of `nvr` elements, as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetReal(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2Real,
+) -> fmi2Status {
+    guard(c, Function::SetReal, |i| i.set_real(input(vr, nvr, "vr")?, input(value, nvr, "value")?))
+}
+
+/// SAFETY: arrays of `nvr` elements, as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetInteger(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2Integer,
+) -> fmi2Status {
+    guard(c, Function::SetInteger, |i| i.set_integer(input(vr, nvr, "vr")?, input(value, nvr, "value")?))
+}
+
+/// SAFETY: arrays of `nvr` elements, as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetBoolean(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2Boolean,
+) -> fmi2Status {
+    guard(c, Function::SetBoolean, |i| i.set_boolean(input(vr, nvr, "vr")?, input(value, nvr, "value")?))
+}
+
+/// SAFETY: arrays of `nvr` elements, as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetString(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2String,
+) -> fmi2Status {
+    guard(c, Function::SetString, |i| i.set_string(input(vr, nvr, "vr")?, &texts(value, nvr, "value")?))
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// FMU states
+// ------------------------------------------------------------------------------------------------------------
+
+/// What an `fmi2FMUstate` points to: a snapshot made by one of the instances of this binary.
+type StateBox = Box<dyn Any + Send>;
+
+/// Hand a snapshot to the master through `slot`, replacing the one it held (the standard lets a master pass a
+/// previous state back to be overwritten).
+///
+/// SAFETY: `*slot` must be NULL or a state this binary returned and that was not freed.
+unsafe fn store_state(slot: &mut fmi2FMUstate, state: StateBox) {
+    if !slot.is_null() {
+        drop(Box::from_raw(*slot as *mut StateBox));
+    }
+    *slot = Box::into_raw(Box::new(state)) as fmi2FMUstate;
+}
+
+/// SAFETY: `state` must be NULL or a state this binary returned and that was not freed.
+unsafe fn load_state<'a>(state: fmi2FMUstate) -> FmiResult<&'a StateBox> {
+    (state as *const StateBox).as_ref().ok_or_else(|| Fault::error("FMUstate is NULL"))
+}
+
+/// SAFETY: pointers as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
+    guard(c, Function::GetFmuState, |i| {
+        let slot = FMUstate.as_mut().ok_or_else(|| Fault::error("the FMUstate argument is NULL"))?;
+        let state = i.get_fmu_state()?;
+        store_state(slot, state);
+        Ok(())
+    })
+}
+
+/// SAFETY: pointers as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstate) -> fmi2Status {
+    guard(c, Function::SetFmuState, |i| i.set_fmu_state(load_state(FMUstate)?.as_ref()))
+}
+
+/// SAFETY: pointers as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
+    guard(c, Function::FreeFmuState, |_| {
+        let slot = FMUstate.as_mut().ok_or_else(|| Fault::error("the FMUstate argument is NULL"))?;
+        if !slot.is_null() {
+            drop(Box::from_raw(*slot as *mut StateBox));
+            *slot = std::ptr::null_mut();
+        }
+        Ok(())
+    })
+}
+
+/// SAFETY: pointers as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+    c: fmi2Component,
+    FMUstate: fmi2FMUstate,
+    size: *mut usize,
+) -> fmi2Status {
+    guard(c, Function::SerializedFmuStateSize, |i| {
+        let size = size.as_mut().ok_or_else(|| Fault::error("the size argument is NULL"))?;
+        *size = i.serialize_fmu_state(load_state(FMUstate)?.as_ref())?.len();
+        Ok(())
+    })
+}
+
+/// SAFETY: pointers as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SerializeFMUstate(
+    c: fmi2Component,
+    FMUstate: fmi2FMUstate,
+    serializedState: *mut fmi2Byte,
+    size: usize,
+) -> fmi2Status {
+    guard(c, Function::SerializeFmuState, |i| {
+        let bytes = i.serialize_fmu_state(load_state(FMUstate)?.as_ref())?;
+        if size < bytes.len() {
+            return Err(Fault::error(format!("the buffer has {size} bytes, the state needs {}", bytes.len())));
+        }
+        let out = output(serializedState as *mut u8, size, "serializedState")?;
+        out[..bytes.len()].copy_from_slice(&bytes);
+        Ok(())
+    })
+}
+
+/// SAFETY: pointers as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+    c: fmi2Component,
+    serializedState: *const fmi2Byte,
+    size: usize,
+    FMUstate: *mut fmi2FMUstate,
+) -> fmi2Status {
+    guard(c, Function::DeSerializeFmuState, |i| {
+        let slot = FMUstate.as_mut().ok_or_else(|| Fault::error("the FMUstate argument is NULL"))?;
+        let state = i.deserialize_fmu_state(input(serializedState as *const u8, size, "serializedState")?)?;
+        store_state(slot, state);
+        Ok(())
+    })
+}
+
+/// SAFETY: arrays as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
+    c: fmi2Component,
+    vUnknown_ref: *const fmi2ValueReference,
+    nUnknown: usize,
+    vKnown_ref: *const fmi2ValueReference,
+    nKnown: usize,
+    dvKnown: *const fmi2Real,
+    dvUnknown: *mut fmi2Real,
+) -> fmi2Status {
+    guard(c, Function::GetDirectionalDerivative, |i| {
+        i.get_directional_derivative(
+            input(vUnknown_ref, nUnknown, "vUnknown_ref")?,
+            input(vKnown_ref, nKnown, "vKnown_ref")?,
+            input(dvKnown, nKnown, "dvKnown")?,
+            output(dvUnknown, nUnknown, "dvUnknown")?,
+        )
+    })
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// Co-Simulation
+// ------------------------------------------------------------------------------------------------------------
+
+/// SAFETY: arrays of `nvr` elements, as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    order: *const fmi2Integer,
+    value: *const fmi2Real,
+) -> fmi2Status {
+    guard(c, Function::SetRealInputDerivatives, |i| {
+        i.set_real_input_derivatives(input(vr, nvr, "vr")?, input(order, nvr, "order")?, input(value, nvr, "value")?)
+    })
+}
+
+/// SAFETY: arrays of `nvr` elements, as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    order: *const fmi2Integer,
+    value: *mut fmi2Real,
+) -> fmi2Status {
+    guard(c, Function::GetRealOutputDerivatives, |i| {
+        i.get_real_output_derivatives(input(vr, nvr, "vr")?, input(order, nvr, "order")?, output(value, nvr, "value")?)
+    })
+}
+
+/// SAFETY: `c` as for every export.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2DoStep(
+    c: fmi2Component,
+    currentCommunicationPoint: fmi2Real,
+    communicationStepSize: fmi2Real,
+    noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
+) -> fmi2Status {
+    // Whether the master may still roll back changes nothing: a state is a copy, and none is kept here.
+    let _ = noSetFMUStatePriorToCurrentPoint;
+    guard(c, Function::DoStep, |i| i.do_step(currentCommunicationPoint, communicationStepSize))
+}
+
+/// SAFETY: `c` as for every export.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
+    guard(c, Function::CancelStep, |i| i.cancel_step())
+}
+
+/// SAFETY: pointers as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Status) -> fmi2Status {
+    guard(c, Function::GetStatus, |i| {
+        let value = value.as_mut().ok_or_else(|| Fault::error("the value argument is NULL"))?;
+        *value = i.get_status(s)? as fmi2Status;
+        Ok(())
+    })
+}
+
+/// SAFETY: pointers as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetRealStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Real) -> fmi2Status {
+    guard(c, Function::GetRealStatus, |i| {
+        let value = value.as_mut().ok_or_else(|| Fault::error("the value argument is NULL"))?;
+        *value = i.get_real_status(s)?;
+        Ok(())
+    })
+}
+
+/// SAFETY: pointers as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetIntegerStatus(
+    c: fmi2Component,
+    s: fmi2StatusKind,
+    value: *mut fmi2Integer,
+) -> fmi2Status {
+    guard(c, Function::GetIntegerStatus, |i| {
+        let value = value.as_mut().ok_or_else(|| Fault::error("the value argument is NULL"))?;
+        *value = i.get_integer_status(s)?;
+        Ok(())
+    })
+}
+
+/// SAFETY: pointers as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetBooleanStatus(
+    c: fmi2Component,
+    s: fmi2StatusKind,
+    value: *mut fmi2Boolean,
+) -> fmi2Status {
+    guard(c, Function::GetBooleanStatus, |i| {
+        let value = value.as_mut().ok_or_else(|| Fault::error("the value argument is NULL"))?;
+        *value = i.get_boolean_status(s)? as fmi2Boolean;
+        Ok(())
+    })
+}
+
+/// SAFETY: pointers as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetStringStatus(
+    c: fmi2Component,
+    s: fmi2StatusKind,
+    value: *mut fmi2String,
+) -> fmi2Status {
+    guard(c, Function::GetStringStatus, |i| {
+        value.as_mut().ok_or_else(|| Fault::error("the value argument is NULL"))?;
+        i.get_string_status(s)
+    })
+}

@@ -1,0 +1,511 @@
+//! One FMU instance: the generic half of every FMI call. [`Instance<M>`] enforces the state machine, checks
+//! arguments, keeps the time, applies start values and reads and writes the variable table; the model `M` only
+//! initializes and steps. [`Component`] is its object-safe face, which the C exports call.
+
+use std::any::Any;
+
+use super::logging::{LogCategory, Logger};
+use super::model::{unsupported, Context, Model};
+use super::state::{Function, State};
+use super::status::{Fault, FmiResult, Status};
+use super::variables::{BaseType, Value, Variable};
+
+/// `fmi2StatusKind`
+pub const DO_STEP_STATUS: i32 = 0;
+pub const PENDING_STATUS: i32 = 1;
+pub const LAST_SUCCESSFUL_TIME: i32 = 2;
+pub const TERMINATED: i32 = 3;
+
+/// How far a master's communication point may lie from the instance's time and still be taken as the same
+/// point: masters accumulate their clock by float addition, so drift of a few ulps per step is normal.
+fn time_tolerance(t: f64) -> f64 {
+    1e-9 * t.abs().max(1.0)
+}
+
+/// Everything of an instance that an FMU state captures: all but the logger and the resource location.
+#[derive(Clone)]
+struct Snapshot<M> {
+    model: M,
+    state: State,
+    time: f64,
+    last_successful_time: f64,
+    start_time: f64,
+    stop_time: Option<f64>,
+    tolerance: Option<f64>,
+    dirty: bool,
+}
+
+/// An FMU instance of model `M`.
+pub struct Instance<M: Model> {
+    logger: Logger,
+    logging_on: bool,
+    resource_location: Option<String>,
+    now: Snapshot<M>,
+}
+
+/// The FMI calls of an instance, whatever its model: what the C exports see.
+pub trait Component: Send {
+    fn identifier(&self) -> &'static str;
+    fn state(&self) -> State;
+    fn logger(&self) -> &Logger;
+    fn resource_location(&self) -> Option<&str>;
+
+    /// Refuse `f` unless the standard allows it in the current state.
+    fn begin(&mut self, f: Function) -> FmiResult {
+        if f.is_allowed_in(self.state()) {
+            Ok(())
+        } else {
+            Err(Fault::error(format!("not allowed in state {}", self.state().name())))
+        }
+    }
+
+    /// Log a failed call and move to the state the standard prescribes for its status; returns that status.
+    fn fail(&mut self, f: Function, fault: &Fault) -> Status;
+
+    fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> FmiResult;
+    fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> FmiResult;
+    fn enter_initialization_mode(&mut self) -> FmiResult;
+    fn exit_initialization_mode(&mut self) -> FmiResult;
+    fn terminate(&mut self) -> FmiResult;
+    fn reset(&mut self) -> FmiResult;
+
+    fn get_real(&mut self, vr: &[u32], values: &mut [f64]) -> FmiResult;
+    fn get_integer(&mut self, vr: &[u32], values: &mut [i32]) -> FmiResult;
+    fn get_boolean(&mut self, vr: &[u32], values: &mut [i32]) -> FmiResult;
+    fn get_string(&mut self, vr: &[u32]) -> FmiResult;
+    fn set_real(&mut self, vr: &[u32], values: &[f64]) -> FmiResult;
+    fn set_integer(&mut self, vr: &[u32], values: &[i32]) -> FmiResult;
+    fn set_boolean(&mut self, vr: &[u32], values: &[i32]) -> FmiResult;
+    fn set_string(&mut self, vr: &[u32], values: &[&str]) -> FmiResult;
+
+    fn get_fmu_state(&mut self) -> FmiResult<Box<dyn Any + Send>>;
+    fn set_fmu_state(&mut self, state: &(dyn Any + Send)) -> FmiResult;
+    fn serialize_fmu_state(&mut self, state: &(dyn Any + Send)) -> FmiResult<Vec<u8>>;
+    fn deserialize_fmu_state(&mut self, bytes: &[u8]) -> FmiResult<Box<dyn Any + Send>>;
+
+    fn get_directional_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        seed: &[f64],
+        sensitivity: &mut [f64],
+    ) -> FmiResult;
+    fn set_real_input_derivatives(&mut self, vr: &[u32], order: &[i32], values: &[f64]) -> FmiResult;
+    fn get_real_output_derivatives(&mut self, vr: &[u32], order: &[i32], values: &mut [f64]) -> FmiResult;
+
+    fn do_step(&mut self, t: f64, h: f64) -> FmiResult;
+    fn cancel_step(&mut self) -> FmiResult;
+    fn get_status(&mut self, kind: i32) -> FmiResult<Status>;
+    fn get_real_status(&mut self, kind: i32) -> FmiResult<f64>;
+    fn get_integer_status(&mut self, kind: i32) -> FmiResult<i32>;
+    fn get_boolean_status(&mut self, kind: i32) -> FmiResult<bool>;
+    fn get_string_status(&mut self, kind: i32) -> FmiResult;
+}
+
+impl<M: Model> Instance<M> {
+    pub fn new(logger: Logger, logging_on: bool, resource_location: Option<String>) -> Self {
+        Instance { logger, logging_on, resource_location, now: Self::fresh() }
+    }
+
+    /// The instance as `fmi2Instantiate` leaves it, and `fmi2Reset` again.
+    fn fresh() -> Snapshot<M> {
+        Snapshot {
+            model: Self::model_with_start_values(),
+            state: State::Instantiated,
+            time: 0.0,
+            last_successful_time: 0.0,
+            start_time: 0.0,
+            stop_time: None,
+            tolerance: None,
+            dirty: true,
+        }
+    }
+
+    fn model_with_start_values() -> M {
+        let mut model = M::new();
+        for var in M::VARIABLES {
+            match var.value {
+                Value::Real { start: Some(s), set: Some(set), .. } => set(&mut model, s),
+                Value::Integer { start: Some(s), set: Some(set), .. }
+                | Value::Enumeration { start: Some(s), set: Some(set), .. } => set(&mut model, s),
+                Value::Boolean { start: Some(s), set: Some(set), .. } => set(&mut model, s),
+                _ => {}
+            }
+        }
+        model
+    }
+
+    /// The model, as the instance holds it (read-only: tests and benchmarks look at it).
+    pub fn model(&self) -> &M {
+        &self.now.model
+    }
+
+    pub fn time(&self) -> f64 {
+        self.now.time
+    }
+
+    fn context(&self) -> Context<'_> {
+        Context { tolerance: self.now.tolerance, logger: &self.logger }
+    }
+
+    /// Log a call and its arguments in the `logCalls` category; the text is only made when someone listens.
+    fn trace(&self, call: impl FnOnce() -> String) {
+        if self.logger.is_enabled(LogCategory::Calls) {
+            self.logger.log(Status::Ok, LogCategory::Calls, &call());
+        }
+    }
+
+    fn variable(&self, vr: u32, expected: BaseType) -> FmiResult<&'static Variable<M>> {
+        let table: &'static [Variable<M>] = M::VARIABLES;
+        let var = table.get(vr as usize).ok_or_else(|| {
+            Fault::error(format!(
+                "unknown value reference {vr} ({} has value references 0 to {})",
+                M::INFO.identifier,
+                table.len().saturating_sub(1)
+            ))
+        })?;
+        if var.base_type() != expected {
+            return Err(Fault::error(format!(
+                "value reference {vr} is the {} variable '{}', not a {}",
+                var.base_type().name(),
+                var.name,
+                expected.name()
+            )));
+        }
+        Ok(var)
+    }
+
+    fn check_lengths(vr: &[u32], n: usize) -> FmiResult {
+        if vr.len() == n {
+            Ok(())
+        } else {
+            Err(Fault::error(format!("{} value references but {n} values", vr.len())))
+        }
+    }
+
+    fn refresh(&mut self) {
+        if self.now.dirty {
+            self.now.model.calculate();
+            self.now.dirty = false;
+        }
+    }
+
+    /// Check every value of a set call before any is written, so that a refused call changes nothing.
+    fn check_all<T: Copy>(
+        &self,
+        vr: &[u32],
+        values: &[T],
+        ty: BaseType,
+        check: impl Fn(&Variable<M>, T) -> Result<(), String>,
+    ) -> FmiResult<Vec<&'static Variable<M>>> {
+        Self::check_lengths(vr, values.len())?;
+        let mut vars = Vec::with_capacity(vr.len());
+        for (&r, &value) in vr.iter().zip(values) {
+            let var = self.variable(r, ty)?;
+            var.check_settable(self.now.state).map_err(Fault::error)?;
+            check(var, value).map_err(|why| Fault::error(format!("variable '{}': {why}", var.name)))?;
+            vars.push(var);
+        }
+        Ok(vars)
+    }
+}
+
+impl<M: Model> Component for Instance<M> {
+    fn identifier(&self) -> &'static str {
+        M::INFO.identifier
+    }
+
+    fn state(&self) -> State {
+        self.now.state
+    }
+
+    fn logger(&self) -> &Logger {
+        &self.logger
+    }
+
+    fn resource_location(&self) -> Option<&str> {
+        self.resource_location.as_deref()
+    }
+
+    fn fail(&mut self, f: Function, fault: &Fault) -> Status {
+        let message = format!("{}: {}", f.name(), fault.message);
+        self.logger.log(fault.status, LogCategory::for_status(fault.status), &message);
+        match fault.status {
+            Status::Discard if f == Function::DoStep => self.now.state = State::StepFailed,
+            Status::Error if self.now.state != State::Fatal => self.now.state = State::Error,
+            Status::Fatal => self.now.state = State::Fatal,
+            _ => {}
+        }
+        fault.status
+    }
+
+    fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> FmiResult {
+        self.logger.set_debug_logging(on, categories)
+    }
+
+    fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> FmiResult {
+        self.trace(|| format!("fmi2SetupExperiment(tolerance = {tolerance:?}, start = {start}, stop = {stop:?})"));
+        if let Some(tol) = tolerance {
+            if !(tol.is_finite() && tol > 0.0) {
+                return Err(Fault::error(format!("tolerance = {tol} must be positive and finite")));
+            }
+        }
+        if !start.is_finite() {
+            return Err(Fault::error(format!("startTime = {start} must be finite")));
+        }
+        if let Some(stop) = stop {
+            if !(stop.is_finite() && stop >= start) {
+                return Err(Fault::error(format!("stopTime = {stop} must be finite and not before startTime = {start}")));
+            }
+        }
+        self.now.tolerance = tolerance;
+        self.now.start_time = start;
+        self.now.stop_time = stop;
+        Ok(())
+    }
+
+    fn enter_initialization_mode(&mut self) -> FmiResult {
+        self.trace(|| "fmi2EnterInitializationMode()".into());
+        self.now.time = self.now.start_time;
+        self.now.last_successful_time = self.now.start_time;
+        self.now.state = State::InitializationMode;
+        self.now.dirty = true;
+        Ok(())
+    }
+
+    fn exit_initialization_mode(&mut self) -> FmiResult {
+        self.trace(|| "fmi2ExitInitializationMode()".into());
+        let mut model = self.now.model.clone();
+        model.exit_initialization(&self.context())?;
+        self.now.model = model;
+        self.now.state = State::StepComplete;
+        self.now.dirty = true;
+        Ok(())
+    }
+
+    fn terminate(&mut self) -> FmiResult {
+        self.trace(|| "fmi2Terminate()".into());
+        self.now.state = State::Terminated;
+        Ok(())
+    }
+
+    fn reset(&mut self) -> FmiResult {
+        self.trace(|| "fmi2Reset()".into());
+        self.logger.reset(self.logging_on);
+        self.now = Self::fresh();
+        Ok(())
+    }
+
+    fn get_real(&mut self, vr: &[u32], values: &mut [f64]) -> FmiResult {
+        Self::check_lengths(vr, values.len())?;
+        self.refresh();
+        for (&r, out) in vr.iter().zip(values.iter_mut()) {
+            if let Value::Real { get, .. } = self.variable(r, BaseType::Real)?.value {
+                *out = get(&self.now.model);
+            }
+        }
+        Ok(())
+    }
+
+    fn get_integer(&mut self, vr: &[u32], values: &mut [i32]) -> FmiResult {
+        Self::check_lengths(vr, values.len())?;
+        self.refresh();
+        for (&r, out) in vr.iter().zip(values.iter_mut()) {
+            match self.variable(r, BaseType::Integer)?.value {
+                Value::Integer { get, .. } | Value::Enumeration { get, .. } => *out = get(&self.now.model),
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
+    fn get_boolean(&mut self, vr: &[u32], values: &mut [i32]) -> FmiResult {
+        Self::check_lengths(vr, values.len())?;
+        self.refresh();
+        for (&r, out) in vr.iter().zip(values.iter_mut()) {
+            if let Value::Boolean { get, .. } = self.variable(r, BaseType::Boolean)?.value {
+                *out = get(&self.now.model) as i32;
+            }
+        }
+        Ok(())
+    }
+
+    fn get_string(&mut self, vr: &[u32]) -> FmiResult {
+        match vr.first() {
+            None => Ok(()),
+            Some(&r) => self.variable(r, BaseType::String).map(|_| ()),
+        }
+    }
+
+    fn set_real(&mut self, vr: &[u32], values: &[f64]) -> FmiResult {
+        self.trace(|| format!("fmi2SetReal(vr = {vr:?}, values = {values:?})"));
+        let vars = self.check_all(vr, values, BaseType::Real, |_, v: f64| {
+            if v.is_finite() {
+                Ok(())
+            } else {
+                Err(format!("{v} is not a finite number"))
+            }
+        })?;
+        for (var, &value) in vars.iter().zip(values) {
+            if let Value::Real { set: Some(set), .. } = var.value {
+                set(&mut self.now.model, value);
+            }
+        }
+        self.now.dirty = true;
+        Ok(())
+    }
+
+    fn set_integer(&mut self, vr: &[u32], values: &[i32]) -> FmiResult {
+        self.trace(|| format!("fmi2SetInteger(vr = {vr:?}, values = {values:?})"));
+        let vars = self.check_all(vr, values, BaseType::Integer, |var, v: i32| {
+            let (lo, hi) = match var.value {
+                Value::Integer { min, max, .. } => (min.unwrap_or(i32::MIN), max.unwrap_or(i32::MAX)),
+                Value::Enumeration { type_name, .. } => {
+                    let n = M::INFO.types.iter().find(|t| t.name == type_name).map_or(0, |t| t.items.len());
+                    (1, n as i32)
+                }
+                _ => (i32::MIN, i32::MAX),
+            };
+            if (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(format!("{v} is out of range [{lo}, {hi}]"))
+            }
+        })?;
+        for (var, &value) in vars.iter().zip(values) {
+            match var.value {
+                Value::Integer { set: Some(set), .. } | Value::Enumeration { set: Some(set), .. } => {
+                    set(&mut self.now.model, value)
+                }
+                _ => {}
+            }
+        }
+        self.now.dirty = true;
+        Ok(())
+    }
+
+    fn set_boolean(&mut self, vr: &[u32], values: &[i32]) -> FmiResult {
+        self.trace(|| format!("fmi2SetBoolean(vr = {vr:?}, values = {values:?})"));
+        let vars = self.check_all(vr, values, BaseType::Boolean, |_, _: i32| Ok(()))?;
+        for (var, &value) in vars.iter().zip(values) {
+            if let Value::Boolean { set: Some(set), .. } = var.value {
+                set(&mut self.now.model, value != 0);
+            }
+        }
+        self.now.dirty = true;
+        Ok(())
+    }
+
+    fn set_string(&mut self, vr: &[u32], values: &[&str]) -> FmiResult {
+        Self::check_lengths(vr, values.len())?;
+        match vr.first() {
+            None => Ok(()),
+            Some(&r) => self.variable(r, BaseType::String).map(|_| ()),
+        }
+    }
+
+    fn get_fmu_state(&mut self) -> FmiResult<Box<dyn Any + Send>> {
+        Ok(Box::new(self.now.clone()))
+    }
+
+    fn set_fmu_state(&mut self, state: &(dyn Any + Send)) -> FmiResult {
+        let snapshot = state.downcast_ref::<Snapshot<M>>().ok_or_else(|| {
+            Fault::error(format!("the FMU state was not made by a {} instance", M::INFO.identifier))
+        })?;
+        self.now = snapshot.clone();
+        Ok(())
+    }
+
+    fn serialize_fmu_state(&mut self, _state: &(dyn Any + Send)) -> FmiResult<Vec<u8>> {
+        Err(unsupported("serializing an FMU state", M::INFO.identifier))
+    }
+
+    fn deserialize_fmu_state(&mut self, _bytes: &[u8]) -> FmiResult<Box<dyn Any + Send>> {
+        Err(unsupported("serializing an FMU state", M::INFO.identifier))
+    }
+
+    fn get_directional_derivative(&mut self, _: &[u32], _: &[u32], _: &[f64], _: &mut [f64]) -> FmiResult {
+        Err(unsupported("fmi2GetDirectionalDerivative", M::INFO.identifier))
+    }
+
+    fn set_real_input_derivatives(&mut self, _: &[u32], _: &[i32], _: &[f64]) -> FmiResult {
+        Err(unsupported("input interpolation (fmi2SetRealInputDerivatives)", M::INFO.identifier))
+    }
+
+    fn get_real_output_derivatives(&mut self, _: &[u32], _: &[i32], _: &mut [f64]) -> FmiResult {
+        Err(unsupported("output derivatives (fmi2GetRealOutputDerivatives)", M::INFO.identifier))
+    }
+
+    fn do_step(&mut self, t: f64, h: f64) -> FmiResult {
+        self.trace(|| format!("fmi2DoStep(t = {t}, h = {h})"));
+        if !(h.is_finite() && h > 0.0) {
+            return Err(Fault::error(format!("communication step size h = {h} must be positive and finite")));
+        }
+        let now = self.now.time;
+        if !t.is_finite() || (t - now).abs() > time_tolerance(now) {
+            return Err(Fault::error(format!("communication point t = {t} is not the instance's time {now}")));
+        }
+        if let Some(stop) = self.now.stop_time {
+            if t + h > stop + time_tolerance(stop) {
+                return Err(Fault::error(format!("a step from t = {t} by h = {h} passes the stop time {stop}")));
+            }
+        }
+        self.now.model.check_inputs()?;
+        let ctx = Context { tolerance: self.now.tolerance, logger: &self.logger };
+        self.now.model.do_step(&ctx, t, h)?;
+        self.now.time = t + h;
+        self.now.last_successful_time = self.now.time;
+        self.now.dirty = true;
+        Ok(())
+    }
+
+    fn cancel_step(&mut self) -> FmiResult {
+        Err(Fault::error("no step is in progress: fmi2DoStep always completes before it returns (canRunAsynchronuously is false)"))
+    }
+
+    fn get_status(&mut self, kind: i32) -> FmiResult<Status> {
+        match kind {
+            DO_STEP_STATUS | PENDING_STATUS => Err(Fault::discard(
+                "no asynchronous step is pending: fmi2DoStep never returns fmi2Pending",
+            )),
+            _ => Err(unknown_status_kind(kind, "fmi2Status")),
+        }
+    }
+
+    fn get_real_status(&mut self, kind: i32) -> FmiResult<f64> {
+        match kind {
+            LAST_SUCCESSFUL_TIME => Ok(self.now.last_successful_time),
+            _ => Err(unknown_status_kind(kind, "Real")),
+        }
+    }
+
+    fn get_integer_status(&mut self, kind: i32) -> FmiResult<i32> {
+        Err(unknown_status_kind(kind, "Integer"))
+    }
+
+    fn get_boolean_status(&mut self, kind: i32) -> FmiResult<bool> {
+        match kind {
+            // These FMUs never ask the master to end the simulation.
+            TERMINATED => Ok(false),
+            _ => Err(unknown_status_kind(kind, "Boolean")),
+        }
+    }
+
+    fn get_string_status(&mut self, kind: i32) -> FmiResult {
+        match kind {
+            PENDING_STATUS => Err(Fault::discard("no asynchronous step is pending, so there is no pending status")),
+            _ => Err(unknown_status_kind(kind, "String")),
+        }
+    }
+}
+
+fn unknown_status_kind(kind: i32, ty: &str) -> Fault {
+    let name = match kind {
+        DO_STEP_STATUS => "fmi2DoStepStatus",
+        PENDING_STATUS => "fmi2PendingStatus",
+        LAST_SUCCESSFUL_TIME => "fmi2LastSuccessfulTime",
+        TERMINATED => "fmi2Terminated",
+        _ => return Fault::error(format!("{kind} is not an fmi2StatusKind")),
+    };
+    Fault::error(format!("the status {name} is not of type {ty}"))
+}

@@ -1,0 +1,156 @@
+//! Log categories and the logger of an instance. Messages go to the master's callback (see
+//! [`super::exports`]) through the [`LogSink`] trait, so that this module and the models stay safe Rust.
+
+use super::status::{Fault, FmiResult, Status};
+
+/// The log categories every FMU declares in its description; `fmi2SetDebugLogging` filters by them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LogCategory {
+    Events,
+    Warning,
+    Discard,
+    Error,
+    Fatal,
+    Calls,
+}
+
+impl LogCategory {
+    pub const ALL: [LogCategory; 6] = [
+        LogCategory::Events,
+        LogCategory::Warning,
+        LogCategory::Discard,
+        LogCategory::Error,
+        LogCategory::Fatal,
+        LogCategory::Calls,
+    ];
+
+    /// The pseudo-category that switches all others at once.
+    pub const LOG_ALL: &'static str = "logAll";
+
+    pub fn name(self) -> &'static str {
+        match self {
+            LogCategory::Events => "logEvents",
+            LogCategory::Warning => "logStatusWarning",
+            LogCategory::Discard => "logStatusDiscard",
+            LogCategory::Error => "logStatusError",
+            LogCategory::Fatal => "logStatusFatal",
+            LogCategory::Calls => "logCalls",
+        }
+    }
+
+    pub fn description(self) -> &'static str {
+        match self {
+            LogCategory::Events => "Model events: mode switches, the rider's hold, the rod turning over",
+            LogCategory::Warning => "Calls that returned fmi2Warning",
+            LogCategory::Discard => "Calls that returned fmi2Discard",
+            LogCategory::Error => "Calls that returned fmi2Error",
+            LogCategory::Fatal => "Calls that returned fmi2Fatal",
+            LogCategory::Calls => "Every FMI function call with its arguments",
+        }
+    }
+
+    fn bit(self) -> u32 {
+        1 << self as u32
+    }
+
+    /// The category that reports a call which ended with `status`.
+    pub fn for_status(status: Status) -> LogCategory {
+        match status {
+            Status::Warning => LogCategory::Warning,
+            Status::Discard => LogCategory::Discard,
+            Status::Fatal => LogCategory::Fatal,
+            _ => LogCategory::Error,
+        }
+    }
+}
+
+/// Where an instance's messages go: the master's logger callback. Implemented at the C boundary.
+pub trait LogSink: Send {
+    fn log(&self, instance_name: &str, status: Status, category: &str, message: &str);
+}
+
+/// A sink that drops everything; used where no master is attached (tests of the generic layer).
+pub struct NoSink;
+
+impl LogSink for NoSink {
+    fn log(&self, _: &str, _: Status, _: &str, _: &str) {}
+}
+
+/// The logger of one instance: the sink, the instance name it reports, and the enabled categories.
+pub struct Logger {
+    sink: Box<dyn LogSink>,
+    instance_name: String,
+    enabled: u32,
+}
+
+impl Logger {
+    /// With `logging_on` every category is enabled; without it only errors are reported, so that a master that
+    /// did not ask for debug logging still learns why a call failed.
+    pub fn new(sink: Box<dyn LogSink>, instance_name: String, logging_on: bool) -> Self {
+        let mut logger = Logger { sink, instance_name, enabled: 0 };
+        logger.reset(logging_on);
+        logger
+    }
+
+    pub fn reset(&mut self, logging_on: bool) {
+        self.enabled = if logging_on {
+            LogCategory::ALL.iter().map(|c| c.bit()).sum()
+        } else {
+            LogCategory::Error.bit() | LogCategory::Fatal.bit()
+        };
+    }
+
+    pub fn instance_name(&self) -> &str {
+        &self.instance_name
+    }
+
+    pub fn is_enabled(&self, category: LogCategory) -> bool {
+        self.enabled & category.bit() != 0
+    }
+
+    /// `fmi2SetDebugLogging`: with no category named, switch all; otherwise switch the named ones. An unknown
+    /// name is refused and nothing changes.
+    pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> FmiResult {
+        let mut mask = 0;
+        if categories.is_empty() {
+            mask = LogCategory::ALL.iter().map(|c| c.bit()).sum();
+        }
+        for name in categories {
+            if *name == LogCategory::LOG_ALL {
+                mask |= LogCategory::ALL.iter().map(|c| c.bit()).sum::<u32>();
+                continue;
+            }
+            match LogCategory::ALL.iter().find(|c| c.name() == *name) {
+                Some(c) => mask |= c.bit(),
+                None => {
+                    let known: Vec<&str> = LogCategory::ALL.iter().map(|c| c.name()).collect();
+                    return Err(Fault::error(format!(
+                        "unknown log category '{name}'; the categories are {} and {}",
+                        known.join(", "),
+                        LogCategory::LOG_ALL
+                    )));
+                }
+            }
+        }
+        if on {
+            self.enabled |= mask;
+        } else {
+            self.enabled &= !mask;
+        }
+        Ok(())
+    }
+
+    pub fn log(&self, status: Status, category: LogCategory, message: &str) {
+        if self.is_enabled(category) {
+            self.sink.log(&self.instance_name, status, category.name(), message);
+        }
+    }
+
+    pub fn event(&self, message: &str) {
+        self.log(Status::Ok, LogCategory::Events, message);
+    }
+
+    pub fn warning(&self, message: &str) {
+        self.log(Status::Warning, LogCategory::Warning, message);
+    }
+}

@@ -1,0 +1,291 @@
+//! The variable table: each FMU declares its variables once, as rows of [`Variable`]. The value reference of a
+//! variable is its row's position. Accessors, start values and the model description all come from the table.
+
+use super::state::State;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Causality {
+    Parameter,
+    CalculatedParameter,
+    Input,
+    Output,
+    Local,
+}
+
+impl Causality {
+    pub fn name(self) -> &'static str {
+        match self {
+            Causality::Parameter => "parameter",
+            Causality::CalculatedParameter => "calculatedParameter",
+            Causality::Input => "input",
+            Causality::Output => "output",
+            Causality::Local => "local",
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Variability {
+    Constant,
+    Fixed,
+    Tunable,
+    Discrete,
+    Continuous,
+}
+
+impl Variability {
+    pub fn name(self) -> &'static str {
+        match self {
+            Variability::Constant => "constant",
+            Variability::Fixed => "fixed",
+            Variability::Tunable => "tunable",
+            Variability::Discrete => "discrete",
+            Variability::Continuous => "continuous",
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Initial {
+    Exact,
+    Approx,
+    Calculated,
+}
+
+impl Initial {
+    pub fn name(self) -> &'static str {
+        match self {
+            Initial::Exact => "exact",
+            Initial::Approx => "approx",
+            Initial::Calculated => "calculated",
+        }
+    }
+}
+
+/// The type of a variable with its type-specific attributes and its accessors into the model `M`.
+/// A variable without a setter is never written by the master (calculated parameters, calculated outputs).
+pub enum Value<M> {
+    Real {
+        unit: Option<&'static str>,
+        start: Option<f64>,
+        min: Option<f64>,
+        max: Option<f64>,
+        get: fn(&M) -> f64,
+        set: Option<fn(&mut M, f64)>,
+    },
+    Integer {
+        start: Option<i32>,
+        min: Option<i32>,
+        max: Option<i32>,
+        get: fn(&M) -> i32,
+        set: Option<fn(&mut M, i32)>,
+    },
+    /// An enumeration (an `Integer` at the C interface) of the named type of [`super::model::ModelInfo::types`].
+    Enumeration {
+        type_name: &'static str,
+        start: Option<i32>,
+        get: fn(&M) -> i32,
+        set: Option<fn(&mut M, i32)>,
+    },
+    Boolean {
+        start: Option<bool>,
+        get: fn(&M) -> bool,
+        set: Option<fn(&mut M, bool)>,
+    },
+}
+
+/// The C-level type a value reference is accessed with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BaseType {
+    Real,
+    Integer,
+    Boolean,
+    String,
+}
+
+impl BaseType {
+    pub fn name(self) -> &'static str {
+        match self {
+            BaseType::Real => "Real",
+            BaseType::Integer => "Integer",
+            BaseType::Boolean => "Boolean",
+            BaseType::String => "String",
+        }
+    }
+}
+
+/// One row of a model's variable table.
+pub struct Variable<M> {
+    pub name: &'static str,
+    pub description: &'static str,
+    pub causality: Causality,
+    pub variability: Variability,
+    /// `None` where the standard forbids the attribute (inputs).
+    pub initial: Option<Initial>,
+    pub value: Value<M>,
+    /// For outputs: the inputs this output depends on directly, by name. `None` means "all of them" (the
+    /// attribute is left out of the description); an empty list means "none".
+    pub depends_on: Option<&'static [&'static str]>,
+}
+
+impl<M> Variable<M> {
+    const fn new(name: &'static str, description: &'static str, causality: Causality, value: Value<M>) -> Self {
+        let (variability, initial) = match causality {
+            Causality::Parameter => (Variability::Fixed, Some(Initial::Exact)),
+            Causality::CalculatedParameter => (Variability::Fixed, Some(Initial::Calculated)),
+            Causality::Input => (Variability::Continuous, None),
+            Causality::Output | Causality::Local => (Variability::Continuous, Some(Initial::Calculated)),
+        };
+        Variable { name, description, causality, variability, initial, value, depends_on: None }
+    }
+
+    /// A Real variable; the causality picks the standard's default variability and initial.
+    pub const fn real(name: &'static str, description: &'static str, causality: Causality, get: fn(&M) -> f64) -> Self {
+        let value = Value::Real { unit: None, start: None, min: None, max: None, get, set: None };
+        Self::new(name, description, causality, value)
+    }
+
+    pub const fn integer(name: &'static str, description: &'static str, causality: Causality, get: fn(&M) -> i32) -> Self {
+        let value = Value::Integer { start: None, min: None, max: None, get, set: None };
+        let mut v = Self::new(name, description, causality, value);
+        v.variability = Variability::Discrete;
+        v
+    }
+
+    pub const fn enumeration(
+        name: &'static str,
+        description: &'static str,
+        causality: Causality,
+        type_name: &'static str,
+        get: fn(&M) -> i32,
+    ) -> Self {
+        Self::new(name, description, causality, Value::Enumeration { type_name, start: None, get, set: None })
+    }
+
+    pub const fn boolean(name: &'static str, description: &'static str, causality: Causality, get: fn(&M) -> bool) -> Self {
+        let mut v = Self::new(name, description, causality, Value::Boolean { start: None, get, set: None });
+        v.variability = Variability::Discrete;
+        v
+    }
+
+    pub const fn variability(mut self, variability: Variability) -> Self {
+        self.variability = variability;
+        self
+    }
+
+    pub const fn initial(mut self, initial: Initial) -> Self {
+        self.initial = Some(initial);
+        self
+    }
+
+    pub const fn depends_on(mut self, inputs: &'static [&'static str]) -> Self {
+        self.depends_on = Some(inputs);
+        self
+    }
+
+    pub const fn unit(mut self, unit: &'static str) -> Self {
+        if let Value::Real { unit: u, .. } = &mut self.value {
+            *u = Some(unit);
+        }
+        self
+    }
+
+    pub const fn min(mut self, min: f64) -> Self {
+        if let Value::Real { min: m, .. } = &mut self.value {
+            *m = Some(min);
+        }
+        self
+    }
+
+    pub const fn max(mut self, max: f64) -> Self {
+        if let Value::Real { max: m, .. } = &mut self.value {
+            *m = Some(max);
+        }
+        self
+    }
+
+    pub const fn int_range(mut self, min: i32, max: i32) -> Self {
+        if let Value::Integer { min: lo, max: hi, .. } = &mut self.value {
+            *lo = Some(min);
+            *hi = Some(max);
+        }
+        self
+    }
+
+    /// A Real start value with its setter.
+    pub const fn start_real(mut self, start: f64, set: fn(&mut M, f64)) -> Self {
+        if let Value::Real { start: s, set: w, .. } = &mut self.value {
+            *s = Some(start);
+            *w = Some(set);
+        }
+        self
+    }
+
+    /// An Integer or Enumeration start value with its setter.
+    pub const fn start_int(mut self, start: i32, set: fn(&mut M, i32)) -> Self {
+        match &mut self.value {
+            Value::Integer { start: s, set: w, .. } | Value::Enumeration { start: s, set: w, .. } => {
+                *s = Some(start);
+                *w = Some(set);
+            }
+            _ => {}
+        }
+        self
+    }
+
+    pub const fn start_bool(mut self, start: bool, set: fn(&mut M, bool)) -> Self {
+        if let Value::Boolean { start: s, set: w, .. } = &mut self.value {
+            *s = Some(start);
+            *w = Some(set);
+        }
+        self
+    }
+
+    pub fn base_type(&self) -> BaseType {
+        match self.value {
+            Value::Real { .. } => BaseType::Real,
+            Value::Integer { .. } | Value::Enumeration { .. } => BaseType::Integer,
+            Value::Boolean { .. } => BaseType::Boolean,
+        }
+    }
+
+    pub fn has_start(&self) -> bool {
+        match self.value {
+            Value::Real { start, .. } => start.is_some(),
+            Value::Integer { start, .. } | Value::Enumeration { start, .. } => start.is_some(),
+            Value::Boolean { start, .. } => start.is_some(),
+        }
+    }
+
+    /// Whether the standard lets a master set this variable in `state` (FMI 2.0, section 4.2.4 and the table of
+    /// section 2.2.7): `Err` says why not.
+    pub fn check_settable(&self, state: State) -> Result<(), String> {
+        let writable_now = match state {
+            State::Instantiated => {
+                self.variability != Variability::Constant
+                    && (self.causality == Causality::Input
+                        || matches!(self.initial, Some(Initial::Exact) | Some(Initial::Approx)))
+            }
+            State::InitializationMode => {
+                self.variability != Variability::Constant
+                    && (self.causality == Causality::Input || self.initial == Some(Initial::Exact))
+            }
+            State::StepComplete => {
+                self.causality == Causality::Input
+                    || (self.causality == Causality::Parameter && self.variability == Variability::Tunable)
+            }
+            _ => false,
+        };
+        if writable_now && self.has_start() {
+            Ok(())
+        } else {
+            Err(format!(
+                "variable '{}' (causality {}, variability {}) cannot be set in state {}",
+                self.name,
+                self.causality.name(),
+                self.variability.name(),
+                state.name()
+            ))
+        }
+    }
+}

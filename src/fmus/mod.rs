@@ -1,0 +1,110 @@
+//! The FMUs of this crate, one small file each: its variable table and how it maps onto the domain. The
+//! registry below is how one binary serves every model: `fmi2Instantiate` picks the model by its GUID.
+
+use crate::fmi2::description::{guid, model_description};
+use crate::fmi2::logging::Logger;
+use crate::fmi2::{Component, Instance, Model};
+
+pub mod plant;
+
+pub use plant::Plant;
+
+/// What the packager and `fmi2Instantiate` need to know of one model.
+pub struct ModelEntry {
+    pub identifier: &'static str,
+    pub guid: fn() -> String,
+    pub description: fn() -> String,
+    pub documentation: &'static str,
+    instantiate: fn(Logger, bool, Option<String>) -> Box<dyn Component>,
+}
+
+impl ModelEntry {
+    const fn of<M: Model>() -> ModelEntry {
+        ModelEntry {
+            identifier: M::INFO.identifier,
+            guid: guid::<M>,
+            description: model_description::<M>,
+            documentation: M::INFO.documentation,
+            instantiate: |logger, logging_on, resources| Box::new(Instance::<M>::new(logger, logging_on, resources)),
+        }
+    }
+}
+
+/// Every model this binary implements.
+pub const MODELS: &[ModelEntry] = &[ModelEntry::of::<Plant>()];
+
+/// A new instance of the model whose GUID is `guid`, or `None` if no model has that GUID.
+pub fn instantiate(guid: &str, logger: Logger, logging_on: bool, resources: Option<String>) -> Option<Box<dyn Component>> {
+    let entry = MODELS.iter().find(|m| (m.guid)() == guid)?;
+    logger.event(&format!("instantiated {} (GUID {guid})", entry.identifier));
+    Some((entry.instantiate)(logger, logging_on, resources))
+}
+
+/// The models and GUIDs this binary knows, for the message that refuses an unknown GUID.
+pub fn known() -> String {
+    MODELS.iter().map(|m| format!("{} {}", m.identifier, (m.guid)())).collect::<Vec<_>>().join(", ")
+}
+
+pub fn entry(identifier: &str) -> Option<&'static ModelEntry> {
+    MODELS.iter().find(|m| m.identifier == identifier)
+}
+
+/// A variable table that starts with the eight physical parameters of the Segway, for every model that carries
+/// a `params: Params` field, so that the plant and the controller name and describe them alike. Start values are
+/// the paper's; a unit test checks them against `Params::default()`.
+macro_rules! with_physical_parameters {
+    ($model:ty; $($row:expr),* $(,)?) => { [
+        with_physical_parameters!(@row $model, wheel_mass, "M: mass of the wheel and base (positive)", "kg", 3.5),
+        with_physical_parameters!(@row $model, rod_mass, "m: mass of the rod (positive)", "kg", 2.0),
+        with_physical_parameters!(@row $model, wheel_radius, "R: wheel radius (positive)", "m", 0.05),
+        with_physical_parameters!(@row $model, wheel_inertia, "I_w: moment of inertia of the wheel (positive)", "kg.m2", 0.004375),
+        with_physical_parameters!(@row $model, rod_inertia, "I_r: moment of inertia of the rod about its centre of mass (positive)", "kg.m2", 0.02667),
+        with_physical_parameters!(@row $model, rod_length, "l: distance from the axle to the rod's centre of mass (positive)", "m", 2.0),
+        with_physical_parameters!(@row $model, gravity, "g: gravitational acceleration (not negative)", "m/s2", 9.81),
+        Variable::real("torque_ratio", "K: the rod receives -K*T when the wheel receives the torque T", Causality::Parameter,
+            |m: &$model| m.params.torque_ratio)
+            .unit("1")
+            .start_real(6.0, |m: &mut $model, v| m.params.torque_ratio = v),
+        $($row),*
+    ] };
+    (@row $model:ty, $field:ident, $description:literal, $unit:literal, $start:literal) => {
+        Variable::real(stringify!($field), $description, Causality::Parameter, |m: &$model| m.params.$field)
+            .unit($unit)
+            .min(0.0)
+            .start_real($start, |m: &mut $model, v| m.params.$field = v)
+    };
+}
+pub(crate) use with_physical_parameters;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fmi2::{Causality, Value};
+    use crate::segway::Params;
+
+    #[test]
+    fn guids_are_distinct_and_stable() {
+        for (i, a) in MODELS.iter().enumerate() {
+            assert_eq!((a.guid)(), (a.guid)());
+            for b in &MODELS[i + 1..] {
+                assert_ne!((a.guid)(), (b.guid)());
+            }
+        }
+    }
+
+    #[test]
+    fn plant_parameter_starts_are_the_domain_defaults() {
+        let nan = f64::NAN;
+        let mut plant = Plant::new();
+        plant.params = Params {
+            wheel_mass: nan, rod_mass: nan, wheel_radius: nan, wheel_inertia: nan,
+            rod_inertia: nan, rod_length: nan, gravity: nan, torque_ratio: nan,
+        };
+        for var in Plant::VARIABLES.iter().filter(|v| v.causality == Causality::Parameter) {
+            if let Value::Real { start: Some(s), set: Some(set), .. } = var.value {
+                set(&mut plant, s);
+            }
+        }
+        assert_eq!(plant.params, Params::default());
+    }
+}

@@ -1,0 +1,153 @@
+//! The SegwayPlant FMU: the wheel and rod of model.md, driven by a torque, with the rider's hold.
+
+use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, EnumerationType, ModelInfo};
+use crate::fmi2::{Causality, Fault, FmiResult, Initial, Model, Variable};
+use crate::integrate::Stepper;
+use crate::segway::{derivative, held_derivative, Coefficients, Dynamics, Params, State};
+
+use super::with_physical_parameters;
+
+/// The paper's initial tilt, π/12.
+pub const PAPER_TILT: f64 = std::f64::consts::PI / 12.0;
+
+#[derive(Clone, Debug)]
+pub struct Plant {
+    pub params: Params,
+    dynamics: Dynamics,
+    /// Derived from `params` when initialization ends.
+    coefficients: Coefficients,
+    stepper: Stepper,
+    /// [x, v, θ, ω]
+    pub state: State,
+    torque: f64,
+    hold: bool,
+    /// Whether the log already said that the rod passed the horizontal (said once per run).
+    turned_over: bool,
+}
+
+fn set_hold(plant: &mut Plant, hold: bool) {
+    // The rider takes the rod where it is and stops it turning.
+    if hold && !plant.hold {
+        plant.state[3] = 0.0;
+    }
+    plant.hold = hold;
+}
+
+const DYNAMICS_ITEMS: [(&str, &str); 3] = [
+    ("nonlinear", "the full nonlinear equations of motion"),
+    ("linear", "the paper's linear state space about theta = 0 (s' = A s + B T)"),
+    ("small_angle", "the paper's code's variant: sin(theta) -> theta, cos(theta) -> 1, theta*omega^2 terms kept"),
+];
+
+impl Model for Plant {
+    const INFO: ModelInfo = ModelInfo {
+        identifier: "SegwayPlant",
+        description: "Planar two-wheeled Segway (wheel plus rod) driven by a wheel torque, with the rider's hold of the rod",
+        types: &[EnumerationType {
+            name: "Dynamics",
+            description: "Which form of the equations of motion the plant integrates",
+            items: &DYNAMICS_ITEMS,
+        }],
+        default_experiment: DefaultExperiment { start_time: 0.0, stop_time: 1.0, step_size: 1e-3 },
+        capabilities: Capabilities {
+            can_interpolate_inputs: false,
+            max_output_derivative_order: 0,
+            can_get_and_set_fmu_state: true,
+            can_serialize_fmu_state: false,
+            provides_directional_derivative: false,
+        },
+        documentation: include_str!("plant.html"),
+    };
+
+    const VARIABLES: &'static [Variable<Self>] = &with_physical_parameters![Plant;
+        Variable::enumeration("dynamics", "Which form of the equations of motion to integrate", Causality::Parameter,
+            "Dynamics", |m: &Self| m.dynamics.index())
+            .start_int(1, |m: &mut Self, i| m.dynamics = Dynamics::from_index(i).unwrap_or_default()),
+        Variable::real("torque", "T: wheel torque; the rod receives -K*T", Causality::Input, |m: &Self| m.torque)
+            .unit("N.m")
+            .start_real(0.0, |m: &mut Self, v| m.torque = v),
+        Variable::boolean("hold", "While true the rider holds the rod: theta stays where it was when the hold began, omega = 0",
+            Causality::Input, |m: &Self| m.hold)
+            .start_bool(false, set_hold),
+        Variable::real("x", "Wheel position", Causality::Output, |m: &Self| m.state[0])
+            .unit("m")
+            .initial(Initial::Exact)
+            .depends_on(&[])
+            .start_real(0.0, |m: &mut Self, v| m.state[0] = v),
+        Variable::real("v", "Wheel velocity", Causality::Output, |m: &Self| m.state[1])
+            .unit("m/s")
+            .initial(Initial::Exact)
+            .depends_on(&[])
+            .start_real(0.0, |m: &mut Self, v| m.state[1] = v),
+        Variable::real("theta", "Rod tilt from the vertical, positive toward +x", Causality::Output, |m: &Self| m.state[2])
+            .unit("rad")
+            .initial(Initial::Exact)
+            .depends_on(&[])
+            .start_real(PAPER_TILT, |m: &mut Self, v| m.state[2] = v),
+        Variable::real("omega", "Rod tilt rate", Causality::Output, |m: &Self| m.state[3])
+            .unit("rad/s")
+            .initial(Initial::Exact)
+            .depends_on(&[])
+            .start_real(0.0, |m: &mut Self, v| m.state[3] = v),
+    ];
+
+    fn new() -> Self {
+        let params = Params::default();
+        Plant {
+            params,
+            dynamics: Dynamics::default(),
+            coefficients: params.coefficients(),
+            stepper: Stepper::default(),
+            state: State::zeros(),
+            torque: 0.0,
+            hold: false,
+            turned_over: false,
+        }
+    }
+
+    fn exit_initialization(&mut self, ctx: &Context) -> FmiResult {
+        self.params.validate().map_err(|e| Fault::error(e.to_string()))?;
+        self.coefficients = self.params.coefficients();
+        self.stepper = stepper_for(ctx.tolerance);
+        if self.hold {
+            self.state[3] = 0.0;
+        }
+        Ok(())
+    }
+
+    fn do_step(&mut self, ctx: &Context, t: f64, h: f64) -> FmiResult {
+        let (c, dynamics, torque) = (self.coefficients, self.dynamics, self.torque);
+        let next = if self.hold {
+            self.state[3] = 0.0;
+            self.stepper.advance(|_, s| held_derivative(&c, dynamics, s, torque), t, &self.state, h).y
+        } else {
+            self.stepper.advance(|_, s| derivative(&c, dynamics, s, torque), t, &self.state, h).y
+        };
+        if !next.iter().all(|x| x.is_finite()) {
+            return Err(Fault::discard(format!(
+                "the state became non-finite in the step from t = {t} by h = {h}; the state at t = {t} is kept"
+            )));
+        }
+        let half_turn = std::f64::consts::FRAC_PI_2;
+        if !self.turned_over && next[2].abs() > half_turn {
+            // Locate the crossing within the step by linear interpolation of θ.
+            let (a, b) = (self.state[2].abs(), next[2].abs());
+            let at = if b > a { t + h * ((half_turn - a) / (b - a)).clamp(0.0, 1.0) } else { t };
+            ctx.logger.event(&format!(
+                "the rod passed the horizontal (|theta| = pi/2) at t = {at:.6} s; the equations stay valid and the plant keeps integrating them"
+            ));
+            self.turned_over = true;
+        }
+        self.state = next;
+        Ok(())
+    }
+}
+
+/// The stepper for the tolerance a master asked for: a tighter one than the default is honoured, a looser one
+/// is not, so that the accuracy promised in the documentation always holds.
+fn stepper_for(tolerance: Option<f64>) -> Stepper {
+    match tolerance {
+        Some(tol) if tol < Stepper::default().tolerance() => Stepper::with_tolerance(tol),
+        _ => Stepper::default(),
+    }
+}

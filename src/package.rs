@@ -1,0 +1,92 @@
+//! Writes `.fmu` archives: the generated model description, the shared binary under the model's identifier, and
+//! the documentation. Entries are written in a fixed order with fixed timestamps and permissions, so that packing
+//! the same sources twice gives byte-identical archives.
+
+use std::fs;
+use std::io::{self, Write};
+use std::path::{Path, PathBuf};
+
+use zip::write::SimpleFileOptions;
+use zip::{CompressionMethod, DateTime, ZipWriter};
+
+use crate::fmus::ModelEntry;
+
+/// The FMI platform folder of the machine the crate is built for.
+pub const PLATFORM: &str = if cfg!(all(target_os = "linux", target_pointer_width = "64")) {
+    "linux64"
+} else if cfg!(all(target_os = "macos", target_pointer_width = "64")) {
+    "darwin64"
+} else if cfg!(all(target_os = "windows", target_pointer_width = "64")) {
+    "win64"
+} else if cfg!(target_os = "windows") {
+    "win32"
+} else {
+    "linux32"
+};
+
+/// The file name of the FMU binary for `identifier` on this platform.
+pub fn binary_name(identifier: &str) -> String {
+    format!("{identifier}{}", std::env::consts::DLL_SUFFIX)
+}
+
+/// The crate's cdylib built with an executable of the same build, if it is there. Cargo leaves it in
+/// `target/<profile>/deps/` when only the executable was asked for, and beside it after `cargo build`; the newest
+/// of the two is the one this build made.
+pub fn find_cdylib(beside: &Path) -> Option<PathBuf> {
+    let name = format!("{}segway_fmu{}", std::env::consts::DLL_PREFIX, std::env::consts::DLL_SUFFIX);
+    let mut dir = beside.parent()?;
+    if dir.ends_with("deps") {
+        dir = dir.parent()?;
+    }
+    let candidates = [dir.join(&name), dir.join("deps").join(&name)];
+    candidates
+        .into_iter()
+        .filter_map(|p| Some((fs::metadata(&p).ok()?.modified().ok()?, p)))
+        .max_by_key(|(modified, _)| *modified)
+        .map(|(_, p)| p)
+}
+
+/// A page that wraps a model's documentation fragment.
+fn documentation_page(entry: &ModelEntry) -> String {
+    format!(
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head><meta charset=\"utf-8\"><title>{id}</title>\n\
+         <style>body{{font-family:sans-serif;max-width:60em;margin:2em auto;line-height:1.4}}\
+         table{{border-collapse:collapse}}td,th{{border:1px solid #aaa;padding:0.2em 0.5em}}\
+         code,pre{{background:#f4f4f4}}</style></head>\n<body>\n{body}\n</body>\n</html>\n",
+        id = entry.identifier,
+        body = entry.documentation
+    )
+}
+
+/// The archive of `entry` as bytes: description, binary and documentation.
+pub fn fmu_bytes(entry: &ModelEntry, binary: &[u8]) -> io::Result<Vec<u8>> {
+    let mut zip = ZipWriter::new(io::Cursor::new(Vec::new()));
+    let options = SimpleFileOptions::default()
+        .compression_method(CompressionMethod::Deflated)
+        .last_modified_time(DateTime::default());
+    let description = (entry.description)();
+    let page = documentation_page(entry);
+    let files: [(String, &[u8], u32); 3] = [
+        ("modelDescription.xml".into(), description.as_bytes(), 0o644),
+        (format!("binaries/{PLATFORM}/{}", binary_name(entry.identifier)), binary, 0o755),
+        ("documentation/index.html".into(), page.as_bytes(), 0o644),
+    ];
+    for (name, bytes, mode) in files {
+        zip.start_file(name, options.unix_permissions(mode))?;
+        zip.write_all(bytes)?;
+    }
+    Ok(zip.finish()?.into_inner())
+}
+
+/// Write `<out>/<identifier>.fmu` for each model; returns the paths written.
+pub fn pack_all(models: &[ModelEntry], binary: &Path, out: &Path) -> io::Result<Vec<PathBuf>> {
+    let binary = fs::read(binary)?;
+    fs::create_dir_all(out)?;
+    let mut written = Vec::new();
+    for entry in models {
+        let path = out.join(format!("{}.fmu", entry.identifier));
+        fs::write(&path, fmu_bytes(entry, &binary)?)?;
+        written.push(path);
+    }
+    Ok(written)
+}
