@@ -1,0 +1,444 @@
+//! The stepper the plant uses inside a communication step: Gragg–Bulirsch–Stoer extrapolation of the modified
+//! midpoint rule, with step-size and order control (after Hairer, Nørsett & Wanner, *Solving ODEs I*, II.9, ODEX).
+//!
+//! Why this method:
+//! - The bar is tight: per communication step (1e-4 s to 1 s, input held or ramped), every component within
+//!   1e-9 relative plus 1e-12 absolute of a tight reference, on a rod that falls over. That asks for a high order.
+//!   Extrapolation gives orders 4, 6, …, 18 from one very simple base method.
+//! - It has no tableau of magic constants: the whole method is the step-number sequence 2, 4, 6, … and the
+//!   Aitken–Neville recurrence, so there is nothing to mistype, and the test references (DOP853, the matrix
+//!   exponential) are independent of it.
+//! - The order adapts to the step: a short communication step converges after two or three columns (5–10
+//!   right-hand-side calls), a long one uses high orders and a few macro steps. Fixed substeps of a fixed-order
+//!   method would either waste work on short steps or fail the bar when parameters make the plant faster.
+//! - It is deterministic (no state survives between calls) and allocation-free (fixed arrays on the stack).
+//!
+//! Error control: the difference between the last two diagonal entries of the extrapolation table, scaled per
+//! component by `atol + rtol·max(|y_start|, |y_end|)` and measured in the max norm (the bar is per component).
+//! The estimate belongs to the lower of the two orders, so accepting the higher one leaves a margin. See
+//! [`Stepper::default`] for the measured figures behind the default tolerance.
+
+use nalgebra::SVector;
+
+/// Columns of the extrapolation table at most: step numbers 2, 4, …, 18, extrapolated order up to 18.
+/// Beyond this, roundoff in the extrapolation starts to dominate at the tolerances we allow.
+const MAX_COLUMNS: usize = 9;
+
+/// The step number of column `k` (0-based): the harmonic-even sequence 2, 4, 6, … (Deuflhard's choice for
+/// Gragg's method; it has the smallest work per order among the usual sequences).
+#[inline]
+fn step_number(k: usize) -> usize {
+    2 * (k + 1)
+}
+
+/// Right-hand-side calls to build columns 0..=k, counting the call at the start of the next macro step.
+#[inline]
+fn cost(k: usize) -> f64 {
+    // Column j costs n_j − 1 calls after the shared f(t, y); Σ_{j≤k} (2j + 1) = (k + 1)².
+    (1 + (k + 1) * (k + 1)) as f64
+}
+
+/// The tightest relative tolerance accepted: below it the extrapolation drowns in roundoff.
+pub const TIGHTEST_TOLERANCE: f64 = 1e-13;
+/// The loosest relative tolerance accepted: looser asks would not save much and risk the closed loop.
+pub const LOOSEST_TOLERANCE: f64 = 1e-3;
+/// Absolute tolerance per unit relative tolerance: the bar allows 1e-12 absolute against 1e-9 relative.
+const ABSOLUTE_PER_RELATIVE: f64 = 1e-3;
+/// The default relative tolerance (see [`Stepper::default`]).
+pub const DEFAULT_TOLERANCE: f64 = 1e-12;
+/// Macro-step attempts per `advance` before giving up (then the result is NaN, for the caller to detect).
+const MAX_ATTEMPTS: u32 = 100_000;
+/// The smallest macro step, as a fraction of the communication step, before giving up.
+const MIN_STEP_FRACTION: f64 = 1e-12;
+
+/// An integrator for one communication step. `Copy`, no state between calls.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stepper {
+    rtol: f64,
+    atol: f64,
+    /// The local tolerance the error control works to, tighter than `rtol` to cover accumulation over
+    /// macro steps.
+    local_rtol: f64,
+    local_atol: f64,
+}
+
+/// The result of [`Stepper::advance`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Advance<const N: usize> {
+    /// The state at the end of the step.
+    pub y: SVector<f64, N>,
+    /// Right-hand-side calls made.
+    pub evaluations: u32,
+}
+
+impl Default for Stepper {
+    /// Relative tolerance [`DEFAULT_TOLERANCE`] = 1e-12, chosen from measurements (tests/domain.rs,
+    /// `work_precision`): one step of h from states along the falling rod (T = 1 and a ramp 1 → 3 N·m, θ0 = π/12,
+    /// up to t = 4 s where the rod spins at 7 rad/s), all three plant variants, against DOP853 at rtol 1e-13.
+    /// Worst error in units of the bar (1e-9 relative + 1e-12 absolute per component) and most right-hand-side
+    /// calls per step:
+    ///
+    /// | tolerance | worst / bar | h = 1e-4 | 1e-3 | 1e-2 | 0.1 | 0.5 | 1 |
+    /// |---|---|---|---|---|---|---|---|
+    /// | 1e-10 | 0.39 | 10 | 26 | 65 | 447 | 900 | 1406 |
+    /// | 1e-11 | 0.13 | 17 | 26 | 65 | 512 | 1021 | 1605 |
+    /// | 1e-12 | 0.007 | 17 | 26 | 82 | 577 | 1151 | 1824 |
+    ///
+    /// 1e-11 misses the required 10x margin; 1e-12 keeps 150x for 10–25 % more work. The worst cases are
+    /// components passing near zero (v = −0.2 m/s while the rod spins), where the bar is nearly absolute.
+    fn default() -> Self {
+        Stepper::with_tolerance(DEFAULT_TOLERANCE)
+    }
+}
+
+/// The local tolerance as a fraction of the requested one.
+const LOCAL_SAFETY: f64 = 0.1;
+
+impl Stepper {
+    /// A stepper aiming at relative accuracy `rtol` per step (absolute `rtol`·1e-3). Values outside
+    /// [[`TIGHTEST_TOLERANCE`], [`LOOSEST_TOLERANCE`]] are clamped; NaN gives the default.
+    pub fn with_tolerance(rtol: f64) -> Stepper {
+        let rtol = if rtol.is_nan() {
+            DEFAULT_TOLERANCE
+        } else {
+            rtol.clamp(TIGHTEST_TOLERANCE, LOOSEST_TOLERANCE)
+        };
+        let local_rtol = rtol * LOCAL_SAFETY;
+        Stepper {
+            rtol,
+            atol: rtol * ABSOLUTE_PER_RELATIVE,
+            local_rtol,
+            local_atol: local_rtol * ABSOLUTE_PER_RELATIVE,
+        }
+    }
+
+    /// The relative tolerance in force (after clamping).
+    pub fn tolerance(&self) -> f64 {
+        self.rtol
+    }
+
+    /// The absolute tolerance in force.
+    pub fn absolute_tolerance(&self) -> f64 {
+        self.atol
+    }
+
+    /// The first target column (0-based): about 0.6 columns per decade of tolerance, as ODEX does.
+    fn initial_target(&self) -> usize {
+        let k = (-self.local_rtol.log10() * 0.6 + 0.5) as usize;
+        k.clamp(MIN_TARGET, MAX_TARGET)
+    }
+
+    /// Integrates `y' = f(t, y)` from `(t0, y0)` over `h`, returning the state at `t0 + h`.
+    /// `h <= 0` or non-finite returns `y0` unchanged. A non-finite state is returned as it is.
+    pub fn advance<const N: usize, F: FnMut(f64, &SVector<f64, N>) -> SVector<f64, N>>(
+        &self,
+        mut f: F,
+        t0: f64,
+        y0: &SVector<f64, N>,
+        h: f64,
+    ) -> Advance<N> {
+        let mut evaluations = 0u32;
+        let mut rhs = |t: f64, y: &SVector<f64, N>| {
+            evaluations += 1;
+            f(t, y)
+        };
+        if !(h > 0.0 && h.is_finite()) {
+            return Advance {
+                y: *y0,
+                evaluations: 0,
+            };
+        }
+        let mut y = *y0;
+        // Time is tracked as the part of h already done, so the last macro step ends exactly at t0 + h.
+        let mut done = 0.0;
+        let mut slope = rhs(t0, &y);
+        let mut step = h;
+        let mut target = self.initial_target();
+        let mut attempts = 0;
+        loop {
+            if !is_finite(&y) {
+                break;
+            }
+            if !is_finite(&slope) {
+                // Pass the non-finite derivative on into the state, where the caller looks.
+                y += slope * (h - done);
+                break;
+            }
+            let remaining = h - done;
+            // Stretch a step that would leave a sliver behind; the 0.94 safety factor covers the 1 %.
+            let last = step * 1.01 >= remaining;
+            if last {
+                step = remaining;
+            }
+            attempts += 1;
+            // A step this small relative to h means the solution is singular here (or the problem is
+            // pathologically stiff): give up rather than crawl.
+            if attempts > MAX_ATTEMPTS || step < h * MIN_STEP_FRACTION {
+                y = SVector::repeat(f64::NAN);
+                break;
+            }
+            let t = t0 + done;
+            match self.macro_step(&mut rhs, t, &y, &slope, step, target) {
+                Attempt::Accepted {
+                    y: y_new,
+                    next_step,
+                    next_target,
+                } => {
+                    y = y_new;
+                    if last {
+                        break;
+                    }
+                    done += step;
+                    step = next_step;
+                    target = next_target;
+                    slope = rhs(t0 + done, &y);
+                }
+                Attempt::Rejected { next_step } => {
+                    step = next_step;
+                }
+            }
+        }
+        Advance { y, evaluations }
+    }
+
+    /// One extrapolation step of length `step` from `(t, y)` with `slope = f(t, y)`, aiming to converge at
+    /// column `target`.
+    fn macro_step<const N: usize, F: FnMut(f64, &SVector<f64, N>) -> SVector<f64, N>>(
+        &self,
+        rhs: &mut F,
+        t: f64,
+        y: &SVector<f64, N>,
+        slope: &SVector<f64, N>,
+        step: f64,
+        target: usize,
+    ) -> Attempt<N> {
+        // table[j] holds T_{k,j} of the current row k (Aitken–Neville in place, from the left).
+        let mut table = [SVector::<f64, N>::zeros(); MAX_COLUMNS];
+        // The step each column's error proposes, and the work per unit time that step would cost.
+        let mut proposed = [0.0f64; MAX_COLUMNS];
+        let mut work = [f64::INFINITY; MAX_COLUMNS];
+        let last_column = target + 1;
+        let mut k = 0;
+        loop {
+            let mut next = midpoint(rhs, t, y, slope, step, step_number(k));
+            // Extrapolate row k in h²: T_{k,j} = T_{k,j-1} + (T_{k,j-1} − T_{k-1,j-1}) / ((n_k / n_{k-j})² − 1).
+            for j in 1..=k {
+                let ratio = step_number(k) as f64 / step_number(k - j) as f64;
+                let extrapolated = next + (next - table[j - 1]) / (ratio * ratio - 1.0);
+                table[j - 1] = next;
+                next = extrapolated;
+            }
+            table[k] = next;
+            if k > 0 {
+                // Non-finite values make the error infinite: a rejection, not a result.
+                let error = self.scaled_error(y, &table[k], &table[k - 1]);
+                // The estimate is of T_{k,k-1}, order 2k: local error ∝ step^(2k+1).
+                let factor = if error > 0.0 {
+                    0.94 * (0.65 / error).powf(1.0 / (2 * k + 1) as f64)
+                } else {
+                    4.0
+                };
+                proposed[k] = step * factor.clamp(0.05, 4.0);
+                work[k] = cost(k) / proposed[k];
+                if error <= 1.0 {
+                    let (next_step, next_target) = choose_next(k, target, step, &proposed, &work);
+                    return Attempt::Accepted {
+                        y: table[k],
+                        next_step,
+                        next_target,
+                    };
+                }
+                if k == last_column || hopeless(k, target, error) {
+                    // Keep the order (a failed step says the step was too long, not the order too high), and take
+                    // the step the target column proposes: lower columns propose far too short steps.
+                    return Attempt::Rejected {
+                        next_step: proposed[k.min(target)].min(0.9 * step),
+                    };
+                }
+            }
+            k += 1;
+        }
+    }
+
+    /// max_i |a_i − b_i| / (atol + rtol·max(|y_i|, |a_i|)), with the local (tighter) tolerances; infinite when
+    /// `a` or `b` is not finite (`f64::max` would silently skip a NaN).
+    fn scaled_error<const N: usize>(
+        &self,
+        y: &SVector<f64, N>,
+        a: &SVector<f64, N>,
+        b: &SVector<f64, N>,
+    ) -> f64 {
+        let mut worst = 0.0f64;
+        for i in 0..N {
+            if !(a[i].is_finite() && b[i].is_finite()) {
+                return f64::INFINITY;
+            }
+            let scale = self.local_atol + self.local_rtol * y[i].abs().max(a[i].abs());
+            worst = worst.max((a[i] - b[i]).abs() / scale);
+        }
+        worst
+    }
+}
+
+enum Attempt<const N: usize> {
+    Accepted {
+        y: SVector<f64, N>,
+        next_step: f64,
+        next_target: usize,
+    },
+    Rejected {
+        next_step: f64,
+    },
+}
+
+/// The lowest target column: order 6. Lower orders need tiny steps at our tolerances, and a target that drifts
+/// down after a rejection would never climb back (measured: a death spiral to steps of 1e-6 s).
+const MIN_TARGET: usize = 3;
+/// The highest target column; one more column above it is computed before a step is rejected.
+const MAX_TARGET: usize = MAX_COLUMNS - 2;
+
+/// Whether column `k`'s error cannot plausibly fall below 1 by column `target + 1`: each further column divides it
+/// by about (n_{j} / n_0)² (ODEX's test). Saves the work of columns that would be thrown away.
+fn hopeless(k: usize, target: usize, error: f64) -> bool {
+    let gain = |j: usize| (step_number(j) as f64 / step_number(0) as f64).powi(2);
+    if k == target {
+        error > gain(target + 1)
+    } else {
+        false
+    }
+}
+
+/// After acceptance at column `k` of a step of length `step` aimed at `target`: the next target column and step,
+/// by least work per unit time among the neighbouring columns (ODEX's rule).
+fn choose_next(
+    k: usize,
+    target: usize,
+    step: f64,
+    proposed: &[f64; MAX_COLUMNS],
+    work: &[f64; MAX_COLUMNS],
+) -> (f64, usize) {
+    if k + 1 < target {
+        // Converged early: the step was short for this order. Keep the order; let the step grow.
+        return (4.0 * step, target);
+    }
+    let next_target = if k >= 2 && work[k - 1] < 0.8 * work[k] {
+        k - 1
+    } else if k >= target && work[k] < 0.9 * work[k - 1] {
+        k + 1
+    } else {
+        k
+    };
+    let next_target = next_target.clamp(MIN_TARGET, MAX_TARGET);
+    // A column not computed in this step proposes the step of the highest one, stretched by the work ratio.
+    let next_step = if next_target <= k {
+        proposed[next_target]
+    } else {
+        proposed[k] * cost(next_target) / cost(k)
+    };
+    (next_step.min(4.0 * step), next_target)
+}
+
+/// Gragg's modified midpoint rule over `step` in `n` (even) substeps, given `slope = f(t, y)`.
+#[inline]
+fn midpoint<const N: usize, F: FnMut(f64, &SVector<f64, N>) -> SVector<f64, N>>(
+    rhs: &mut F,
+    t: f64,
+    y: &SVector<f64, N>,
+    slope: &SVector<f64, N>,
+    step: f64,
+    n: usize,
+) -> SVector<f64, N> {
+    let h = step / n as f64;
+    let mut previous = *y;
+    let mut current = y + slope * h;
+    for m in 1..n {
+        let next = previous + rhs(t + m as f64 * h, &current) * (2.0 * h);
+        previous = current;
+        current = next;
+    }
+    current
+}
+
+#[inline]
+fn is_finite<const N: usize>(y: &SVector<f64, N>) -> bool {
+    y.iter().all(|v| v.is_finite())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector2;
+
+    #[test]
+    fn harmonic_oscillator_over_one_second() {
+        let stepper = Stepper::default();
+        for h in [1e-4, 1e-2, 1.0] {
+            let out = stepper.advance(
+                |_, y: &Vector2<f64>| Vector2::new(y[1], -y[0]),
+                0.0,
+                &Vector2::new(1.0, 0.0),
+                h,
+            );
+            let exact = Vector2::new(h.cos(), -h.sin());
+            assert!(
+                (out.y - exact).amax() < 1e-11,
+                "h = {h}: {:?}",
+                out.y - exact
+            );
+        }
+    }
+
+    #[test]
+    fn time_dependent_right_hand_side() {
+        // y' = 3 t², y(0) = 0 → y = t³, exact for the method after one extrapolation.
+        let out = Stepper::default().advance(
+            |t, _: &SVector<f64, 1>| SVector::from([3.0 * t * t]),
+            1.0,
+            &SVector::from([1.0]),
+            0.5,
+        );
+        assert!((out.y[0] - 1.5f64.powi(3)).abs() < 1e-13);
+    }
+
+    #[test]
+    fn degenerate_steps_and_non_finite_states() {
+        let y0 = Vector2::new(1.0, 2.0);
+        let s = Stepper::default();
+        assert_eq!(s.advance(|_, y: &Vector2<f64>| *y, 0.0, &y0, 0.0).y, y0);
+        assert_eq!(
+            s.advance(|_, y: &Vector2<f64>| *y, 0.0, &y0, f64::NAN)
+                .evaluations,
+            0
+        );
+        let blown = s.advance(
+            |_, _: &Vector2<f64>| Vector2::new(f64::NAN, 0.0),
+            0.0,
+            &y0,
+            0.1,
+        );
+        assert!(blown.y[0].is_nan());
+        // Finite-time blow-up y' = y², y(0) = 1 at t = 1: the result is non-finite or the call gives up, but ends.
+        let out = s.advance(
+            |_, y: &SVector<f64, 1>| SVector::from([y[0] * y[0]]),
+            0.0,
+            &SVector::from([1.0]),
+            2.0,
+        );
+        assert!(
+            !out.y[0].is_finite() || out.y[0] < 0.0 || out.y[0] > 1e10,
+            "{:?}",
+            out.y
+        );
+    }
+
+    #[test]
+    fn tolerances_are_clamped() {
+        assert_eq!(Stepper::with_tolerance(0.0).tolerance(), TIGHTEST_TOLERANCE);
+        assert_eq!(Stepper::with_tolerance(1.0).tolerance(), LOOSEST_TOLERANCE);
+        assert_eq!(Stepper::with_tolerance(f64::NAN), Stepper::default());
+        assert_eq!(
+            Stepper::with_tolerance(-1.0).tolerance(),
+            TIGHTEST_TOLERANCE
+        );
+    }
+}

@@ -1,0 +1,191 @@
+//! The plant's equations of motion (model.md, "Plant equations"): the nonlinear model, the paper's linear state
+//! space, the MATLAB code's small-angle variant, and the rider hold.
+
+use nalgebra::{Matrix4, SVector, Vector4};
+
+use super::params::Coefficients;
+
+/// The plant state `[x, v, θ, ω]`: wheel position (m), wheel velocity (m/s), rod tilt (rad), tilt rate (rad/s).
+pub type State = SVector<f64, 4>;
+
+/// Which form of the equations of motion the plant integrates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Dynamics {
+    /// The full equations, sin θ and cos θ and the θ̇² terms.
+    #[default]
+    Nonlinear,
+    /// The paper's state space `ṡ = A s + B T` about θ = 0.
+    Linear,
+    /// The MATLAB code's "linear" run: sin θ → θ, cos θ → 1, keeping the θ·ω² terms (the paper's Figure 7).
+    SmallAngle,
+}
+
+impl Dynamics {
+    /// All variants, in the order of their FMI enumeration values 1, 2, 3.
+    pub const ALL: [Dynamics; 3] = [Dynamics::Nonlinear, Dynamics::Linear, Dynamics::SmallAngle];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Dynamics::Nonlinear => "nonlinear",
+            Dynamics::Linear => "linear",
+            Dynamics::SmallAngle => "small_angle",
+        }
+    }
+
+    pub fn description(self) -> &'static str {
+        match self {
+            Dynamics::Nonlinear => "full nonlinear equations of motion",
+            Dynamics::Linear => "the paper's linear state space about theta = 0 (s' = A s + B T)",
+            Dynamics::SmallAngle => {
+                "small-angle variant of the MATLAB code: sin(theta) -> theta, cos(theta) -> 1, theta*omega^2 kept"
+            }
+        }
+    }
+
+    /// The 1-based FMI enumeration value.
+    pub fn index(self) -> i32 {
+        match self {
+            Dynamics::Nonlinear => 1,
+            Dynamics::Linear => 2,
+            Dynamics::SmallAngle => 3,
+        }
+    }
+
+    /// The variant with 1-based FMI enumeration value `i`, or `None` when there is none.
+    pub fn from_index(i: i32) -> Option<Dynamics> {
+        Dynamics::ALL.into_iter().find(|d| d.index() == i)
+    }
+}
+
+/// The accelerations `(v̇, ω̇)` for tilt `theta`, tilt rate `omega` and wheel torque `torque`.
+///
+/// The nonlinear pair `k1 ẍ + k2 C θ̈ = T + k6 S ω²`, `k3 C ẍ + k4 θ̈ = k5 S − K T` solved by Cramer's rule;
+/// the variants only change which `S`, `C` and ω² terms enter.
+#[inline]
+fn accelerations(
+    c: &Coefficients,
+    dynamics: Dynamics,
+    theta: f64,
+    omega: f64,
+    torque: f64,
+) -> (f64, f64) {
+    // (S, C, weight of the ω² terms)
+    let (s, cos, omega_sq) = match dynamics {
+        Dynamics::Nonlinear => (theta.sin(), theta.cos(), omega * omega),
+        Dynamics::Linear => (theta, 1.0, 0.0),
+        Dynamics::SmallAngle => (theta, 1.0, omega * omega),
+    };
+    let k = c.torque_ratio;
+    let det = c.k1 * c.k4 - c.k2 * c.k3 * cos * cos;
+    let v_dot = ((c.k4 + k * c.k2 * cos) * torque + c.k4 * c.k6 * s * omega_sq
+        - c.k2 * c.k5 * s * cos)
+        / det;
+    let omega_dot =
+        (c.k1 * c.k5 * s - (k * c.k1 + c.k3 * cos) * torque - c.k3 * c.k6 * cos * s * omega_sq)
+            / det;
+    (v_dot, omega_dot)
+}
+
+/// The state derivative `ṡ` of the free plant under wheel torque `torque`.
+#[inline]
+pub fn derivative(c: &Coefficients, dynamics: Dynamics, s: &State, torque: f64) -> State {
+    let (v_dot, omega_dot) = accelerations(c, dynamics, s[2], s[3], torque);
+    State::new(s[1], v_dot, s[3], omega_dot)
+}
+
+/// The state derivative while the rider holds the rod: θ stays where it is, ω = 0, and the wheel accelerates as the
+/// equations say for that fixed θ (and ω = 0). The torque the rider needs to hold the rod is not modelled.
+#[inline]
+pub fn held_derivative(c: &Coefficients, dynamics: Dynamics, s: &State, torque: f64) -> State {
+    let (v_dot, _) = accelerations(c, dynamics, s[2], 0.0, torque);
+    State::new(s[1], v_dot, 0.0, 0.0)
+}
+
+/// The linearisation about the upright equilibrium θ = 0: `(A, B)` with `ṡ = A s + B T`.
+pub fn linearization(c: &Coefficients) -> (Matrix4<f64>, Vector4<f64>) {
+    let delta = c.delta();
+    let k = c.torque_ratio;
+    #[rustfmt::skip]
+    let a = Matrix4::new(
+        0.0, 1.0, 0.0, 0.0,
+        0.0, 0.0, -c.k2 * c.k5 / delta, 0.0,
+        0.0, 0.0, 0.0, 1.0,
+        0.0, 0.0, c.k1 * c.k5 / delta, 0.0,
+    );
+    let b = Vector4::new(
+        0.0,
+        (k * c.k2 + c.k4) / delta,
+        0.0,
+        -(k * c.k1 + c.k3) / delta,
+    );
+    (a, b)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::segway::params::Params;
+
+    #[test]
+    fn enumeration_round_trips() {
+        for (i, d) in Dynamics::ALL.into_iter().enumerate() {
+            assert_eq!(d.index(), i as i32 + 1);
+            assert_eq!(Dynamics::from_index(d.index()), Some(d));
+        }
+        assert_eq!(Dynamics::from_index(0), None);
+        assert_eq!(Dynamics::from_index(4), None);
+        assert_eq!(Dynamics::default().name(), "nonlinear");
+    }
+
+    #[test]
+    fn linear_variant_is_a_s_plus_b_t() {
+        let c = Params::default().coefficients();
+        let (a, b) = linearization(&c);
+        let s = State::new(0.3, -1.2, 0.4, 2.5);
+        let want = a * s + b * 1.7;
+        let got = derivative(&c, Dynamics::Linear, &s, 1.7);
+        assert!((got - want).amax() < 1e-12);
+    }
+
+    #[test]
+    fn variants_agree_to_first_order_near_upright() {
+        let c = Params::default().coefficients();
+        let s = State::new(0.0, 0.5, 1e-6, 1e-6);
+        let n = derivative(&c, Dynamics::Nonlinear, &s, 0.3);
+        for d in [Dynamics::Linear, Dynamics::SmallAngle] {
+            assert!((derivative(&c, d, &s, 0.3) - n).amax() < 1e-10);
+        }
+    }
+
+    #[test]
+    fn nonlinear_solves_the_paper_pair() {
+        // Substitute the accelerations back into the two equations of the paper.
+        let c = Params::default().coefficients();
+        let s = State::new(1.0, 2.0, 0.9, -3.0);
+        let torque = 0.7;
+        let d = derivative(&c, Dynamics::Nonlinear, &s, torque);
+        let (sin, cos, w2) = (s[2].sin(), s[2].cos(), s[3] * s[3]);
+        let first = c.k1 * d[1] + c.k2 * cos * d[3] - (torque + c.k6 * sin * w2);
+        let second = c.k3 * cos * d[1] + c.k4 * d[3] - (c.k5 * sin - c.torque_ratio * torque);
+        assert!(
+            first.abs() < 1e-12 && second.abs() < 1e-12,
+            "{first} {second}"
+        );
+        assert_eq!((d[0], d[2]), (s[1], s[3]));
+    }
+
+    #[test]
+    fn hold_freezes_the_rod() {
+        let c = Params::default().coefficients();
+        let s = State::new(1.0, 2.0, 0.26, 0.0);
+        let held = held_derivative(&c, Dynamics::Nonlinear, &s, 0.5);
+        let free = derivative(&c, Dynamics::Nonlinear, &s, 0.5);
+        assert_eq!(held, State::new(2.0, free[1], 0.0, 0.0));
+        // A non-zero ω in the state does not leak into the held acceleration.
+        let spinning = State::new(1.0, 2.0, 0.26, 5.0);
+        assert_eq!(
+            held_derivative(&c, Dynamics::Nonlinear, &spinning, 0.5),
+            held
+        );
+    }
+}
