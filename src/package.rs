@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use zip::write::SimpleFileOptions;
 use zip::{CompressionMethod, DateTime, ZipWriter};
 
+use crate::fmi2::{Model, Value};
 use crate::fmus::ModelEntry;
 
 /// The FMI platform folder of the machine the crate is built for.
@@ -46,6 +47,37 @@ pub fn find_cdylib(beside: &Path) -> Option<PathBuf> {
         .map(|(_, p)| p)
 }
 
+/// The body of a model's documentation page: its own text, then the table of its variables, made from the same
+/// variable table as the description.
+pub fn documentation<M: Model>() -> String {
+    let mut html = String::from(M::INFO.documentation);
+    html.push_str("\n<h2>Variables</h2>\n<table>\n<tr><th>vr</th><th>name</th><th>causality</th><th>variability</th>\
+                   <th>type</th><th>unit</th><th>start</th><th>description</th></tr>\n");
+    for (vr, var) in M::VARIABLES.iter().enumerate() {
+        let (unit, start) = match &var.value {
+            Value::Real { unit, start, .. } => (unit.unwrap_or(""), start.map(|s| s.to_string())),
+            Value::Integer { start, .. } => ("", start.map(|s| s.to_string())),
+            Value::Enumeration { type_name, start, .. } => (*type_name, start.map(|s| s.to_string())),
+            Value::Boolean { start, .. } => ("", start.map(|s| s.to_string())),
+        };
+        html.push_str(&format!(
+            "<tr><td>{vr}</td><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{unit}</td><td>{}</td><td>{}</td></tr>\n",
+            var.name,
+            var.causality.name(),
+            var.variability.name(),
+            var.base_type().name(),
+            start.unwrap_or_default(),
+            escape(var.description),
+        ));
+    }
+    html.push_str("</table>\n");
+    html
+}
+
+fn escape(text: &str) -> String {
+    text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
 /// A page that wraps a model's documentation fragment.
 fn documentation_page(entry: &ModelEntry) -> String {
     format!(
@@ -54,7 +86,7 @@ fn documentation_page(entry: &ModelEntry) -> String {
          table{{border-collapse:collapse}}td,th{{border:1px solid #aaa;padding:0.2em 0.5em}}\
          code,pre{{background:#f4f4f4}}</style></head>\n<body>\n{body}\n</body>\n</html>\n",
         id = entry.identifier,
-        body = entry.documentation
+        body = (entry.documentation)()
     )
 }
 

@@ -14,7 +14,8 @@ pub struct ModelEntry {
     pub identifier: &'static str,
     pub guid: fn() -> String,
     pub description: fn() -> String,
-    pub documentation: &'static str,
+    /// The documentation page's body: the model's text and the table of its variables.
+    pub documentation: fn() -> String,
     instantiate: fn(Logger, bool, Option<String>) -> Box<dyn Component>,
 }
 
@@ -24,7 +25,7 @@ impl ModelEntry {
             identifier: M::INFO.identifier,
             guid: guid::<M>,
             description: model_description::<M>,
-            documentation: M::INFO.documentation,
+            documentation: crate::package::documentation::<M>,
             instantiate: |logger, logging_on, resources| Box::new(Instance::<M>::new(logger, logging_on, resources)),
         }
     }
