@@ -1,0 +1,249 @@
+"""Shared fixtures and helpers of the fmpy tests.
+
+The FMUs under test are the packed archives in target/fmu/, which scripts/test.sh writes before pytest runs
+(`cargo run --release`). Every test fails with a clear message when they are missing.
+
+Helpers for test files (import them with `from conftest import ...`):
+
+- `fmu_path(identifier)`: the packed .fmu of a model; `packed_fmus()`: all of them.
+- `model_description(identifier)`: its description, as fmpy reads it (cached).
+- `unzipped(identifier)`: the folder it was extracted to, once per session.
+- `Slave(identifier, ...)`: one instance through fmpy's FMU2Slave, whose log messages are collected in
+  `slave.messages`; `slave.set(name=value)`, `slave.get("x", "v")`, `slave.initialize()`, `slave.step(h)`.
+- `refused(slave, call, *words)`: assert that an FMI call fails with an exception and logs a message naming
+  the problem.
+
+Logging: fmpy formats the FMU's printf-like messages through one process-wide native proxy that forwards to one
+Python callback. The callback below is registered once and routes each message to its instance by the
+`componentEnvironment` pointer. Do not pass `logger=` to `fmpy.simulate_fmu` in these tests: fmpy would re-point
+the proxy at a callback that is freed when the call returns. Create a `Slave` instead.
+"""
+
+from __future__ import annotations
+
+import itertools
+import shutil
+import tempfile
+from ctypes import byref, c_void_p
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Callable
+
+import pytest
+from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    printLogMessage,
+)
+from fmpy.logging import addLoggerProxy
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+FMU_DIR = REPO_ROOT / "target" / "fmu"
+PACK_HINT = "run `bash scripts/test.sh`, or pack them with `cargo build --release && cargo run --release`"
+
+# fmi2Status
+OK, WARNING, DISCARD, ERROR, FATAL = range(5)
+
+
+def packed_fmus() -> list[Path]:
+    """Every packed .fmu in target/fmu/, sorted by name; fails the test if there is none."""
+    fmus = sorted(FMU_DIR.glob("*.fmu"))
+    if not fmus:
+        pytest.fail(f"no packed FMU in {FMU_DIR}: {PACK_HINT}", pytrace=False)
+    return fmus
+
+
+def fmu_path(identifier: str) -> Path:
+    """The packed .fmu of the model `identifier`; fails the test with a clear message if it is missing."""
+    path = FMU_DIR / f"{identifier}.fmu"
+    if not path.is_file():
+        present = ", ".join(p.stem for p in sorted(FMU_DIR.glob("*.fmu"))) or "none"
+        pytest.fail(f"{path} is missing (packed FMUs: {present}): {PACK_HINT}", pytrace=False)
+    return path
+
+
+@lru_cache(maxsize=None)
+def model_description(identifier: str):
+    return read_model_description(str(fmu_path(identifier)))
+
+
+_EXTRACTED = Path(tempfile.mkdtemp(prefix="segway-fmu-tests-"))
+
+
+@lru_cache(maxsize=None)
+def unzipped(identifier: str) -> str:
+    """The folder the FMU was extracted to (once per session; removed when the session ends)."""
+    return extract(str(fmu_path(identifier)), unzipdir=str(_EXTRACTED / identifier))
+
+
+@pytest.fixture(scope="session", autouse=True)
+def fmu_dir():
+    """target/fmu/ with at least one packed FMU; removes the extracted copies at the end of the session."""
+    packed_fmus()
+    yield FMU_DIR
+    shutil.rmtree(_EXTRACTED, ignore_errors=True)
+
+
+@dataclass(frozen=True)
+class LogMessage:
+    instance: str
+    status: int
+    category: str
+    message: str
+
+    def __str__(self) -> str:
+        return f"[{self.instance}|{self.category}|status {self.status}] {self.message}"
+
+
+# componentEnvironment value -> the message list of the instance that was given it.
+_ROUTES: dict[int, list[LogMessage]] = {}
+_environments = itertools.count(1)
+
+
+def _route(environment, instance_name, status, category, message):
+    messages = _ROUTES.get(environment or 0)
+    if messages is None:
+        # An instance made elsewhere (fmpy's default callbacks): print, as fmpy would.
+        printLogMessage(environment, instance_name, status, category, message)
+        return
+    decode = lambda b: b.decode("utf-8", "replace") if b is not None else ""
+    messages.append(LogMessage(decode(instance_name), status, decode(category), decode(message)))
+
+
+# Kept alive for the life of the process: the native proxy holds a pointer to it.
+_ROUTER = fmi2CallbackLoggerTYPE(_route)
+
+
+def _callbacks(environment: int) -> fmi2CallbackFunctions:
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = _ROUTER
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    callbacks.componentEnvironment = c_void_p(environment)
+    # Points the process-wide proxy at the router (again: someone may have re-pointed it) and puts the proxy,
+    # which formats the variadic arguments, in the struct.
+    addLoggerProxy(byref(callbacks))
+    return callbacks
+
+
+class InstantiationError(Exception):
+    """fmi2Instantiate returned NULL; `messages` holds what the FMU logged."""
+
+    def __init__(self, messages: list[LogMessage]):
+        super().__init__("fmi2Instantiate returned NULL: " + "; ".join(m.message for m in messages))
+        self.messages = messages
+
+
+class Slave:
+    """One co-simulation instance of a packed FMU through fmpy's FMU2Slave; every message it logs is collected.
+
+    `guid` overrides the description's GUID (to test refusals); `logging_on` is fmi2Instantiate's loggingOn.
+    Raises InstantiationError if fmi2Instantiate returns NULL. Use it as a context manager, or call close().
+    """
+
+    def __init__(self, identifier: str, *, guid: str | None = None, instance_name: str | None = None,
+                 logging_on: bool = False):
+        self.identifier = identifier
+        self.description = model_description(identifier)
+        self.variables = {v.name: v for v in self.description.modelVariables}
+        self.vr = {name: v.valueReference for name, v in self.variables.items()}
+        self.messages: list[LogMessage] = []
+        self.time = 0.0
+        environment = next(_environments)
+        _ROUTES[environment] = self.messages
+        self._callbacks = _callbacks(environment)
+        self.fmu = FMU2Slave(
+            guid=self.description.guid if guid is None else guid,
+            unzipDirectory=unzipped(identifier),
+            modelIdentifier=self.description.coSimulation.modelIdentifier,
+            instanceName=instance_name or f"{identifier}_{environment}",
+        )
+        try:
+            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
+        except Exception:
+            self.fmu.freeLibrary()
+            raise InstantiationError(self.messages) from None
+        self._open = True
+
+    def __enter__(self) -> "Slave":
+        return self
+
+    def __exit__(self, *_):
+        self.close()
+
+    def close(self):
+        """Terminate (if the state allows it) and free the instance and its library handle."""
+        if self._open:
+            self._open = False
+            try:
+                self.fmu.terminate()
+            except FMICallException:
+                pass
+            self.fmu.freeInstance()
+
+    def set(self, **values):
+        """Set variables by name, each with the setter of its type (Real, Integer/Enumeration, Boolean)."""
+        for name, value in values.items():
+            vr = [self.vr[name]]
+            kind = self.variables[name].type
+            if kind == "Real":
+                self.fmu.setReal(vr, [float(value)])
+            elif kind in ("Integer", "Enumeration"):
+                self.fmu.setInteger(vr, [int(value)])
+            elif kind == "Boolean":
+                self.fmu.setBoolean(vr, [bool(value)])
+            else:
+                raise TypeError(f"{name}: variables of type {kind} are not supported by this helper")
+
+    def get(self, *names):
+        """The values of the named variables (one value for one name, else a list)."""
+        values = []
+        for name in names:
+            vr = [self.vr[name]]
+            kind = self.variables[name].type
+            if kind == "Real":
+                values += self.fmu.getReal(vr)
+            elif kind in ("Integer", "Enumeration"):
+                values += self.fmu.getInteger(vr)
+            else:
+                values += [bool(b) for b in self.fmu.getBoolean(vr)]
+        return values[0] if len(values) == 1 else values
+
+    def initialize(self, start_time: float = 0.0, stop_time: float | None = None, tolerance: float | None = None,
+                   **start_values):
+        """setupExperiment, the given start values, enter and exit initialization mode."""
+        self.fmu.setupExperiment(tolerance=tolerance, startTime=start_time, stopTime=stop_time)
+        self.set(**start_values)
+        self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+        self.time = start_time
+
+    def step(self, h: float):
+        """One fmi2DoStep from the current communication point; the point advances by float addition, as
+        masters do."""
+        self.fmu.doStep(currentCommunicationPoint=self.time, communicationStepSize=h)
+        self.time += h
+
+    def log_text(self) -> str:
+        return "\n".join(str(m) for m in self.messages)
+
+
+def refused(slave: Slave, call: Callable[[], object], *words: str) -> FMICallException:
+    """Assert that `call()` fails through fmpy with an exception and that a message logged during the call
+    contains every one of `words` (case-insensitive). Returns the exception."""
+    before = len(slave.messages)
+    with pytest.raises(FMICallException) as failure:
+        call()
+    new = slave.messages[before:]
+    assert new, f"{failure.value}: the FMU logged nothing"
+    wanted = [w.lower() for w in words]
+    assert any(all(w in m.message.lower() for w in wanted) for m in new), (
+        f"{failure.value}: no message names {words}; the FMU logged:\n" + "\n".join(map(str, new))
+    )
+    return failure.value
