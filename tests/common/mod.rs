@@ -1,0 +1,496 @@
+//! Helpers for the integration tests that drive the FMI 2.0 C ABI in process, through the crate's exports
+//! (`segway_fmu::fmi2::exports::fmi2DoStep` and the rest), exactly as a master calls them after `dlopen`.
+//!
+//! - [`Log`]: the master's logger callback, collecting every message of one instance (its address is the
+//!   instance's `componentEnvironment`, so each instance has its own log and tests running in parallel do not
+//!   see each other's messages).
+//! - [`Slave`]: one instance of a model chosen by identifier, instantiated with the model's GUID, with get/set by
+//!   variable name (names are looked up in the model's generated description, read back with the `fmi` crate's
+//!   parser), stepping, status queries, and [`Slave::in_state`] to bring it into any state of the standard's
+//!   state machine.
+//! - [`every_function`]: each exported function that takes an instance, with harmless arguments: the rows of a
+//!   call-sequence matrix.
+//! - [`open_loop_reference`]: the plant's equations written out again from model.md and integrated with
+//!   classical Runge-Kutta at a tiny step, independent of the crate's dynamics and stepper.
+#![allow(dead_code)] // each test binary uses its own part of these helpers
+#![allow(clippy::missing_safety_doc)]
+
+use std::ffi::{c_char, CStr, CString};
+use std::ptr::{null, null_mut};
+use std::str::FromStr;
+use std::sync::Mutex;
+
+use fmi::fmi2::schema::{Fmi2ModelDescription, ScalarVariableElement};
+use segway_fmu::fmi2::exports::*;
+use segway_fmu::fmi2::state::State;
+use segway_fmu::fmi2::Status;
+
+pub const OK: fmi2Status = Status::Ok as fmi2Status;
+pub const WARNING: fmi2Status = Status::Warning as fmi2Status;
+pub const DISCARD: fmi2Status = Status::Discard as fmi2Status;
+pub const ERROR: fmi2Status = Status::Error as fmi2Status;
+pub const FATAL: fmi2Status = Status::Fatal as fmi2Status;
+
+/// `fmi2StatusKind` values, from the standard's header.
+pub const DO_STEP_STATUS: fmi2StatusKind = 0;
+pub const PENDING_STATUS: fmi2StatusKind = 1;
+pub const LAST_SUCCESSFUL_TIME: fmi2StatusKind = 2;
+pub const TERMINATED: fmi2StatusKind = 3;
+
+/// The name of a status code, for assertion messages.
+pub fn status_name(status: fmi2Status) -> &'static str {
+    match status {
+        OK => "fmi2OK",
+        WARNING => "fmi2Warning",
+        DISCARD => "fmi2Discard",
+        ERROR => "fmi2Error",
+        FATAL => "fmi2Fatal",
+        5 => "fmi2Pending",
+        _ => "not an fmi2Status",
+    }
+}
+
+/// One call of the logger callback, as the master received it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Message {
+    pub instance: String,
+    pub status: fmi2Status,
+    pub category: String,
+    /// The printf format the FMU passed; the message itself arrives as its one argument.
+    pub format: String,
+    pub text: String,
+}
+
+/// The messages the logger received for one instance.
+#[derive(Default, Debug)]
+pub struct Log {
+    messages: Mutex<Vec<Message>>,
+}
+
+// The logger is C-variadic (`..., fmi2String message, ...)`) and stable Rust cannot define a variadic function.
+// Every FMU of this crate calls it as `logger(env, name, status, category, "%s", text)`, so the callback below
+// takes exactly those six arguments and is cast to the variadic pointer type. That is sound where a variadic
+// call passes its pointer arguments where a non-variadic callee looks for them: x86-64 System V (six integer
+// registers; `%al` only counts vector registers and is ignored by a non-variadic callee), Windows x64, and
+// AAPCS64 on Linux. It is not on Apple's arm64, which passes variadic arguments on the stack.
+#[cfg(all(target_vendor = "apple", target_arch = "aarch64"))]
+compile_error!("the test logger relies on variadic and fixed pointer arguments being passed alike");
+
+/// The one message argument as text: NULL and bytes that are not UTF-8 are shown, never a panic (a panic
+/// here would abort: it cannot unwind through the FMU's C frame).
+unsafe fn lossy(p: *const c_char) -> String {
+    if p.is_null() {
+        "<NULL>".to_string()
+    } else {
+        CStr::from_ptr(p).to_string_lossy().into_owned()
+    }
+}
+
+unsafe extern "C" fn record(
+    environment: fmi2ComponentEnvironment,
+    instance_name: fmi2String,
+    status: fmi2Status,
+    category: fmi2String,
+    format: fmi2String,
+    message: fmi2String,
+) {
+    let Some(log) = (environment as *const Log).as_ref() else { return };
+    let message = Message {
+        instance: lossy(instance_name),
+        status,
+        category: lossy(category),
+        format: lossy(format),
+        text: lossy(message),
+    };
+    if let Ok(mut messages) = log.messages.lock() {
+        messages.push(message);
+    }
+}
+
+type FixedLogger = unsafe extern "C" fn(
+    fmi2ComponentEnvironment,
+    fmi2String,
+    fmi2Status,
+    fmi2String,
+    fmi2String,
+    fmi2String,
+);
+
+/// [`record`] as the variadic `fmi2CallbackLogger` (see the comment above `record` for why this is sound).
+pub fn logger() -> fmi2CallbackLogger {
+    let fixed: FixedLogger = record;
+    // SAFETY: both are plain function pointers of the C ABI; the calling conventions agree for the arguments
+    // the FMUs pass (see above).
+    unsafe { std::mem::transmute::<FixedLogger, fmi2CallbackLogger>(fixed) }
+}
+
+impl Log {
+    pub fn new() -> Box<Log> {
+        Box::default()
+    }
+
+    /// Callbacks whose logger records into this log. The memory callbacks are NULL: these FMUs declare
+    /// `canNotUseMemoryManagementFunctions`.
+    pub fn callbacks(&self) -> fmi2CallbackFunctions {
+        fmi2CallbackFunctions {
+            logger: Some(logger()),
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: self as *const Log as fmi2ComponentEnvironment,
+        }
+    }
+
+    pub fn messages(&self) -> Vec<Message> {
+        self.messages.lock().unwrap().clone()
+    }
+
+    /// The messages so far, and forget them.
+    pub fn take(&self) -> Vec<Message> {
+        std::mem::take(&mut *self.messages.lock().unwrap())
+    }
+
+    /// Assert that a message with `status` whose text contains every one of `needles` arrived, and forget
+    /// the messages. Returns that message.
+    pub fn expect(&self, status: fmi2Status, needles: &[&str]) -> Message {
+        let messages = self.take();
+        messages
+            .iter()
+            .find(|m| m.status == status && needles.iter().all(|n| m.text.contains(n)))
+            .cloned()
+            .unwrap_or_else(|| {
+                panic!("no {} message containing {needles:?}; the log has {messages:#?}", status_name(status))
+            })
+    }
+}
+
+/// The GUID of the model `identifier`, as a C string.
+pub fn guid(identifier: &str) -> CString {
+    let entry = segway_fmu::fmus::entry(identifier).unwrap_or_else(|| panic!("no model {identifier}"));
+    CString::new((entry.guid)()).unwrap()
+}
+
+/// The generated description of `identifier`, parsed by the `fmi` crate.
+pub fn description(identifier: &str) -> Fmi2ModelDescription {
+    let entry = segway_fmu::fmus::entry(identifier).unwrap_or_else(|| panic!("no model {identifier}"));
+    Fmi2ModelDescription::from_str(&(entry.description)()).expect("the generated description parses")
+}
+
+/// `fmi2Instantiate` with raw arguments (any of them may be NULL), the callbacks built from `log`, Co-Simulation
+/// and `visible = false`.
+pub unsafe fn instantiate_raw(
+    log: &Log,
+    name: *const c_char,
+    fmu_type: fmi2Type,
+    guid: *const c_char,
+    resources: *const c_char,
+    logging_on: bool,
+) -> fmi2Component {
+    let callbacks = log.callbacks();
+    fmi2Instantiate(name, fmu_type, guid, resources, &callbacks, 0, logging_on as fmi2Boolean)
+}
+
+/// A resource location the tests pass where the location does not matter.
+pub const RESOURCES: &CStr = c"file:///nonexistent/resources";
+
+/// One instance of a model, freed when dropped.
+pub struct Slave {
+    pub c: fmi2Component,
+    pub log: Box<Log>,
+    pub identifier: &'static str,
+    description: Fmi2ModelDescription,
+}
+
+impl Slave {
+    /// An instance of `identifier` named after it, with logging off (errors are still reported).
+    pub fn new(identifier: &'static str) -> Slave {
+        Slave::with_logging(identifier, false)
+    }
+
+    pub fn with_logging(identifier: &'static str, logging_on: bool) -> Slave {
+        let log = Log::new();
+        let name = CString::new(identifier).unwrap();
+        // SAFETY: valid strings and callbacks; `log` is boxed, so its address outlives the instance.
+        let c = unsafe {
+            instantiate_raw(&log, name.as_ptr(), fmi2CoSimulation, guid(identifier).as_ptr(), RESOURCES.as_ptr(), logging_on)
+        };
+        assert!(!c.is_null(), "fmi2Instantiate({identifier}) returned NULL: {:#?}", log.messages());
+        Slave::adopt(identifier, c, log)
+    }
+
+    /// Take ownership of an instance made with [`instantiate_raw`] and `log`.
+    pub fn adopt(identifier: &'static str, c: fmi2Component, log: Box<Log>) -> Slave {
+        Slave { c, log, identifier, description: description(identifier) }
+    }
+
+    /// An instance initialized with the default experiment (start 0, no stop time, no tolerance).
+    pub fn initialized(identifier: &'static str) -> Slave {
+        let slave = Slave::new(identifier);
+        slave.initialize(None);
+        slave
+    }
+
+    /// `fmi2SetupExperiment(start 0, stop)`, `fmi2EnterInitializationMode`, `fmi2ExitInitializationMode`, all OK.
+    pub fn initialize(&self, stop: Option<f64>) {
+        self.ok(self.setup_experiment(None, 0.0, stop), "fmi2SetupExperiment");
+        self.enter_initialization();
+        self.exit_initialization();
+    }
+
+    pub fn setup_experiment(&self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> fmi2Status {
+        let (tol_defined, tol) = (tolerance.is_some() as fmi2Boolean, tolerance.unwrap_or(0.0));
+        let (stop_defined, stop) = (stop.is_some() as fmi2Boolean, stop.unwrap_or(0.0));
+        unsafe { fmi2SetupExperiment(self.c, tol_defined, tol, start, stop_defined, stop) }
+    }
+
+    pub fn enter_initialization(&self) {
+        self.ok(unsafe { fmi2EnterInitializationMode(self.c) }, "fmi2EnterInitializationMode");
+    }
+
+    pub fn exit_initialization(&self) {
+        self.ok(unsafe { fmi2ExitInitializationMode(self.c) }, "fmi2ExitInitializationMode");
+    }
+
+    /// An instance brought into `state` by the shortest legal path (for `Error`: an illegal call).
+    /// `Fatal` is refused: only a panic inside the FMU leads there.
+    pub fn in_state(identifier: &'static str, state: State) -> Slave {
+        let slave = Slave::new(identifier);
+        match state {
+            State::Instantiated => {}
+            State::InitializationMode => {
+                slave.ok(slave.setup_experiment(None, 0.0, None), "fmi2SetupExperiment");
+                slave.enter_initialization();
+            }
+            State::StepComplete => slave.initialize(None),
+            State::StepFailed => {
+                // ω² overflows to infinity in the first right-hand side: the step is discarded.
+                slave.ok(slave.set_real("omega", 1e200), "fmi2SetReal(omega)");
+                slave.initialize(None);
+                assert_eq!(slave.step(0.0, 0.01), DISCARD, "{:#?}", slave.log.messages());
+            }
+            State::Terminated => {
+                slave.initialize(None);
+                slave.ok(unsafe { fmi2Terminate(slave.c) }, "fmi2Terminate");
+            }
+            State::Error => {
+                slave.initialize(None);
+                assert_eq!(slave.step(0.0, -1.0), ERROR);
+            }
+            State::Fatal => panic!("no legal call sequence leads to the Fatal state"),
+        }
+        slave.log.take();
+        slave
+    }
+
+    /// Panic unless `status` is fmi2OK, showing the log.
+    pub fn ok(&self, status: fmi2Status, what: &str) {
+        assert_eq!(status, OK, "{what} returned {}: {:#?}", status_name(status), self.log.messages());
+    }
+
+    /// Assert the call returned `want` and that a message with that status containing every needle arrived.
+    pub fn refused(&self, got: fmi2Status, want: fmi2Status, needles: &[&str]) -> Message {
+        assert_eq!(
+            got,
+            want,
+            "expected {} but got {}; log: {:#?}",
+            status_name(want),
+            status_name(got),
+            self.log.messages()
+        );
+        self.log.expect(want, needles)
+    }
+
+    /// The value reference of the variable `name`, from the description.
+    pub fn vr(&self, name: &str) -> fmi2ValueReference {
+        self.variable(name).value_reference
+    }
+
+    pub fn variable(&self, name: &str) -> &fmi::fmi2::schema::ScalarVariable {
+        self.description
+            .model_variable_by_name(name)
+            .unwrap_or_else(|_| panic!("{} has no variable {name}", self.identifier))
+    }
+
+    /// Whether `name` is a Real (as opposed to Integer, Enumeration, Boolean, String).
+    pub fn is_real(&self, name: &str) -> bool {
+        matches!(self.variable(name).elem, ScalarVariableElement::Real { .. })
+    }
+
+    pub fn get_reals(&self, names: &[&str]) -> (fmi2Status, Vec<f64>) {
+        let vr: Vec<_> = names.iter().map(|n| self.vr(n)).collect();
+        let mut values = vec![f64::NAN; vr.len()];
+        let status = unsafe { fmi2GetReal(self.c, vr.as_ptr(), vr.len(), values.as_mut_ptr()) };
+        (status, values)
+    }
+
+    pub fn get_real(&self, name: &str) -> f64 {
+        let (status, values) = self.get_reals(&[name]);
+        self.ok(status, &format!("fmi2GetReal({name})"));
+        values[0]
+    }
+
+    pub fn set_reals(&self, values: &[(&str, f64)]) -> fmi2Status {
+        let vr: Vec<_> = values.iter().map(|(n, _)| self.vr(n)).collect();
+        let v: Vec<_> = values.iter().map(|&(_, x)| x).collect();
+        unsafe { fmi2SetReal(self.c, vr.as_ptr(), vr.len(), v.as_ptr()) }
+    }
+
+    pub fn set_real(&self, name: &str, value: f64) -> fmi2Status {
+        self.set_reals(&[(name, value)])
+    }
+
+    pub fn get_integer(&self, name: &str) -> i32 {
+        let vr = self.vr(name);
+        let mut value = 0;
+        self.ok(unsafe { fmi2GetInteger(self.c, &vr, 1, &mut value) }, &format!("fmi2GetInteger({name})"));
+        value
+    }
+
+    pub fn set_integer(&self, name: &str, value: i32) -> fmi2Status {
+        let vr = self.vr(name);
+        unsafe { fmi2SetInteger(self.c, &vr, 1, &value) }
+    }
+
+    pub fn get_boolean(&self, name: &str) -> bool {
+        let vr = self.vr(name);
+        let mut value = 0;
+        self.ok(unsafe { fmi2GetBoolean(self.c, &vr, 1, &mut value) }, &format!("fmi2GetBoolean({name})"));
+        value != 0
+    }
+
+    pub fn set_boolean(&self, name: &str, value: bool) -> fmi2Status {
+        let vr = self.vr(name);
+        let value = value as fmi2Boolean;
+        unsafe { fmi2SetBoolean(self.c, &vr, 1, &value) }
+    }
+
+    /// `fmi2DoStep(t, h)` with `noSetFMUStatePriorToCurrentPoint = true`.
+    pub fn step(&self, t: f64, h: f64) -> fmi2Status {
+        unsafe { fmi2DoStep(self.c, t, h, 1) }
+    }
+
+    /// Step from `t` to `t_end` by `h` with the clock a master keeps: accumulated by float addition. Returns the
+    /// master's final time.
+    pub fn step_to(&self, mut t: f64, t_end: f64, h: f64) -> f64 {
+        while t < t_end - h / 2.0 {
+            self.ok(self.step(t, h), &format!("fmi2DoStep(t = {t}, h = {h})"));
+            t += h;
+        }
+        t
+    }
+
+    pub fn last_successful_time(&self) -> f64 {
+        let mut time = f64::NAN;
+        self.ok(unsafe { fmi2GetRealStatus(self.c, LAST_SUCCESSFUL_TIME, &mut time) }, "fmi2GetRealStatus");
+        time
+    }
+
+    /// The Real outputs and inputs of the model, in description order, bit for bit (for comparing runs).
+    pub fn real_values(&self) -> Vec<u64> {
+        let names: Vec<&str> =
+            self.description.model_variables.variables.iter().filter(|v| self.is_real(&v.name)).map(|v| v.name.as_str()).collect();
+        let (status, values) = self.get_reals(&names);
+        self.ok(status, "fmi2GetReal(all Reals)");
+        values.iter().map(|v| v.to_bits()).collect()
+    }
+}
+
+impl Drop for Slave {
+    fn drop(&mut self) {
+        // SAFETY: `c` came from fmi2Instantiate and is freed once.
+        unsafe { fmi2FreeInstance(self.c) }
+    }
+}
+
+/// An exported function that takes an instance, called with harmless arguments.
+pub struct Call {
+    pub name: &'static str,
+    pub call: Box<dyn Fn(fmi2Component) -> fmi2Status>,
+}
+
+/// Every exported function that takes an instance and returns a status (all but fmi2FreeInstance), each called
+/// with arguments that are valid for a model with a Real input `real`, an Integer (or Enumeration) parameter
+/// `integer` and a Boolean input `boolean`. Where an argument cannot be valid without more context (an FMU state
+/// to restore, serialized bytes, a pending asynchronous step) it is the simplest one the standard allows.
+pub fn every_function(real: fmi2ValueReference, integer: fmi2ValueReference, boolean: fmi2ValueReference) -> Vec<Call> {
+    fn call(name: &'static str, f: impl Fn(fmi2Component) -> fmi2Status + 'static) -> Call {
+        Call { name, call: Box::new(f) }
+    }
+    // SAFETY (for every closure below): the arguments are valid for the duration of the call; the component is
+    // NULL or a live instance, which is what is being tested.
+    unsafe {
+        vec![
+            call("fmi2SetDebugLogging", |c| fmi2SetDebugLogging(c, 1, 0, null())),
+            call("fmi2SetupExperiment", |c| fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0)),
+            call("fmi2EnterInitializationMode", |c| fmi2EnterInitializationMode(c)),
+            call("fmi2ExitInitializationMode", |c| fmi2ExitInitializationMode(c)),
+            call("fmi2Terminate", |c| fmi2Terminate(c)),
+            call("fmi2Reset", |c| fmi2Reset(c)),
+            call("fmi2GetReal", move |c| fmi2GetReal(c, &real, 1, &mut 0.0)),
+            call("fmi2GetInteger", move |c| fmi2GetInteger(c, &integer, 1, &mut 0)),
+            call("fmi2GetBoolean", move |c| fmi2GetBoolean(c, &boolean, 1, &mut 0)),
+            call("fmi2GetString", |c| fmi2GetString(c, null(), 0, null_mut())),
+            call("fmi2SetReal", move |c| fmi2SetReal(c, &real, 1, &0.0)),
+            call("fmi2SetInteger", move |c| fmi2SetInteger(c, &integer, 1, &1)),
+            call("fmi2SetBoolean", move |c| fmi2SetBoolean(c, &boolean, 1, &0)),
+            call("fmi2SetString", |c| fmi2SetString(c, null(), 0, null())),
+            call("fmi2GetFMUstate", |c| {
+                let mut state: fmi2FMUstate = null_mut();
+                let status = fmi2GetFMUstate(c, &mut state);
+                if !state.is_null() {
+                    fmi2FreeFMUstate(c, &mut state);
+                }
+                status
+            }),
+            call("fmi2SetFMUstate", |c| fmi2SetFMUstate(c, null_mut())),
+            call("fmi2FreeFMUstate", |c| fmi2FreeFMUstate(c, &mut null_mut())),
+            call("fmi2SerializedFMUstateSize", |c| fmi2SerializedFMUstateSize(c, null_mut(), &mut 0)),
+            call("fmi2SerializeFMUstate", |c| fmi2SerializeFMUstate(c, null_mut(), null_mut(), 0)),
+            call("fmi2DeSerializeFMUstate", |c| fmi2DeSerializeFMUstate(c, null(), 0, &mut null_mut())),
+            call("fmi2GetDirectionalDerivative", |c| {
+                fmi2GetDirectionalDerivative(c, null(), 0, null(), 0, null(), null_mut())
+            }),
+            call("fmi2SetRealInputDerivatives", move |c| fmi2SetRealInputDerivatives(c, &real, 1, &1, &0.0)),
+            call("fmi2GetRealOutputDerivatives", |c| fmi2GetRealOutputDerivatives(c, null(), 0, null(), null_mut())),
+            call("fmi2DoStep", |c| fmi2DoStep(c, 0.0, 1e-3, 1)),
+            call("fmi2CancelStep", |c| fmi2CancelStep(c)),
+            call("fmi2GetStatus", |c| fmi2GetStatus(c, DO_STEP_STATUS, &mut 0)),
+            call("fmi2GetRealStatus", |c| fmi2GetRealStatus(c, LAST_SUCCESSFUL_TIME, &mut 0.0)),
+            call("fmi2GetIntegerStatus", |c| fmi2GetIntegerStatus(c, DO_STEP_STATUS, &mut 0)),
+            call("fmi2GetBooleanStatus", |c| fmi2GetBooleanStatus(c, TERMINATED, &mut 0)),
+            call("fmi2GetStringStatus", |c| fmi2GetStringStatus(c, PENDING_STATUS, &mut null())),
+        ]
+    }
+}
+
+/// The plant's open-loop state `[x, v, θ, ω]` at `t_end` from `[0, 0, θ0, 0]` under the constant torque `torque`,
+/// with the paper's parameters: model.md's equations written out here again (not the crate's), integrated by
+/// classical fourth-order Runge-Kutta with `steps` equal steps.
+pub fn open_loop_reference(theta0: f64, torque: f64, t_end: f64, steps: usize) -> [f64; 4] {
+    let (big_m, m, r, i_w, i_r, l, g, k) = (3.5, 2.0, 0.05, 0.004375, 0.02667, 2.0, 9.81, 6.0);
+    let k1 = (big_m + m) * r + i_w / r;
+    let (k2, k3, k4, k5, k6) = (m * l * r, m * l, i_r + m * l * l, m * g * l, big_m * l * r);
+    let f = |s: [f64; 4]| -> [f64; 4] {
+        let (sin, cos, w2) = (s[2].sin(), s[2].cos(), s[3] * s[3]);
+        let d = k1 * k4 - k2 * k3 * cos * cos;
+        let v_dot = ((k4 + k * k2 * cos) * torque + k4 * k6 * sin * w2 - k2 * k5 * sin * cos) / d;
+        let w_dot = (k1 * k5 * sin - (k * k1 + k3 * cos) * torque - k3 * k6 * cos * sin * w2) / d;
+        [s[1], v_dot, s[3], w_dot]
+    };
+    let axpy = |a: [f64; 4], h: f64, b: [f64; 4]| -> [f64; 4] { std::array::from_fn(|i| a[i] + h * b[i]) };
+    let h = t_end / steps as f64;
+    let mut s = [0.0, 0.0, theta0, 0.0];
+    for _ in 0..steps {
+        let a = f(s);
+        let b = f(axpy(s, h / 2.0, a));
+        let c = f(axpy(s, h / 2.0, b));
+        let d = f(axpy(s, h, c));
+        s = std::array::from_fn(|i| s[i] + h / 6.0 * (a[i] + 2.0 * b[i] + 2.0 * c[i] + d[i]));
+    }
+    s
+}
+
+/// Whether `got` agrees with `want` to `rtol` relative plus `atol` absolute in every component.
+pub fn close(got: &[f64], want: &[f64], rtol: f64, atol: f64) -> bool {
+    got.len() == want.len() && got.iter().zip(want).all(|(g, w)| (g - w).abs() <= atol + rtol * w.abs())
+}
