@@ -90,24 +90,29 @@ fn documentation_page(entry: &ModelEntry) -> String {
     )
 }
 
-/// The archive of `entry` as bytes: description, binary and documentation.
-pub fn fmu_bytes(entry: &ModelEntry, binary: &[u8]) -> io::Result<Vec<u8>> {
+/// A zip archive of `files` (name, bytes, unix permissions), in the given order, with fixed timestamps: the same
+/// files always give the same bytes. Serves the `.fmu` archives and the `.ssp` system file alike.
+pub fn archive_bytes<N: AsRef<str>>(files: &[(N, &[u8], u32)]) -> io::Result<Vec<u8>> {
     let mut zip = ZipWriter::new(io::Cursor::new(Vec::new()));
     let options = SimpleFileOptions::default()
         .compression_method(CompressionMethod::Deflated)
         .last_modified_time(DateTime::default());
-    let description = (entry.description)();
-    let page = documentation_page(entry);
-    let files: [(String, &[u8], u32); 3] = [
-        ("modelDescription.xml".into(), description.as_bytes(), 0o644),
-        (format!("binaries/{PLATFORM}/{}", binary_name(entry.identifier)), binary, 0o755),
-        ("documentation/index.html".into(), page.as_bytes(), 0o644),
-    ];
     for (name, bytes, mode) in files {
-        zip.start_file(name, options.unix_permissions(mode))?;
+        zip.start_file(name.as_ref(), options.unix_permissions(*mode))?;
         zip.write_all(bytes)?;
     }
     Ok(zip.finish()?.into_inner())
+}
+
+/// The archive of `entry` as bytes: description, binary and documentation.
+pub fn fmu_bytes(entry: &ModelEntry, binary: &[u8]) -> io::Result<Vec<u8>> {
+    let description = (entry.description)();
+    let page = documentation_page(entry);
+    archive_bytes(&[
+        ("modelDescription.xml".into(), description.as_bytes(), 0o644),
+        (format!("binaries/{PLATFORM}/{}", binary_name(entry.identifier)), binary, 0o755),
+        ("documentation/index.html".into(), page.as_bytes(), 0o644),
+    ])
 }
 
 /// Write `<out>/<identifier>.fmu` for each model; returns the paths written.
