@@ -54,6 +54,11 @@ pub trait Component: Send {
     fn begin(&mut self, f: Function) -> FmiResult {
         if f.is_allowed_in(self.state()) {
             Ok(())
+        } else if f.is_never_allowed() {
+            Err(Fault::error(
+                "only allowed while an asynchronous step is in progress, and these FMUs never run one \
+                 (canRunAsynchronuously = false)",
+            ))
         } else {
             Err(Fault::error(format!("not allowed in state {}", self.state().name())))
         }
@@ -464,48 +469,50 @@ impl<M: Model> Component for Instance<M> {
     }
 
     fn get_status(&mut self, kind: i32) -> FmiResult<Status> {
-        match kind {
-            DO_STEP_STATUS | PENDING_STATUS => Err(Fault::discard(
-                "no asynchronous step is pending: fmi2DoStep never returns fmi2Pending",
-            )),
-            _ => Err(unknown_status_kind(kind, "fmi2Status")),
-        }
+        Err(unavailable_status(kind, "fmi2Status"))
     }
 
     fn get_real_status(&mut self, kind: i32) -> FmiResult<f64> {
         match kind {
             LAST_SUCCESSFUL_TIME => Ok(self.now.last_successful_time),
-            _ => Err(unknown_status_kind(kind, "Real")),
+            _ => Err(unavailable_status(kind, "fmi2Real")),
         }
     }
 
     fn get_integer_status(&mut self, kind: i32) -> FmiResult<i32> {
-        Err(unknown_status_kind(kind, "Integer"))
+        Err(unavailable_status(kind, "fmi2Integer"))
     }
 
     fn get_boolean_status(&mut self, kind: i32) -> FmiResult<bool> {
         match kind {
             // These FMUs never ask the master to end the simulation.
             TERMINATED => Ok(false),
-            _ => Err(unknown_status_kind(kind, "Boolean")),
+            _ => Err(unavailable_status(kind, "fmi2Boolean")),
         }
     }
 
     fn get_string_status(&mut self, kind: i32) -> FmiResult {
-        match kind {
-            PENDING_STATUS => Err(Fault::discard("no asynchronous step is pending, so there is no pending status")),
-            _ => Err(unknown_status_kind(kind, "String")),
-        }
+        Err(unavailable_status(kind, "fmi2String"))
     }
 }
 
-fn unknown_status_kind(kind: i32, ty: &str) -> Fault {
-    let name = match kind {
+/// The answer to a status query the instance cannot give. The standard: "If a status is required which cannot be
+/// retrieved by the slave it returns fmi2Discard"; a kind that is not an `fmi2StatusKind` at all is an error.
+fn unavailable_status(kind: i32, ty: &str) -> Fault {
+    let why = match kind {
+        DO_STEP_STATUS | PENDING_STATUS => "no asynchronous step is pending (fmi2DoStep never returns fmi2Pending)",
+        LAST_SUCCESSFUL_TIME => "fmi2LastSuccessfulTime is an fmi2Real (ask fmi2GetRealStatus)",
+        TERMINATED => "fmi2Terminated is an fmi2Boolean (ask fmi2GetBooleanStatus)",
+        _ => return Fault::error(format!("{kind} is not an fmi2StatusKind (0 to 3)")),
+    };
+    Fault::discard(format!("no {ty} status of kind {}: {why}", status_kind_name(kind)))
+}
+
+fn status_kind_name(kind: i32) -> &'static str {
+    match kind {
         DO_STEP_STATUS => "fmi2DoStepStatus",
         PENDING_STATUS => "fmi2PendingStatus",
         LAST_SUCCESSFUL_TIME => "fmi2LastSuccessfulTime",
-        TERMINATED => "fmi2Terminated",
-        _ => return Fault::error(format!("{kind} is not an fmi2StatusKind")),
-    };
-    Fault::error(format!("the status {name} is not of type {ty}"))
+        _ => "fmi2Terminated",
+    }
 }

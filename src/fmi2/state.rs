@@ -40,6 +40,11 @@ const ERROR: u32 = State::Error as u32;
 const FATAL: u32 = State::Fatal as u32;
 const ANY_BUT_FATAL: u32 = INSTANTIATED | INIT | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
 const READABLE: u32 = INIT | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
+/// The standard allows the status queries in stepComplete, stepInProgress, stepFailed and terminated (not in
+/// error): after a failed step the master asks where it failed.
+const STATUS: u32 = STEP_COMPLETE | STEP_FAILED | TERMINATED;
+/// fmi2CancelStep is only allowed in stepInProgress, which these FMUs never enter: never allowed.
+const NEVER: u32 = 0;
 
 macro_rules! functions {
     ($($variant:ident = $name:literal, $mask:expr;)*) => {
@@ -87,17 +92,22 @@ functions! {
     SetRealInputDerivatives = "fmi2SetRealInputDerivatives", INSTANTIATED | INIT | STEP_COMPLETE;
     GetRealOutputDerivatives = "fmi2GetRealOutputDerivatives", STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
     DoStep = "fmi2DoStep", STEP_COMPLETE;
-    CancelStep = "fmi2CancelStep", STEP_COMPLETE;
-    GetStatus = "fmi2GetStatus", STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
-    GetRealStatus = "fmi2GetRealStatus", STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
-    GetIntegerStatus = "fmi2GetIntegerStatus", STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
-    GetBooleanStatus = "fmi2GetBooleanStatus", STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
-    GetStringStatus = "fmi2GetStringStatus", STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
+    CancelStep = "fmi2CancelStep", NEVER;
+    GetStatus = "fmi2GetStatus", STATUS;
+    GetRealStatus = "fmi2GetRealStatus", STATUS;
+    GetIntegerStatus = "fmi2GetIntegerStatus", STATUS;
+    GetBooleanStatus = "fmi2GetBooleanStatus", STATUS;
+    GetStringStatus = "fmi2GetStringStatus", STATUS;
 }
 
 impl Function {
     pub fn is_allowed_in(self, state: State) -> bool {
         self.allowed() & state as u32 != 0
+    }
+
+    /// Whether the function is allowed in no state these FMUs can be in (fmi2CancelStep).
+    pub fn is_never_allowed(self) -> bool {
+        self.allowed() == NEVER
     }
 }
 
@@ -110,6 +120,25 @@ mod tests {
         assert!(Function::FreeInstance.is_allowed_in(State::Fatal));
         for f in [Function::Reset, Function::GetReal, Function::DoStep, Function::SetFmuState] {
             assert!(!f.is_allowed_in(State::Fatal), "{}", f.name());
+        }
+    }
+
+    #[test]
+    fn cancel_step_is_never_allowed_and_status_queries_not_after_an_error() {
+        let all = [
+            State::Instantiated,
+            State::InitializationMode,
+            State::StepComplete,
+            State::StepFailed,
+            State::Terminated,
+            State::Error,
+            State::Fatal,
+        ];
+        assert!(all.iter().all(|&s| !Function::CancelStep.is_allowed_in(s)));
+        assert!(Function::CancelStep.is_never_allowed());
+        for f in [Function::GetStatus, Function::GetRealStatus, Function::GetBooleanStatus] {
+            assert!(f.is_allowed_in(State::StepFailed) && f.is_allowed_in(State::Terminated), "{}", f.name());
+            assert!(!f.is_allowed_in(State::Error) && !f.is_allowed_in(State::InitializationMode), "{}", f.name());
         }
     }
 
