@@ -482,6 +482,50 @@ fn an_undefined_stop_time_is_ignored_whatever_its_value() {
 }
 
 #[test]
+fn impossible_experiments_are_refused_naming_the_argument() {
+    let cases: [(Option<f64>, f64, Option<f64>, &[&str]); 6] = [
+        (Some(f64::NAN), 0.0, None, &["tolerance = NaN"]),
+        (Some(-1e-4), 0.0, None, &["tolerance = -0.0001"]),
+        (Some(0.0), 0.0, None, &["tolerance = 0"]),
+        (None, f64::NAN, None, &["startTime = NaN"]),
+        (None, f64::INFINITY, None, &["startTime = inf"]),
+        (None, 2.0, Some(1.0), &["stopTime = 1", "startTime = 2"]),
+    ];
+    for (tolerance, start, stop, needles) in cases {
+        let slave = plant();
+        let status = slave.setup_experiment(tolerance, start, stop);
+        let message = slave.refused(status, ERROR, needles);
+        assert!(message.text.starts_with("fmi2SetupExperiment"), "{message:?}");
+    }
+}
+
+#[test]
+fn what_real_masters_send_to_setup_experiment_works() {
+    // toleranceDefined with 1e-4 (looser than the plant's own accuracy: the plant keeps its accuracy), a start
+    // time that is not 0, and visible = loggingOn = 1 at instantiation.
+    let log = Log::new();
+    let guid = guid(PLANT);
+    let callbacks = log.callbacks();
+    let c = unsafe { fmi2Instantiate(c"master".as_ptr(), fmi2CoSimulation, guid.as_ptr(), RESOURCES.as_ptr(), &callbacks, 1, 1) };
+    assert!(!c.is_null(), "{:#?}", log.messages());
+    let slave = Slave::adopt(PLANT, c, log);
+    slave.ok(slave.setup_experiment(Some(1e-4), 2.0, Some(3.0)), "fmi2SetupExperiment");
+    slave.enter_initialization();
+    slave.exit_initialization();
+    slave.refused(slave.step(0.0, 0.1), ERROR, &["t = 0", "time 2"]);
+    let slave = Slave::new(PLANT);
+    slave.ok(slave.setup_experiment(Some(1e-4), 2.0, Some(3.0)), "fmi2SetupExperiment");
+    slave.enter_initialization();
+    slave.exit_initialization();
+    let t = slave.step_to(2.0, 3.0, 0.125);
+    assert_eq!(t, 3.0);
+    assert_eq!(slave.last_successful_time(), 3.0);
+    let (_, got) = slave.get_reals(&["x", "v", "theta", "omega"]);
+    let want = open_loop_reference(PAPER_TILT, 0.0, 1.0, 20_000);
+    assert!(close(&got, &want, 1e-8, 1e-10), "{got:?} vs {want:?}");
+}
+
+#[test]
 fn a_last_step_of_a_fraction_of_a_picosecond_works() {
     let slave = initialized();
     let last = 1.7e-13;
