@@ -129,7 +129,7 @@ fn the_packed_plant_reproduces_the_open_loop_step() {
     let finer = open_loop_reference(PAPER_TILT, 1.0, 1.0, 40_000);
     assert!(close(&fine, &finer, 1e-12, 1e-14), "{fine:?} vs {finer:?}");
     let worst = got.iter().zip(&finer).map(|(g, w)| (g - w).abs() / w.abs()).fold(0.0, f64::max);
-    assert!(worst < 1e-8, "{got:?} vs {finer:?}: worst relative error {worst:e} after 1000 steps");
+    assert!(worst < 1e-10, "{got:?} vs {finer:?}: worst relative error {worst:e} after 1000 steps");
 
     Common::terminate(&mut plant.instance).expect("fmi2Terminate");
 }
@@ -187,7 +187,7 @@ fn instances_in_one_process_do_not_disturb_each_other() {
     assert_eq!(from_c, solo, "an instance of another load of the binary matches too");
     let got = b.state();
     let want = open_loop_reference(0.1, -0.5, 1.0, 20_000);
-    assert!(close(&got, &want, 1e-8, 1e-10), "{got:?} vs {want:?}");
+    assert!(close(&got, &want, 1e-10, 1e-12), "{got:?} vs {want:?}");
 }
 
 #[test]
