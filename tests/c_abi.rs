@@ -483,7 +483,9 @@ fn an_undefined_stop_time_is_ignored_whatever_its_value() {
 
 #[test]
 fn impossible_experiments_are_refused_naming_the_argument() {
-    let cases: [(Option<f64>, f64, Option<f64>, &[&str]); 6] = [
+    // (tolerance, startTime, stopTime, what the message says)
+    type Case = (Option<f64>, f64, Option<f64>, &'static [&'static str]);
+    let cases: [Case; 6] = [
         (Some(f64::NAN), 0.0, None, &["tolerance = NaN"]),
         (Some(-1e-4), 0.0, None, &["tolerance = -0.0001"]),
         (Some(0.0), 0.0, None, &["tolerance = 0"]),
