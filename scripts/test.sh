@@ -1,0 +1,140 @@
+#!/usr/bin/env bash
+# The whole test suite, from nothing: system packages the build needs, the Python virtualenv, the release build,
+# the packed FMUs in target/fmu/, every Rust test, and the fmpy tests. Safe to re-run: each step only does what is
+# not done yet (a re-run rebuilds nothing that is up to date and reuses .venv).
+#
+#   bash scripts/test.sh                  everything
+#   bash scripts/test.sh -k plant         extra arguments go to pytest
+#
+# Exit status: that of the first step that fails; 5 if every step passed but pytest collected no test.
+set -euo pipefail
+
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+ROOT=$PWD
+VENV=$ROOT/.venv
+REQUIREMENTS=tests/python/requirements.txt
+LOG_DIR=$ROOT/target/test-logs
+
+suite_start=$(date +%s)
+section_name=""
+section_start=0
+
+now() { date +%s; }
+
+end_section() {
+    if [[ -n $section_name ]]; then
+        printf '==> %s: done in %ss\n' "$section_name" "$(( $(now) - section_start ))"
+    fi
+    section_name=""
+}
+
+section() {
+    end_section
+    section_name=$1
+    section_start=$(now)
+    printf '\n==> %s\n' "$section_name"
+}
+
+on_exit() {
+    local status=$?
+    if [[ $status -ne 0 && -n $section_name ]]; then
+        printf '\n==> FAILED in section "%s" (exit status %s) after %ss\n' \
+            "$section_name" "$status" "$(( $(now) - suite_start ))" >&2
+    fi
+}
+trap on_exit EXIT
+
+# --- system packages --------------------------------------------------------------------------------------------
+
+# Whether libclang (for bindgen, which the `fmi` crate runs at build time) is where clang-sys looks for it.
+have_libclang() {
+    if [[ -n ${LIBCLANG_PATH:-} ]] && compgen -G "$LIBCLANG_PATH/libclang*.so*" >/dev/null; then
+        return 0
+    fi
+    if ldconfig -p 2>/dev/null | grep -Eq 'libclang(-[0-9.]+)?\.so'; then
+        return 0
+    fi
+    compgen -G "/usr/lib/llvm-*/lib/libclang*.so*" >/dev/null
+}
+
+section "system packages"
+missing=()
+have_libclang || missing+=(libclang-dev)
+command -v cc >/dev/null || missing+=(gcc libc6-dev)
+python3 -c 'import ensurepip, venv' 2>/dev/null || missing+=(python3-venv)
+if [[ ${#missing[@]} -eq 0 ]]; then
+    echo "present: libclang, a C compiler, python3 with venv"
+else
+    echo "installing Debian packages: ${missing[*]}"
+    if [[ $(id -u) -ne 0 ]]; then
+        echo "error: installing them needs root (apt-get); install ${missing[*]} and re-run" >&2
+        exit 1
+    fi
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get update -qq
+    apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+# --- Python virtualenv ------------------------------------------------------------------------------------------
+
+section "python virtualenv (.venv, $REQUIREMENTS)"
+stamp=$VENV/.requirements.sha256
+wanted=$(sha256sum "$REQUIREMENTS" | cut -d' ' -f1)
+if [[ -x $VENV/bin/python && -f $stamp && $(cat "$stamp") == "$wanted" ]] && "$VENV/bin/python" -c 'import fmpy' 2>/dev/null; then
+    echo "up to date: $VENV"
+else
+    if ! [[ -x $VENV/bin/python ]] || ! "$VENV/bin/python" -c 'pass' 2>/dev/null; then
+        rm -rf "$VENV"
+        python3 -m venv "$VENV"
+    fi
+    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$REQUIREMENTS"
+    echo "$wanted" >"$stamp"
+fi
+"$VENV/bin/python" -c 'import fmpy, numpy, scipy, pytest; print("fmpy", fmpy.__version__, "| numpy", numpy.__version__, "| scipy", scipy.__version__, "| pytest", pytest.__version__)'
+
+# --- Rust -------------------------------------------------------------------------------------------------------
+
+mkdir -p "$LOG_DIR"
+: >"$LOG_DIR/cargo-test.log"
+
+section "cargo build --release"
+cargo build --release
+
+section "pack the FMUs (cargo run --release)"
+cargo run --release --quiet
+ls -l target/fmu/*.fmu
+
+section "cargo test --release"
+cargo test --release 2>&1 | tee "$LOG_DIR/cargo-test.log"
+
+# --- fmpy -------------------------------------------------------------------------------------------------------
+
+section "pytest tests/python (fmpy)"
+pytest_status=0
+"$VENV/bin/python" -m pytest tests/python -q -p no:cacheprovider "$@" 2>&1 | tee "$LOG_DIR/pytest.log" \
+    || pytest_status=$?
+if [[ $pytest_status -eq 5 ]]; then
+    end_section
+    echo "pytest collected no test in tests/python" >&2
+    exit 5
+elif [[ $pytest_status -ne 0 ]]; then
+    exit "$pytest_status"
+fi
+end_section
+
+# --- summary ----------------------------------------------------------------------------------------------------
+
+# Counts from the runners' own summary lines: cargo's "test result: ok. N passed; N failed; N ignored" per test
+# binary, and pytest's last line ("N passed, N skipped, N xfailed in 1.2s").
+read -r rust_passed rust_failed rust_ignored < <(
+    grep -Eo 'test result: [a-zA-Z]+\. [0-9]+ passed; [0-9]+ failed; [0-9]+ ignored' "$LOG_DIR/cargo-test.log" \
+        | awk '{p += $4; f += $6; i += $8} END {print p + 0, f + 0, i + 0}'
+)
+pytest_count() { tail -n 1 "$LOG_DIR/pytest.log" | grep -Eo "[0-9]+ $1" | grep -Eo '[0-9]+' || echo 0; }
+py_passed=$(pytest_count passed)
+py_skipped=$(( $(pytest_count skipped) + $(pytest_count xfailed) ))
+
+printf '\nrust: %s passed, %s failed, %s ignored | pytest: %s passed, %s skipped or xfailed | %ss in all\n' \
+    "$rust_passed" "$rust_failed" "$rust_ignored" "$py_passed" "$py_skipped" "$(( $(now) - suite_start ))"
+printf 'total: %s passed, %s failed, %s skipped\n' \
+    "$(( rust_passed + py_passed ))" "$rust_failed" "$(( rust_ignored + py_skipped ))"
