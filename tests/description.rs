@@ -1,0 +1,480 @@
+//! The generated model descriptions: the committed root `modelDescription.xml` is SegwayPlant's, byte for byte;
+//! every model's description is structurally what FMI 2.0 asks for (checked on the parsed XML, against rules
+//! written out here from the standard, not from the generator); and the GUID is a stable function of the
+//! interface that changes when the interface does.
+
+use std::collections::{BTreeSet, HashMap};
+
+use quick_xml::events::{BytesStart, Event};
+use quick_xml::Reader;
+
+use segway_fmu::fmi2::description::{guid, model_description};
+use segway_fmu::fmi2::model::{Capabilities, Context, DefaultExperiment, ModelInfo};
+use segway_fmu::fmi2::{Causality, FmiResult, Initial, Model, Variable};
+use segway_fmu::fmus::{self, MODELS};
+
+// ------------------------------------------------------------------------------------------------------------
+// A small element tree of the parsed XML
+// ------------------------------------------------------------------------------------------------------------
+
+#[derive(Debug)]
+struct Element {
+    name: String,
+    attributes: Vec<(String, String)>,
+    children: Vec<Element>,
+}
+
+impl Element {
+    fn from_start(start: &BytesStart) -> Element {
+        let name = String::from_utf8(start.name().as_ref().to_vec()).expect("UTF-8 element name");
+        let attributes = start
+            .attributes()
+            .map(|a| {
+                let a = a.expect("well-formed attribute");
+                let key = String::from_utf8(a.key.as_ref().to_vec()).expect("UTF-8 attribute name");
+                (key, a.unescape_value().expect("well-formed attribute value").into_owned())
+            })
+            .collect();
+        Element { name, attributes, children: Vec::new() }
+    }
+
+    fn attr(&self, key: &str) -> Option<&str> {
+        self.attributes.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
+    }
+
+    fn required(&self, key: &str) -> &str {
+        self.attr(key).unwrap_or_else(|| panic!("<{}> has no attribute {key}: {:?}", self.name, self.attributes))
+    }
+
+    fn child(&self, name: &str) -> Option<&Element> {
+        self.children.iter().find(|c| c.name == name)
+    }
+
+    fn children_named<'a>(&'a self, name: &'a str) -> impl Iterator<Item = &'a Element> + 'a {
+        self.children.iter().filter(move |c| c.name == name)
+    }
+}
+
+/// Parse a whole document; panics on anything that is not well-formed.
+fn parse(xml: &str) -> Element {
+    let mut reader = Reader::from_str(xml);
+    reader.config_mut().trim_text(true);
+    let mut stack: Vec<Element> = Vec::new();
+    let mut declaration = None;
+    loop {
+        match reader.read_event().expect("well-formed XML") {
+            Event::Decl(decl) => {
+                let encoding = decl.encoding().map(|e| String::from_utf8_lossy(&e.expect("encoding")).into_owned());
+                declaration = Some(encoding);
+            }
+            Event::Start(start) => stack.push(Element::from_start(&start)),
+            Event::Empty(start) => {
+                let element = Element::from_start(&start);
+                stack.last_mut().expect("an empty element inside the root").children.push(element);
+            }
+            Event::End(_) => {
+                let element = stack.pop().expect("balanced tags");
+                match stack.last_mut() {
+                    Some(parent) => parent.children.push(element),
+                    None => {
+                        assert_eq!(declaration, Some(Some("UTF-8".to_string())), "the XML declaration names UTF-8");
+                        return element;
+                    }
+                }
+            }
+            Event::Text(text) => panic!("unexpected text {:?} in a model description", text.unescape()),
+            Event::Eof => panic!("the document ended inside <{:?}>", stack.last().map(|e| &e.name)),
+            _ => {}
+        }
+    }
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// The committed root description
+// ------------------------------------------------------------------------------------------------------------
+
+#[test]
+fn committed_root_description_is_the_generated_one() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/modelDescription.xml");
+    let committed = std::fs::read_to_string(path).expect("the root modelDescription.xml is committed");
+    let generated = (fmus::entry("SegwayPlant").expect("SegwayPlant is registered").description)();
+    if committed != generated {
+        let first = committed.lines().zip(generated.lines()).position(|(a, b)| a != b);
+        let where_ = match first {
+            Some(i) => format!(
+                "first difference at line {}:\n  committed: {}\n  generated: {}",
+                i + 1,
+                committed.lines().nth(i).unwrap_or(""),
+                generated.lines().nth(i).unwrap_or("")
+            ),
+            None => format!(
+                "one is a prefix of the other ({} and {} bytes)",
+                committed.len(),
+                generated.len()
+            ),
+        };
+        panic!(
+            "modelDescription.xml differs from SegwayPlant's generated description; {where_}\n\
+             regenerate it with `cargo run -q --release -- description SegwayPlant > modelDescription.xml`"
+        );
+    }
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// Structure, by the rules of FMI 2.0
+// ------------------------------------------------------------------------------------------------------------
+
+/// Exponents (kg, m, s, rad) of a unit written as the crate names them: factors joined by '.', an optional
+/// single '/' before the denominator, each factor a base unit (or N) with an optional integer power; "1" is
+/// dimensionless. Read from the name alone, independently of the generator's table.
+fn exponents_from_name(unit: &str) -> [i32; 4] {
+    if unit == "1" {
+        return [0; 4];
+    }
+    let mut total = [0; 4];
+    let (numerator, denominator) = match unit.split_once('/') {
+        Some((n, d)) => (n, Some(d)),
+        None => (unit, None),
+    };
+    for (part, sign) in [(Some(numerator), 1), (denominator, -1)] {
+        for factor in part.into_iter().flat_map(|p| p.split('.')) {
+            let digits = factor.find(|c: char| c.is_ascii_digit()).unwrap_or(factor.len());
+            let (base, power) = factor.split_at(digits);
+            let power: i32 = if power.is_empty() { 1 } else { power.parse().expect("integer power") };
+            let unit_exponents = match base {
+                "kg" => [1, 0, 0, 0],
+                "m" => [0, 1, 0, 0],
+                "s" => [0, 0, 1, 0],
+                "rad" => [0, 0, 0, 1],
+                "N" => [1, 1, -2, 0],
+                other => panic!("unit {unit}: unknown factor {other}"),
+            };
+            for (t, e) in total.iter_mut().zip(unit_exponents) {
+                *t += sign * power * e;
+            }
+        }
+    }
+    total
+}
+
+/// Everything FMI 2.0 asks of the description of a co-simulation FMU that can be checked on its structure.
+fn check_structure(identifier: &str, xml: &str) {
+    let root = parse(xml);
+    let ctx = |what: &str| format!("{identifier}: {what}");
+    assert_eq!(root.name, "fmiModelDescription");
+    assert_eq!(root.required("fmiVersion"), "2.0");
+    assert_eq!(root.required("variableNamingConvention"), "flat");
+    assert!(!root.required("modelName").is_empty());
+    let guid_text = root.required("guid");
+    let parsed = uuid::Uuid::parse_str(guid_text.trim_matches(|c| c == '{' || c == '}'))
+        .unwrap_or_else(|e| panic!("{}", ctx(&format!("guid {guid_text} is not a UUID: {e}"))));
+    assert_eq!(parsed.get_version_num(), 5, "{}", ctx("the GUID is a name-based (v5) UUID"));
+
+    // The schema's sequence of the root's children.
+    const ORDER: [&str; 9] = [
+        "ModelExchange", "CoSimulation", "UnitDefinitions", "TypeDefinitions", "LogCategories",
+        "DefaultExperiment", "VendorAnnotations", "ModelVariables", "ModelStructure",
+    ];
+    let positions: Vec<usize> = root
+        .children
+        .iter()
+        .map(|c| ORDER.iter().position(|n| *n == c.name).unwrap_or_else(|| panic!("{}", ctx(&format!("unknown element <{}>", c.name)))))
+        .collect();
+    assert!(positions.windows(2).all(|w| w[0] < w[1]), "{}", ctx("root children in schema order, each once"));
+
+    let cs = root.child("CoSimulation").unwrap_or_else(|| panic!("{}", ctx("a CoSimulation element")));
+    assert_eq!(cs.required("modelIdentifier"), identifier);
+    assert!(root.child("ModelExchange").is_none(), "{}", ctx("co-simulation only"));
+    let experiment = root.child("DefaultExperiment").unwrap_or_else(|| panic!("{}", ctx("a DefaultExperiment")));
+    let step: f64 = experiment.required("stepSize").parse().unwrap();
+    assert!(step > 0.0);
+
+    // Log categories: the standard's status categories, logAll, and one for events.
+    let categories: BTreeSet<&str> = root
+        .child("LogCategories")
+        .map(|l| l.children_named("Category").map(|c| c.required("name")).collect())
+        .unwrap_or_default();
+    for wanted in ["logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal", "logAll", "logEvents"] {
+        assert!(categories.contains(wanted), "{}", ctx(&format!("log category {wanted} declared")));
+    }
+
+    // Units: declared once each, with base units that match the unit's name.
+    let mut declared_units: HashMap<&str, [i32; 4]> = HashMap::new();
+    for unit in root.child("UnitDefinitions").into_iter().flat_map(|u| u.children_named("Unit")) {
+        let name = unit.required("name");
+        let base = unit.child("BaseUnit").unwrap_or_else(|| panic!("{}", ctx(&format!("unit {name} has a BaseUnit"))));
+        let exponent = |key| base.attr(key).map_or(0, |v| v.parse::<i32>().expect("integer exponent"));
+        let exponents = [exponent("kg"), exponent("m"), exponent("s"), exponent("rad")];
+        assert_eq!(exponents, exponents_from_name(name), "{}", ctx(&format!("base units of {name}")));
+        assert!(declared_units.insert(name, exponents).is_none(), "{}", ctx(&format!("unit {name} declared twice")));
+    }
+
+    // Enumeration types: items numbered 1..=n.
+    let mut enumerations: HashMap<&str, usize> = HashMap::new();
+    for ty in root.child("TypeDefinitions").into_iter().flat_map(|t| t.children_named("SimpleType")) {
+        let items: Vec<&Element> = ty.child("Enumeration").expect("an enumeration type").children_named("Item").collect();
+        for (i, item) in items.iter().enumerate() {
+            assert_eq!(item.required("value"), (i + 1).to_string(), "{}", ctx("enumeration items numbered from 1"));
+            assert!(!item.required("description").is_empty());
+        }
+        enumerations.insert(ty.required("name"), items.len());
+    }
+
+    // Variables.
+    let variables: Vec<&Element> = root
+        .child("ModelVariables")
+        .unwrap_or_else(|| panic!("{}", ctx("ModelVariables")))
+        .children_named("ScalarVariable")
+        .collect();
+    assert!(!variables.is_empty());
+    let mut names = BTreeSet::new();
+    let mut used_units = BTreeSet::new();
+    for (position, var) in variables.iter().enumerate() {
+        let name = var.required("name");
+        let here = |what: &str| ctx(&format!("variable {name}: {what}"));
+        assert!(names.insert(name), "{}", here("unique name"));
+        assert_eq!(var.required("valueReference"), position.to_string(), "{}", here("valueReference = position"));
+        assert!(!var.required("description").trim().is_empty(), "{}", here("has a description"));
+        assert_eq!(var.children.len(), 1, "{}", here("exactly one type element"));
+        let typed = &var.children[0];
+        let causality = var.attr("causality").unwrap_or("local");
+        let variability = var.attr("variability").unwrap_or("continuous");
+        let initial = var.attr("initial");
+        let start = typed.attr("start");
+
+        // FMI 2.0, section 2.2.7: the allowed combinations of causality, variability and initial.
+        let allowed_initial: &[&str] = match (causality, variability) {
+            ("parameter", "fixed" | "tunable") => &["exact"],
+            ("calculatedParameter", "fixed" | "tunable") => &["calculated", "approx"],
+            ("input", "discrete" | "continuous") => &[],
+            ("output", "constant") | ("local", "constant") => &["exact"],
+            ("output", "discrete" | "continuous") => &["calculated", "exact", "approx"],
+            ("local", "fixed" | "tunable") => &["calculated", "approx"],
+            ("local", "discrete" | "continuous") => &["calculated", "exact", "approx"],
+            ("independent", "continuous") => &[],
+            other => panic!("{}", here(&format!("causality/variability {other:?} is not allowed"))),
+        };
+        match initial {
+            Some(i) => assert!(allowed_initial.contains(&i), "{}", here(&format!("initial {i} not allowed"))),
+            None => {}
+        }
+        let effective_initial = initial.or(allowed_initial.first().copied());
+        let needs_start = causality == "input" || matches!(effective_initial, Some("exact" | "approx"));
+        let forbids_start = causality == "independent" || effective_initial == Some("calculated");
+        assert!(!(needs_start && start.is_none()), "{}", here("a start value is required"));
+        assert!(!(forbids_start && start.is_some()), "{}", here("a start value is not allowed"));
+        if variability == "continuous" {
+            assert_eq!(typed.name, "Real", "{}", here("only Reals are continuous"));
+        }
+
+        match typed.name.as_str() {
+            "Real" => {
+                if let Some(unit) = typed.attr("unit") {
+                    assert!(declared_units.contains_key(unit), "{}", here(&format!("unit {unit} is declared")));
+                    used_units.insert(unit);
+                }
+                let number = |key| typed.attr(key).map(|v| v.parse::<f64>().expect("a real number"));
+                let (min, max, start) = (number("min"), number("max"), number("start"));
+                if let (Some(lo), Some(hi)) = (min, max) {
+                    assert!(lo <= hi, "{}", here("min <= max"));
+                }
+                if let Some(s) = start {
+                    assert!(s.is_finite());
+                    assert!(min.is_none_or(|lo| lo <= s) && max.is_none_or(|hi| s <= hi), "{}", here("start within [min, max]"));
+                }
+            }
+            "Enumeration" => {
+                let ty = typed.required("declaredType");
+                let n = *enumerations.get(ty).unwrap_or_else(|| panic!("{}", here(&format!("type {ty} is declared"))));
+                if let Some(s) = start {
+                    let s: usize = s.parse().expect("integer start");
+                    assert!((1..=n).contains(&s), "{}", here("start is an item of the enumeration"));
+                }
+            }
+            "Boolean" => {
+                if let Some(s) = start {
+                    assert!(s == "true" || s == "false", "{}", here("Boolean start is true or false"));
+                }
+            }
+            "Integer" | "String" => {}
+            other => panic!("{}", here(&format!("unknown type element {other}"))),
+        }
+    }
+    let declared: BTreeSet<&str> = declared_units.keys().copied().collect();
+    assert_eq!(declared, used_units, "{}", ctx("every declared unit is used"));
+
+    // ModelStructure (section 2.2.8). Indices are 1-based positions in ModelVariables.
+    let structure = root.child("ModelStructure").unwrap_or_else(|| panic!("{}", ctx("ModelStructure")));
+    let order: Vec<&str> = structure.children.iter().map(|c| c.name.as_str()).collect();
+    let schema = ["Outputs", "Derivatives", "InitialUnknowns"];
+    let ranks: Vec<usize> = order.iter().map(|n| schema.iter().position(|s| s == n).expect("known element")).collect();
+    assert!(ranks.windows(2).all(|w| w[0] < w[1]), "{}", ctx("ModelStructure children in schema order"));
+    let by_index = |i: &str| -> &Element {
+        let i: usize = i.parse().expect("integer index");
+        assert!(i >= 1 && i <= variables.len(), "index {i} out of range");
+        variables[i - 1]
+    };
+    let unknowns = |list: &str| -> Vec<&Element> {
+        structure.child(list).map(|l| l.children_named("Unknown").collect()).unwrap_or_default()
+    };
+
+    let outputs: Vec<String> = unknowns("Outputs").iter().map(|u| u.required("index").to_string()).collect();
+    let expected_outputs: Vec<String> = variables
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.attr("causality") == Some("output"))
+        .map(|(i, _)| (i + 1).to_string())
+        .collect();
+    assert_eq!(outputs, expected_outputs, "{}", ctx("Outputs lists exactly the outputs, in order"));
+    for unknown in unknowns("Outputs") {
+        for dependency in unknown.attr("dependencies").unwrap_or("").split_whitespace() {
+            assert_eq!(by_index(dependency).attr("causality"), Some("input"), "{}", ctx("outputs depend on inputs only"));
+        }
+    }
+    assert!(structure.child("Derivatives").is_none(), "{}", ctx("no Derivatives in a CS-only FMU"));
+
+    // InitialUnknowns: exactly the outputs with initial approx or calculated and the calculated parameters
+    // (no continuous states in co-simulation), in ascending order; dependencies only on knowns of
+    // initialization: inputs, and variables with initial exact.
+    let initial_unknowns: Vec<String> = unknowns("InitialUnknowns").iter().map(|u| u.required("index").to_string()).collect();
+    let expected_initial: Vec<String> = variables
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| match v.attr("causality") {
+            Some("output") => matches!(v.attr("initial").unwrap_or("calculated"), "approx" | "calculated"),
+            Some("calculatedParameter") => true,
+            _ => false,
+        })
+        .map(|(i, _)| (i + 1).to_string())
+        .collect();
+    assert_eq!(initial_unknowns, expected_initial, "{}", ctx("InitialUnknowns as the standard defines them"));
+    for unknown in unknowns("InitialUnknowns") {
+        for dependency in unknown.attr("dependencies").unwrap_or("").split_whitespace() {
+            let known = by_index(dependency);
+            let ok = known.attr("causality") == Some("input") || known.attr("initial") == Some("exact");
+            assert!(ok, "{}", ctx(&format!("initial unknown {} depends on a known", unknown.required("index"))));
+        }
+    }
+}
+
+#[test]
+fn every_model_description_is_structurally_valid_fmi_2() {
+    assert!(!MODELS.is_empty());
+    for entry in MODELS {
+        check_structure(entry.identifier, &(entry.description)());
+    }
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// The GUID
+// ------------------------------------------------------------------------------------------------------------
+
+#[test]
+fn guid_is_the_described_one_stable_and_distinct_per_model() {
+    let mut seen = BTreeSet::new();
+    for entry in MODELS {
+        let guid = (entry.guid)();
+        assert_eq!(guid, (entry.guid)(), "{}: the GUID is the same on every call", entry.identifier);
+        let described = parse(&(entry.description)()).required("guid").to_string();
+        assert_eq!(described, guid, "{}: the description carries the instance's GUID", entry.identifier);
+        assert!(seen.insert(guid), "{}: its GUID is another model's", entry.identifier);
+    }
+}
+
+/// Test models that differ from [`Probe`] in one thing a master can see each; their GUIDs must all differ, and
+/// a model identical in everything but its Rust type must have the same GUID.
+macro_rules! probe_model {
+    ($name:ident, identifier: $id:literal, gain_unit: $unit:literal, gain_start: $start:literal,
+     output_description: $out:literal, extra: [$($extra:expr),*]) => {
+        #[derive(Clone)]
+        struct $name {
+            gain: f64,
+            y: f64,
+        }
+
+        impl Model for $name {
+            const INFO: ModelInfo = ModelInfo {
+                identifier: $id,
+                description: "A probe of the description generator",
+                types: &[],
+                default_experiment: DefaultExperiment { start_time: 0.0, stop_time: 1.0, step_size: 0.01 },
+                capabilities: Capabilities {
+                    can_interpolate_inputs: false,
+                    max_output_derivative_order: 0,
+                    can_get_and_set_fmu_state: false,
+                    can_serialize_fmu_state: false,
+                    provides_directional_derivative: false,
+                },
+                documentation: "",
+            };
+            const VARIABLES: &'static [Variable<Self>] = &[
+                Variable::real("gain", "A gain", Causality::Parameter, |m: &Self| m.gain)
+                    .unit($unit)
+                    .start_real($start, |m: &mut Self, v| m.gain = v),
+                Variable::real("doubled", "Twice the gain", Causality::CalculatedParameter, |m: &Self| 2.0 * m.gain)
+                    .unit($unit),
+                Variable::real("u", "An input", Causality::Input, |m: &Self| m.y).start_real(0.0, |m: &mut Self, v| m.y = v),
+                Variable::real("y", $out, Causality::Output, |m: &Self| m.y).depends_on(&["u"]),
+                Variable::real("z", "An output with a start value", Causality::Output, |m: &Self| m.y)
+                    .initial(Initial::Approx)
+                    .start_real(0.0, |m: &mut Self, v| m.y = v),
+                $($extra),*
+            ];
+            fn new() -> Self {
+                $name { gain: 0.0, y: 0.0 }
+            }
+            fn exit_initialization(&mut self, _: &Context) -> FmiResult {
+                Ok(())
+            }
+            fn do_step(&mut self, _: &Context, _: f64, _: f64) -> FmiResult {
+                Ok(())
+            }
+        }
+    };
+}
+
+probe_model!(Probe, identifier: "Probe", gain_unit: "N.m/rad", gain_start: 1.0, output_description: "An output", extra: []);
+probe_model!(ProbeTwin, identifier: "Probe", gain_unit: "N.m/rad", gain_start: 1.0, output_description: "An output", extra: []);
+probe_model!(ProbeRenamed, identifier: "ProbeRenamed", gain_unit: "N.m/rad", gain_start: 1.0, output_description: "An output", extra: []);
+probe_model!(ProbeOtherUnit, identifier: "Probe", gain_unit: "N.m.s/rad", gain_start: 1.0, output_description: "An output", extra: []);
+probe_model!(ProbeOtherStart, identifier: "Probe", gain_unit: "N.m/rad", gain_start: 2.0, output_description: "An output", extra: []);
+probe_model!(ProbeOtherText, identifier: "Probe", gain_unit: "N.m/rad", gain_start: 1.0, output_description: "Another output", extra: []);
+probe_model!(ProbeMoreVariables, identifier: "Probe", gain_unit: "N.m/rad", gain_start: 1.0, output_description: "An output",
+    extra: [Variable::real("w", "One more output", Causality::Output, |m: &Self| m.y)]);
+
+#[test]
+fn guid_is_a_function_of_the_interface() {
+    assert_eq!(guid::<Probe>(), guid::<ProbeTwin>(), "the same interface under another Rust type has the same GUID");
+    let variants = [
+        ("identifier", guid::<ProbeRenamed>()),
+        ("a unit", guid::<ProbeOtherUnit>()),
+        ("a start value", guid::<ProbeOtherStart>()),
+        ("a description", guid::<ProbeOtherText>()),
+        ("one more variable", guid::<ProbeMoreVariables>()),
+    ];
+    let base = guid::<Probe>();
+    let mut all = BTreeSet::from([base.clone()]);
+    for (change, g) in &variants {
+        assert_ne!(*g, base, "changing {change} changes the GUID");
+        assert!(all.insert(g.clone()), "changing {change} gives a GUID of its own");
+    }
+}
+
+#[test]
+fn probe_descriptions_are_structurally_valid_with_initial_unknowns() {
+    // The probes have what SegwayPlant lacks: a calculated parameter, calculated and approx outputs, an output
+    // with dependencies, so the InitialUnknowns and dependency rules are exercised.
+    for (identifier, xml) in [("Probe", model_description::<Probe>()), ("Probe", model_description::<ProbeMoreVariables>())] {
+        check_structure(identifier, &xml);
+    }
+    let root = parse(&model_description::<ProbeMoreVariables>());
+    let structure = root.child("ModelStructure").unwrap();
+    let indices = |list: &str| -> Vec<String> {
+        structure.child(list).unwrap().children_named("Unknown").map(|u| u.required("index").to_string()).collect()
+    };
+    // Written out by hand from the table: doubled (2), y (4), z (5), w (6).
+    assert_eq!(indices("Outputs"), ["4", "5", "6"]);
+    assert_eq!(indices("InitialUnknowns"), ["2", "4", "5", "6"]);
+    let y = structure.child("Outputs").unwrap().children_named("Unknown").next().unwrap();
+    assert_eq!(y.attr("dependencies"), Some("3"), "y depends on u (index 3)");
+}
