@@ -12,6 +12,7 @@ Helpers for test files (import them with `from conftest import ...`):
   `slave.messages`; `slave.set(name=value)`, `slave.get("x", "v")`, `slave.initialize()`, `slave.step(h)`.
 - `refused(slave, call, *words)`: assert that an FMI call fails with an exception and logs a message naming
   the problem.
+- `report(text)`: a measured figure, printed in a "measured figures" section at the end of the run.
 
 Logging: fmpy formats the FMU's printf-like messages through one process-wide native proxy that forwards to one
 Python callback. The callback below is registered once and routes each message to its instance by the
@@ -80,6 +81,21 @@ _EXTRACTED = Path(tempfile.mkdtemp(prefix="segway-fmu-tests-"))
 def unzipped(identifier: str) -> str:
     """The folder the FMU was extracted to (once per session; removed when the session ends)."""
     return extract(str(fmu_path(identifier)), unzipdir=str(_EXTRACTED / identifier))
+
+
+_FIGURES: list[str] = []
+
+
+def report(text: str):
+    """Keep a measured figure (an accuracy, a count) to print at the end of the run; never asserted on."""
+    _FIGURES.append(text)
+
+
+def pytest_terminal_summary(terminalreporter):
+    if _FIGURES:
+        terminalreporter.section("measured figures")
+        for line in _FIGURES:
+            terminalreporter.write_line(line)
 
 
 @pytest.fixture(scope="session", autouse=True)
