@@ -1,8 +1,13 @@
 //! The domain: the Segway's parameters, dynamics, open-loop analysis and the two-mode controller.
 //! Nothing here knows about FMI.
 
+pub mod analysis;
+pub mod control;
 pub mod dynamics;
 pub mod params;
+pub mod scenario;
 
+pub use control::{design_gains, ControllerParams, DesignError, Gains, Mode};
 pub use dynamics::{derivative, held_derivative, linearization, Dynamics, State};
 pub use params::{Coefficients, ParamError, Params};
+pub use scenario::{ClosedLoop, ScenarioError};
