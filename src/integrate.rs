@@ -8,9 +8,10 @@
 //! - It has no tableau of magic constants: the whole method is the step-number sequence 2, 4, 6, … and the
 //!   Aitken–Neville recurrence, so there is nothing to mistype, and the test references (DOP853, the matrix
 //!   exponential) are independent of it.
-//! - The order adapts to the step: a short communication step converges after two or three columns (5–10
-//!   right-hand-side calls), a long one uses high orders and a few macro steps. Fixed substeps of a fixed-order
-//!   method would either waste work on short steps or fail the bar when parameters make the plant faster.
+//! - The order adapts to the step: a short communication step converges after two or three columns (10–17
+//!   right-hand-side calls at h = 1e-4 s), a long one uses orders 12–16 and a few macro steps. Fixed substeps
+//!   of a fixed-order method would either waste work on short steps or fail the bar when parameters make the
+//!   plant faster (the error control sees the plant's own time scales).
 //! - It is deterministic (no state survives between calls) and allocation-free (fixed arrays on the stack).
 //!
 //! Error control: the difference between the last two diagonal entries of the extrapolation table, scaled per
@@ -86,6 +87,10 @@ impl Default for Stepper {
     ///
     /// 1e-11 misses the required 10x margin; 1e-12 keeps 150x for 10–25 % more work. The worst cases are
     /// components passing near zero (v = −0.2 m/s while the rod spins), where the bar is nearly absolute.
+    /// The closed loop (continuous feedback in both modes, and the plant under a held controller torque) is
+    /// easier: worst 0.004 of the bar with 10, 17, 26, 82, 439, 831 calls for the same step sizes. From the
+    /// upright start, 1 s of falling rod in one call takes 330 calls (error 1.7e-13; at tolerance 1e-6: 118
+    /// calls, error 4.9e-8).
     fn default() -> Self {
         Stepper::with_tolerance(DEFAULT_TOLERANCE)
     }

@@ -5,9 +5,10 @@ use std::fmt;
 
 use nalgebra::{Complex, DMatrix, Matrix4, Vector4};
 
+/// The controllability matrix `[B AB A²B A³B]` of any (A, B); it lives with the pole placement that needs it.
+pub use super::control::controllability;
 use super::control::{
-    characteristic_polynomial, controllability, singular_value_ratio, singular_values,
-    SINGULAR_RATIO,
+    characteristic_polynomial, singular_value_ratio, singular_values, SINGULAR_RATIO,
 };
 use super::dynamics::linearization;
 use super::params::Coefficients;

@@ -116,6 +116,15 @@ impl ClosedLoop {
         Ok(closed_loop)
     }
 
+    /// The paper's scenario: from rest at `[0, 0, θ_i, 0]`.
+    pub fn from_rest(
+        params: Params,
+        dynamics: Dynamics,
+        cp: ControllerParams,
+    ) -> Result<Self, ScenarioError> {
+        ClosedLoop::new(params, dynamics, cp, State::new(0.0, 0.0, cp.theta_i, 0.0))
+    }
+
     /// The torque the controller commands now.
     pub fn torque(&self) -> f64 {
         control::torque(
@@ -195,12 +204,10 @@ mod tests {
     use super::*;
 
     fn paper_loop() -> ClosedLoop {
-        let cp = ControllerParams::default();
-        ClosedLoop::new(
+        ClosedLoop::from_rest(
             Params::default(),
             Dynamics::Nonlinear,
-            cp,
-            State::new(0.0, 0.0, cp.theta_i, 0.0),
+            ControllerParams::default(),
         )
         .unwrap()
     }
