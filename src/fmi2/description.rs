@@ -9,7 +9,7 @@ use quick_xml::Writer;
 
 use super::logging::LogCategory;
 use super::model::Model;
-use super::variables::{Causality, Initial, Value, Variable};
+use super::variables::{Causality, Value, Variable};
 
 /// The namespace of the name-based GUIDs of this crate's FMUs.
 const GUID_NAMESPACE: uuid::Uuid = uuid::Uuid::from_u128(0x6b1d_52a0_3c4e_4f0e_9a53_5e67_7761_7901);
@@ -187,7 +187,14 @@ fn write_units<M: Model>(xml: &mut Xml) {
     xml.close("UnitDefinitions");
 }
 
-fn write_variable<M>(xml: &mut Xml, vr: usize, var: &Variable<M>) {
+/// The 1-based `ScalarVariable` index of the variable `name`; a name that is not in the table is a bug of the
+/// model's table, reported when its description is first generated (a unit test generates every one).
+fn index_of<M: Model>(name: &str) -> usize {
+    let position = M::VARIABLES.iter().position(|v| v.name == name);
+    position.unwrap_or_else(|| panic!("{}: the table refers to '{name}', which is not in it", M::INFO.identifier)) + 1
+}
+
+fn write_variable<M: Model>(xml: &mut Xml, vr: usize, var: &Variable<M>) {
     let vr = vr.to_string();
     let mut attributes = vec![
         ("name", var.name),
@@ -205,6 +212,9 @@ fn write_variable<M>(xml: &mut Xml, vr: usize, var: &Variable<M>) {
             let mut typed = Vec::new();
             if let Some(unit) = unit {
                 typed.push(("unit", unit.to_string()));
+            }
+            if let Some(state) = var.derivative_of {
+                typed.push(("derivative", index_of::<M>(state).to_string()));
             }
             for (name, value) in [("min", min), ("max", max), ("start", start)] {
                 if let Some(value) = value {
@@ -237,46 +247,51 @@ fn write_variable<M>(xml: &mut Xml, vr: usize, var: &Variable<M>) {
     xml.close("ScalarVariable");
 }
 
+/// An `<Unknown>` of the model structure, with its dependencies (sorted, as the standard asks) when declared.
+fn write_unknown<M: Model>(xml: &mut Xml, index: usize, dependencies: Option<&[&str]>) {
+    let position = index.to_string();
+    match dependencies {
+        None => xml.empty("Unknown", &[("index", &position)]),
+        Some(names) => {
+            let mut indices: Vec<usize> = names.iter().map(|name| index_of::<M>(name)).collect();
+            indices.sort_unstable();
+            indices.dedup();
+            let list: Vec<String> = indices.iter().map(|i| i.to_string()).collect();
+            xml.empty("Unknown", &[("index", &position), ("dependencies", &list.join(" "))]);
+        }
+    }
+}
+
 fn write_model_structure<M: Model>(xml: &mut Xml) {
     let table = M::VARIABLES;
-    let index = |name: &str| -> String {
-        let i = table.iter().position(|v| v.name == name).unwrap_or_else(|| {
-            panic!("{}: a dependency names '{name}', which is not in the variable table", M::INFO.identifier)
-        });
-        (i + 1).to_string()
+    // (1-based index, variable) of the variables that pass `filter`.
+    let rows = |filter: &dyn Fn(&Variable<M>) -> bool| -> Vec<(usize, &Variable<M>)> {
+        table.iter().enumerate().filter(|(_, v)| filter(v)).map(|(i, v)| (i + 1, v)).collect()
     };
     xml.open("ModelStructure", &[]);
-    let outputs: Vec<(usize, &Variable<M>)> =
-        table.iter().enumerate().filter(|(_, v)| v.causality == Causality::Output).collect();
+    let outputs = rows(&|v| v.causality == Causality::Output);
     if !outputs.is_empty() {
         xml.open("Outputs", &[]);
-        for (i, var) in &outputs {
-            let position = (i + 1).to_string();
-            match var.depends_on {
-                None => xml.empty("Unknown", &[("index", &position)]),
-                Some(inputs) => {
-                    let dependencies: Vec<String> = inputs.iter().map(|name| index(name)).collect();
-                    xml.empty("Unknown", &[("index", &position), ("dependencies", &dependencies.join(" "))]);
-                }
-            }
+        for (i, var) in outputs {
+            write_unknown::<M>(xml, i, var.depends_on);
         }
         xml.close("Outputs");
     }
-    // The standard's definition (section 2.2.8): outputs with initial approx or calculated, and every
-    // calculated parameter. Their dependencies are left out: "depends on all knowns" is always true.
-    let initial_unknowns: Vec<usize> = table
-        .iter()
-        .enumerate()
-        .filter(|(_, v)| {
-            (v.causality == Causality::Output && matches!(v.initial, Some(Initial::Approx) | Some(Initial::Calculated)))
-                || v.causality == Causality::CalculatedParameter
-        })
-        .map(|(i, _)| i + 1)
-        .collect();
+    let derivatives = rows(&|v| v.derivative_of.is_some());
+    if !derivatives.is_empty() {
+        xml.open("Derivatives", &[]);
+        for (i, var) in derivatives {
+            write_unknown::<M>(xml, i, var.depends_on);
+        }
+        xml.close("Derivatives");
+    }
+    // The standard's definition (section 2.2.8); see `Variable::is_initial_unknown`. Dependencies left out mean
+    // "depends on all knowns", which is always true.
+    let initial_unknowns = rows(&|v| v.is_initial_unknown(table));
     if !initial_unknowns.is_empty() {
         xml.open("InitialUnknowns", &[]);
-        for i in initial_unknowns {
-            xml.empty("Unknown", &[("index", &i.to_string())]);
+        for (i, var) in initial_unknowns {
+            write_unknown::<M>(xml, i, var.initial_depends_on);
         }
         xml.close("InitialUnknowns");
     }

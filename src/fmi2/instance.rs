@@ -4,11 +4,13 @@
 
 use std::any::Any;
 
+use super::description::guid;
 use super::logging::{LogCategory, Logger};
-use super::model::{unsupported, Context, Model};
+use super::model::{unsupported, Context, InputDerivatives, Model, MAX_INPUT_DERIVATIVE_ORDER};
+use super::serialize::{self, Reader, Writer};
 use super::state::{Function, State};
 use super::status::{Fault, FmiResult, Status};
-use super::variables::{BaseType, Value, Variable};
+use super::variables::{BaseType, Causality, Value, Variability, Variable};
 
 /// `fmi2StatusKind`
 pub const DO_STEP_STATUS: i32 = 0;
@@ -33,6 +35,56 @@ struct Snapshot<M> {
     stop_time: Option<f64>,
     tolerance: Option<f64>,
     dirty: bool,
+    /// What `fmi2SetRealInputDerivatives` set for the next step: at most one entry per input. Setting the input
+    /// itself clears its entry (a new value without derivatives is held); a completed step moves the input to the
+    /// value its polynomial reached and clears them all, so that each set of derivatives serves one step.
+    input_derivatives: Vec<InputDerivatives>,
+}
+
+impl<M: Model> Snapshot<M> {
+    /// The serialized snapshot: the instance's fields, then the model's.
+    fn save(&self, out: &mut Writer) -> FmiResult {
+        out.u32(self.state as u32);
+        out.f64s(&[self.time, self.last_successful_time, self.start_time]);
+        out.option_f64(self.stop_time);
+        out.option_f64(self.tolerance);
+        out.bool(self.dirty);
+        out.u32(self.input_derivatives.len() as u32);
+        for d in &self.input_derivatives {
+            out.u32(d.vr);
+            out.f64s(&d.orders);
+        }
+        self.model.save(out)
+    }
+
+    fn load(input: &mut Reader) -> FmiResult<Self> {
+        let bits = input.u32()?;
+        let state = State::from_bits(bits)
+            .ok_or_else(|| Fault::error(format!("the serialized FMU state has no valid instance state ({bits})")))?;
+        let [time, last_successful_time, start_time] = input.f64s()?;
+        let stop_time = input.option_f64()?;
+        let tolerance = input.option_f64()?;
+        let dirty = input.bool()?;
+        let count = input.u32()?;
+        let mut input_derivatives = Vec::new();
+        for _ in 0..count {
+            // Read one by one: a count that the bytes cannot back ends in an error, not in a huge allocation.
+            input_derivatives.push(InputDerivatives { vr: input.u32()?, orders: input.f64s()? });
+        }
+        let mut model = M::new();
+        model.load(input)?;
+        Ok(Snapshot {
+            model,
+            state,
+            time,
+            last_successful_time,
+            start_time,
+            stop_time,
+            tolerance,
+            dirty,
+            input_derivatives,
+        })
+    }
 }
 
 /// An FMU instance of model `M`.
@@ -123,6 +175,7 @@ impl<M: Model> Instance<M> {
             stop_time: None,
             tolerance: None,
             dirty: true,
+            input_derivatives: Vec::new(),
         }
     }
 
@@ -150,7 +203,31 @@ impl<M: Model> Instance<M> {
     }
 
     fn context(&self) -> Context<'_> {
-        Context { tolerance: self.now.tolerance, logger: &self.logger }
+        Context { tolerance: self.now.tolerance, logger: &self.logger, input_derivatives: &self.now.input_derivatives }
+    }
+
+    /// Refuse a call whose capability the model does not declare.
+    fn require(declared: bool, what: &str) -> FmiResult {
+        if declared {
+            Ok(())
+        } else {
+            Err(unsupported(what, M::INFO.identifier))
+        }
+    }
+
+    fn snapshot<'s>(&self, state: &'s (dyn Any + Send)) -> FmiResult<&'s Snapshot<M>> {
+        state.downcast_ref::<Snapshot<M>>().ok_or_else(|| {
+            Fault::error(format!("the FMU state was not made by a {} instance", M::INFO.identifier))
+        })
+    }
+
+    /// The name of the mode whose unknowns and knowns `fmi2GetDirectionalDerivative` uses, for messages.
+    fn mode_name(initializing: bool) -> &'static str {
+        if initializing {
+            "Initialization Mode"
+        } else {
+            "a communication point"
+        }
     }
 
     /// Log a call and its arguments in the `logCalls` category; the text is only made when someone listens.
@@ -356,6 +433,7 @@ impl<M: Model> Component for Instance<M> {
                 set(&mut self.now.model, value);
             }
         }
+        self.now.input_derivatives.retain(|d| !vr.contains(&d.vr));
         self.now.dirty = true;
         Ok(())
     }
@@ -410,35 +488,152 @@ impl<M: Model> Component for Instance<M> {
     }
 
     fn get_fmu_state(&mut self) -> FmiResult<Box<dyn Any + Send>> {
+        Self::require(M::INFO.capabilities.can_get_and_set_fmu_state, "fmi2GetFMUstate")?;
         Ok(Box::new(self.now.clone()))
     }
 
     fn set_fmu_state(&mut self, state: &(dyn Any + Send)) -> FmiResult {
-        let snapshot = state.downcast_ref::<Snapshot<M>>().ok_or_else(|| {
-            Fault::error(format!("the FMU state was not made by a {} instance", M::INFO.identifier))
-        })?;
-        self.now = snapshot.clone();
+        Self::require(M::INFO.capabilities.can_get_and_set_fmu_state, "fmi2SetFMUstate")?;
+        self.now = self.snapshot(state)?.clone();
         Ok(())
     }
 
-    fn serialize_fmu_state(&mut self, _state: &(dyn Any + Send)) -> FmiResult<Vec<u8>> {
-        Err(unsupported("serializing an FMU state", M::INFO.identifier))
+    fn serialize_fmu_state(&mut self, state: &(dyn Any + Send)) -> FmiResult<Vec<u8>> {
+        Self::require(M::INFO.capabilities.can_serialize_fmu_state, "serializing an FMU state")?;
+        let mut payload = Writer::default();
+        self.snapshot(state)?.save(&mut payload)?;
+        Ok(serialize::seal(M::INFO.identifier, &guid::<M>(), &payload.into_bytes()))
     }
 
-    fn deserialize_fmu_state(&mut self, _bytes: &[u8]) -> FmiResult<Box<dyn Any + Send>> {
-        Err(unsupported("serializing an FMU state", M::INFO.identifier))
+    fn deserialize_fmu_state(&mut self, bytes: &[u8]) -> FmiResult<Box<dyn Any + Send>> {
+        Self::require(M::INFO.capabilities.can_serialize_fmu_state, "deserializing an FMU state")?;
+        let mut payload = Reader::new(serialize::open(bytes, M::INFO.identifier, &guid::<M>())?);
+        let snapshot = Snapshot::<M>::load(&mut payload)?;
+        payload.finish()?;
+        Ok(Box::new(snapshot))
     }
 
-    fn get_directional_derivative(&mut self, _: &[u32], _: &[u32], _: &[f64], _: &mut [f64]) -> FmiResult {
-        Err(unsupported("fmi2GetDirectionalDerivative", M::INFO.identifier))
+    fn get_directional_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        seed: &[f64],
+        sensitivity: &mut [f64],
+    ) -> FmiResult {
+        Self::require(M::INFO.capabilities.provides_directional_derivative, "fmi2GetDirectionalDerivative")?;
+        Self::check_lengths(knowns, seed.len())?;
+        Self::check_lengths(unknowns, sensitivity.len())?;
+        let table = M::VARIABLES;
+        let initializing = self.now.state == State::InitializationMode;
+        let mode = Self::mode_name(initializing);
+        let mut unknown_vars = Vec::with_capacity(unknowns.len());
+        for &u in unknowns {
+            let var = self.variable(u, BaseType::Real)?;
+            let is_unknown = if initializing { var.is_initial_unknown(table) } else { var.is_step_unknown() };
+            if !is_unknown {
+                return Err(Fault::error(format!(
+                    "'{}' (value reference {u}) is not an unknown at {mode}: the unknowns are {}",
+                    var.name,
+                    if initializing { "the <InitialUnknowns>" } else { "the outputs and the state derivatives" }
+                )));
+            }
+            unknown_vars.push(var);
+        }
+        let mut known_vars = Vec::with_capacity(knowns.len());
+        for (&k, &dk) in knowns.iter().zip(seed) {
+            let var = self.variable(k, BaseType::Real)?;
+            let is_known = if initializing { var.is_initial_known() } else { var.is_step_known(table) };
+            if !is_known {
+                return Err(Fault::error(format!(
+                    "'{}' (value reference {k}) is not a known at {mode}: the knowns are {}",
+                    var.name,
+                    if initializing {
+                        "the inputs and the variables with initial = exact"
+                    } else {
+                        "the inputs and the continuous-time states"
+                    }
+                )));
+            }
+            if !dk.is_finite() {
+                return Err(Fault::error(format!("the seed of '{}' is {dk}, not a finite number", var.name)));
+            }
+            known_vars.push(var);
+        }
+        self.refresh();
+        let ctx = self.context();
+        for ((&u, var), out) in unknowns.iter().zip(&unknown_vars).zip(sensitivity.iter_mut()) {
+            let deps = if initializing { var.initial_depends_on } else { var.depends_on };
+            let mut sum = 0.0;
+            for ((&k, known), &dk) in knowns.iter().zip(&known_vars).zip(seed) {
+                if Variable::<M>::may_depend_on(deps, known.name) {
+                    sum += self.now.model.partial_derivative(&ctx, u, k)? * dk;
+                }
+            }
+            *out = sum;
+        }
+        Ok(())
     }
 
-    fn set_real_input_derivatives(&mut self, _: &[u32], _: &[i32], _: &[f64]) -> FmiResult {
-        Err(unsupported("input interpolation (fmi2SetRealInputDerivatives)", M::INFO.identifier))
+    fn set_real_input_derivatives(&mut self, vr: &[u32], order: &[i32], values: &[f64]) -> FmiResult {
+        self.trace(|| format!("fmi2SetRealInputDerivatives(vr = {vr:?}, order = {order:?}, values = {values:?})"));
+        Self::require(M::INFO.capabilities.can_interpolate_inputs, "input interpolation (fmi2SetRealInputDerivatives)")?;
+        Self::check_lengths(vr, order.len())?;
+        Self::check_lengths(vr, values.len())?;
+        for ((&r, &o), &value) in vr.iter().zip(order).zip(values) {
+            let var = self.variable(r, BaseType::Real)?;
+            if var.causality != Causality::Input || var.variability != Variability::Continuous {
+                return Err(Fault::error(format!(
+                    "'{}' (value reference {r}) is not a continuous-time Real input: only those have derivatives to set",
+                    var.name
+                )));
+            }
+            if !(1..=MAX_INPUT_DERIVATIVE_ORDER as i32).contains(&o) {
+                return Err(Fault::error(format!(
+                    "order {o} for '{}': the orders are 1 to {MAX_INPUT_DERIVATIVE_ORDER}",
+                    var.name
+                )));
+            }
+            if !value.is_finite() {
+                return Err(Fault::error(format!("derivative {o} of '{}' = {value} is not a finite number", var.name)));
+            }
+        }
+        for ((&r, &o), &value) in vr.iter().zip(order).zip(values) {
+            let entries = &mut self.now.input_derivatives;
+            let index = match entries.iter().position(|d| d.vr == r) {
+                Some(i) => i,
+                None => {
+                    entries.push(InputDerivatives { vr: r, orders: [0.0; MAX_INPUT_DERIVATIVE_ORDER] });
+                    entries.len() - 1
+                }
+            };
+            entries[index].orders[o as usize - 1] = value;
+        }
+        Ok(())
     }
 
-    fn get_real_output_derivatives(&mut self, _: &[u32], _: &[i32], _: &mut [f64]) -> FmiResult {
-        Err(unsupported("output derivatives (fmi2GetRealOutputDerivatives)", M::INFO.identifier))
+    fn get_real_output_derivatives(&mut self, vr: &[u32], order: &[i32], values: &mut [f64]) -> FmiResult {
+        let max = M::INFO.capabilities.max_output_derivative_order;
+        Self::require(max > 0, "output derivatives (fmi2GetRealOutputDerivatives)")?;
+        Self::check_lengths(vr, order.len())?;
+        Self::check_lengths(vr, values.len())?;
+        for (&r, &o) in vr.iter().zip(order) {
+            let var = self.variable(r, BaseType::Real)?;
+            if var.causality != Causality::Output {
+                return Err(Fault::error(format!("'{}' (value reference {r}) is not an output", var.name)));
+            }
+            if !(1..=max as i32).contains(&o) {
+                return Err(Fault::error(format!(
+                    "order {o} for '{}': the orders are 1 to maxOutputDerivativeOrder = {max}",
+                    var.name
+                )));
+            }
+        }
+        self.refresh();
+        let ctx = self.context();
+        for ((&r, &o), out) in vr.iter().zip(order).zip(values.iter_mut()) {
+            *out = self.now.model.output_derivative(&ctx, r, o as u32)?;
+        }
+        Ok(())
     }
 
     fn do_step(&mut self, t: f64, h: f64) -> FmiResult {
@@ -456,8 +651,17 @@ impl<M: Model> Component for Instance<M> {
             }
         }
         self.now.model.check_inputs()?;
-        let ctx = Context { tolerance: self.now.tolerance, logger: &self.logger };
-        self.now.model.do_step(&ctx, t, h)?;
+        let now = &mut self.now;
+        let ctx = Context { tolerance: now.tolerance, logger: &self.logger, input_derivatives: &now.input_derivatives };
+        now.model.do_step(&ctx, t, h)?;
+        // The interpolated inputs end where their polynomials took them; their derivatives served this step.
+        for d in std::mem::take(&mut now.input_derivatives) {
+            if let Value::Real { get, set: Some(set), .. } = M::VARIABLES[d.vr as usize].value {
+                let [first, second] = d.orders;
+                let start = get(&now.model);
+                set(&mut now.model, start + h * (first + 0.5 * h * second));
+            }
+        }
         self.now.time = t + h;
         self.now.last_successful_time = self.now.time;
         self.now.dirty = true;

@@ -9,12 +9,14 @@ pub mod exports;
 pub mod instance;
 pub mod logging;
 pub mod model;
+pub mod serialize;
 pub mod state;
 pub mod status;
 pub mod variables;
 
 pub use instance::{Component, Instance};
 pub use logging::{LogCategory, LogSink, Logger};
-pub use model::{Capabilities, DefaultExperiment, EnumerationType, Model, ModelInfo};
+pub use model::{Capabilities, Context, DefaultExperiment, EnumerationType, InputDerivatives, Model, ModelInfo};
+pub use serialize::{Reader, Writer};
 pub use status::{Fault, FmiResult, Status};
 pub use variables::{Causality, Initial, Value, Variability, Variable};

@@ -1,6 +1,7 @@
 //! What a model tells the generic layer: its identity, its variable table, and how it initializes and steps.
 
 use super::logging::Logger;
+use super::serialize::{Reader, Writer};
 use super::status::{Fault, FmiResult};
 use super::variables::Variable;
 
@@ -39,11 +40,32 @@ pub struct ModelInfo {
     pub documentation: &'static str,
 }
 
+/// The highest order of input derivative `fmi2SetRealInputDerivatives` accepts: a model that interpolates its
+/// inputs follows `u(t) = u + u'·(t − t0) + u''·(t − t0)²/2` within a step.
+pub const MAX_INPUT_DERIVATIVE_ORDER: usize = 2;
+
+/// The time derivatives of one Real input set with `fmi2SetRealInputDerivatives`, orders 1 to
+/// [`MAX_INPUT_DERIVATIVE_ORDER`], at the instance's current time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InputDerivatives {
+    pub vr: u32,
+    pub orders: [f64; MAX_INPUT_DERIVATIVE_ORDER],
+}
+
 /// What a model may use while it initializes or steps: the experiment's settings and the instance's logger.
 pub struct Context<'a> {
     /// The relative tolerance the master asked for in `fmi2SetupExperiment`, if any.
     pub tolerance: Option<f64>,
     pub logger: &'a Logger,
+    /// The input derivatives in force for the next step (empty unless the master set some).
+    pub input_derivatives: &'a [InputDerivatives],
+}
+
+impl Context<'_> {
+    /// The derivatives of orders 1, 2, … of the Real input `vr` at the current time; zeros where none were set.
+    pub fn input_derivatives(&self, vr: u32) -> [f64; MAX_INPUT_DERIVATIVE_ORDER] {
+        self.input_derivatives.iter().find(|d| d.vr == vr).map_or([0.0; MAX_INPUT_DERIVATIVE_ORDER], |d| d.orders)
+    }
 }
 
 /// A model the generic layer can run. `Clone` is the FMU state: a copy of the model is a complete snapshot.
@@ -70,6 +92,34 @@ pub trait Model: Clone + Send + 'static {
     /// Where the model refuses to take a step of any size (a precondition on inputs), say why.
     fn check_inputs(&self) -> FmiResult {
         Ok(())
+    }
+
+    // The optional capabilities. Each is only called when the model's `Capabilities` declare it; the defaults
+    // refuse, so that a model declares and implements a capability together.
+
+    /// Write everything of the model that a copy needs to continue exactly as this one would: every field that
+    /// changes after instantiation, reals as they are (FMU state serialization, `can_serialize_fmu_state`).
+    fn save(&self, _out: &mut Writer) -> FmiResult {
+        Err(unsupported("serializing the FMU state", Self::INFO.identifier))
+    }
+
+    /// Read back, into a model fresh from [`Model::new`], exactly what [`Model::save`] wrote.
+    fn load(&mut self, _input: &mut Reader) -> FmiResult {
+        Err(unsupported("deserializing the FMU state", Self::INFO.identifier))
+    }
+
+    /// ∂unknown/∂known at the current point (`fmi2GetDirectionalDerivative`, `provides_directional_derivative`).
+    /// The layer has checked that `unknown` is an unknown and `known` a known of the current mode (FMI 2.0,
+    /// section 2.1.9), both Real, and that the model structure declares that `unknown` depends on `known`; it
+    /// answers 0 itself for the pairs the structure declares independent.
+    fn partial_derivative(&self, _ctx: &Context, _unknown: u32, _known: u32) -> FmiResult<f64> {
+        Err(unsupported("fmi2GetDirectionalDerivative", Self::INFO.identifier))
+    }
+
+    /// The `order`-th time derivative of the Real output `vr` at the current time (`fmi2GetRealOutputDerivatives`),
+    /// with 1 ≤ `order` ≤ `max_output_derivative_order` checked by the layer.
+    fn output_derivative(&self, _ctx: &Context, _vr: u32, _order: u32) -> FmiResult<f64> {
+        Err(unsupported("fmi2GetRealOutputDerivatives", Self::INFO.identifier))
     }
 }
 

@@ -18,6 +18,20 @@ pub enum State {
 }
 
 impl State {
+    /// The states an FMU state can have been taken in (every one but `Fatal`), for reading serialized states.
+    pub const RESTORABLE: [State; 6] = [
+        State::Instantiated,
+        State::InitializationMode,
+        State::StepComplete,
+        State::StepFailed,
+        State::Terminated,
+        State::Error,
+    ];
+
+    pub fn from_bits(bits: u32) -> Option<State> {
+        State::RESTORABLE.into_iter().find(|&s| s as u32 == bits)
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             State::Instantiated => "Instantiated",
@@ -125,16 +139,8 @@ mod tests {
 
     #[test]
     fn cancel_step_is_never_allowed_and_status_queries_not_after_an_error() {
-        let all = [
-            State::Instantiated,
-            State::InitializationMode,
-            State::StepComplete,
-            State::StepFailed,
-            State::Terminated,
-            State::Error,
-            State::Fatal,
-        ];
-        assert!(all.iter().all(|&s| !Function::CancelStep.is_allowed_in(s)));
+        let mut all = State::RESTORABLE.into_iter().chain([State::Fatal]);
+        assert!(all.all(|s| !Function::CancelStep.is_allowed_in(s)));
         assert!(Function::CancelStep.is_never_allowed());
         for f in [Function::GetStatus, Function::GetRealStatus, Function::GetBooleanStatus] {
             assert!(f.is_allowed_in(State::StepFailed) && f.is_allowed_in(State::Terminated), "{}", f.name());

@@ -123,9 +123,16 @@ pub struct Variable<M> {
     /// `None` where the standard forbids the attribute (inputs).
     pub initial: Option<Initial>,
     pub value: Value<M>,
-    /// For outputs: the inputs this output depends on directly, by name. `None` means "all of them" (the
-    /// attribute is left out of the description); an empty list means "none".
+    /// For outputs and state derivatives: the knowns at a communication point (inputs and continuous-time
+    /// states) this unknown depends on, by name. `None` means "all of them" (the attribute is left out of the
+    /// description); an empty list means "none".
     pub depends_on: Option<&'static [&'static str]>,
+    /// For the unknowns of Initialization Mode: the knowns there (inputs and variables with `initial = exact`)
+    /// this one depends on, by name; `None` means all of them.
+    pub initial_depends_on: Option<&'static [&'static str]>,
+    /// For a state derivative: the name of the continuous-time state it is the derivative of (the description's
+    /// `derivative` attribute; every such variable is listed under `<Derivatives>`).
+    pub derivative_of: Option<&'static str>,
 }
 
 impl<M> Variable<M> {
@@ -136,7 +143,17 @@ impl<M> Variable<M> {
             Causality::Input => (Variability::Continuous, None),
             Causality::Output | Causality::Local => (Variability::Continuous, Some(Initial::Calculated)),
         };
-        Variable { name, description, causality, variability, initial, value, depends_on: None }
+        Variable {
+            name,
+            description,
+            causality,
+            variability,
+            initial,
+            value,
+            depends_on: None,
+            initial_depends_on: None,
+            derivative_of: None,
+        }
     }
 
     /// A Real variable; the causality picks the standard's default variability and initial.
@@ -180,6 +197,17 @@ impl<M> Variable<M> {
 
     pub const fn depends_on(mut self, inputs: &'static [&'static str]) -> Self {
         self.depends_on = Some(inputs);
+        self
+    }
+
+    pub const fn initial_depends_on(mut self, knowns: &'static [&'static str]) -> Self {
+        self.initial_depends_on = Some(knowns);
+        self
+    }
+
+    /// Declare this (Real, calculated) variable the time derivative of the state `state`.
+    pub const fn derivative_of(mut self, state: &'static str) -> Self {
+        self.derivative_of = Some(state);
         self
     }
 
@@ -241,6 +269,11 @@ impl<M> Variable<M> {
         self
     }
 
+    /// Whether the dependency list `deps` (one of the two above) lets this variable depend on `known`.
+    pub fn may_depend_on(deps: Option<&[&str]>, known: &str) -> bool {
+        deps.is_none_or(|names| names.contains(&known))
+    }
+
     pub fn base_type(&self) -> BaseType {
         match self.value {
             Value::Real { .. } => BaseType::Real,
@@ -288,4 +321,67 @@ impl<M> Variable<M> {
             ))
         }
     }
+}
+
+/// The roles a variable plays in the model structure (FMI 2.0, section 2.2.8), which `fmi2GetDirectionalDerivative`
+/// and the description's `<ModelStructure>` both follow.
+impl<M> Variable<M> {
+    /// A continuous-time state: some variable of `table` is declared its derivative.
+    pub fn is_state(&self, table: &[Variable<M>]) -> bool {
+        table.iter().any(|v| v.derivative_of == Some(self.name))
+    }
+
+    fn is_calculated(&self) -> bool {
+        matches!(self.initial, Some(Initial::Approx) | Some(Initial::Calculated))
+    }
+
+    /// Listed under `<InitialUnknowns>`: outputs, states and state derivatives with `initial` approx or
+    /// calculated, and every calculated parameter.
+    pub fn is_initial_unknown(&self, table: &[Variable<M>]) -> bool {
+        self.causality == Causality::CalculatedParameter
+            || (self.is_calculated()
+                && (self.causality == Causality::Output || self.derivative_of.is_some() || self.is_state(table)))
+    }
+
+    /// An unknown at a communication point: an output or a state derivative.
+    pub fn is_step_unknown(&self) -> bool {
+        self.causality == Causality::Output || self.derivative_of.is_some()
+    }
+
+    /// A known in Initialization Mode: an input or a variable with `initial = exact`.
+    pub fn is_initial_known(&self) -> bool {
+        self.causality == Causality::Input || self.initial == Some(Initial::Exact)
+    }
+
+    /// A known at a communication point: an input or a continuous-time state.
+    pub fn is_step_known(&self, table: &[Variable<M>]) -> bool {
+        self.causality == Causality::Input || self.is_state(table)
+    }
+}
+
+/// The value reference of the variable `name` in `table`, for constants: `const TORQUE: u32 =
+/// value_reference(Plant::VARIABLES, "torque")` fails the build if the table has no such variable.
+pub const fn value_reference<M>(table: &[Variable<M>], name: &str) -> u32 {
+    let mut i = 0;
+    while i < table.len() {
+        if same(table[i].name.as_bytes(), name.as_bytes()) {
+            return i as u32;
+        }
+        i += 1;
+    }
+    panic!("no variable of that name in the table");
+}
+
+const fn same(a: &[u8], b: &[u8]) -> bool {
+    if a.len() != b.len() {
+        return false;
+    }
+    let mut i = 0;
+    while i < a.len() {
+        if a[i] != b[i] {
+            return false;
+        }
+        i += 1;
+    }
+    true
 }

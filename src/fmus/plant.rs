@@ -1,7 +1,7 @@
 //! The SegwayPlant FMU: the wheel and rod of model.md, driven by a torque, with the rider's hold.
 
 use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, EnumerationType, ModelInfo};
-use crate::fmi2::{Causality, Fault, FmiResult, Initial, Model, Variable};
+use crate::fmi2::{Causality, Fault, FmiResult, Initial, Model, Reader, Variable, Writer};
 use crate::integrate::Stepper;
 use crate::segway::{derivative, held_derivative, Coefficients, Dynamics, Params, State};
 
@@ -53,7 +53,7 @@ impl Model for Plant {
             can_interpolate_inputs: false,
             max_output_derivative_order: 0,
             can_get_and_set_fmu_state: true,
-            can_serialize_fmu_state: false,
+            can_serialize_fmu_state: true,
             provides_directional_derivative: false,
         },
         documentation: include_str!("plant.html"),
@@ -105,6 +105,35 @@ impl Model for Plant {
         }
     }
 
+    fn save(&self, out: &mut Writer) -> FmiResult {
+        save_params(out, &self.params);
+        out.i32(self.dynamics.index());
+        let c = &self.coefficients;
+        out.f64s(&[c.k1, c.k2, c.k3, c.k4, c.k5, c.k6, c.torque_ratio]);
+        out.f64(self.stepper.tolerance());
+        out.f64s(self.state.as_slice());
+        out.f64(self.torque);
+        out.bool(self.hold);
+        out.bool(self.turned_over);
+        Ok(())
+    }
+
+    fn load(&mut self, input: &mut Reader) -> FmiResult {
+        self.params = load_params(input)?;
+        let index = input.i32()?;
+        self.dynamics = Dynamics::from_index(index)
+            .ok_or_else(|| Fault::error(format!("the serialized FMU state has no valid dynamics ({index})")))?;
+        let [k1, k2, k3, k4, k5, k6, torque_ratio] = input.f64s()?;
+        self.coefficients = Coefficients { k1, k2, k3, k4, k5, k6, torque_ratio };
+        // The stepper is a pure function of its tolerance (clamping an already clamped value changes nothing).
+        self.stepper = Stepper::with_tolerance(input.f64()?);
+        self.state = State::from(input.f64s::<4>()?);
+        self.torque = input.f64()?;
+        self.hold = input.bool()?;
+        self.turned_over = input.bool()?;
+        Ok(())
+    }
+
     fn exit_initialization(&mut self, ctx: &Context) -> FmiResult {
         self.params.validate().map_err(|e| Fault::error(e.to_string()))?;
         self.coefficients = self.params.coefficients();
@@ -150,4 +179,24 @@ fn stepper_for(tolerance: Option<f64>) -> Stepper {
         Some(tol) if tol < Stepper::default().tolerance() => Stepper::with_tolerance(tol),
         _ => Stepper::default(),
     }
+}
+
+/// The physical parameters in a serialized FMU state, for every model that carries them.
+pub(crate) fn save_params(out: &mut Writer, p: &Params) {
+    out.f64s(&[
+        p.wheel_mass,
+        p.rod_mass,
+        p.wheel_radius,
+        p.wheel_inertia,
+        p.rod_inertia,
+        p.rod_length,
+        p.gravity,
+        p.torque_ratio,
+    ]);
+}
+
+pub(crate) fn load_params(input: &mut Reader) -> FmiResult<Params> {
+    let [wheel_mass, rod_mass, wheel_radius, wheel_inertia, rod_inertia, rod_length, gravity, torque_ratio] =
+        input.f64s()?;
+    Ok(Params { wheel_mass, rod_mass, wheel_radius, wheel_inertia, rod_inertia, rod_length, gravity, torque_ratio })
 }
