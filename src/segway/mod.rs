@@ -6,6 +6,7 @@ pub mod control;
 pub mod dynamics;
 pub mod params;
 pub mod scenario;
+pub mod sensitivity;
 
 pub use control::{design_gains, ControllerParams, DesignError, Gains, Mode};
 pub use dynamics::{derivative, held_derivative, linearization, Dynamics, State};
