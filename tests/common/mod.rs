@@ -263,8 +263,11 @@ impl Slave {
             }
             State::StepComplete => slave.initialize(None),
             State::StepFailed => {
-                // ω² overflows to infinity in the first right-hand side: the step is discarded.
-                slave.ok(slave.set_real("omega", 1e200), "fmi2SetReal(omega)");
+                // A value that overflows what the step computes: the step is discarded. The plant's ω² and the
+                // controller's ω gain overflow with a huge ω; the Segway FMU has no inputs, and a huge velocity
+                // reference overflows its accelerations.
+                let (name, huge) = if identifier == "Segway" { ("v_gain", 1.7e308) } else { ("omega", 1e308) };
+                slave.ok(slave.set_real(name, huge), &format!("fmi2SetReal({name})"));
                 slave.initialize(None);
                 assert_eq!(slave.step(0.0, 0.01), DISCARD, "{:#?}", slave.log.messages());
             }
@@ -467,10 +470,16 @@ pub fn every_function(real: fmi2ValueReference, integer: fmi2ValueReference, boo
 /// with the paper's parameters: model.md's equations written out here again (not the crate's), integrated by
 /// classical fourth-order Runge-Kutta with `steps` equal steps.
 pub fn open_loop_reference(theta0: f64, torque: f64, t_end: f64, steps: usize) -> [f64; 4] {
+    open_loop_reference_from([0.0, 0.0, theta0, 0.0], |_| torque, t_end, steps)
+}
+
+/// As [`open_loop_reference`], from the state `start` at t = 0 under the torque `torque_at(t)`.
+pub fn open_loop_reference_from(start: [f64; 4], torque_at: impl Fn(f64) -> f64, t_end: f64, steps: usize) -> [f64; 4] {
     let (big_m, m, r, i_w, i_r, l, g, k) = (3.5, 2.0, 0.05, 0.004375, 0.02667, 2.0, 9.81, 6.0);
     let k1 = (big_m + m) * r + i_w / r;
     let (k2, k3, k4, k5, k6) = (m * l * r, m * l, i_r + m * l * l, m * g * l, big_m * l * r);
-    let f = |s: [f64; 4]| -> [f64; 4] {
+    let f = |t: f64, s: [f64; 4]| -> [f64; 4] {
+        let torque = torque_at(t);
         let (sin, cos, w2) = (s[2].sin(), s[2].cos(), s[3] * s[3]);
         let d = k1 * k4 - k2 * k3 * cos * cos;
         let v_dot = ((k4 + k * k2 * cos) * torque + k4 * k6 * sin * w2 - k2 * k5 * sin * cos) / d;
@@ -479,12 +488,13 @@ pub fn open_loop_reference(theta0: f64, torque: f64, t_end: f64, steps: usize) -
     };
     let axpy = |a: [f64; 4], h: f64, b: [f64; 4]| -> [f64; 4] { std::array::from_fn(|i| a[i] + h * b[i]) };
     let h = t_end / steps as f64;
-    let mut s = [0.0, 0.0, theta0, 0.0];
-    for _ in 0..steps {
-        let a = f(s);
-        let b = f(axpy(s, h / 2.0, a));
-        let c = f(axpy(s, h / 2.0, b));
-        let d = f(axpy(s, h, c));
+    let mut s = start;
+    for n in 0..steps {
+        let t = n as f64 * h;
+        let a = f(t, s);
+        let b = f(t + h / 2.0, axpy(s, h / 2.0, a));
+        let c = f(t + h / 2.0, axpy(s, h / 2.0, b));
+        let d = f(t + h, axpy(s, h, c));
         s = std::array::from_fn(|i| s[i] + h / 6.0 * (a[i] + 2.0 * b[i] + 2.0 * c[i] + d[i]));
     }
     s
