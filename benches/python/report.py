@@ -1,0 +1,321 @@
+"""The benchmark report: the tables of one run (rust.json from `cargo bench --bench segway`, fmpy.json from
+fmpy_bench.py) as Markdown, and the plots as SVG.
+
+    python report.py --results DIR --report REPORT.md --plots PLOT_DIR [--commit HASH]
+"""
+
+import argparse
+import json
+import math
+import os
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+# Plots that do not change when the figures do not: no date, a fixed id salt.
+plt.rcParams["svg.hashsalt"] = "segway-fmu"
+SVG_METADATA = {"Date": None}
+
+
+def med(s, digits=0):
+    return f"{s['median']:.{digits}f}"
+
+
+def spread(s, digits=0):
+    """'median [q1, q3]'."""
+    return f"{s['median']:.{digits}f} [{s['q1']:.{digits}f}, {s['q3']:.{digits}f}]"
+
+
+def sci(x, digits=1):
+    return "n/a" if x is None or not math.isfinite(x) else f"{x:.{digits}e}"
+
+
+def relpath(path, start):
+    return os.path.relpath(path, start).replace(os.sep, "/")
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Plots
+
+
+def finite_points(points):
+    return [(p["work"], p["error"]) for p in points if p["error"] is not None and p["error"] > 0]
+
+
+def plot_curve(ax, points, style, label):
+    xy = finite_points(points)
+    if xy:
+        ax.loglog([w for w, _ in xy], [e for _, e in xy], style, label=label, markersize=4)
+
+
+def plot_one_step(precision, path):
+    rows = precision["one_step"]["rows"]
+    columns = min(3, len(rows))
+    lines = math.ceil(len(rows) / columns)
+    fig, axes = plt.subplots(lines, columns, figsize=(4.2 * columns, 3.4 * lines), squeeze=False)
+    for ax, row in zip(axes.flat, rows):
+        plot_curve(ax, row["stepper_curve"], "o-", "extrapolation stepper, rtol 1e-3 … 1e-13")
+        plot_curve(ax, row["rk4_curve"], "s--", "RK4, 1 … 2^k substeps")
+        ours = row["stepper"][0]
+        if ours["error"]:
+            ax.loglog([ours["work"]], [ours["error"]], "r*", markersize=12, label="the plant (rtol 1e-12)")
+        ax.axhline(1e-9, color="grey", lw=0.8, ls=":", label="the plant's bar (1e-9)")
+        if row["reference_uncertainty"]:
+            ax.axhline(row["reference_uncertainty"], color="k", lw=0.6, ls="-.", label="reference uncertainty")
+        ax.set_title(f"one step of h = {row['h']:g} s")
+        ax.set_xlabel("right-hand-side evaluations")
+        ax.set_ylabel("error")
+        ax.grid(True, which="major", alpha=0.3)
+    for ax in list(axes.flat)[len(rows):]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=7)
+    fig.suptitle("SegwayPlant, one communication step: error against work (worst of three start states)")
+    fig.tight_layout()
+    fig.savefig(path, metadata=SVG_METADATA)
+    plt.close(fig)
+
+
+def plot_closed_loop(precision, path):
+    loop = precision["closed_loop"]
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    plot_curve(ax, loop["stepper_curve"], "o-", "extrapolation stepper over each mode's span, rtol 1e-3 … 1e-13")
+    plot_curve(ax, loop["rk4_curve"], "s--", "RK4, fixed steps 1 s … 2^-16 s")
+    xy = finite_points(loop["per_communication_step"])
+    ax.loglog([w for w, _ in xy], [e for _, e in xy], "r*", markersize=12,
+              label="stepper per communication step h (as the closed-loop FMU), rtol 1e-12")
+    for p in loop["per_communication_step"]:
+        if p["error"]:
+            ax.annotate(f"h = {p['setting']:g}", (p["work"], p["error"]), textcoords="offset points", xytext=(6, 4),
+                        fontsize=7)
+    if loop["reference_uncertainty"]:
+        ax.axhline(loop["reference_uncertainty"], color="k", lw=0.6, ls="-.", label="reference uncertainty")
+    ax.set_xlabel("right-hand-side evaluations over 20 s")
+    ax.set_ylabel("|x(20) − reference| [m]")
+    ax.set_title("20 s closed-loop scenario: error in x(20) against work")
+    ax.grid(True, which="major", alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, metadata=SVG_METADATA)
+    plt.close(fig)
+
+
+def plot_scale(scale, path):
+    rows = scale["rows"]
+    n = [r["instances"] for r in rows]
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    for key, label, style in [("single_ns", "1 thread", "o-"), ("parallel_ns", f"{scale['threads']:.0f} threads", "s-")]:
+        med_ = [r[key]["median"] for r in rows]
+        lo = [r[key]["median"] - r[key]["q1"] for r in rows]
+        hi = [r[key]["q3"] - r[key]["median"] for r in rows]
+        ax.errorbar(n, med_, yerr=[lo, hi], fmt=style, capsize=3, label=label)
+    ax.set_xscale("log")
+    ax.set_xlabel("instances of SegwayPlant")
+    ax.set_ylabel("wall time per instance-step [ns]")
+    ax.set_ylim(bottom=0)
+    ax.set_title("Many instances, 1 s of simulated time each (h = 1 ms)")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, metadata=SVG_METADATA)
+    plt.close(fig)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The Markdown
+
+
+def step_cost_section(rust):
+    out = [
+        "## 1. Cost of one co-simulation step (native, in process)",
+        "",
+        "Each FMU through its exported C functions, called in process as a master calls them after `dlsym`, against",
+        "the same domain code called directly in Rust with no FMI layer (the limit). Both paths compute the same",
+        "trajectory (checked bit for bit) and are timed alternately; the ratio is taken per pair.",
+        "Median [interquartile range] over the runs.",
+        "",
+        "| FMU | one step | runs × steps | FMU ns/step | direct ns/step | ratio FMU/direct | FMU steps/s | "
+        "rhs evals/step | heap allocations/step |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for c in rust["step_cost"]:
+        out.append(
+            f"| {c['name']} | {c['calls']} | {c['ratio']['n']} × {c['steps']:.0f} | {spread(c['fmu_ns'])} | "
+            f"{spread(c['direct_ns'])} | {spread(c['ratio'], 3)} | {1e9 / c['fmu_ns']['median']:,.0f} | "
+            f"{c['evaluations_per_step']:.1f} | {c['allocations_per_step']:.4g} |"
+        )
+    out += [
+        "",
+        "The aim for the ratio is below 1.3. The controller's own work is a dot product, so its ratio measures the",
+        "FMI layer's fixed cost per step (three calls) against almost nothing.",
+        "",
+    ]
+    return out
+
+
+def precision_section(precision, plots, report_dir):
+    one = precision["one_step"]
+    out = [
+        "## 2. Work against precision",
+        "",
+        "Error measure: the largest `|error| / (|reference| + 1e-3)` over x, v, θ, ω — relative for large",
+        "components, absolute near zero; the plant promises 1e-9 on this scale (1e-9 relative + 1e-12 absolute).",
+        "Reference: DOP853 (the `ode_solvers` crate, a different method) at rtol 1e-15; its uncertainty is its",
+        "change from rtol 1e-14. Work: right-hand-side evaluations. The baseline is classical RK4 at fixed",
+        "substeps, what a user would write.",
+        "",
+        f"### One communication step (T = {one['torque']:g} N·m, worst of three states along the falling rod)",
+        "",
+        "The plant's stepper at its default tolerance (1e-12) against RK4; \"in the bar\": the fewest evaluations",
+        "whose error is within 1e-9 (RK4: the fewest substeps; the stepper: the cheapest point of its tolerance",
+        "sweep). An error below twice the reference's uncertainty is at the floor of double precision and has no",
+        "RK4 equivalent to name.",
+        "",
+        "| h [s] | stepper evals | stepper error | RK4 error at the same work | RK4 evals for the stepper's error | "
+        "RK4 evals in the bar | stepper evals in the bar | reference uncertainty |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for row in one["rows"]:
+        ours = row["stepper"][0]
+        rk4 = row["rk4_same_work"][0]
+        need = row["rk4_work_for_stepper_error"]
+        if not row["resolved"]:
+            need_text = "— (at the floor)"
+        elif need is None:
+            need_text = "not reached by 2^16 substeps"
+        else:
+            need_text = f"{need:.0f} ({need / ours['work']:.0f}×)"
+        bar = row["rk4_work_for_bar"]
+        out.append(
+            f"| {row['h']:g} | {ours['work']:.0f} | {sci(ours['error'])} | {sci(rk4['error'])} "
+            f"({rk4['setting']:.0f} substeps) | {need_text} | {'n/a' if bar is None else f'{bar:.0f}'} | "
+            f"{row['stepper_work_for_bar']:.0f} | {sci(row['reference_uncertainty'])} |"
+        )
+    out += ["", f"![one step]({relpath(plots['one_step'], report_dir)})", ""]
+
+    loop = precision["closed_loop"]
+    best_rk4 = min((p for p in loop["rk4_curve"] if p["error"] is not None), key=lambda p: p["error"])
+    out += [
+        "### The 20 s closed-loop scenario (θ_i = π/12, t_h = 3 s, exact switch), error in x(20)",
+        "",
+        f"Reference x(20) = {loop['x20']:.9f} m (uncertainty {sci(loop['reference_uncertainty'])} m).",
+        "",
+        "| integration | setting | evals | error in x(20) [m] |",
+        "|---|---|---|---|",
+    ]
+    for p, rk4_work in zip(loop["per_communication_step"], loop["rk4_work_for_per_communication_step"]):
+        if p["error"] <= 2 * loop["reference_uncertainty"]:
+            rk4_text = "at the reference's floor"
+        elif rk4_work is None:
+            rk4_text = "RK4 does not reach it"
+        else:
+            rk4_text = f"RK4 needs {rk4_work:.0f} evals"
+        out.append(f"| stepper per communication step (the closed-loop FMU's way) | h = {p['setting']:g} s | "
+                   f"{p['work']:.0f} | {sci(p['error'])} ({rk4_text}) |")
+    for p in loop["stepper_curve"]:
+        out.append(f"| stepper over each mode's span | rtol {p['setting']:g} | {p['work']:.0f} | {sci(p['error'])} |")
+    for p in loop["rk4_curve"]:
+        out.append(f"| RK4 fixed step | {p['setting']:g} s | {p['work']:.0f} | {sci(p['error'])} |")
+    out += [
+        "",
+        f"RK4's best over the sweep: {sci(best_rk4['error'])} m at {best_rk4['work']:.0f} evaluations.",
+        "",
+        f"![closed loop]({relpath(plots['closed_loop'], report_dir)})",
+        "",
+    ]
+    return out
+
+
+def fmpy_section(rust, fmpy):
+    free = next(c for c in rust["step_cost"] if c["name"] == "SegwayPlant, free")
+    steps = fmpy["steps"]
+    inside = steps * free["fmu_ns"]["median"] * 1e-9
+    share = inside / fmpy["rust_seconds"]["median"]
+    v = fmpy["versions"]
+    return [
+        "## 3. Under fmpy",
+        "",
+        f"`fmpy.simulate_fmu` (fmpy {v['fmpy']}, Python {v['python']}) of SegwayPlant for {steps} steps of 1 ms,",
+        f"against the same plant written in Python with pythonfmu {v['pythonfmu']}",
+        "(`benches/python/python_segway_plant.py`: the same equations and a line-by-line port of the same",
+        "extrapolation stepper, so both do the same work). No input; the rod falls from π/12 and swings.",
+        f"{fmpy['repeats']} runs of each, alternating; the FMUs were extracted once.",
+        "",
+        "| | seconds |",
+        "|---|---|",
+        f"| Rust SegwayPlant | {spread(fmpy['rust_seconds'], 3)} |",
+        f"| pythonfmu plant | {spread(fmpy['python_seconds'], 3)} |",
+        f"| ratio, Python / Rust | {spread(fmpy['ratio'], 1)} |",
+        f"| time inside SegwayPlant (native cost of the same run: {steps} × {free['fmu_ns']['median']:.0f} ns) | "
+        f"{inside:.4f} |",
+        f"| share of fmpy's loop time spent inside SegwayPlant | {100 * share:.1f} % |",
+        "",
+        f"Largest difference between the two FMUs' outputs over the run: {sci(fmpy['max_difference'])}.",
+        "",
+    ]
+
+
+def scale_section(scale, plots, report_dir):
+    threads = f"{scale['threads']:.0f}"
+    out = [
+        "## 4. Scale",
+        "",
+        f"N instances of SegwayPlant in one process, each stepped {scale['steps']:.0f} times by 1 ms (set torque",
+        "from the balancing feedback, fmi2DoStep, get the four outputs), on one thread and on every core",
+        f"({threads} threads, `std::thread::scope`, each thread stepping its share with no synchronisation).",
+        "Heap per instance: bytes live after fmi2Instantiate and initialization, counted by the benchmark's global",
+        "allocator.",
+        "",
+        f"| instances | heap per instance [B] | runs | ns per instance-step, 1 thread | {threads} threads | speed-up |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in scale["rows"]:
+        out.append(
+            f"| {r['instances']:.0f} | {r['heap_bytes_per_instance']:.0f} | {r['runs']:.0f} | {spread(r['single_ns'])} | "
+            f"{spread(r['parallel_ns'])} | {spread(r['speedup'], 2)} |"
+        )
+    out += ["", f"![scale]({relpath(plots['scale'], report_dir)})", ""]
+    return out
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--results", required=True, help="directory with rust.json and fmpy.json")
+    parser.add_argument("--report", required=True)
+    parser.add_argument("--plots", required=True)
+    parser.add_argument("--commit", default="")
+    args = parser.parse_args()
+    with open(os.path.join(args.results, "rust.json")) as f:
+        rust = json.load(f)
+    with open(os.path.join(args.results, "fmpy.json")) as f:
+        fmpy = json.load(f)
+
+    os.makedirs(args.plots, exist_ok=True)
+    plots = {name: os.path.join(args.plots, f"{name}.svg") for name in ("one_step", "closed_loop", "scale")}
+    plot_one_step(rust["precision"], plots["one_step"])
+    plot_closed_loop(rust["precision"], plots["closed_loop"])
+    plot_scale(rust["scale"], plots["scale"])
+
+    report_dir = os.path.dirname(os.path.abspath(args.report))
+    commit = f" at commit {args.commit}" if args.commit else ""
+    lines = [
+        "# Benchmarks",
+        "",
+        f"Written by `scripts/bench.sh` ({rust['mode']} mode){commit} on a machine with {rust['cores']:.0f} cores"
+        f"{' (' + rust['cpu'] + ')' if rust['cpu'] else ''}, shared with other work: absolute times are noisy,",
+        "the ratios of figures measured alternately in the same run are what count. Timings are never asserted.",
+        f"The Rust side took {rust['seconds']:.0f} s.",
+        "",
+    ]
+    lines += step_cost_section(rust)
+    lines += precision_section(rust["precision"], plots, report_dir)
+    lines += fmpy_section(rust, fmpy)
+    lines += scale_section(rust["scale"], plots, report_dir)
+    with open(args.report, "w") as f:
+        f.write("\n".join(lines))
+    print(f"  wrote {args.report} and {', '.join(plots.values())}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,109 @@
+//! The benchmark suite of segway-fmu (`cargo bench`; `scripts/bench.sh` runs it with the fmpy side and writes the
+//! report). A hand-written harness rather than criterion: the figures that count are ratios of two paths timed
+//! alternately in one run, the work–precision study and the scale study are not micro-benchmarks, the heap is
+//! measured with a counting allocator, and the quick mode must finish in seconds.
+//!
+//!   cargo bench --bench segway -- [--quick] [--out DIR]
+//!
+//! Prints a table and writes DIR/rust.json (default target/bench/full, or target/bench/quick with --quick).
+
+mod alloc;
+mod c_api;
+mod paper;
+mod precision;
+mod scale;
+mod stats;
+mod step_cost;
+
+use std::path::PathBuf;
+
+use stats::{array, num, object, text};
+use step_cost::Effort;
+
+#[global_allocator]
+static ALLOCATOR: alloc::Counting = alloc::Counting::new();
+
+struct Options {
+    quick: bool,
+    out: PathBuf,
+}
+
+fn options() -> Options {
+    let mut quick = false;
+    let mut out = None;
+    let mut args = std::env::args().skip(1);
+    while let Some(arg) = args.next() {
+        match arg.as_str() {
+            "--quick" => quick = true,
+            "--out" => out = Some(PathBuf::from(args.next().expect("--out needs a directory"))),
+            // cargo bench passes --bench; filters are not supported (every figure belongs to one report).
+            "--bench" => {}
+            other => panic!("unknown argument {other}: expected --quick or --out DIR"),
+        }
+    }
+    let out = out.unwrap_or_else(|| PathBuf::from(if quick { "target/bench/quick" } else { "target/bench/full" }));
+    Options { quick, out }
+}
+
+/// The processor's model name, as /proc/cpuinfo gives it (empty where there is none).
+fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|info| {
+            info.lines().find(|l| l.starts_with("model name")).and_then(|l| l.split(':').nth(1)).map(|m| m.trim().to_string())
+        })
+        .unwrap_or_default()
+}
+
+fn main() {
+    let options = options();
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let effort = if options.quick { Effort { pairs: 3, steps: 100 } } else { Effort { pairs: 101, steps: 1000 } };
+    // The free plant is timed over exactly the run the fmpy comparison makes (fmpy_bench.py reads the count from
+    // the JSON), so that the share of fmpy's loop time spent in the FMU compares like with like.
+    let fmpy_effort = if options.quick { Effort { pairs: 3, steps: 1_000 } } else { Effort { pairs: 15, steps: 100_000 } };
+    println!(
+        "segway-fmu benchmarks ({} mode), {cores} cores, {}",
+        if options.quick { "quick" } else { "full" },
+        cpu_model()
+    );
+    let started = std::time::Instant::now();
+
+    println!(
+        "\n1. Cost of one co-simulation step, h = 1 ms: median [interquartile range] of {} runs of {} steps \
+         ({} of {} for the free plant)",
+        effort.pairs, effort.steps, fmpy_effort.pairs, fmpy_effort.steps
+    );
+    let comparisons = vec![
+        step_cost::plant(step_cost::Drive::Balanced, effort),
+        step_cost::plant(step_cost::Drive::Free, fmpy_effort),
+    ];
+    for c in &comparisons {
+        print!("{}", c.console());
+    }
+
+    let precision = precision::run(options.quick);
+    println!("\n{}", precision.1);
+
+    let (scale_json, scale_console) = if options.quick {
+        scale::run(10, 0, 1, cores)
+    } else {
+        scale::run(1000, 20_000_000, 3, cores)
+    };
+    println!("{scale_console}");
+
+    let json = object(&[
+        ("mode", text(if options.quick { "quick" } else { "full" })),
+        ("cores", num(cores as f64)),
+        ("cpu", text(&cpu_model().replace('"', "'"))),
+        ("fmpy_steps", num(fmpy_effort.steps as f64)),
+        ("step_cost", array(comparisons.iter().map(|c| c.json()))),
+        ("precision", precision.0),
+        ("scale", scale_json),
+        ("seconds", num(started.elapsed().as_secs_f64())),
+    ]);
+    std::fs::create_dir_all(&options.out).expect("the output directory can be made");
+    let path = options.out.join("rust.json");
+    std::fs::write(&path, json + "\n").expect("the results can be written");
+    println!("wrote {} ({:.0} s)", path.display(), started.elapsed().as_secs_f64());
+}

@@ -1,0 +1,179 @@
+//! The cost of one co-simulation step: each FMU through its exported C functions against the same domain code
+//! called directly (the limit: no FMI layer). The two paths compute the same trajectory, checked bit for bit, and
+//! are timed alternately so that the machine's noise hits both alike; the ratio is taken per pair.
+
+use std::hint::black_box;
+
+use nalgebra::RowVector4;
+use segway_fmu::fmus::plant::PAPER_TILT;
+use segway_fmu::fmus::Plant;
+use segway_fmu::integrate::Stepper;
+use segway_fmu::segway::{derivative, Dynamics, Params, State};
+
+use crate::c_api::{value_reference, CInstance};
+use crate::paper;
+use crate::stats::{num, object, seconds, text, Samples};
+use crate::ALLOCATOR;
+
+/// How many times and how long each figure is measured.
+#[derive(Clone, Copy, Debug)]
+pub struct Effort {
+    /// Timed pairs (FMU, direct).
+    pub pairs: usize,
+    /// Communication steps per timed run.
+    pub steps: usize,
+}
+
+/// The communication step of every timing, s.
+pub const H: f64 = 1e-3;
+
+/// Timings of one FMU against its no-FMI limit.
+pub struct Comparison {
+    pub name: &'static str,
+    /// Steps per timed run.
+    pub steps: usize,
+    /// What one step of the FMU path does.
+    pub calls: &'static str,
+    pub fmu_ns: Samples,
+    pub direct_ns: Samples,
+    pub ratio: Samples,
+    /// Right-hand-side evaluations per step (the stepper's work, the same on both paths).
+    pub evaluations_per_step: f64,
+    /// Heap allocations per step on the FMU path.
+    pub allocations_per_step: f64,
+}
+
+impl Comparison {
+    pub fn json(&self) -> String {
+        object(&[
+            ("name", text(self.name)),
+            ("steps", num(self.steps as f64)),
+            ("calls", text(self.calls)),
+            ("fmu_ns", self.fmu_ns.json()),
+            ("direct_ns", self.direct_ns.json()),
+            ("ratio", self.ratio.json()),
+            ("evaluations_per_step", num(self.evaluations_per_step)),
+            ("allocations_per_step", num(self.allocations_per_step)),
+        ])
+    }
+
+    pub fn console(&self) -> String {
+        format!(
+            "  {:<18} FMU {:>10} ns/step   direct {:>10} ns/step   ratio {}   ({:.1} rhs/step, {} allocations/step)\n",
+            self.name,
+            self.fmu_ns.show(0),
+            self.direct_ns.show(0),
+            self.ratio.show(3),
+            self.evaluations_per_step,
+            self.allocations_per_step
+        )
+    }
+}
+
+/// Times `fmu` and `direct` (each returns a checksum of its trajectory and runs `steps` steps), alternating which
+/// goes first; both must return the same checksum.
+fn compare(
+    name: &'static str,
+    calls: &'static str,
+    effort: Effort,
+    evaluations_per_step: f64,
+    mut fmu: impl FnMut() -> f64,
+    mut direct: impl FnMut() -> f64,
+) -> Comparison {
+    // Warm-up, and the check that both paths compute the same thing.
+    let before = ALLOCATOR.allocations();
+    let (a, b) = (fmu(), direct());
+    let allocations = ALLOCATOR.allocations() - before;
+    assert_eq!(a.to_bits(), b.to_bits(), "{name}: the FMU and the direct path disagree ({a} vs {b})");
+    let per_step = 1e9 / effort.steps as f64;
+    let (mut fmu_ns, mut direct_ns, mut ratio) = (Samples::default(), Samples::default(), Samples::default());
+    for pair in 0..effort.pairs {
+        let (f, d) = if pair % 2 == 0 {
+            let f = seconds(|| { black_box(fmu()); });
+            (f, seconds(|| { black_box(direct()); }))
+        } else {
+            let d = seconds(|| { black_box(direct()); });
+            (seconds(|| { black_box(fmu()); }), d)
+        };
+        fmu_ns.push(f * per_step);
+        direct_ns.push(d * per_step);
+        ratio.push(f / d);
+    }
+    Comparison {
+        name,
+        steps: effort.steps,
+        calls,
+        fmu_ns,
+        direct_ns,
+        ratio,
+        evaluations_per_step,
+        // The warm-up run on the FMU path includes no instantiation: anything counted is per step.
+        allocations_per_step: allocations as f64 / effort.steps as f64,
+    }
+}
+
+/// What drives the plant in a timing run.
+#[derive(Clone, Copy)]
+pub enum Drive {
+    /// The balancing state feedback, set as the `torque` input before every step.
+    Balanced,
+    /// No input at all: the rod released at π/12 falls and swings, as in the fmpy comparison (which sets no
+    /// input and reads the four outputs after every step).
+    Free,
+}
+
+/// SegwayPlant: [set torque,] fmi2DoStep, get x, v, theta, omega; against `Stepper::advance` of `derivative`.
+pub fn plant(drive: Drive, effort: Effort) -> Comparison {
+    let gain = match drive {
+        Drive::Balanced => paper::balancing_gain(),
+        Drive::Free => RowVector4::zeros(),
+    };
+    let set_torque = matches!(drive, Drive::Balanced);
+    let torque_of = move |y: &[f64; 4]| paper::balancing_torque(&gain, y);
+    let torque_vr = [value_reference::<Plant>("torque")];
+    let outputs = ["x", "v", "theta", "omega"].map(value_reference::<Plant>);
+    let steps = effort.steps;
+
+    let mut instance = CInstance::new("SegwayPlant");
+    let fmu = move || {
+        instance.restart();
+        let mut y = [0.0; 4];
+        instance.get_real(&outputs, &mut y);
+        for k in 0..steps {
+            if set_torque {
+                instance.set_real(&torque_vr, &[torque_of(&y)]);
+            }
+            instance.do_step(k as f64 * H, H);
+            instance.get_real(&outputs, &mut y);
+        }
+        y.iter().sum::<f64>()
+    };
+
+    let c = Params::default().coefficients();
+    let stepper = Stepper::default();
+    let mut evaluations = 0u64;
+    let direct = |count: &mut u64| {
+        let mut s = State::new(0.0, 0.0, PAPER_TILT, 0.0);
+        for k in 0..steps {
+            let torque = if set_torque { torque_of(&[s[0], s[1], s[2], s[3]]) } else { 0.0 };
+            let out = stepper.advance(|_, y| derivative(&c, Dynamics::Nonlinear, y, torque), k as f64 * H, &s, H);
+            *count += out.evaluations as u64;
+            s = out.y;
+        }
+        s.iter().sum::<f64>()
+    };
+    direct(&mut evaluations);
+    let per_step = evaluations as f64 / steps as f64;
+    let (name, calls) = match drive {
+        Drive::Balanced => (
+            "SegwayPlant",
+            "fmi2SetReal(torque), fmi2DoStep(h = 1 ms), fmi2GetReal(x, v, theta, omega); balancing feedback",
+        ),
+        Drive::Free => (
+            "SegwayPlant, free",
+            "fmi2DoStep(h = 1 ms), fmi2GetReal(x, v, theta, omega); no input, the rod falls (fmpy's run)",
+        ),
+    };
+    compare(name, calls, effort, per_step, fmu, move || direct(&mut 0))
+}
+

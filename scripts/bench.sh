@@ -1,0 +1,78 @@
+#!/usr/bin/env bash
+# The benchmark suite, one command: `cargo bench --bench segway` (the native cost of a step against the no-FMI
+# limit, work against precision, many instances), the fmpy comparison of SegwayPlant with the same plant written
+# in Python (pythonfmu, built here), and the report with its plots.
+#
+#   bash scripts/bench.sh           the full run (several minutes): writes BENCHMARKS.md, with its plots and the raw
+#                                   figures (rust.json, fmpy.json) in benches/results/, all committed so that later
+#                                   changes can be judged against them
+#   bash scripts/bench.sh --quick   the same code paths with tiny counts (seconds once built), into
+#                                   target/bench/quick/; the test suite runs it once so that the benchmark cannot rot
+#
+# Timings are never asserted; the run fails only if a benchmark cannot run or its two paths disagree.
+# Uses the test suite's virtualenv (.venv; made here if missing) with benches/python/requirements.txt added.
+set -euo pipefail
+
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+ROOT=$PWD
+VENV=$ROOT/.venv
+REQUIREMENTS=benches/python/requirements.txt
+
+case "${1:-}" in
+    --quick) mode=quick ;;
+    "") mode=full ;;
+    *)
+        echo "usage: bash scripts/bench.sh [--quick]" >&2
+        exit 2
+        ;;
+esac
+
+if [[ $mode == quick ]]; then
+    results=target/bench/quick
+    report=$results/report.md
+    plots=$results
+    repeats=1
+    quick_flag=(--quick)
+else
+    results=target/bench/full
+    report=BENCHMARKS.md
+    plots=benches/results
+    repeats=5
+    quick_flag=()
+fi
+mkdir -p "$results" "$plots"
+
+echo "==> python virtualenv ($VENV, $REQUIREMENTS)"
+stamp=$VENV/.bench-requirements.sha256
+wanted=$(cat "$REQUIREMENTS" tests/python/requirements.txt | sha256sum | cut -d' ' -f1)
+if ! [[ -x $VENV/bin/python && -f $stamp && $(cat "$stamp") == "$wanted" ]]; then
+    [[ -x $VENV/bin/python ]] || python3 -m venv "$VENV"
+    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$REQUIREMENTS"
+    echo "$wanted" >"$stamp"
+fi
+
+echo "==> pack the FMUs (cargo run --release -- pack)"
+cargo run --release --quiet -- pack
+
+echo "==> cargo bench --bench segway ($mode)"
+cargo bench --quiet --bench segway -- "${quick_flag[@]}" --out "$results"
+
+echo "==> the Python plant (pythonfmu build)"
+"$VENV/bin/pythonfmu" build -f benches/python/python_segway_plant.py -d "$results" --no-external-tool >/dev/null
+
+echo "==> fmpy: SegwayPlant against the pythonfmu plant"
+"$VENV/bin/python" benches/python/fmpy_bench.py --rust-fmu target/fmu/SegwayPlant.fmu \
+    --python-fmu "$results/PythonSegwayPlant.fmu" --rust-json "$results/rust.json" --repeats "$repeats" \
+    --out "$results/fmpy.json"
+
+echo "==> report"
+commit=$(git rev-parse --short HEAD 2>/dev/null || true)
+if [[ -n $commit && -n $(git status --porcelain --untracked-files=no 2>/dev/null) ]]; then
+    commit="$commit (with uncommitted changes)"
+fi
+"$VENV/bin/python" benches/python/report.py --results "$results" --report "$report" --plots "$plots" \
+    --commit "$commit"
+if [[ $mode == full ]]; then
+    cp "$results/rust.json" "$results/fmpy.json" "$plots/"
+fi
+echo "benchmarks done: $report"
