@@ -121,6 +121,7 @@ elif [[ $pytest_status -ne 0 ]]; then
     exit "$pytest_status"
 fi
 end_section
+section "benchmarks, quick mode (scripts/bench.sh --quick: the benchmark cannot rot; no timing is asserted)"; bash scripts/bench.sh --quick; end_section
 
 # --- summary ----------------------------------------------------------------------------------------------------
 
