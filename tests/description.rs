@@ -326,24 +326,50 @@ fn check_structure(identifier: &str, xml: &str) {
         .map(|(i, _)| (i + 1).to_string())
         .collect();
     assert_eq!(outputs, expected_outputs, "{}", ctx("Outputs lists exactly the outputs, in order"));
-    for unknown in unknowns("Outputs") {
+
+    // Derivatives: a co-simulation FMU may expose its continuous-time states through their derivatives (they
+    // count only with providesDirectionalDerivative). Exactly the variables with a `derivative` attribute, in
+    // order; each is continuous and refers to a continuous Real, its state.
+    let derivative_of = |v: &Element| -> Option<usize> {
+        v.child("Real").and_then(|r| r.attr("derivative")).map(|i| i.parse().expect("integer derivative"))
+    };
+    let with_derivative: Vec<String> = variables
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| derivative_of(v).is_some())
+        .map(|(i, _)| (i + 1).to_string())
+        .collect();
+    let listed: Vec<String> = unknowns("Derivatives").iter().map(|u| u.required("index").to_string()).collect();
+    assert_eq!(listed, with_derivative, "{}", ctx("Derivatives lists exactly the variables with a derivative attribute"));
+    if !listed.is_empty() {
+        assert_eq!(cs.attr("providesDirectionalDerivative"), Some("true"), "{}", ctx("Derivatives serve directional derivatives"));
+    }
+    let states: BTreeSet<usize> = variables.iter().filter_map(|v| derivative_of(v)).collect();
+    for &state in &states {
+        let v = by_index(&state.to_string());
+        assert!(v.child("Real").is_some() && v.attr("variability") == Some("continuous"), "{}", ctx("states are continuous Reals"));
+    }
+    let is_state = |i: &str| states.contains(&i.parse::<usize>().expect("integer index"));
+    // At a communication point the knowns are the inputs and the continuous-time states.
+    for unknown in unknowns("Outputs").into_iter().chain(unknowns("Derivatives")) {
         for dependency in unknown.attr("dependencies").unwrap_or("").split_whitespace() {
-            assert_eq!(by_index(dependency).attr("causality"), Some("input"), "{}", ctx("outputs depend on inputs only"));
+            let ok = by_index(dependency).attr("causality") == Some("input") || is_state(dependency);
+            assert!(ok, "{}", ctx("outputs and derivatives depend on inputs and states only"));
         }
     }
-    assert!(structure.child("Derivatives").is_none(), "{}", ctx("no Derivatives in a CS-only FMU"));
 
-    // InitialUnknowns: exactly the outputs with initial approx or calculated and the calculated parameters
-    // (no continuous states in co-simulation), in ascending order; dependencies only on knowns of
-    // initialization: inputs, and variables with initial exact.
+    // InitialUnknowns: exactly the outputs, states and state derivatives with initial approx or calculated and
+    // the calculated parameters, in ascending order; dependencies only on knowns of initialization: inputs, and
+    // variables with initial exact.
     let initial_unknowns: Vec<String> = unknowns("InitialUnknowns").iter().map(|u| u.required("index").to_string()).collect();
+    let calculated = |v: &Element| matches!(v.attr("initial").unwrap_or("calculated"), "approx" | "calculated");
     let expected_initial: Vec<String> = variables
         .iter()
         .enumerate()
-        .filter(|(_, v)| match v.attr("causality") {
-            Some("output") => matches!(v.attr("initial").unwrap_or("calculated"), "approx" | "calculated"),
+        .filter(|(i, v)| match v.attr("causality") {
+            Some("output") => calculated(v),
             Some("calculatedParameter") => true,
-            _ => false,
+            _ => calculated(v) && (derivative_of(v).is_some() || states.contains(&(i + 1))),
         })
         .map(|(i, _)| (i + 1).to_string())
         .collect();
