@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="SegwayPlant" guid="{8972f506-8127-5834-9deb-a5ce0e357ce1}" description="Planar two-wheeled Segway (wheel plus rod) driven by a wheel torque, with the rider&apos;s hold of the rod" generationTool="segway-fmu 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
-  <CoSimulation modelIdentifier="SegwayPlant" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
+<fmiModelDescription fmiVersion="2.0" modelName="SegwayPlant" guid="{8313b4cc-6d4f-561b-8713-b1c4ba3980e7}" description="Planar two-wheeled Segway (wheel plus rod) driven by a wheel torque, with the rider&apos;s hold of the rod" generationTool="segway-fmu 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+  <CoSimulation modelIdentifier="SegwayPlant" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="true" maxOutputDerivativeOrder="2" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="true"/>
   <UnitDefinitions>
     <Unit name="kg">
       <BaseUnit kg="1"/>
@@ -28,6 +28,9 @@
     </Unit>
     <Unit name="rad/s">
       <BaseUnit s="-1" rad="1"/>
+    </Unit>
+    <Unit name="rad/s2">
+      <BaseUnit s="-2" rad="1"/>
     </Unit>
   </UnitDefinitions>
   <TypeDefinitions>
@@ -95,13 +98,37 @@
     <ScalarVariable name="omega" valueReference="14" description="Rod tilt rate" causality="output" variability="continuous" initial="exact">
       <Real unit="rad/s" start="0"/>
     </ScalarVariable>
+    <ScalarVariable name="der(x)" valueReference="15" description="Time derivative of x: v" causality="local" variability="continuous" initial="calculated">
+      <Real unit="m/s" derivative="12"/>
+    </ScalarVariable>
+    <ScalarVariable name="der(v)" valueReference="16" description="Time derivative of v: the wheel&apos;s acceleration" causality="local" variability="continuous" initial="calculated">
+      <Real unit="m/s2" derivative="13"/>
+    </ScalarVariable>
+    <ScalarVariable name="der(theta)" valueReference="17" description="Time derivative of theta: omega (0 while held)" causality="local" variability="continuous" initial="calculated">
+      <Real unit="rad/s" derivative="14"/>
+    </ScalarVariable>
+    <ScalarVariable name="der(omega)" valueReference="18" description="Time derivative of omega: the rod&apos;s angular acceleration (0 while held)" causality="local" variability="continuous" initial="calculated">
+      <Real unit="rad/s2" derivative="15"/>
+    </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="12" dependencies=""/>
-      <Unknown index="13" dependencies=""/>
-      <Unknown index="14" dependencies=""/>
-      <Unknown index="15" dependencies=""/>
+      <Unknown index="12" dependencies="12"/>
+      <Unknown index="13" dependencies="13"/>
+      <Unknown index="14" dependencies="14"/>
+      <Unknown index="15" dependencies="15"/>
     </Outputs>
+    <Derivatives>
+      <Unknown index="16" dependencies="13"/>
+      <Unknown index="17" dependencies="10 11 14 15"/>
+      <Unknown index="18" dependencies="11 15"/>
+      <Unknown index="19" dependencies="10 11 14 15"/>
+    </Derivatives>
+    <InitialUnknowns>
+      <Unknown index="16" dependencies="13"/>
+      <Unknown index="17" dependencies="10 11 14 15"/>
+      <Unknown index="18" dependencies="11 15"/>
+      <Unknown index="19" dependencies="10 11 14 15"/>
+    </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -6,7 +6,7 @@
 
 mod common;
 
-use std::ptr::null_mut;
+use std::ptr::{null, null_mut};
 
 use common::*;
 use segway_fmu::fmi2::exports::*;
@@ -229,5 +229,318 @@ impl AwayFromStart for Slave {
                 self.ok(status, &format!("fmi2SetReal({})", v.name));
             }
         }
+    }
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// Directional derivatives
+// ------------------------------------------------------------------------------------------------------------
+
+const STATE: [&str; 4] = ["x", "v", "theta", "omega"];
+const RATES: [&str; 4] = ["der(x)", "der(v)", "der(theta)", "der(omega)"];
+
+fn directional(slave: &Slave, unknowns: &[&str], knowns: &[&str], seed: &[f64]) -> (fmi2Status, Vec<f64>) {
+    let u: Vec<_> = unknowns.iter().map(|n| slave.vr(n)).collect();
+    let k: Vec<_> = knowns.iter().map(|n| slave.vr(n)).collect();
+    let mut out = vec![f64::NAN; u.len()];
+    let status = unsafe {
+        fmi2GetDirectionalDerivative(slave.c, u.as_ptr(), u.len(), k.as_ptr(), k.len(), seed.as_ptr(), out.as_mut_ptr())
+    };
+    (status, out)
+}
+
+/// ∂unknowns/∂knowns, one column per call with a unit seed, as the standard's example builds a Jacobian.
+fn jacobian(slave: &Slave, unknowns: &[&str], knowns: &[&str]) -> Vec<Vec<f64>> {
+    let mut rows = vec![vec![0.0; knowns.len()]; unknowns.len()];
+    for (j, known) in knowns.iter().enumerate() {
+        let (status, column) = directional(slave, unknowns, &[known], &[1.0]);
+        slave.ok(status, &format!("fmi2GetDirectionalDerivative(.., {known})"));
+        for (row, value) in rows.iter_mut().zip(column) {
+            row[j] = value;
+        }
+    }
+    rows
+}
+
+/// The state derivatives the plant reports in Initialization Mode at state `s`, torque and hold: the right-hand
+/// side as a function, for finite differences.
+fn rates_at(slave: &Slave, s: [f64; 4], torque: f64) -> Vec<f64> {
+    let values: Vec<(&str, f64)> = STATE.iter().copied().zip(s).chain([("torque", torque)]).collect();
+    slave.ok(slave.set_reals(&values), "fmi2SetReal(state, torque)");
+    let (status, rates) = slave.get_reals(&RATES);
+    slave.ok(status, "fmi2GetReal(der(...))");
+    rates
+}
+
+/// ∂(der(x), der(v), der(theta), der(omega))/∂(x, v, theta, omega, torque) by central differences.
+fn numerical_jacobian(slave: &Slave, s: [f64; 4], torque: f64) -> Vec<Vec<f64>> {
+    let mut rows = vec![vec![0.0; 5]; 4];
+    for j in 0..5 {
+        let at = |sign: f64| {
+            let (mut s, mut torque) = (s, torque);
+            let x = if j < 4 { &mut s[j] } else { &mut torque };
+            let h = 1e-6 * x.abs().max(1.0);
+            *x += sign * h;
+            (rates_at(slave, s, torque), h)
+        };
+        let ((up, h), (down, _)) = (at(1.0), at(-1.0));
+        for i in 0..4 {
+            rows[i][j] = (up[i] - down[i]) / (2.0 * h);
+        }
+    }
+    rows
+}
+
+fn assert_close_matrices(got: &[Vec<f64>], want: &[Vec<f64>], rtol: f64, what: &str) {
+    let scale = 1.0 + want.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()));
+    for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        for (j, (a, b)) in g.iter().zip(w).enumerate() {
+            assert!((a - b).abs() <= rtol * scale, "{what}: [{i}][{j}] = {a}, expected {b}\n{got:?}\n{want:?}");
+        }
+    }
+}
+
+fn knowns_with_torque() -> Vec<&'static str> {
+    STATE.iter().copied().chain(["torque"]).collect()
+}
+
+#[test]
+fn the_plants_directional_derivatives_are_its_jacobian_in_initialization_mode() {
+    let slave = Slave::in_state("SegwayPlant", State::InitializationMode);
+    let points = [([0.3, -1.2, 0.4, 2.5], 1.7), ([0.0, 0.0, 0.26, 0.0], 0.0), ([-2.0, 0.7, -2.9, -6.0], -3.0)];
+    for dynamics in [1, 2, 3] {
+        slave.ok(slave.set_integer("dynamics", dynamics), "fmi2SetInteger(dynamics)");
+        for hold in [false, true] {
+            slave.ok(slave.set_boolean("hold", hold), "fmi2SetBoolean(hold)");
+            for (s, torque) in points {
+                let want = numerical_jacobian(&slave, s, torque);
+                rates_at(&slave, s, torque);
+                let got = jacobian(&slave, &RATES, &knowns_with_torque());
+                assert_close_matrices(&got, &want, 1e-7, &format!("dynamics {dynamics}, hold {hold}, at {s:?}"));
+            }
+        }
+    }
+}
+
+#[test]
+fn at_upright_rest_the_jacobian_is_the_papers_state_space() {
+    // model.md: A(2,3) = −3.720016830, A(4,3) = +6.742530504, B(2) = 4.373517798, B(4) = −2.927001010.
+    let slave = Slave::in_state("SegwayPlant", State::InitializationMode);
+    rates_at(&slave, [0.0; 4], 0.0);
+    let got = jacobian(&slave, &RATES, &knowns_with_torque());
+    let want = vec![
+        vec![0.0, 1.0, 0.0, 0.0, 0.0],
+        vec![0.0, 0.0, -3.720016830, 0.0, 4.373517798],
+        vec![0.0, 0.0, 0.0, 1.0, 0.0],
+        vec![0.0, 0.0, 6.742530504, 0.0, -2.927001010],
+    ];
+    assert_close_matrices(&got, &want, 1e-9, "upright rest");
+}
+
+#[test]
+fn at_a_communication_point_the_jacobian_holds_and_outputs_are_their_states() {
+    let slave = Slave::initialized("SegwayPlant");
+    slave.ok(slave.set_real("torque", 1.0), "fmi2SetReal(torque)");
+    slave.step_to(0.0, 0.5, 0.05);
+    let s: [f64; 4] = STATE.map(|n| slave.get_real(n));
+    let got = jacobian(&slave, &RATES, &knowns_with_torque());
+    let reference = Slave::in_state("SegwayPlant", State::InitializationMode);
+    assert_close_matrices(&got, &numerical_jacobian(&reference, s, 1.0), 1e-7, "after 0.5 s under 1 N·m");
+    // The outputs are the states themselves: the identity, and nothing of the torque.
+    let outputs = jacobian(&slave, &STATE, &knowns_with_torque());
+    for (i, row) in outputs.iter().enumerate() {
+        let unit: Vec<f64> = (0..5).map(|j| if i == j { 1.0 } else { 0.0 }).collect();
+        assert_eq!(row, &unit, "∂{}/∂(state, torque)", STATE[i]);
+    }
+    // A seed that mixes knowns gives the matching combination of columns (J·seed).
+    let seed = [0.5, -2.0, 0.25, 1.5, -0.75];
+    let (status, combined) = directional(&slave, &RATES, &knowns_with_torque(), &seed);
+    slave.ok(status, "fmi2GetDirectionalDerivative with a mixed seed");
+    for (i, row) in got.iter().enumerate() {
+        let want: f64 = row.iter().zip(seed).map(|(a, b)| a * b).sum();
+        assert!((combined[i] - want).abs() <= 1e-12 * (1.0 + want.abs()), "{}: {} vs {want}", RATES[i], combined[i]);
+    }
+}
+
+#[test]
+fn directional_derivatives_of_what_is_not_an_unknown_or_by_what_is_not_a_known_are_refused() {
+    let slave = Slave::initialized("SegwayPlant");
+    let (status, _) = directional(&slave, &["rod_mass"], &["torque"], &[1.0]);
+    slave.refused(status, ERROR, &["fmi2GetDirectionalDerivative", "rod_mass", "not an unknown"]);
+    let slave = Slave::initialized("SegwayPlant");
+    let (status, _) = directional(&slave, &["der(v)"], &["rod_mass"], &[1.0]);
+    slave.refused(status, ERROR, &["rod_mass", "not a known", "inputs and the continuous-time states"]);
+    let slave = Slave::initialized("SegwayPlant");
+    let (status, _) = directional(&slave, &["der(v)"], &["torque"], &[f64::NAN]);
+    slave.refused(status, ERROR, &["seed", "torque", "NaN"]);
+    let slave = Slave::initialized("SegwayPlant");
+    let (status, _) = directional(&slave, &["der(v)"], &["hold"], &[1.0]);
+    slave.refused(status, ERROR, &["hold", "not a Real"]);
+    // In Initialization Mode the outputs x.. are knowns (initial = exact), not unknowns.
+    let slave = Slave::in_state("SegwayPlant", State::InitializationMode);
+    let (status, _) = directional(&slave, &["x"], &["torque"], &[1.0]);
+    slave.refused(status, ERROR, &["'x'", "not an unknown at Initialization Mode"]);
+    // Nothing asked, nothing computed.
+    let slave = Slave::initialized("SegwayPlant");
+    let status = unsafe { fmi2GetDirectionalDerivative(slave.c, null(), 0, null(), 0, null(), null_mut()) };
+    slave.ok(status, "an empty directional derivative");
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// Output derivatives and input interpolation
+// ------------------------------------------------------------------------------------------------------------
+
+fn output_derivatives(slave: &Slave, order: i32) -> Vec<f64> {
+    let vr: Vec<_> = STATE.iter().map(|n| slave.vr(n)).collect();
+    let orders = vec![order; vr.len()];
+    let mut values = vec![f64::NAN; vr.len()];
+    let status =
+        unsafe { fmi2GetRealOutputDerivatives(slave.c, vr.as_ptr(), vr.len(), orders.as_ptr(), values.as_mut_ptr()) };
+    slave.ok(status, &format!("fmi2GetRealOutputDerivatives(order {order})"));
+    values
+}
+
+fn set_torque_derivatives(slave: &Slave, slope: f64, curvature: f64) {
+    let vr = [slave.vr("torque"); 2];
+    let status = unsafe { fmi2SetRealInputDerivatives(slave.c, vr.as_ptr(), 2, [1, 2].as_ptr(), [slope, curvature].as_ptr()) };
+    slave.ok(status, "fmi2SetRealInputDerivatives(torque)");
+}
+
+#[test]
+fn output_derivatives_of_order_one_are_the_state_derivatives() {
+    for hold in [false, true] {
+        let slave = Slave::new("SegwayPlant");
+        slave.ok(slave.set_boolean("hold", hold), "fmi2SetBoolean(hold)");
+        slave.initialize(None);
+        slave.ok(slave.set_real("torque", 0.8), "fmi2SetReal(torque)");
+        slave.step_to(0.0, 0.3, 0.1);
+        let (status, rates) = slave.get_reals(&RATES);
+        slave.ok(status, "fmi2GetReal(der(...))");
+        assert_eq!(output_derivatives(&slave, 1), rates, "hold {hold}");
+        if hold {
+            assert_eq!((rates[2], rates[3]), (0.0, 0.0), "a held rod does not turn");
+        }
+    }
+}
+
+#[test]
+fn output_derivatives_of_order_two_match_differences_of_order_one() {
+    // s̈(t) against the second-order one-sided difference of ṡ at t, t + δ, t + 2δ; with a torque ramp the input
+    // derivatives are set again at each point, so the torque follows T0 + T1·(t − t0) throughout.
+    let delta = 1e-4;
+    for (torque, slope) in [(1.0, 0.0), (0.5, 2.0), (-1.0, -3.0)] {
+        for hold in [false, true] {
+            let slave = Slave::new("SegwayPlant");
+            slave.ok(slave.set_boolean("hold", hold), "fmi2SetBoolean(hold)");
+            slave.initialize(None);
+            slave.ok(slave.set_real("torque", torque), "fmi2SetReal(torque)");
+            slave.step_to(0.0, 0.4, 0.1);
+            let mut t = 0.4;
+            let mut first = Vec::new();
+            let mut second = Vec::new();
+            for _ in 0..3 {
+                set_torque_derivatives(&slave, slope, 0.0);
+                first.push(output_derivatives(&slave, 1));
+                second.push(output_derivatives(&slave, 2));
+                slave.ok(slave.step(t, delta), "fmi2DoStep(δ)");
+                t += delta;
+            }
+            for i in 0..4 {
+                let difference = (-3.0 * first[0][i] + 4.0 * first[1][i] - first[2][i]) / (2.0 * delta);
+                let scale = 1.0 + second[0][i].abs();
+                assert!(
+                    (second[0][i] - difference).abs() < 1e-6 * scale,
+                    "{}: s̈ = {} but differences give {difference} (T = {torque}, T' = {slope}, hold {hold})",
+                    STATE[i],
+                    second[0][i]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn a_torque_ramp_within_a_step_meets_the_steps_accuracy_bar() {
+    // T(t) = 1 + 2t + 3t²/2 from the paper's start, against an independent RK4 of model.md's equations. One step
+    // of each length from t = 0, and a run of 20 steps that gives the polynomial's derivatives at each point.
+    let torque_at = |t: f64| 1.0 + 2.0 * t + 1.5 * t * t;
+    let start = [0.0, 0.0, std::f64::consts::PI / 12.0, 0.0];
+    let bar = |got: &[f64], want: &[f64; 4], what: &str| {
+        assert!(close(got, want, 1e-9, 1e-12), "{what}: {got:?} vs {want:?}");
+    };
+    for h in [1e-4, 1e-2, 0.1, 0.5, 1.0] {
+        let slave = Slave::initialized("SegwayPlant");
+        slave.ok(slave.set_real("torque", 1.0), "fmi2SetReal(torque)");
+        set_torque_derivatives(&slave, 2.0, 3.0);
+        slave.ok(slave.step(0.0, h), &format!("fmi2DoStep(0, {h})"));
+        let got: Vec<f64> = STATE.iter().map(|n| slave.get_real(n)).collect();
+        bar(&got, &open_loop_reference_from(start, torque_at, h, 40_000), &format!("one step of {h} s"));
+        // The torque ends where its polynomial went, and its derivatives served that step only.
+        assert!((slave.get_real("torque") - torque_at(h)).abs() < 1e-14 * (1.0 + torque_at(h)));
+    }
+    let slave = Slave::initialized("SegwayPlant");
+    let h = 0.05;
+    for n in 0..20 {
+        let t = n as f64 * h;
+        slave.ok(slave.set_real("torque", torque_at(t)), "fmi2SetReal(torque)");
+        set_torque_derivatives(&slave, 2.0 + 3.0 * t, 3.0);
+        slave.ok(slave.step(t, h), "fmi2DoStep");
+    }
+    let got: Vec<f64> = STATE.iter().map(|n| slave.get_real(n)).collect();
+    bar(&got, &open_loop_reference_from(start, torque_at, 1.0, 40_000), "20 steps of 50 ms");
+}
+
+#[test]
+fn setting_an_input_clears_its_derivatives_and_a_step_uses_them_up() {
+    let run = |prepare: &dyn Fn(&Slave)| -> Vec<Vec<u64>> {
+        let slave = Slave::initialized("SegwayPlant");
+        slave.ok(slave.set_real("torque", 1.0), "fmi2SetReal(torque)");
+        prepare(&slave);
+        trajectory(&slave, 0.0, 0.1, 3)
+    };
+    let held = run(&|_| {});
+    assert_eq!(run(&|s| {
+        set_torque_derivatives(s, 5.0, 7.0);
+        s.ok(s.set_real("torque", 1.0), "fmi2SetReal(torque) again");
+    }), held, "a new torque without derivatives is held");
+    let ramped = run(&|s| set_torque_derivatives(s, 5.0, 0.0));
+    assert_ne!(ramped[0], held[0]);
+    // After the first step the torque holds where the ramp ended (1 + 5·0.1): the same as a run that sets it.
+    let restarted = {
+        let slave = Slave::initialized("SegwayPlant");
+        slave.ok(slave.set_real("torque", 1.0), "fmi2SetReal(torque)");
+        set_torque_derivatives(&slave, 5.0, 0.0);
+        let mut rows = trajectory(&slave, 0.0, 0.1, 1);
+        slave.ok(slave.set_real("torque", slave.get_real("torque")), "fmi2SetReal(torque) to its own value");
+        rows.extend(trajectory(&slave, 0.1, 0.1, 2));
+        rows
+    };
+    assert_eq!(ramped, restarted);
+}
+
+#[test]
+fn bad_input_and_output_derivative_calls_are_refused() {
+    let cases: [(&str, i32, f64, &[&str]); 5] = [
+        ("torque", 0, 1.0, &["order 0", "1 to 2"]),
+        ("torque", 3, 1.0, &["order 3", "1 to 2"]),
+        ("torque", 1, f64::INFINITY, &["inf", "not a finite number"]),
+        ("x", 1, 1.0, &["'x'", "not a continuous-time Real input"]),
+        ("rod_mass", 1, 1.0, &["'rod_mass'", "not a continuous-time Real input"]),
+    ];
+    for (name, order, value, needles) in cases {
+        let slave = Slave::initialized("SegwayPlant");
+        let vr = slave.vr(name);
+        let status = unsafe { fmi2SetRealInputDerivatives(slave.c, &vr, 1, &order, &value) };
+        slave.refused(status, ERROR, needles);
+    }
+    let slave = Slave::initialized("SegwayPlant");
+    let vr = slave.vr("hold");
+    let status = unsafe { fmi2SetRealInputDerivatives(slave.c, &vr, 1, &1, &1.0) };
+    slave.refused(status, ERROR, &["'hold'", "not a Real"]);
+    for (name, order, needles) in [("x", 3, &["order 3", "maxOutputDerivativeOrder = 2"][..]), ("torque", 1, &["'torque'", "not an output"][..])] {
+        let slave = Slave::initialized("SegwayPlant");
+        let vr = slave.vr(name);
+        let status = unsafe { fmi2GetRealOutputDerivatives(slave.c, &vr, 1, &order, &mut 0.0) };
+        slave.refused(status, ERROR, needles);
     }
 }

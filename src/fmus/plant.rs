@@ -1,8 +1,10 @@
 //! The SegwayPlant FMU: the wheel and rod of model.md, driven by a torque, with the rider's hold.
 
 use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, EnumerationType, ModelInfo};
+use crate::fmi2::variables::value_reference;
 use crate::fmi2::{Causality, Fault, FmiResult, Initial, Model, Reader, Variable, Writer};
 use crate::integrate::Stepper;
+use crate::segway::sensitivity::{held_jacobian, jacobian};
 use crate::segway::{derivative, held_derivative, Coefficients, Dynamics, Params, State};
 
 use super::with_physical_parameters;
@@ -24,6 +26,55 @@ pub struct Plant {
     /// Whether the log already said that the rod passed the horizontal (said once per run).
     turned_over: bool,
 }
+
+impl Plant {
+    /// ṡ at the current state and inputs. The coefficients come from the current parameters, which in
+    /// Initialization Mode may have changed since the last exit (after it they are the stepped ones, bit for bit).
+    fn rate(&self) -> State {
+        let c = self.params.coefficients();
+        if self.hold {
+            held_derivative(&c, self.dynamics, &self.state, self.torque)
+        } else {
+            derivative(&c, self.dynamics, &self.state, self.torque)
+        }
+    }
+
+    /// (∂ṡ/∂s, ∂ṡ/∂T) at the current state and inputs.
+    fn rate_jacobian(&self) -> (nalgebra::Matrix4<f64>, nalgebra::Vector4<f64>) {
+        let c = self.params.coefficients();
+        if self.hold {
+            held_jacobian(&c, self.dynamics, &self.state, self.torque)
+        } else {
+            jacobian(&c, self.dynamics, &self.state, self.torque)
+        }
+    }
+}
+
+/// Value references, looked up in the table when the crate is built.
+const TORQUE: u32 = value_reference(Plant::VARIABLES, "torque");
+/// The state [x, v, θ, ω] and its derivative, in the order of `State`.
+const STATE: [u32; 4] = [
+    value_reference(Plant::VARIABLES, "x"),
+    value_reference(Plant::VARIABLES, "v"),
+    value_reference(Plant::VARIABLES, "theta"),
+    value_reference(Plant::VARIABLES, "omega"),
+];
+const RATE: [u32; 4] = [
+    value_reference(Plant::VARIABLES, "der(x)"),
+    value_reference(Plant::VARIABLES, "der(v)"),
+    value_reference(Plant::VARIABLES, "der(theta)"),
+    value_reference(Plant::VARIABLES, "der(omega)"),
+];
+
+fn position(vrs: &[u32; 4], vr: u32) -> Option<usize> {
+    vrs.iter().position(|&r| r == vr)
+}
+
+/// What the state derivatives depend on, at communication points and in Initialization Mode alike. Parameters
+/// are left out on purpose: the FMU gives no partial derivatives with respect to them (FMI 2.0, 2.2.8, on
+/// leaving a parameter out of `dependencies`).
+const DER_V_DEPENDS_ON: &[&str] = &["theta", "omega", "torque", "hold"];
+const DER_THETA_DEPENDS_ON: &[&str] = &["omega", "hold"];
 
 fn set_hold(plant: &mut Plant, hold: bool) {
     // The rider takes the rod where it is and stops it turning.
@@ -50,11 +101,11 @@ impl Model for Plant {
         }],
         default_experiment: DefaultExperiment { start_time: 0.0, stop_time: 1.0, step_size: 1e-3 },
         capabilities: Capabilities {
-            can_interpolate_inputs: false,
-            max_output_derivative_order: 0,
+            can_interpolate_inputs: true,
+            max_output_derivative_order: 2,
             can_get_and_set_fmu_state: true,
             can_serialize_fmu_state: true,
-            provides_directional_derivative: false,
+            provides_directional_derivative: true,
         },
         documentation: include_str!("plant.html"),
     };
@@ -72,23 +123,45 @@ impl Model for Plant {
         Variable::real("x", "Wheel position", Causality::Output, |m: &Self| m.state[0])
             .unit("m")
             .initial(Initial::Exact)
-            .depends_on(&[])
+            .depends_on(&["x"])
             .start_real(0.0, |m: &mut Self, v| m.state[0] = v),
         Variable::real("v", "Wheel velocity", Causality::Output, |m: &Self| m.state[1])
             .unit("m/s")
             .initial(Initial::Exact)
-            .depends_on(&[])
+            .depends_on(&["v"])
             .start_real(0.0, |m: &mut Self, v| m.state[1] = v),
         Variable::real("theta", "Rod tilt from the vertical, positive toward +x", Causality::Output, |m: &Self| m.state[2])
             .unit("rad")
             .initial(Initial::Exact)
-            .depends_on(&[])
+            .depends_on(&["theta"])
             .start_real(PAPER_TILT, |m: &mut Self, v| m.state[2] = v),
         Variable::real("omega", "Rod tilt rate", Causality::Output, |m: &Self| m.state[3])
             .unit("rad/s")
             .initial(Initial::Exact)
-            .depends_on(&[])
+            .depends_on(&["omega"])
             .start_real(0.0, |m: &mut Self, v| m.state[3] = v),
+        // The state derivatives, for fmi2GetDirectionalDerivative (the Jacobian of the plant) and for reading.
+        Variable::real("der(x)", "Time derivative of x: v", Causality::Local, |m: &Self| m.rate()[0])
+            .unit("m/s")
+            .derivative_of("x")
+            .depends_on(&["v"])
+            .initial_depends_on(&["v"]),
+        Variable::real("der(v)", "Time derivative of v: the wheel's acceleration", Causality::Local, |m: &Self| m.rate()[1])
+            .unit("m/s2")
+            .derivative_of("v")
+            .depends_on(DER_V_DEPENDS_ON)
+            .initial_depends_on(DER_V_DEPENDS_ON),
+        Variable::real("der(theta)", "Time derivative of theta: omega (0 while held)", Causality::Local, |m: &Self| m.rate()[2])
+            .unit("rad/s")
+            .derivative_of("theta")
+            .depends_on(DER_THETA_DEPENDS_ON)
+            .initial_depends_on(DER_THETA_DEPENDS_ON),
+        Variable::real("der(omega)", "Time derivative of omega: the rod's angular acceleration (0 while held)",
+            Causality::Local, |m: &Self| m.rate()[3])
+            .unit("rad/s2")
+            .derivative_of("omega")
+            .depends_on(DER_V_DEPENDS_ON)
+            .initial_depends_on(DER_V_DEPENDS_ON),
     ];
 
     fn new() -> Self {
@@ -102,6 +175,36 @@ impl Model for Plant {
             torque: 0.0,
             hold: false,
             turned_over: false,
+        }
+    }
+
+    fn partial_derivative(&self, _ctx: &Context, unknown: u32, known: u32) -> FmiResult<f64> {
+        let (a, b) = self.rate_jacobian();
+        let column = |i: usize| match (position(&STATE, known), known == TORQUE) {
+            (Some(j), _) => Ok(a[(i, j)]),
+            (None, true) => Ok(b[i]),
+            (None, false) => Err(Fault::error(format!("SegwayPlant declares no dependency on value reference {known}"))),
+        };
+        match (position(&RATE, unknown), position(&STATE, unknown)) {
+            (Some(i), _) => column(i),
+            // An output is its state: ∂s_i/∂s_j = δ_ij (and the layer asks for nothing else).
+            (None, Some(i)) => Ok(if position(&STATE, known) == Some(i) { 1.0 } else { 0.0 }),
+            (None, None) => Err(Fault::error(format!("value reference {unknown} is not an unknown of SegwayPlant"))),
+        }
+    }
+
+    fn output_derivative(&self, ctx: &Context, vr: u32, order: u32) -> FmiResult<f64> {
+        let i = position(&STATE, vr)
+            .ok_or_else(|| Fault::error(format!("value reference {vr} is not an output of SegwayPlant")))?;
+        let rate = self.rate();
+        match order {
+            1 => Ok(rate[i]),
+            // s̈ = ∂ṡ/∂s · ṡ + ∂ṡ/∂T · Ṫ, with Ṫ as the master set it for the next step (0 if it did not).
+            _ => {
+                let (a, b) = self.rate_jacobian();
+                let [slope, _] = ctx.input_derivatives(TORQUE);
+                Ok((a * rate + b * slope)[i])
+            }
         }
     }
 
@@ -146,11 +249,21 @@ impl Model for Plant {
 
     fn do_step(&mut self, ctx: &Context, t: f64, h: f64) -> FmiResult {
         let (c, dynamics, torque) = (self.coefficients, self.dynamics, self.torque);
+        // Within the step the torque follows the master's derivatives: T + T'·τ + T''·τ²/2, τ = time since t.
+        let [slope, curvature] = ctx.input_derivatives(TORQUE);
+        let torque_at = |time: f64| {
+            if slope == 0.0 && curvature == 0.0 {
+                torque
+            } else {
+                let tau = time - t;
+                torque + tau * (slope + 0.5 * tau * curvature)
+            }
+        };
         let next = if self.hold {
             self.state[3] = 0.0;
-            self.stepper.advance(|_, s| held_derivative(&c, dynamics, s, torque), t, &self.state, h).y
+            self.stepper.advance(|time, s| held_derivative(&c, dynamics, s, torque_at(time)), t, &self.state, h).y
         } else {
-            self.stepper.advance(|_, s| derivative(&c, dynamics, s, torque), t, &self.state, h).y
+            self.stepper.advance(|time, s| derivative(&c, dynamics, s, torque_at(time)), t, &self.state, h).y
         };
         if !next.iter().all(|x| x.is_finite()) {
             return Err(Fault::discard(format!(
