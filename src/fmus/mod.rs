@@ -5,6 +5,8 @@ use crate::fmi2::description::{guid, model_description};
 use crate::fmi2::logging::Logger;
 use crate::fmi2::{Component, Instance, Model};
 
+pub mod closed_loop;
+pub mod controller;
 pub mod plant;
 
 pub use plant::Plant;
@@ -32,7 +34,7 @@ impl ModelEntry {
 }
 
 /// Every model this binary implements.
-pub const MODELS: &[ModelEntry] = &[ModelEntry::of::<Plant>()];
+pub const MODELS: &[ModelEntry] = &[ModelEntry::of::<Plant>(), ModelEntry::of::<controller::Controller>(), ModelEntry::of::<closed_loop::Segway>()];
 
 /// A new instance of the model whose GUID is `guid`, or `None` if no model has that GUID.
 pub fn instantiate(guid: &str, logger: Logger, logging_on: bool, resources: Option<String>) -> Option<Box<dyn Component>> {

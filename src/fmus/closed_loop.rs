@@ -1,0 +1,179 @@
+//! The Segway FMU: the plant and the two-mode controller in one FMU ([`ClosedLoop`] of the domain), for masters
+//! that want the paper's scenario without wiring two FMUs. Inside it the controller acts continuously and the mode
+//! switch happens exactly at `t_hold`, so the result does not depend on the communication step.
+
+use crate::fmi2::model::{Context, DefaultExperiment, ModelInfo};
+use crate::fmi2::{Causality, Fault, FmiResult, Model, Reader, Variable, Writer};
+use crate::integrate::Stepper;
+use crate::segway::{ClosedLoop, Coefficients, ControllerParams, Dynamics, Gains, Mode, Params, ScenarioError, State};
+
+use super::controller::{
+    load_controller_params, load_gains, save_controller_params, save_gains, with_controller_parameters, STATE_ONLY,
+};
+use super::plant::{load_params, save_params, Plant, PAPER_TILT};
+use super::with_physical_parameters;
+
+#[derive(Clone, Debug)]
+pub struct Segway {
+    pub params: Params,
+    pub cp: ControllerParams,
+    dynamics: Dynamics,
+    /// The gains of `closed_loop`, where the shared variable rows read them.
+    gains: Gains,
+    /// The loop at the current communication point. Until initialization ends it is rebuilt from the parameters
+    /// at every `calculate`, so that a master reading in initialization mode sees what its parameters give.
+    closed_loop: ClosedLoop,
+    initialized: bool,
+}
+
+impl Segway {
+    /// The loop at t = 0 for the current parameters: s(0) = [0, 0, θ_i, 0].
+    fn start(&self) -> Result<ClosedLoop, ScenarioError> {
+        ClosedLoop::from_rest(self.params, self.dynamics, self.cp)
+    }
+
+    fn state(&self, i: usize) -> f64 {
+        self.closed_loop.s[i]
+    }
+}
+
+impl Model for Segway {
+    const INFO: ModelInfo = ModelInfo {
+        identifier: "Segway",
+        description: "The paper's closed loop in one FMU: the planar Segway and its two-mode controller, with the switch exactly at t_hold",
+        // The plant's `Dynamics` type: the same parameter, the same items.
+        types: Plant::INFO.types,
+        default_experiment: DefaultExperiment { start_time: 0.0, stop_time: 20.0, step_size: 0.01 },
+        capabilities: STATE_ONLY,
+        documentation: include_str!("closed_loop.html"),
+    };
+
+    const VARIABLES: &'static [Variable<Self>] = &with_controller_parameters![Segway;
+        Variable::enumeration("dynamics", "Which form of the equations of motion to integrate", Causality::Parameter,
+            "Dynamics", |m: &Self| m.dynamics.index())
+            .start_int(1, |m: &mut Self, i| m.dynamics = Dynamics::from_index(i).unwrap_or_default()),
+        Variable::real("x", "Wheel position; x(0) = 0", Causality::Output, |m: &Self| m.state(0)).unit("m").depends_on(&[]),
+        Variable::real("v", "Wheel velocity; v(0) = 0", Causality::Output, |m: &Self| m.state(1)).unit("m/s").depends_on(&[]),
+        Variable::real("theta", "Rod tilt from the vertical, positive toward +x; theta(0) = theta_i", Causality::Output,
+            |m: &Self| m.state(2))
+            .unit("rad")
+            .depends_on(&[]),
+        Variable::real("omega", "Rod tilt rate; omega(0) = 0", Causality::Output, |m: &Self| m.state(3)).unit("rad/s").depends_on(&[]),
+        Variable::real("torque", "T: the wheel torque the controller commands now", Causality::Output, |m: &Self| m.closed_loop.torque())
+            .unit("N.m")
+            .depends_on(&[]),
+        Variable::integer("mode", "1 while the rider holds the rod, 2 from t_hold on", Causality::Output,
+            |m: &Self| m.closed_loop.mode.index())
+            .int_range(1, 2)
+            .depends_on(&[]),
+        Variable::boolean("hold", "True in mode 1: the rider holds the rod", Causality::Output,
+            |m: &Self| m.closed_loop.mode == Mode::Hold)
+            .depends_on(&[]),
+        Variable::real("v_ref", "The velocity reference of mode 1, v_gain*tanh(v_slope*theta_i)", Causality::Output,
+            |m: &Self| m.closed_loop.v_ref)
+            .unit("m/s")
+            .depends_on(&[]),
+        Variable::real("x_target", "The stop position: latched at t_hold as x + stop_factor*v; before it, the value it would take now",
+            Causality::Output, |m: &Self| m.closed_loop.x_target)
+            .unit("m")
+            .depends_on(&[]),
+    ];
+
+    fn new() -> Self {
+        let params = Params::default();
+        let cp = ControllerParams { theta_i: PAPER_TILT, ..ControllerParams::default() };
+        let closed_loop = ClosedLoop::from_rest(params, Dynamics::default(), cp)
+            .expect("the paper's scenario is a valid closed loop");
+        Segway { params, cp, dynamics: Dynamics::default(), gains: closed_loop.gains, closed_loop, initialized: false }
+    }
+
+    fn save(&self, out: &mut Writer) -> FmiResult {
+        save_params(out, &self.params);
+        save_controller_params(out, &self.cp);
+        out.i32(self.dynamics.index());
+        save_gains(out, &self.gains);
+        out.bool(self.initialized);
+        // The loop, field by field: what is derived from its parameters is kept as it is, not recomputed.
+        let l = &self.closed_loop;
+        save_params(out, &l.params);
+        let c = &l.coefficients;
+        out.f64s(&[c.k1, c.k2, c.k3, c.k4, c.k5, c.k6, c.torque_ratio]);
+        out.i32(l.dynamics.index());
+        save_controller_params(out, &l.cp);
+        save_gains(out, &l.gains);
+        out.i32(l.mode.index());
+        out.f64s(&[l.v_ref, l.x_target, l.t]);
+        out.f64s(l.s.as_slice());
+        Ok(())
+    }
+
+    fn load(&mut self, input: &mut Reader) -> FmiResult {
+        let dynamics = |index: i32| {
+            Dynamics::from_index(index)
+                .ok_or_else(|| Fault::error(format!("the serialized FMU state has no valid dynamics ({index})")))
+        };
+        self.params = load_params(input)?;
+        self.cp = load_controller_params(input)?;
+        self.dynamics = dynamics(input.i32()?)?;
+        self.gains = load_gains(input)?;
+        self.initialized = input.bool()?;
+        let params = load_params(input)?;
+        let [k1, k2, k3, k4, k5, k6, torque_ratio] = input.f64s()?;
+        let loop_dynamics = dynamics(input.i32()?)?;
+        let cp = load_controller_params(input)?;
+        let gains = load_gains(input)?;
+        let index = input.i32()?;
+        let mode = Mode::from_index(index)
+            .ok_or_else(|| Fault::error(format!("the serialized FMU state has no valid mode ({index})")))?;
+        let [v_ref, x_target, t] = input.f64s()?;
+        let s = State::from(input.f64s::<4>()?);
+        let coefficients = Coefficients { k1, k2, k3, k4, k5, k6, torque_ratio };
+        self.closed_loop = ClosedLoop { params, coefficients, dynamics: loop_dynamics, cp, gains, v_ref, mode, x_target, s, t };
+        Ok(())
+    }
+
+    fn exit_initialization(&mut self, _ctx: &Context) -> FmiResult {
+        self.closed_loop = self.start().map_err(|e| Fault::error(e.to_string()))?;
+        self.gains = self.closed_loop.gains;
+        self.initialized = true;
+        Ok(())
+    }
+
+    fn calculate(&mut self) {
+        if self.initialized {
+            return;
+        }
+        match self.start() {
+            Ok(closed_loop) => {
+                self.gains = closed_loop.gains;
+                self.closed_loop = closed_loop;
+            }
+            // Parameters that cannot make a loop are refused when initialization ends; until then the values
+            // read are not a number rather than those of other parameters.
+            Err(_) => {
+                let nan = nalgebra::RowVector4::repeat(f64::NAN);
+                self.gains = Gains { mode1: nan, mode2: nan };
+                self.closed_loop.s = State::repeat(f64::NAN);
+                self.closed_loop.x_target = f64::NAN;
+            }
+        }
+    }
+
+    fn do_step(&mut self, ctx: &Context, t: f64, h: f64) -> FmiResult {
+        let before = self.closed_loop.mode;
+        // `advance` leaves the loop unchanged when it fails, which is what fmi2Discard promises.
+        self.closed_loop.advance(h, &Stepper::default()).map_err(|e| match e {
+            ScenarioError::NonFinite { .. } => {
+                Fault::discard(format!("{e} (communication point t = {t}, h = {h}); the state at t = {t} is kept"))
+            }
+            other => Fault::error(other.to_string()),
+        })?;
+        if before == Mode::Hold && self.closed_loop.mode == Mode::Balance {
+            ctx.logger.event(&format!(
+                "released the rod at t_hold = {} s (in the step from t = {t}): mode 2, stop target x_target = {} m",
+                self.cp.t_hold, self.closed_loop.x_target
+            ));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,320 @@
+//! The SegwayController FMU: the paper's two-mode state feedback (model.md, "The two-mode controller"), sampling
+//! the plant state a master gives it and answering with the wheel torque, with direct feed-through.
+
+use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, ModelInfo};
+use crate::fmi2::{Causality, Fault, FmiResult, Model, Reader, Variable, Writer};
+use crate::segway::control::{self, stop_target, v_ref};
+use crate::segway::{design_gains, ControllerParams, Gains, Mode, Params, State};
+
+use super::plant::{load_params, save_params, PAPER_TILT};
+use super::with_physical_parameters;
+
+/// How close to `t_hold` a communication point counts as reaching it: masters accumulate their clock by float
+/// addition, so 3000 steps of 1 ms may end at 2.9999999999996.
+pub fn switch_tolerance(t_hold: f64) -> f64 {
+    1e-9 * t_hold.abs().max(1.0)
+}
+
+/// A row of the table for one entry of a canonical gain vector (a parameter).
+macro_rules! canonical_gain {
+    ($model:ty, $name:literal, $vector:ident, $i:literal, $start:literal, $description:literal) => {
+        Variable::real($name, $description, Causality::Parameter, |m: &$model| m.cp.$vector[$i])
+            .start_real($start, |m: &mut $model, v| m.cp.$vector[$i] = v)
+    };
+}
+
+/// A row of the table for one designed gain (a calculated parameter).
+macro_rules! gain {
+    ($model:ty, $name:literal, $mode:ident, $i:literal, $unit:literal, $description:literal) => {
+        Variable::real($name, $description, Causality::CalculatedParameter, |m: &$model| m.gains.$mode[$i]).unit($unit)
+    };
+}
+
+/// A variable table that starts with the physical parameters, then the controller's parameters and its designed
+/// gains, for every model with the fields `params: Params`, `cp: ControllerParams` and `gains: Gains` (the
+/// controller and the closed-loop Segway), so that both name and describe them alike.
+macro_rules! with_controller_parameters {
+    ($model:ty; $($row:expr),* $(,)?) => { $crate::fmus::with_physical_parameters![$model;
+        Variable::real("theta_i", "theta_i: the tilt the rider holds the rod at while the hold lasts", Causality::Parameter,
+            |m: &$model| m.cp.theta_i)
+            .unit("rad")
+            .start_real($crate::fmus::plant::PAPER_TILT, |m: &mut $model, v| m.cp.theta_i = v),
+        Variable::real("t_hold", "t_h: how long the rider holds the rod; mode 2 starts at the first communication point at or after it",
+            Causality::Parameter, |m: &$model| m.cp.t_hold)
+            .unit("s")
+            .min(0.0)
+            .start_real(3.0, |m: &mut $model, v| m.cp.t_hold = v),
+        Variable::real("v_gain", "a in v_ref = a*tanh(b*theta_i) (the paper's text: 7)", Causality::Parameter, |m: &$model| m.cp.v_gain)
+            .unit("m/s")
+            .start_real(10.0, |m: &mut $model, v| m.cp.v_gain = v),
+        Variable::real("v_slope", "b in v_ref = a*tanh(b*theta_i), 1/rad (the paper's text: 2.5)", Causality::Parameter,
+            |m: &$model| m.cp.v_slope)
+            .start_real(1.05, |m: &mut $model, v| m.cp.v_slope = v),
+        Variable::real("stop_factor", "The stop target is x_target = x + stop_factor*v at the release", Causality::Parameter,
+            |m: &$model| m.cp.stop_factor)
+            .unit("s")
+            .start_real(3.2, |m: &mut $model, v| m.cp.stop_factor = v),
+        $crate::fmus::controller::canonical_gain!($model, "canon_mode1_1", canon_mode1, 0, 9.0,
+            "Mode 1 canonical gain c1 (K1(1) is set to 0 after the transformation, so it does not matter)"),
+        $crate::fmus::controller::canonical_gain!($model, "canon_mode1_2", canon_mode1, 1, 15.0, "Mode 1 canonical gain c2"),
+        $crate::fmus::controller::canonical_gain!($model, "canon_mode1_3", canon_mode1, 2, 61.0, "Mode 1 canonical gain c3"),
+        $crate::fmus::controller::canonical_gain!($model, "canon_mode1_4", canon_mode1, 3, 110.0, "Mode 1 canonical gain c4"),
+        $crate::fmus::controller::canonical_gain!($model, "canon_mode2_1", canon_mode2, 0, 9.0, "Mode 2 canonical gain c1"),
+        $crate::fmus::controller::canonical_gain!($model, "canon_mode2_2", canon_mode2, 1, 30.0, "Mode 2 canonical gain c2"),
+        $crate::fmus::controller::canonical_gain!($model, "canon_mode2_3", canon_mode2, 2, 38.0, "Mode 2 canonical gain c3"),
+        $crate::fmus::controller::canonical_gain!($model, "canon_mode2_4", canon_mode2, 3, 15.0, "Mode 2 canonical gain c4"),
+        Variable::real("torque_limit", "|torque| is saturated to this; 0 means no limit", Causality::Parameter, |m: &$model| m.cp.torque_limit)
+            .unit("N.m")
+            .min(0.0)
+            .start_real(0.0, |m: &mut $model, v| m.cp.torque_limit = v),
+        $crate::fmus::controller::gain!($model, "K1_x", mode1, 0, "N", "Mode 1 gain on x (0 by design: no position feedback)"),
+        $crate::fmus::controller::gain!($model, "K1_v", mode1, 1, "N.s", "Mode 1 gain on v"),
+        $crate::fmus::controller::gain!($model, "K1_theta", mode1, 2, "N.m/rad", "Mode 1 gain on theta"),
+        $crate::fmus::controller::gain!($model, "K1_omega", mode1, 3, "N.m.s/rad", "Mode 1 gain on omega"),
+        $crate::fmus::controller::gain!($model, "K2_x", mode2, 0, "N", "Mode 2 gain on x"),
+        $crate::fmus::controller::gain!($model, "K2_v", mode2, 1, "N.s", "Mode 2 gain on v"),
+        $crate::fmus::controller::gain!($model, "K2_theta", mode2, 2, "N.m/rad", "Mode 2 gain on theta"),
+        $crate::fmus::controller::gain!($model, "K2_omega", mode2, 3, "N.m.s/rad", "Mode 2 gain on omega"),
+        $($row),*
+    ] };
+}
+pub(crate) use {canonical_gain, gain, with_controller_parameters};
+
+/// The capabilities of the controller and the Segway FMU: FMU states (get, set, serialize), no derivatives and
+/// no input interpolation.
+pub(crate) const STATE_ONLY: Capabilities = Capabilities {
+    can_interpolate_inputs: false,
+    max_output_derivative_order: 0,
+    can_get_and_set_fmu_state: true,
+    can_serialize_fmu_state: true,
+    provides_directional_derivative: false,
+};
+
+/// The controller's parameters into an FMU state (shared with the Segway FMU).
+pub(crate) fn save_controller_params(out: &mut Writer, cp: &ControllerParams) {
+    out.f64s(&[cp.theta_i, cp.t_hold, cp.v_gain, cp.v_slope, cp.stop_factor, cp.torque_limit]);
+    out.f64s(&cp.canon_mode1);
+    out.f64s(&cp.canon_mode2);
+}
+
+pub(crate) fn load_controller_params(input: &mut Reader) -> FmiResult<ControllerParams> {
+    let [theta_i, t_hold, v_gain, v_slope, stop_factor, torque_limit] = input.f64s()?;
+    let (canon_mode1, canon_mode2) = (input.f64s()?, input.f64s()?);
+    Ok(ControllerParams { theta_i, t_hold, v_gain, v_slope, stop_factor, canon_mode1, canon_mode2, torque_limit })
+}
+
+pub(crate) fn save_gains(out: &mut Writer, gains: &Gains) {
+    out.f64s(gains.mode1.as_slice());
+    out.f64s(gains.mode2.as_slice());
+}
+
+pub(crate) fn load_gains(input: &mut Reader) -> FmiResult<Gains> {
+    let (mode1, mode2): ([f64; 4], [f64; 4]) = (input.f64s()?, input.f64s()?);
+    Ok(Gains { mode1: mode1.into(), mode2: mode2.into() })
+}
+
+#[derive(Clone, Debug)]
+pub struct Controller {
+    pub params: Params,
+    pub cp: ControllerParams,
+    /// The measured plant state [x, v, θ, ω] (the inputs).
+    pub measured: State,
+    /// The gains; recomputed from the parameters at every `calculate` until initialization ends, fixed after.
+    gains: Gains,
+    gains_fixed: bool,
+    /// The communication point the controller is at: 0 until its first step (the generic layer does not hand a
+    /// model the start time), then the end of its last step.
+    time: f64,
+    /// The stop target, once latched at the release.
+    latched_target: Option<f64>,
+    /// Outputs, brought up to date by `calculate`.
+    torque: f64,
+    x_target: f64,
+}
+
+impl Controller {
+    /// The mode at the current communication point: 2 once latched, or from `t_hold` on (then the latch follows
+    /// at the step that starts there, from the inputs the master set for that point).
+    pub fn mode(&self) -> Mode {
+        if self.latched_target.is_some() || self.time >= self.cp.t_hold - switch_tolerance(self.cp.t_hold) {
+            Mode::Balance
+        } else {
+            Mode::Hold
+        }
+    }
+
+    pub fn gains(&self) -> &Gains {
+        &self.gains
+    }
+
+    fn set_gains_from_parameters(&mut self) {
+        let nan = nalgebra::RowVector4::repeat(f64::NAN);
+        self.gains = design_gains(&self.params.coefficients(), &self.cp).unwrap_or(Gains { mode1: nan, mode2: nan });
+    }
+}
+
+impl Model for Controller {
+    const INFO: ModelInfo = ModelInfo {
+        identifier: "SegwayController",
+        description: "Two-mode state-feedback controller of the planar Segway: speed tracking while the rider holds the rod, then balance and stop at a calibrated distance",
+        types: &[],
+        default_experiment: DefaultExperiment { start_time: 0.0, stop_time: 20.0, step_size: 1e-3 },
+        capabilities: STATE_ONLY,
+        documentation: include_str!("controller.html"),
+    };
+
+    const VARIABLES: &'static [Variable<Self>] = &with_controller_parameters![Controller;
+        Variable::real("x", "Measured wheel position", Causality::Input, |m: &Self| m.measured[0])
+            .unit("m")
+            .start_real(0.0, |m: &mut Self, v| m.measured[0] = v),
+        Variable::real("v", "Measured wheel velocity", Causality::Input, |m: &Self| m.measured[1])
+            .unit("m/s")
+            .start_real(0.0, |m: &mut Self, v| m.measured[1] = v),
+        Variable::real("theta", "Measured rod tilt", Causality::Input, |m: &Self| m.measured[2])
+            .unit("rad")
+            .start_real(PAPER_TILT, |m: &mut Self, v| m.measured[2] = v),
+        Variable::real("omega", "Measured rod tilt rate", Causality::Input, |m: &Self| m.measured[3])
+            .unit("rad/s")
+            .start_real(0.0, |m: &mut Self, v| m.measured[3] = v),
+        Variable::real("torque", "T: the wheel torque commanded for the measured state (direct feed-through)", Causality::Output,
+            |m: &Self| m.torque)
+            .unit("N.m")
+            .depends_on(&["x", "v", "theta", "omega"]),
+        Variable::boolean("hold", "True in mode 1: the rider holds the rod (wire it to the plant's hold)", Causality::Output,
+            |m: &Self| m.mode() == Mode::Hold)
+            .depends_on(&[]),
+        Variable::integer("mode", "1 while the rider holds the rod, 2 after the release", Causality::Output, |m: &Self| m.mode().index())
+            .int_range(1, 2)
+            .depends_on(&[]),
+        Variable::real("v_ref", "The velocity reference of mode 1, v_gain*tanh(v_slope*theta_i)", Causality::Output, |m: &Self| v_ref(&m.cp))
+            .unit("m/s")
+            .depends_on(&[]),
+        Variable::real("x_target", "The stop position: latched at the release as x + stop_factor*v; before it, the value it would take now",
+            Causality::Output, |m: &Self| m.x_target)
+            .unit("m")
+            .depends_on(&["x", "v"]),
+    ];
+
+    fn new() -> Self {
+        let params = Params::default();
+        let cp = ControllerParams::default();
+        let mut controller = Controller {
+            params,
+            cp,
+            measured: State::new(0.0, 0.0, cp.theta_i, 0.0),
+            gains: Gains { mode1: Default::default(), mode2: Default::default() },
+            gains_fixed: false,
+            time: 0.0,
+            latched_target: None,
+            torque: 0.0,
+            x_target: 0.0,
+        };
+        controller.calculate();
+        controller
+    }
+
+    fn save(&self, out: &mut Writer) -> FmiResult {
+        save_params(out, &self.params);
+        save_controller_params(out, &self.cp);
+        out.f64s(self.measured.as_slice());
+        save_gains(out, &self.gains);
+        out.bool(self.gains_fixed);
+        out.f64(self.time);
+        out.option_f64(self.latched_target);
+        out.f64s(&[self.torque, self.x_target]);
+        Ok(())
+    }
+
+    fn load(&mut self, input: &mut Reader) -> FmiResult {
+        self.params = load_params(input)?;
+        self.cp = load_controller_params(input)?;
+        self.measured = State::from(input.f64s::<4>()?);
+        self.gains = load_gains(input)?;
+        self.gains_fixed = input.bool()?;
+        self.time = input.f64()?;
+        self.latched_target = input.option_f64()?;
+        [self.torque, self.x_target] = input.f64s()?;
+        Ok(())
+    }
+
+    fn exit_initialization(&mut self, _ctx: &Context) -> FmiResult {
+        self.params.validate().map_err(|e| Fault::error(e.to_string()))?;
+        self.cp.validate().map_err(|e| Fault::error(e.to_string()))?;
+        self.gains = design_gains(&self.params.coefficients(), &self.cp).map_err(|e| Fault::error(e.to_string()))?;
+        self.gains_fixed = true;
+        self.calculate();
+        Ok(())
+    }
+
+    fn calculate(&mut self) {
+        if !self.gains_fixed {
+            // In initialization mode the parameters may still change: the gains follow them.
+            self.set_gains_from_parameters();
+        }
+        self.x_target = self.latched_target.unwrap_or_else(|| stop_target(&self.measured, &self.cp));
+        self.torque = control::torque(self.mode(), &self.gains, &self.cp, &self.measured, v_ref(&self.cp), self.x_target);
+    }
+
+    fn do_step(&mut self, ctx: &Context, t: f64, h: f64) -> FmiResult {
+        // A master would hold this torque over the step: refuse to step on one that is not a number (inputs so
+        // large that the law overflows), keeping the controller where it was.
+        let mut next = self.clone();
+        next.time = t;
+        next.calculate();
+        if !next.torque.is_finite() {
+            return Err(Fault::discard(format!(
+                "the torque for the inputs x = {}, v = {}, theta = {}, omega = {} is not finite; the step from t = {t} is refused",
+                self.measured[0], self.measured[1], self.measured[2], self.measured[3]
+            )));
+        }
+        // The master's clock is the controller's: a step starts where the last ended.
+        self.time = t;
+        if self.mode() == Mode::Balance && self.latched_target.is_none() {
+            // The release: the inputs are the plant state at this communication point.
+            let target = stop_target(&self.measured, &self.cp);
+            self.latched_target = Some(target);
+            ctx.logger.event(&format!(
+                "released the rod at t = {t}: mode 2, stop target x_target = {target} m (x = {}, v = {})",
+                self.measured[0], self.measured[1]
+            ));
+        }
+        self.time = t + h;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fmi2::Value;
+    use crate::fmus::closed_loop::Segway;
+
+    /// Applies every Real parameter start value of `M`'s table to `model`.
+    fn apply_real_parameter_starts<M: Model>(model: &mut M) {
+        for var in M::VARIABLES.iter().filter(|v| v.causality == Causality::Parameter) {
+            if let Value::Real { start: Some(s), set: Some(set), .. } = var.value {
+                set(model, s);
+            }
+        }
+    }
+
+    fn nan_controller_params() -> ControllerParams {
+        let nan = f64::NAN;
+        ControllerParams {
+            theta_i: nan, t_hold: nan, v_gain: nan, v_slope: nan, stop_factor: nan,
+            canon_mode1: [nan; 4], canon_mode2: [nan; 4], torque_limit: nan,
+        }
+    }
+
+    #[test]
+    fn parameter_starts_are_the_domain_defaults() {
+        let mut controller = Controller::new();
+        controller.cp = nan_controller_params();
+        apply_real_parameter_starts(&mut controller);
+        assert_eq!((controller.params, controller.cp), (Params::default(), ControllerParams::default()));
+        let mut segway = Segway::new();
+        segway.cp = nan_controller_params();
+        apply_real_parameter_starts(&mut segway);
+        assert_eq!((segway.params, segway.cp), (Params::default(), ControllerParams::default()));
+    }
+}
