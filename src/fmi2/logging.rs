@@ -84,8 +84,8 @@ pub struct Logger {
 }
 
 impl Logger {
-    /// With `logging_on` every category is enabled; without it only errors are reported, so that a master that
-    /// did not ask for debug logging still learns why a call failed.
+    /// With `logging_on` every category is enabled; without it only the calls that did not succeed are reported
+    /// (warnings, discards, errors), so that a master that did not ask for debug logging still learns why.
     pub fn new(sink: Box<dyn LogSink>, instance_name: String, logging_on: bool) -> Self {
         let mut logger = Logger { sink, instance_name, enabled: 0 };
         logger.reset(logging_on);
@@ -96,7 +96,7 @@ impl Logger {
         self.enabled = if logging_on {
             LogCategory::ALL.iter().map(|c| c.bit()).sum()
         } else {
-            LogCategory::Error.bit() | LogCategory::Fatal.bit()
+            LogCategory::Warning.bit() | LogCategory::Discard.bit() | LogCategory::Error.bit() | LogCategory::Fatal.bit()
         };
     }
 
