@@ -62,6 +62,13 @@ fn main() {
     // The free plant is timed over exactly the run the fmpy comparison makes (fmpy_bench.py reads the count from
     // the JSON), so that the share of fmpy's loop time spent in the FMU compares like with like.
     let fmpy_effort = if options.quick { Effort { pairs: 3, steps: 1_000 } } else { Effort { pairs: 15, steps: 100_000 } };
+    // The controller costs little per step: it is timed over the whole 20 s scenario (4 s, past the release, in
+    // the quick mode).
+    let controller_effort =
+        if options.quick { Effort { pairs: 3, steps: 4_000 } } else { Effort { pairs: 101, steps: 20_000 } };
+    // The closed loop is timed over the paper's whole scenario (20 s at 1 ms; 4 s in the quick mode).
+    let scenario_effort =
+        if options.quick { Effort { pairs: 3, steps: 4_000 } } else { Effort { pairs: 21, steps: 20_000 } };
     println!(
         "segway-fmu benchmarks ({} mode), {cores} cores, {}",
         if options.quick { "quick" } else { "full" },
@@ -77,6 +84,8 @@ fn main() {
     let comparisons = vec![
         step_cost::plant(step_cost::Drive::Balanced, effort),
         step_cost::plant(step_cost::Drive::Free, fmpy_effort),
+        step_cost::controller(controller_effort),
+        step_cost::closed_loop(scenario_effort),
     ];
     for c in &comparisons {
         print!("{}", c.console());

@@ -6,9 +6,12 @@ use std::hint::black_box;
 
 use nalgebra::RowVector4;
 use segway_fmu::fmus::plant::PAPER_TILT;
+use segway_fmu::fmus::closed_loop::Segway;
+use segway_fmu::fmus::controller::{switch_tolerance, Controller};
 use segway_fmu::fmus::Plant;
 use segway_fmu::integrate::Stepper;
-use segway_fmu::segway::{derivative, Dynamics, Params, State};
+use segway_fmu::segway::control::{self, stop_target};
+use segway_fmu::segway::{derivative, Dynamics, Mode, Params, State};
 
 use crate::c_api::{value_reference, CInstance};
 use crate::paper;
@@ -177,3 +180,104 @@ pub fn plant(drive: Drive, effort: Effort) -> Comparison {
     compare(name, calls, effort, per_step, fmu, move || direct(&mut 0))
 }
 
+/// The plant states the controller is fed: the paper's closed loop sampled every 1 ms from t = 0, through the
+/// release at 3 s when there are enough steps.
+fn sampled_closed_loop(steps: usize) -> Vec<State> {
+    let mut closed_loop = paper::closed_loop();
+    let stepper = Stepper::default();
+    (0..steps)
+        .map(|_| {
+            let s = closed_loop.s;
+            closed_loop.advance(H, &stepper).expect("the scenario runs");
+            s
+        })
+        .collect()
+}
+
+/// SegwayController: set x, v, theta, omega, fmi2DoStep, get torque; against the control law called directly,
+/// with the controller's release: the mode follows the clock, and the stop target latches at the first
+/// communication point at or after t_hold.
+pub fn controller(effort: Effort) -> Comparison {
+    let states = sampled_closed_loop(effort.steps);
+    let inputs = ["x", "v", "theta", "omega"].map(value_reference::<Controller>);
+    let torque_vr = [value_reference::<Controller>("torque")];
+
+    let mut instance = CInstance::new("SegwayController");
+    let fed = states.clone();
+    let fmu = move || {
+        instance.restart();
+        let mut sum = 0.0;
+        let mut torque = [0.0];
+        for (k, s) in fed.iter().enumerate() {
+            instance.set_real(&inputs, &[s[0], s[1], s[2], s[3]]);
+            instance.do_step(k as f64 * H, H);
+            instance.get_real(&torque_vr, &mut torque);
+            sum += torque[0];
+        }
+        sum
+    };
+
+    let closed_loop = paper::closed_loop();
+    let (gains, cp, v_ref) = (closed_loop.gains, closed_loop.cp, closed_loop.v_ref);
+    let released = move |t: f64| t >= cp.t_hold - switch_tolerance(cp.t_hold);
+    let direct = move || {
+        let mut latched = None;
+        let mut sum = 0.0;
+        for (k, s) in states.iter().enumerate() {
+            let t = k as f64 * H;
+            if latched.is_none() && released(t) {
+                latched = Some(stop_target(s, &cp));
+            }
+            let mode = if latched.is_some() || released(t + H) { Mode::Balance } else { Mode::Hold };
+            let x_target = latched.unwrap_or_else(|| stop_target(s, &cp));
+            sum += control::torque(mode, &gains, &cp, s, v_ref, x_target);
+        }
+        sum
+    };
+    compare(
+        "SegwayController",
+        "fmi2SetReal(x, v, theta, omega), fmi2DoStep(h = 1 ms), fmi2GetReal(torque); the paper's closed loop sampled",
+        effort,
+        0.0,
+        fmu,
+        direct,
+    )
+}
+
+/// The Segway closed-loop FMU through the 20 s scenario: fmi2DoStep, get x, v, theta, omega, torque; against the
+/// domain's `ClosedLoop::advance` (the same stepper over the same continuous loop, the switch at t_hold).
+pub fn closed_loop(effort: Effort) -> Comparison {
+    let outputs = ["x", "v", "theta", "omega", "torque"].map(value_reference::<Segway>);
+    let steps = effort.steps;
+    let mut instance = CInstance::new("Segway");
+    let fmu = move || {
+        instance.restart();
+        let mut y = [0.0; 5];
+        for k in 0..steps {
+            instance.do_step(k as f64 * H, H);
+            instance.get_real(&outputs, &mut y);
+        }
+        y.iter().sum::<f64>()
+    };
+    let stepper = Stepper::default();
+    let mut evaluations = 0u64;
+    let direct = |count: &mut u64| {
+        let mut closed_loop = paper::closed_loop();
+        let mut y = [0.0; 5];
+        for _ in 0..steps {
+            *count += closed_loop.advance(H, &stepper).expect("the scenario runs") as u64;
+            let s = closed_loop.s;
+            y = [s[0], s[1], s[2], s[3], closed_loop.torque()];
+        }
+        y.iter().sum::<f64>()
+    };
+    direct(&mut evaluations);
+    compare(
+        "Segway (closed loop)",
+        "fmi2DoStep(h = 1 ms), fmi2GetReal(x, v, theta, omega, torque); the paper's 20 s scenario",
+        effort,
+        evaluations as f64 / steps as f64,
+        fmu,
+        move || direct(&mut 0),
+    )
+}
