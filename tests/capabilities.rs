@@ -544,3 +544,100 @@ fn bad_input_and_output_derivative_calls_are_refused() {
         slave.refused(status, ERROR, needles);
     }
 }
+
+// ------------------------------------------------------------------------------------------------------------
+// The controller: its derivatives are the active mode's gains
+// ------------------------------------------------------------------------------------------------------------
+
+const CONTROLLER_OUTPUTS: [&str; 2] = ["torque", "x_target"];
+
+/// ∂(torque, x_target)/∂(x, v, θ, ω) of a controller by central differences of its feed-through.
+fn controller_differences(slave: &Slave, s: [f64; 4]) -> Vec<Vec<f64>> {
+    let mut rows = vec![vec![0.0; 4]; 2];
+    for j in 0..4 {
+        let at = |sign: f64| {
+            let mut s = s;
+            s[j] += sign * 1e-6;
+            let values: Vec<(&str, f64)> = STATE.iter().copied().zip(s).collect();
+            slave.ok(slave.set_reals(&values), "fmi2SetReal(inputs)");
+            let (status, out) = slave.get_reals(&CONTROLLER_OUTPUTS);
+            slave.ok(status, "fmi2GetReal(outputs)");
+            out
+        };
+        let (up, down) = (at(1.0), at(-1.0));
+        for i in 0..2 {
+            rows[i][j] = (up[i] - down[i]) / 2e-6;
+        }
+    }
+    let values: Vec<(&str, f64)> = STATE.iter().copied().zip(s).collect();
+    slave.ok(slave.set_reals(&values), "fmi2SetReal(inputs)");
+    rows
+}
+
+fn gains(slave: &Slave, mode: u8) -> Vec<f64> {
+    ["x", "v", "theta", "omega"].iter().map(|n| slave.get_real(&format!("K{mode}_{n}"))).collect()
+}
+
+#[test]
+fn the_controllers_directional_derivatives_are_the_active_gains() {
+    let s = [1.0, 0.8, 0.1, -0.2];
+    // Mode 1 (the rider holds the rod): T = +K1·(s − s_ref1).
+    let slave = Slave::initialized("SegwayController");
+    let got = jacobian(&slave, &CONTROLLER_OUTPUTS, &STATE);
+    assert_close_matrices(&got, &controller_differences(&slave, s), 1e-8, "mode 1");
+    assert_eq!(got[0], gains(&slave, 1), "mode 1: the gradient of the torque is K1");
+    // Mode 2 at the release (t_hold = 0), before the step latches the target: the target follows x + 3.2 v.
+    let slave = Slave::new("SegwayController");
+    slave.ok(slave.set_real("t_hold", 0.0), "fmi2SetReal(t_hold)");
+    slave.initialize(None);
+    let got = jacobian(&slave, &CONTROLLER_OUTPUTS, &STATE);
+    assert_close_matrices(&got, &controller_differences(&slave, s), 1e-8, "mode 2 before the latch");
+    assert_eq!(got[1], [1.0, 3.2, 0.0, 0.0]);
+    // After the latch: T = −K2·(s − [x_f, 0, 0, 0]) with x_f fixed.
+    slave.ok(slave.step(0.0, 0.01), "fmi2DoStep (latches the target)");
+    let got = jacobian(&slave, &CONTROLLER_OUTPUTS, &STATE);
+    assert_close_matrices(&got, &controller_differences(&slave, s), 1e-8, "mode 2");
+    assert_eq!(got[0], gains(&slave, 2).iter().map(|k| -k).collect::<Vec<_>>(), "mode 2: the gradient is −K2");
+    assert_eq!(got[1], [0.0; 4]);
+    // Saturated: the torque does not move.
+    let slave = Slave::new("SegwayController");
+    slave.ok(slave.set_real("torque_limit", 1e-3), "fmi2SetReal(torque_limit)");
+    slave.initialize(None);
+    assert_eq!(jacobian(&slave, &["torque"], &STATE), [[0.0; 4]]);
+    // In Initialization Mode too.
+    let slave = Slave::in_state("SegwayController", State::InitializationMode);
+    let got = jacobian(&slave, &CONTROLLER_OUTPUTS, &STATE);
+    assert_close_matrices(&got, &controller_differences(&slave, s), 1e-8, "Initialization Mode");
+}
+
+#[test]
+fn the_controllers_output_derivatives_follow_its_inputs_derivatives() {
+    let slave = Slave::initialized("SegwayController");
+    let rate = [0.5, -1.0, 0.3, 2.0];
+    let vr: Vec<_> = STATE.iter().map(|n| slave.vr(n)).collect();
+    let status = unsafe { fmi2SetRealInputDerivatives(slave.c, vr.as_ptr(), 4, [1; 4].as_ptr(), rate.as_ptr()) };
+    slave.ok(status, "fmi2SetRealInputDerivatives");
+    let out: Vec<_> = CONTROLLER_OUTPUTS.iter().map(|n| slave.vr(n)).collect();
+    let mut first = [f64::NAN; 2];
+    let status =
+        unsafe { fmi2GetRealOutputDerivatives(slave.c, out.as_ptr(), 2, [1, 1].as_ptr(), first.as_mut_ptr()) };
+    slave.ok(status, "fmi2GetRealOutputDerivatives");
+    // The law is linear in the state: its change along s + δ·ṡ over δ is the derivative.
+    let start: [f64; 4] = STATE.map(|n| slave.get_real(n));
+    let along = |delta: f64| -> Vec<f64> {
+        let values: Vec<(&str, f64)> = STATE.iter().copied().zip((0..4).map(|i| start[i] + delta * rate[i])).collect();
+        slave.ok(slave.set_reals(&values), "fmi2SetReal(inputs)");
+        slave.get_reals(&CONTROLLER_OUTPUTS).1
+    };
+    let (up, down) = (along(1e-3), along(-1e-3));
+    for i in 0..2 {
+        let difference = (up[i] - down[i]) / 2e-3;
+        assert!((first[i] - difference).abs() < 1e-9 * (1.0 + difference.abs()), "{}: {} vs {difference}", CONTROLLER_OUTPUTS[i], first[i]);
+    }
+    // Second derivatives: none set, so zero.
+    let mut second = [f64::NAN; 2];
+    let status =
+        unsafe { fmi2GetRealOutputDerivatives(slave.c, out.as_ptr(), 2, [2, 2].as_ptr(), second.as_mut_ptr()) };
+    slave.ok(status, "fmi2GetRealOutputDerivatives(order 2)");
+    assert_eq!(second, [0.0, 0.0]);
+}

@@ -2,9 +2,11 @@
 //! the plant state a master gives it and answering with the wheel torque, with direct feed-through.
 
 use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, ModelInfo};
+use crate::fmi2::variables::value_reference;
 use crate::fmi2::{Causality, Fault, FmiResult, Model, Reader, Variable, Writer};
 use crate::segway::control::{self, stop_target, v_ref};
 use crate::segway::{design_gains, ControllerParams, Gains, Mode, Params, State};
+use nalgebra::RowVector4;
 
 use super::plant::{load_params, save_params, PAPER_TILT};
 use super::with_physical_parameters;
@@ -26,7 +28,10 @@ macro_rules! canonical_gain {
 /// A row of the table for one designed gain (a calculated parameter).
 macro_rules! gain {
     ($model:ty, $name:literal, $mode:ident, $i:literal, $unit:literal, $description:literal) => {
-        Variable::real($name, $description, Causality::CalculatedParameter, |m: &$model| m.gains.$mode[$i]).unit($unit)
+        // A function of parameters only, whose partial derivatives the FMUs do not provide: no dependencies declared.
+        Variable::real($name, $description, Causality::CalculatedParameter, |m: &$model| m.gains.$mode[$i])
+            .unit($unit)
+            .initial_depends_on(&[])
     };
 }
 
@@ -90,6 +95,25 @@ pub(crate) const STATE_ONLY: Capabilities = Capabilities {
     provides_directional_derivative: false,
 };
 
+/// Every optional capability of FMI 2.0 Co-Simulation but asynchronous stepping.
+pub(crate) const EVERY_CAPABILITY: Capabilities = Capabilities {
+    can_interpolate_inputs: true,
+    max_output_derivative_order: 2,
+    can_get_and_set_fmu_state: true,
+    can_serialize_fmu_state: true,
+    provides_directional_derivative: true,
+};
+
+/// The measured plant state, in the order of `State`.
+const MEASURED: [u32; 4] = [
+    value_reference(Controller::VARIABLES, "x"),
+    value_reference(Controller::VARIABLES, "v"),
+    value_reference(Controller::VARIABLES, "theta"),
+    value_reference(Controller::VARIABLES, "omega"),
+];
+const TORQUE: u32 = value_reference(Controller::VARIABLES, "torque");
+const X_TARGET: u32 = value_reference(Controller::VARIABLES, "x_target");
+
 /// The controller's parameters into an FMU state (shared with the Segway FMU).
 pub(crate) fn save_controller_params(out: &mut Writer, cp: &ControllerParams) {
     out.f64s(&[cp.theta_i, cp.t_hold, cp.v_gain, cp.v_slope, cp.stop_factor, cp.torque_limit]);
@@ -147,6 +171,27 @@ impl Controller {
         &self.gains
     }
 
+    /// ∂x_target/∂(x, v, θ, ω): the target follows x + stop_factor·v until it is latched, then it is fixed.
+    fn target_gradient(&self) -> RowVector4<f64> {
+        match self.latched_target {
+            Some(_) => RowVector4::zeros(),
+            None => RowVector4::new(1.0, self.cp.stop_factor, 0.0, 0.0),
+        }
+    }
+
+    /// ∂torque/∂(x, v, θ, ω): the active mode's gain row (zero where the torque saturates), and in mode 2 before
+    /// the latch also the law's dependence through the target, T = −K2·(s − [x_target, 0, 0, 0]).
+    fn torque_gradient(&self) -> RowVector4<f64> {
+        let mode = self.mode();
+        let law = control::torque_jacobian(mode, &self.gains, &self.cp, &self.measured, v_ref(&self.cp), self.x_target);
+        let saturated = law == RowVector4::zeros();
+        if mode == Mode::Balance && !saturated {
+            law + self.gains.mode2[0] * self.target_gradient()
+        } else {
+            law
+        }
+    }
+
     fn set_gains_from_parameters(&mut self) {
         let nan = nalgebra::RowVector4::repeat(f64::NAN);
         self.gains = design_gains(&self.params.coefficients(), &self.cp).unwrap_or(Gains { mode1: nan, mode2: nan });
@@ -159,7 +204,7 @@ impl Model for Controller {
         description: "Two-mode state-feedback controller of the planar Segway: speed tracking while the rider holds the rod, then balance and stop at a calibrated distance",
         types: &[],
         default_experiment: DefaultExperiment { start_time: 0.0, stop_time: 20.0, step_size: 1e-3 },
-        capabilities: STATE_ONLY,
+        capabilities: EVERY_CAPABILITY,
         documentation: include_str!("controller.html"),
     };
 
@@ -179,20 +224,25 @@ impl Model for Controller {
         Variable::real("torque", "T: the wheel torque commanded for the measured state (direct feed-through)", Causality::Output,
             |m: &Self| m.torque)
             .unit("N.m")
-            .depends_on(&["x", "v", "theta", "omega"]),
+            .depends_on(&["x", "v", "theta", "omega"])
+            .initial_depends_on(&["x", "v", "theta", "omega"]),
         Variable::boolean("hold", "True in mode 1: the rider holds the rod (wire it to the plant's hold)", Causality::Output,
             |m: &Self| m.mode() == Mode::Hold)
-            .depends_on(&[]),
+            .depends_on(&[])
+            .initial_depends_on(&[]),
         Variable::integer("mode", "1 while the rider holds the rod, 2 after the release", Causality::Output, |m: &Self| m.mode().index())
             .int_range(1, 2)
-            .depends_on(&[]),
+            .depends_on(&[])
+            .initial_depends_on(&[]),
         Variable::real("v_ref", "The velocity reference of mode 1, v_gain*tanh(v_slope*theta_i)", Causality::Output, |m: &Self| v_ref(&m.cp))
             .unit("m/s")
-            .depends_on(&[]),
+            .depends_on(&[])
+            .initial_depends_on(&[]),
         Variable::real("x_target", "The stop position: latched at the release as x + stop_factor*v; before it, the value it would take now",
             Causality::Output, |m: &Self| m.x_target)
             .unit("m")
-            .depends_on(&["x", "v"]),
+            .depends_on(&["x", "v"])
+            .initial_depends_on(&["x", "v"]),
     ];
 
     fn new() -> Self {
@@ -235,6 +285,29 @@ impl Model for Controller {
         self.latched_target = input.option_f64()?;
         [self.torque, self.x_target] = input.f64s()?;
         Ok(())
+    }
+
+    fn partial_derivative(&self, _ctx: &Context, unknown: u32, known: u32) -> FmiResult<f64> {
+        let j = MEASURED.iter().position(|&r| r == known);
+        match (unknown, j) {
+            (TORQUE, Some(j)) => Ok(self.torque_gradient()[j]),
+            (X_TARGET, Some(j)) => Ok(self.target_gradient()[j]),
+            _ => Err(Fault::error(format!(
+                "SegwayController declares no dependency of value reference {unknown} on value reference {known}"
+            ))),
+        }
+    }
+
+    /// The outputs move with the inputs only: d^k T/dt^k = ∂T/∂s · d^k s/dt^k with the plant state's derivatives
+    /// as the master set them (zero if it did not: the inputs are then held); the law is linear in s.
+    fn output_derivative(&self, ctx: &Context, vr: u32, order: u32) -> FmiResult<f64> {
+        let k = order as usize - 1;
+        let inputs = RowVector4::from_fn(|_, j| ctx.input_derivatives(MEASURED[j])[k]);
+        Ok(match vr {
+            TORQUE => self.torque_gradient().dot(&inputs),
+            X_TARGET => self.target_gradient().dot(&inputs),
+            _ => 0.0,
+        })
     }
 
     fn exit_initialization(&mut self, _ctx: &Context) -> FmiResult {
