@@ -641,3 +641,41 @@ fn the_controllers_output_derivatives_follow_its_inputs_derivatives() {
     slave.ok(status, "fmi2GetRealOutputDerivatives(order 2)");
     assert_eq!(second, [0.0, 0.0]);
 }
+
+// ------------------------------------------------------------------------------------------------------------
+// The closed-loop Segway: output derivatives along its trajectory
+// ------------------------------------------------------------------------------------------------------------
+
+#[test]
+fn the_segways_output_derivatives_match_differences_along_its_trajectory() {
+    let names = ["x", "v", "theta", "omega", "torque", "x_target"];
+    let derivatives = |slave: &Slave, order: i32| -> Vec<f64> {
+        let vr: Vec<_> = names.iter().map(|n| slave.vr(n)).collect();
+        let mut values = vec![f64::NAN; vr.len()];
+        let orders = vec![order; vr.len()];
+        let status =
+            unsafe { fmi2GetRealOutputDerivatives(slave.c, vr.as_ptr(), vr.len(), orders.as_ptr(), values.as_mut_ptr()) };
+        slave.ok(status, "fmi2GetRealOutputDerivatives");
+        values
+    };
+    let delta = 1e-4;
+    // In mode 1 (the rod held, t = 1 s) and in mode 2 (t = 4 s, the rod swinging back).
+    for t0 in [1.0, 4.0] {
+        let slave = Slave::initialized("Segway");
+        let mut t = slave.step_to(0.0, t0, 0.01);
+        let (mut values, mut first, mut second) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..3 {
+            values.push(slave.get_reals(&names).1);
+            first.push(derivatives(&slave, 1));
+            second.push(derivatives(&slave, 2));
+            slave.ok(slave.step(t, delta), "fmi2DoStep(δ)");
+            t += delta;
+        }
+        let difference = |rows: &[Vec<f64>], i: usize| (-3.0 * rows[0][i] + 4.0 * rows[1][i] - rows[2][i]) / (2.0 * delta);
+        for (i, name) in names.iter().enumerate() {
+            let (d1, d2) = (difference(&values, i), difference(&first, i));
+            assert!((first[0][i] - d1).abs() < 1e-6 * (1.0 + d1.abs()), "t = {t0}: {name}' = {} vs {d1}", first[0][i]);
+            assert!((second[0][i] - d2).abs() < 1e-5 * (1.0 + d2.abs()), "t = {t0}: {name}'' = {} vs {d2}", second[0][i]);
+        }
+    }
+}

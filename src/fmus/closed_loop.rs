@@ -3,12 +3,15 @@
 //! switch happens exactly at `t_hold`, so the result does not depend on the communication step.
 
 use crate::fmi2::model::{Context, DefaultExperiment, ModelInfo};
+use crate::fmi2::variables::value_reference;
 use crate::fmi2::{Causality, Fault, FmiResult, Model, Reader, Variable, Writer};
 use crate::integrate::Stepper;
+use crate::segway::control::torque_jacobian;
+use crate::segway::sensitivity::{held_jacobian, jacobian};
 use crate::segway::{ClosedLoop, Coefficients, ControllerParams, Dynamics, Gains, Mode, Params, ScenarioError, State};
 
 use super::controller::{
-    load_controller_params, load_gains, save_controller_params, save_gains, with_controller_parameters, STATE_ONLY,
+    load_controller_params, load_gains, save_controller_params, save_gains, with_controller_parameters, EVERY_CAPABILITY,
 };
 use super::plant::{load_params, save_params, Plant, PAPER_TILT};
 use super::with_physical_parameters;
@@ -35,7 +38,30 @@ impl Segway {
     fn state(&self, i: usize) -> f64 {
         self.closed_loop.s[i]
     }
+
+    /// ṡ, s̈ and the torque's gradient of the closed loop now: s̈ = (∂f/∂s + ∂f/∂T·∂T/∂s)·ṡ, the hold's
+    /// equations in mode 1 (the law is linear in s, and the stop target is fixed within a mode's equations).
+    fn rates(&self) -> (State, State, nalgebra::RowVector4<f64>) {
+        let l = &self.closed_loop;
+        let torque = l.torque();
+        let gradient = torque_jacobian(l.mode, &l.gains, &l.cp, &l.s, l.v_ref, l.x_target);
+        let (a, b) = match l.mode {
+            Mode::Hold => held_jacobian(&l.coefficients, l.dynamics, &l.s, torque),
+            Mode::Balance => jacobian(&l.coefficients, l.dynamics, &l.s, torque),
+        };
+        let first = l.derivative();
+        (first, (a + b * gradient) * first, gradient)
+    }
 }
+
+const STATE_OUTPUTS: [u32; 4] = [
+    value_reference(Segway::VARIABLES, "x"),
+    value_reference(Segway::VARIABLES, "v"),
+    value_reference(Segway::VARIABLES, "theta"),
+    value_reference(Segway::VARIABLES, "omega"),
+];
+const TORQUE: u32 = value_reference(Segway::VARIABLES, "torque");
+const X_TARGET: u32 = value_reference(Segway::VARIABLES, "x_target");
 
 impl Model for Segway {
     const INFO: ModelInfo = ModelInfo {
@@ -44,7 +70,7 @@ impl Model for Segway {
         // The plant's `Dynamics` type: the same parameter, the same items.
         types: Plant::INFO.types,
         default_experiment: DefaultExperiment { start_time: 0.0, stop_time: 20.0, step_size: 0.01 },
-        capabilities: STATE_ONLY,
+        capabilities: EVERY_CAPABILITY,
         documentation: include_str!("closed_loop.html"),
     };
 
@@ -52,31 +78,31 @@ impl Model for Segway {
         Variable::enumeration("dynamics", "Which form of the equations of motion to integrate", Causality::Parameter,
             "Dynamics", |m: &Self| m.dynamics.index())
             .start_int(1, |m: &mut Self, i| m.dynamics = Dynamics::from_index(i).unwrap_or_default()),
-        Variable::real("x", "Wheel position; x(0) = 0", Causality::Output, |m: &Self| m.state(0)).unit("m").depends_on(&[]),
-        Variable::real("v", "Wheel velocity; v(0) = 0", Causality::Output, |m: &Self| m.state(1)).unit("m/s").depends_on(&[]),
+        Variable::real("x", "Wheel position; x(0) = 0", Causality::Output, |m: &Self| m.state(0)).unit("m").depends_on(&[]).initial_depends_on(&[]),
+        Variable::real("v", "Wheel velocity; v(0) = 0", Causality::Output, |m: &Self| m.state(1)).unit("m/s").depends_on(&[]).initial_depends_on(&[]),
         Variable::real("theta", "Rod tilt from the vertical, positive toward +x; theta(0) = theta_i", Causality::Output,
             |m: &Self| m.state(2))
             .unit("rad")
-            .depends_on(&[]),
-        Variable::real("omega", "Rod tilt rate; omega(0) = 0", Causality::Output, |m: &Self| m.state(3)).unit("rad/s").depends_on(&[]),
+            .depends_on(&[]).initial_depends_on(&[]),
+        Variable::real("omega", "Rod tilt rate; omega(0) = 0", Causality::Output, |m: &Self| m.state(3)).unit("rad/s").depends_on(&[]).initial_depends_on(&[]),
         Variable::real("torque", "T: the wheel torque the controller commands now", Causality::Output, |m: &Self| m.closed_loop.torque())
             .unit("N.m")
-            .depends_on(&[]),
+            .depends_on(&[]).initial_depends_on(&[]),
         Variable::integer("mode", "1 while the rider holds the rod, 2 from t_hold on", Causality::Output,
             |m: &Self| m.closed_loop.mode.index())
             .int_range(1, 2)
-            .depends_on(&[]),
+            .depends_on(&[]).initial_depends_on(&[]),
         Variable::boolean("hold", "True in mode 1: the rider holds the rod", Causality::Output,
             |m: &Self| m.closed_loop.mode == Mode::Hold)
-            .depends_on(&[]),
+            .depends_on(&[]).initial_depends_on(&[]),
         Variable::real("v_ref", "The velocity reference of mode 1, v_gain*tanh(v_slope*theta_i)", Causality::Output,
             |m: &Self| m.closed_loop.v_ref)
             .unit("m/s")
-            .depends_on(&[]),
+            .depends_on(&[]).initial_depends_on(&[]),
         Variable::real("x_target", "The stop position: latched at t_hold as x + stop_factor*v; before it, the value it would take now",
             Causality::Output, |m: &Self| m.closed_loop.x_target)
             .unit("m")
-            .depends_on(&[]),
+            .depends_on(&[]).initial_depends_on(&[]),
     ];
 
     fn new() -> Self {
@@ -157,6 +183,19 @@ impl Model for Segway {
                 self.closed_loop.x_target = f64::NAN;
             }
         }
+    }
+
+    /// The time derivatives of the outputs along the closed loop (the Segway has no inputs, so no directional
+    /// derivative is anything but zero: its model structure declares no dependencies).
+    fn output_derivative(&self, _ctx: &Context, vr: u32, order: u32) -> FmiResult<f64> {
+        let (first, second, gradient) = self.rates();
+        let rate = if order == 1 { first } else { second };
+        Ok(match vr {
+            TORQUE => gradient.dot(&rate.transpose()),
+            // Before t_hold the target is x + stop_factor·v; from t_hold on it is latched.
+            X_TARGET if self.closed_loop.mode == Mode::Hold => rate[0] + self.cp.stop_factor * rate[1],
+            _ => STATE_OUTPUTS.iter().position(|&r| r == vr).map_or(0.0, |i| rate[i]),
+        })
     }
 
     fn do_step(&mut self, ctx: &Context, t: f64, h: f64) -> FmiResult {

@@ -85,16 +85,6 @@ macro_rules! with_controller_parameters {
 }
 pub(crate) use {canonical_gain, gain, with_controller_parameters};
 
-/// The capabilities of the controller and the Segway FMU: FMU states (get, set, serialize), no derivatives and
-/// no input interpolation.
-pub(crate) const STATE_ONLY: Capabilities = Capabilities {
-    can_interpolate_inputs: false,
-    max_output_derivative_order: 0,
-    can_get_and_set_fmu_state: true,
-    can_serialize_fmu_state: true,
-    provides_directional_derivative: false,
-};
-
 /// Every optional capability of FMI 2.0 Co-Simulation but asynchronous stepping.
 pub(crate) const EVERY_CAPABILITY: Capabilities = Capabilities {
     can_interpolate_inputs: true,
