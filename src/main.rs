@@ -30,7 +30,12 @@ use segway_fmu::segway::{design_gains, linearization, ControllerParams, Dynamics
 use master::VariableType;
 
 #[derive(Parser)]
-#[command(version, about = "The Segway FMUs: pack them, and reproduce the paper", args_conflicts_with_subcommands = true)]
+#[command(
+    version,
+    about = "The Segway FMUs: pack them, and reproduce the paper",
+    long_about = "The Segway FMUs: pack them, and reproduce the paper.\n\nWithout a subcommand: pack every FMU and Segway.ssp into --out, simulate the scenario by loading <out>/Segway.fmu through the FMI C API, write <out>/trajectory.csv and <out>/trajectory.svg, and print the key figures beside the paper's.",
+    args_conflicts_with_subcommands = true
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
