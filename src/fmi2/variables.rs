@@ -372,6 +372,17 @@ pub const fn value_reference<M>(table: &[Variable<M>], name: &str) -> u32 {
     panic!("no variable of that name in the table");
 }
 
+/// [`value_reference`] of each of `names`.
+pub const fn value_references<M, const N: usize>(table: &[Variable<M>], names: [&str; N]) -> [u32; N] {
+    let mut vrs = [0; N];
+    let mut i = 0;
+    while i < N {
+        vrs[i] = value_reference(table, names[i]);
+        i += 1;
+    }
+    vrs
+}
+
 const fn same(a: &[u8], b: &[u8]) -> bool {
     if a.len() != b.len() {
         return false;

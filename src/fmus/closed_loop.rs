@@ -3,7 +3,7 @@
 //! switch happens exactly at `t_hold`, so the result does not depend on the communication step.
 
 use crate::fmi2::model::{Context, DefaultExperiment, ModelInfo};
-use crate::fmi2::variables::value_reference;
+use crate::fmi2::variables::{value_reference, value_references};
 use crate::fmi2::{Causality, Fault, FmiResult, Model, Reader, Variable, Writer};
 use crate::integrate::Stepper;
 use crate::segway::control::torque_jacobian;
@@ -54,12 +54,7 @@ impl Segway {
     }
 }
 
-const STATE_OUTPUTS: [u32; 4] = [
-    value_reference(Segway::VARIABLES, "x"),
-    value_reference(Segway::VARIABLES, "v"),
-    value_reference(Segway::VARIABLES, "theta"),
-    value_reference(Segway::VARIABLES, "omega"),
-];
+const STATE_OUTPUTS: [u32; 4] = value_references(Segway::VARIABLES, ["x", "v", "theta", "omega"]);
 const TORQUE: u32 = value_reference(Segway::VARIABLES, "torque");
 const X_TARGET: u32 = value_reference(Segway::VARIABLES, "x_target");
 

@@ -2,7 +2,7 @@
 //! the plant state a master gives it and answering with the wheel torque, with direct feed-through.
 
 use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, ModelInfo};
-use crate::fmi2::variables::value_reference;
+use crate::fmi2::variables::{value_reference, value_references};
 use crate::fmi2::{Causality, Fault, FmiResult, Model, Reader, Variable, Writer};
 use crate::segway::control::{self, stop_target, v_ref};
 use crate::segway::{design_gains, ControllerParams, Gains, Mode, Params, State};
@@ -95,12 +95,7 @@ pub(crate) const EVERY_CAPABILITY: Capabilities = Capabilities {
 };
 
 /// The measured plant state, in the order of `State`.
-const MEASURED: [u32; 4] = [
-    value_reference(Controller::VARIABLES, "x"),
-    value_reference(Controller::VARIABLES, "v"),
-    value_reference(Controller::VARIABLES, "theta"),
-    value_reference(Controller::VARIABLES, "omega"),
-];
+const MEASURED: [u32; 4] = value_references(Controller::VARIABLES, ["x", "v", "theta", "omega"]);
 const TORQUE: u32 = value_reference(Controller::VARIABLES, "torque");
 const X_TARGET: u32 = value_reference(Controller::VARIABLES, "x_target");
 

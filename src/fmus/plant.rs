@@ -1,7 +1,7 @@
 //! The SegwayPlant FMU: the wheel and rod of model.md, driven by a torque, with the rider's hold.
 
 use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, EnumerationType, ModelInfo};
-use crate::fmi2::variables::value_reference;
+use crate::fmi2::variables::{value_reference, value_references};
 use crate::fmi2::{Causality, Fault, FmiResult, Initial, Model, Reader, Variable, Writer};
 use crate::integrate::Stepper;
 use crate::segway::sensitivity::{held_jacobian, jacobian};
@@ -53,18 +53,8 @@ impl Plant {
 /// Value references, looked up in the table when the crate is built.
 const TORQUE: u32 = value_reference(Plant::VARIABLES, "torque");
 /// The state [x, v, θ, ω] and its derivative, in the order of `State`.
-const STATE: [u32; 4] = [
-    value_reference(Plant::VARIABLES, "x"),
-    value_reference(Plant::VARIABLES, "v"),
-    value_reference(Plant::VARIABLES, "theta"),
-    value_reference(Plant::VARIABLES, "omega"),
-];
-const RATE: [u32; 4] = [
-    value_reference(Plant::VARIABLES, "der(x)"),
-    value_reference(Plant::VARIABLES, "der(v)"),
-    value_reference(Plant::VARIABLES, "der(theta)"),
-    value_reference(Plant::VARIABLES, "der(omega)"),
-];
+const STATE: [u32; 4] = value_references(Plant::VARIABLES, ["x", "v", "theta", "omega"]);
+const RATE: [u32; 4] = value_references(Plant::VARIABLES, ["der(x)", "der(v)", "der(theta)", "der(omega)"]);
 
 fn position(vrs: &[u32; 4], vr: u32) -> Option<usize> {
     vrs.iter().position(|&r| r == vr)
