@@ -158,6 +158,10 @@ impl Trajectory {
 fn grid(h: f64, stop: f64, t_hold: f64) -> Vec<f64> {
     let n = (stop / h).round() as usize;
     let mut points: Vec<f64> = (0..=n).map(|k| (k as f64 * h).min(stop)).collect();
+    points.dedup();
+    if points.last().is_some_and(|&t| t < stop) {
+        points.push(stop);
+    }
     if t_hold > 0.0 && t_hold < stop && !points.iter().any(|t| (t - t_hold).abs() < 1e-9) {
         let at = points.partition_point(|&t| t < t_hold);
         points.insert(at, t_hold);
@@ -453,6 +457,9 @@ mod tests {
         assert_eq!(g.len(), 102);
         assert!(g.windows(2).all(|w| w[1] > w[0]));
         assert_eq!(grid(0.5, 1.0, 0.5), vec![0.0, 0.5, 1.0]);
+        // A stop time off the grid is still the last point.
+        assert_eq!(grid(0.5, 1.1, 0.5), vec![0.0, 0.5, 1.0, 1.1]);
+        assert_eq!(grid(0.5, 1.3, 0.5), vec![0.0, 0.5, 1.0, 1.3]);
     }
 
     #[test]
