@@ -66,13 +66,13 @@ echo "==> fmpy: SegwayPlant against the pythonfmu plant"
     --out "$results/fmpy.json"
 
 echo "==> report"
+if [[ $mode == full ]]; then
+    cp "$results/rust.json" "$results/fmpy.json" "$plots/"
+fi
 commit=$(git rev-parse --short HEAD 2>/dev/null || true)
 if [[ -n $commit && -n $(git status --porcelain --untracked-files=no 2>/dev/null) ]]; then
     commit="$commit (with uncommitted changes)"
 fi
 "$VENV/bin/python" benches/python/report.py --results "$results" --report "$report" --plots "$plots" \
     --commit "$commit"
-if [[ $mode == full ]]; then
-    cp "$results/rust.json" "$results/fmpy.json" "$plots/"
-fi
 echo "benchmarks done: $report"

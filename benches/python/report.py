@@ -111,10 +111,10 @@ def plot_scale(scale, path):
         hi = [r[key]["q3"] - r[key]["median"] for r in rows]
         ax.errorbar(n, med_, yerr=[lo, hi], fmt=style, capsize=3, label=label)
     ax.set_xscale("log")
+    ax.set_yscale("log")
     ax.set_xlabel("instances of SegwayPlant")
     ax.set_ylabel("wall time per instance-step [ns]")
-    ax.set_ylim(bottom=0)
-    ax.set_title("Many instances, 1 s of simulated time each (h = 1 ms)")
+    ax.set_title(f"Many instances, {scale['steps']:.0f} steps of 1 ms each")
     ax.grid(True, alpha=0.3)
     ax.legend()
     fig.tight_layout()
@@ -169,8 +169,8 @@ def precision_section(precision, plots, report_dir):
         "",
         "The plant's stepper at its default tolerance (1e-12) against RK4; \"in the bar\": the fewest evaluations",
         "whose error is within 1e-9 (RK4: the fewest substeps; the stepper: the cheapest point of its tolerance",
-        "sweep). An error below twice the reference's uncertainty is at the floor of double precision and has no",
-        "RK4 equivalent to name.",
+        "sweep). An error below 2e-15 (about ten units in the last place) or twice the reference's uncertainty is",
+        "at the floor of double precision and has no RK4 equivalent to name.",
         "",
         "| h [s] | stepper evals | stepper error | RK4 error at the same work | RK4 evals for the stepper's error | "
         "RK4 evals in the bar | stepper evals in the bar | reference uncertainty |",
@@ -185,7 +185,7 @@ def precision_section(precision, plots, report_dir):
         elif need is None:
             need_text = "not reached by 2^16 substeps"
         else:
-            need_text = f"{need:.0f} ({need / ours['work']:.0f}×)"
+            need_text = f"{need:.0f} ({need / ours['work']:.2g}×)"
         bar = row["rk4_work_for_bar"]
         out.append(
             f"| {row['h']:g} | {ours['work']:.0f} | {sci(ours['error'])} | {sci(rk4['error'])} "
@@ -201,22 +201,33 @@ def precision_section(precision, plots, report_dir):
         "",
         f"Reference x(20) = {loop['x20']:.9f} m (uncertainty {sci(loop['reference_uncertainty'])} m).",
         "",
-        "| integration | setting | evals | error in x(20) [m] |",
+        "The stepper driven as the Segway FMU drives it: one `ClosedLoop::advance` per communication step h, at the",
+        "default tolerance (1e-12).",
+        "",
+        "| communication step h [s] | evals over 20 s | error in x(20) [m] | RK4 for the same error |",
         "|---|---|---|---|",
     ]
     for p, rk4_work in zip(loop["per_communication_step"], loop["rk4_work_for_per_communication_step"]):
-        if p["error"] <= 2 * loop["reference_uncertainty"]:
-            rk4_text = "at the reference's floor"
+        if p["error"] <= loop["floor"]:
+            rk4_text = "— (at the floor of double precision)"
         elif rk4_work is None:
-            rk4_text = "RK4 does not reach it"
+            rk4_text = "not reached by 2^16 steps per second"
         else:
-            rk4_text = f"RK4 needs {rk4_work:.0f} evals"
-        out.append(f"| stepper per communication step (the closed-loop FMU's way) | h = {p['setting']:g} s | "
-                   f"{p['work']:.0f} | {sci(p['error'])} ({rk4_text}) |")
-    for p in loop["stepper_curve"]:
-        out.append(f"| stepper over each mode's span | rtol {p['setting']:g} | {p['work']:.0f} | {sci(p['error'])} |")
-    for p in loop["rk4_curve"]:
-        out.append(f"| RK4 fixed step | {p['setting']:g} s | {p['work']:.0f} | {sci(p['error'])} |")
+            rk4_text = f"{rk4_work:.0f} evals ({rk4_work / p['work']:.2g}×)"
+        out.append(f"| {p['setting']:g} | {p['work']:.0f} | {sci(p['error'])} | {rk4_text} |")
+
+    def curve_table(title, setting_name, points, setting_format):
+        rows = [f"| {title} | " + " | ".join(setting_format(p["setting"]) for p in points) + " |",
+                "|---|" + "---|" * len(points),
+                f"| evals | " + " | ".join(f"{p['work']:.0f}" for p in points) + " |",
+                f"| error [m] | " + " | ".join("diverges" if p["error"] is None else sci(p["error"]) for p in points)
+                + " |"]
+        return ["", setting_name, ""] + rows
+
+    out += curve_table("rtol", "The stepper over each mode's span (one `advance(20 s)`, split at t_h), by tolerance:",
+                       loop["stepper_curve"], lambda x: f"{x:.0e}")
+    out += curve_table("step [s]", "RK4 at fixed steps (the switch on a step boundary), by step size:",
+                       loop["rk4_curve"], lambda x: f"2^{math.log2(x):.0f}")
     out += [
         "",
         f"RK4's best over the sweep: {sci(best_rk4['error'])} m at {best_rk4['work']:.0f} evaluations.",
@@ -305,7 +316,9 @@ def main():
         f"Written by `scripts/bench.sh` ({rust['mode']} mode){commit} on a machine with {rust['cores']:.0f} cores"
         f"{' (' + rust['cpu'] + ')' if rust['cpu'] else ''}, shared with other work: absolute times are noisy,",
         "the ratios of figures measured alternately in the same run are what count. Timings are never asserted.",
-        f"The Rust side took {rust['seconds']:.0f} s.",
+        f"The Rust side took {rust['seconds']:.0f} s; the machine's 1-minute load average was "
+        f"{rust['load_average'][0]:.1f} when it began and {rust['load_average'][1]:.1f} when it ended. Regenerate with `bash scripts/bench.sh`; the raw figures are in",
+        f"{relpath(os.path.join(args.plots, 'rust.json'), report_dir)} and fmpy.json beside it.",
         "",
     ]
     lines += step_cost_section(rust)

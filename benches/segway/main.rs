@@ -55,6 +55,14 @@ fn cpu_model() -> String {
         .unwrap_or_default()
 }
 
+/// The 1-minute load average (NaN where there is none): how busy the shared machine was.
+fn load_average() -> f64 {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|l| l.split_whitespace().next().and_then(|x| x.parse().ok()))
+        .unwrap_or(f64::NAN)
+}
+
 fn main() {
     let options = options();
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -75,6 +83,7 @@ fn main() {
         cpu_model()
     );
     let started = std::time::Instant::now();
+    let load_at_start = load_average();
 
     println!(
         "\n1. Cost of one co-simulation step, h = 1 ms: median [interquartile range] of {} runs of {} steps \
@@ -110,6 +119,7 @@ fn main() {
         ("precision", precision.0),
         ("scale", scale_json),
         ("seconds", num(started.elapsed().as_secs_f64())),
+        ("load_average", array([num(load_at_start), num(load_average())])),
     ]);
     std::fs::create_dir_all(&options.out).expect("the output directory can be made");
     let path = options.out.join("rust.json");

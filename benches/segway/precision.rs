@@ -117,6 +117,15 @@ fn step_starts(c: &Coefficients) -> Vec<State> {
 /// The plant's accuracy bar on the error scale of [`scaled_error`].
 const BAR: f64 = 1e-9;
 
+/// Errors below this, relative (about ten units in the last place of a double), or below twice the reference's
+/// uncertainty, cannot be told from roundoff: no integrator is "more accurate" there, so no work is matched.
+const FLOOR_RELATIVE: f64 = 2e-15;
+
+/// The error below which a result is at the floor, for results of size `scale`.
+fn floor(uncertainty: f64, scale: f64) -> f64 {
+    (2.0 * uncertainty).max(FLOOR_RELATIVE * scale)
+}
+
 /// The fewest RK4 substeps whose error is at most `target`: doubling, then bisection (the error falls
 /// monotonically with the substeps until roundoff takes over); `None` beyond 2^max_power.
 fn rk4_substeps_for(error_at: impl Fn(usize) -> f64, target: f64, max_power: u32) -> Option<usize> {
@@ -181,8 +190,8 @@ fn one_step(quick: bool) -> (String, String) {
         let stepper_curve: Vec<Point> = TOLERANCES.iter().map(|&tol| stepper_at(Stepper::with_tolerance(tol))).collect();
         let rk4_curve: Vec<Point> = substeps(max_power).map(rk4_at).collect();
         let same_work = rk4_at(((ours.work / 4.0).round() as usize).max(1));
-        // Below twice the reference's uncertainty an error cannot be told from roundoff: no work ratio then.
-        let resolved = ours.error > 2.0 * uncertainty;
+        // The error scale is relative already.
+        let resolved = ours.error > floor(uncertainty, 1.0);
         let rk4_for_ours = resolved.then(|| rk4_substeps_for(rk4_error, ours.error, max_power)).flatten();
         let rk4_for_bar = rk4_substeps_for(rk4_error, BAR, max_power);
         let stepper_for_bar = stepper_curve.iter().filter(|p| p.error <= BAR).map(|p| p.work).fold(f64::INFINITY, f64::min);
@@ -300,9 +309,9 @@ fn closed_loop(quick: bool) -> (String, String) {
     );
     console += "  stepper per communication step (as the closed-loop FMU), default tolerance:\n";
     let mut rk4_for_fmu = Vec::new();
+    let at_floor = floor(uncertainty, want[0].abs());
     for p in &fmu_points {
-        // Not resolved below twice the reference's uncertainty: no RK4 work to match then.
-        let rk4_steps = (p.error > 2.0 * uncertainty)
+        let rk4_steps = (p.error > at_floor)
             .then(|| rk4_substeps_for(|n| rk4_run(n).error, p.error, max_power))
             .flatten();
         let rk4_work = rk4_steps.map(|n| rk4_run(n).work);
@@ -314,7 +323,7 @@ fn closed_loop(quick: bool) -> (String, String) {
             p.error,
             match rk4_work {
                 Some(w) => format!("{w:.0} evaluations"),
-                None if p.error <= 2.0 * uncertainty => "(at the reference's floor)".into(),
+                None if p.error <= at_floor => "(at the floor of double precision)".into(),
                 None => "not reached".into(),
             }
         );
@@ -324,6 +333,7 @@ fn closed_loop(quick: bool) -> (String, String) {
         ("reference_uncertainty", num(uncertainty)),
         ("per_communication_step", points(&fmu_points)),
         ("rk4_work_for_per_communication_step", array(rk4_for_fmu)),
+        ("floor", num(at_floor)),
         ("stepper_curve", points(&stepper_curve)),
         ("rk4_curve", points(&rk4_curve)),
     ]);
