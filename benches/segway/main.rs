@@ -6,6 +6,7 @@
 //!   cargo bench --bench segway -- [--quick] [--out DIR]
 //!
 //! Prints a table and writes DIR/rust.json (default target/bench/full, or target/bench/quick with --quick).
+//! Run by `cargo test --benches` (no --bench flag), it takes the quick mode.
 
 mod alloc;
 mod c_api;
@@ -30,6 +31,7 @@ struct Options {
 
 fn options() -> Options {
     let mut quick = false;
+    let mut benching = false;
     let mut out = None;
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
@@ -37,10 +39,12 @@ fn options() -> Options {
             "--quick" => quick = true,
             "--out" => out = Some(PathBuf::from(args.next().expect("--out needs a directory"))),
             // cargo bench passes --bench; filters are not supported (every figure belongs to one report).
-            "--bench" => {}
+            "--bench" => benching = true,
             other => panic!("unknown argument {other}: expected --quick or --out DIR"),
         }
     }
+    // Without --bench the binary runs as a test (`cargo test --benches`): the quick mode, not minutes of timing.
+    let quick = quick || !benching;
     let out = out.unwrap_or_else(|| PathBuf::from(if quick { "target/bench/quick" } else { "target/bench/full" }));
     Options { quick, out }
 }
