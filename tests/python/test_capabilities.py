@@ -230,3 +230,25 @@ def test_a_torque_ramp_given_as_input_derivatives_meets_the_accuracy_bar():
                      method="DOP853", rtol=1e-10, atol=1e-12, max_step=0.01)
     assert np.max(np.abs(held.y[:, -1] - reference.sol(1.0))) > 1e-3
     report(f"SegwayPlant under a torque ramp given as input derivatives: worst error {worst:.1e} of the 1e-9 bar")
+
+
+def test_one_process_loads_all_three_fmus_and_runs_several_instances_of_each():
+    # Three instances of each FMU alive at once, stepped in turn: each gives what a lone instance gives.
+    alone = {}
+    for identifier in MODELS:
+        with Slave(identifier) as slave:
+            slave.initialize()
+            alone[identifier] = run(slave, 50)
+    slaves = [Slave(identifier) for identifier in MODELS for _ in range(3)]
+    try:
+        for slave in slaves:
+            slave.initialize()
+        rows = {id(slave): [] for slave in slaves}
+        for _ in range(50):
+            for slave in slaves:
+                rows[id(slave)] += run(slave, 1)
+        for slave in slaves:
+            assert rows[id(slave)] == alone[slave.identifier], slave.identifier
+    finally:
+        for slave in slaves:
+            slave.close()
