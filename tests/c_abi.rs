@@ -436,6 +436,16 @@ fn bad_step_sizes_and_communication_points_are_errors() {
 }
 
 #[test]
+fn a_step_too_small_to_move_the_clock_is_an_error() {
+    // At t = 1, 1e-17 is below half an ulp: t + h == t, so the plant would integrate while the clock stood still.
+    let slave = initialized();
+    slave.ok(slave.step(0.0, 1.0), "fmi2DoStep to 1 s");
+    let before = slave.real_values();
+    slave.refused(slave.step(1.0, 1e-17), ERROR, &["h = 0.00000000000000001", "too small", "t = 1"]);
+    assert_eq!(slave.real_values(), before, "a refused step changes nothing");
+}
+
+#[test]
 fn drifted_communication_points_are_accepted() {
     let slave = initialized();
     slave.ok(slave.step(0.0, 0.1), "fmi2DoStep");

@@ -5,7 +5,16 @@
 //! conversion of `Result` into `fmi2Status` with a log message on failure. Pointers from the master become slices
 //! and strings only through the helpers below, which return typed errors (`n == 0` is an empty slice whatever the
 //! pointer; NULL with `n > 0` is an error).
+//!
+//! # Safety
+//!
+//! Every export has the contract the FMI 2.0 standard gives its C function: `c` is NULL or an instance this
+//! binary returned and has not freed, called from one thread at a time; array arguments are NULL or point to as
+//! many elements as their length argument says; strings are NULL or NUL-terminated. Within that contract no
+//! argument, however wrong its value, makes an export misbehave: it answers with a status and a log message.
 #![allow(unsafe_code, non_snake_case, non_camel_case_types, non_upper_case_globals)]
+// The contract of every export is the standard's, stated once above rather than on each of the 34 functions.
+#![allow(clippy::missing_safety_doc)]
 
 use std::any::Any;
 use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
@@ -127,7 +136,7 @@ fn check_pointer<T>(p: *const T, n: usize, what: &str) -> FmiResult {
     if p.is_null() {
         return Err(Fault::error(format!("{what} is NULL but its length is {n}")));
     }
-    if (p as usize) % std::mem::align_of::<T>() != 0 {
+    if !(p as usize).is_multiple_of(std::mem::align_of::<T>()) {
         return Err(Fault::error(format!("{what} is not aligned for its type")));
     }
     if n.checked_mul(std::mem::size_of::<T>()).is_none_or(|bytes| bytes > isize::MAX as usize) {
@@ -241,7 +250,8 @@ pub unsafe extern "C" fn fmi2Instantiate(
         let resources = if fmuResourceLocation.is_null() {
             None
         } else {
-            Some(text(fmuResourceLocation, "fmuResourceLocation").map_err(|f| f.message)?.to_string())
+            // No model reads resources: take the location whatever its encoding, as for the instance name.
+            Some(CStr::from_ptr(fmuResourceLocation).to_string_lossy().into_owned())
         };
         let logger = Logger::new(sink(), name, to_bool(loggingOn));
         let instance = crate::fmus::instantiate(guid, logger, to_bool(loggingOn), resources).ok_or_else(|| {

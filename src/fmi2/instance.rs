@@ -248,9 +248,10 @@ impl<M: Model> Instance<M> {
         })?;
         if var.base_type() != expected {
             return Err(Fault::error(format!(
-                "value reference {vr} is the {} variable '{}', not a {}",
+                "value reference {vr} is the {} variable '{}', not {} {}",
                 var.base_type().name(),
                 var.name,
+                if expected == BaseType::Integer { "an" } else { "a" },
                 expected.name()
             )));
         }
@@ -644,6 +645,10 @@ impl<M: Model> Component for Instance<M> {
         let now = self.now.time;
         if !t.is_finite() || (t - now).abs() > time_tolerance(now) {
             return Err(Fault::error(format!("communication point t = {t} is not the instance's time {now}")));
+        }
+        if t + h == t {
+            // The model would integrate over h while the clock stood still: refuse rather than drift.
+            return Err(Fault::error(format!("communication step size h = {h} is too small to advance the time t = {t}")));
         }
         if let Some(stop) = self.now.stop_time {
             if t + h > stop + time_tolerance(stop) {

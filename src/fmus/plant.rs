@@ -249,12 +249,18 @@ impl Model for Plant {
                 torque + tau * (slope + 0.5 * tau * curvature)
             }
         };
-        let next = if self.hold {
+        if self.hold {
             self.state[3] = 0.0;
-            self.stepper.advance(|time, s| held_derivative(&c, dynamics, s, torque_at(time)), t, &self.state, h).y
-        } else {
-            self.stepper.advance(|time, s| derivative(&c, dynamics, s, torque_at(time)), t, &self.state, h).y
+        }
+        let hold = self.hold;
+        let rhs = |time: f64, s: &State| {
+            if hold {
+                held_derivative(&c, dynamics, s, torque_at(time))
+            } else {
+                derivative(&c, dynamics, s, torque_at(time))
+            }
         };
+        let next = self.stepper.advance(rhs, t, &self.state, h).y;
         if !next.iter().all(|x| x.is_finite()) {
             return Err(Fault::discard(format!(
                 "the state became non-finite in the step from t = {t} by h = {h}; the state at t = {t} is kept"
@@ -262,11 +268,20 @@ impl Model for Plant {
         }
         let half_turn = std::f64::consts::FRAC_PI_2;
         if !self.turned_over && next[2].abs() > half_turn {
-            // Locate the crossing within the step by linear interpolation of θ.
-            let (a, b) = (self.state[2].abs(), next[2].abs());
-            let at = if b > a { t + h * ((half_turn - a) / (b - a)).clamp(0.0, 1.0) } else { t };
+            // Find when |θ| reached π/2 within the step by bisection on the integrated solution, so that the time
+            // logged does not depend on the communication step. It happens once per run, so the cost is no matter.
+            let (mut before, mut after) = (0.0, h);
+            for _ in 0..60 {
+                let mid = 0.5 * (before + after);
+                if self.stepper.advance(rhs, t, &self.state, mid).y[2].abs() > half_turn {
+                    after = mid;
+                } else {
+                    before = mid;
+                }
+            }
+            let at = t + after;
             ctx.logger.event(&format!(
-                "the rod passed the horizontal (|theta| = pi/2) at t = {at:.6} s; the equations stay valid and the plant keeps integrating them"
+                "the rod passed the horizontal (|theta| = pi/2) at t = {at:.9} s; the equations stay valid and the plant keeps integrating them"
             ));
             self.turned_over = true;
         }
