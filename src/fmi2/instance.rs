@@ -274,22 +274,22 @@ impl<M: Model> Instance<M> {
     }
 
     /// Check every value of a set call before any is written, so that a refused call changes nothing.
-    fn check_all<T: Copy>(
+    fn check_all<'v, T: Copy>(
         &self,
-        vr: &[u32],
+        vr: &'v [u32],
         values: &[T],
         ty: BaseType,
         check: impl Fn(&Variable<M>, T) -> Result<(), String>,
-    ) -> FmiResult<Vec<&'static Variable<M>>> {
+    ) -> FmiResult<impl Iterator<Item = &'static Variable<M>> + 'v> {
         Self::check_lengths(vr, values.len())?;
-        let mut vars = Vec::with_capacity(vr.len());
         for (&r, &value) in vr.iter().zip(values) {
             let var = self.variable(r, ty)?;
             var.check_settable(self.now.state).map_err(Fault::error)?;
             check(var, value).map_err(|why| Fault::error(format!("variable '{}': {why}", var.name)))?;
-            vars.push(var);
         }
-        Ok(vars)
+        // Every reference is known now; handing the rows out again costs no allocation on this hot path.
+        let table: &'static [Variable<M>] = M::VARIABLES;
+        Ok(vr.iter().map(move |&r| &table[r as usize]))
     }
 }
 
@@ -429,7 +429,7 @@ impl<M: Model> Component for Instance<M> {
                 Err(format!("{v} is not a finite number"))
             }
         })?;
-        for (var, &value) in vars.iter().zip(values) {
+        for (var, &value) in vars.zip(values) {
             if let Value::Real { set: Some(set), .. } = var.value {
                 set(&mut self.now.model, value);
             }
@@ -456,7 +456,7 @@ impl<M: Model> Component for Instance<M> {
                 Err(format!("{v} is out of range [{lo}, {hi}]"))
             }
         })?;
-        for (var, &value) in vars.iter().zip(values) {
+        for (var, &value) in vars.zip(values) {
             match var.value {
                 Value::Integer { set: Some(set), .. } | Value::Enumeration { set: Some(set), .. } => {
                     set(&mut self.now.model, value)
@@ -471,7 +471,7 @@ impl<M: Model> Component for Instance<M> {
     fn set_boolean(&mut self, vr: &[u32], values: &[i32]) -> FmiResult {
         self.trace(|| format!("fmi2SetBoolean(vr = {vr:?}, values = {values:?})"));
         let vars = self.check_all(vr, values, BaseType::Boolean, |_, _: i32| Ok(()))?;
-        for (var, &value) in vars.iter().zip(values) {
+        for (var, &value) in vars.zip(values) {
             if let Value::Boolean { set: Some(set), .. } = var.value {
                 set(&mut self.now.model, value != 0);
             }

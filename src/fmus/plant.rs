@@ -239,27 +239,30 @@ impl Model for Plant {
 
     fn do_step(&mut self, ctx: &Context, t: f64, h: f64) -> FmiResult {
         let (c, dynamics, torque) = (self.coefficients, self.dynamics, self.torque);
-        // Within the step the torque follows the master's derivatives: T + T'·τ + T''·τ²/2, τ = time since t.
-        let [slope, curvature] = ctx.input_derivatives(TORQUE);
-        let torque_at = |time: f64| {
-            if slope == 0.0 && curvature == 0.0 {
-                torque
-            } else {
-                let tau = time - t;
-                torque + tau * (slope + 0.5 * tau * curvature)
-            }
-        };
         if self.hold {
             self.state[3] = 0.0;
         }
-        let hold = self.hold;
-        let rhs = |time: f64, s: &State| {
-            if hold {
-                held_derivative(&c, dynamics, s, torque_at(time))
-            } else {
-                derivative(&c, dynamics, s, torque_at(time))
-            }
+        // Pick the right-hand side once per step, not once per evaluation: the stepper calls it ten times or
+        // more per step, and each form below compiles to its own loop.
+        // Within the step the torque follows the master's derivatives: T + T'·τ + T''·τ²/2, τ = time since t.
+        let [slope, curvature] = ctx.input_derivatives(TORQUE);
+        let torque_at = move |time: f64| {
+            let tau = time - t;
+            torque + tau * (slope + 0.5 * tau * curvature)
         };
+        match (self.hold, slope == 0.0 && curvature == 0.0) {
+            (false, true) => self.integrate(ctx, t, h, |_, s| derivative(&c, dynamics, s, torque)),
+            (true, true) => self.integrate(ctx, t, h, |_, s| held_derivative(&c, dynamics, s, torque)),
+            (false, false) => self.integrate(ctx, t, h, |time, s| derivative(&c, dynamics, s, torque_at(time))),
+            (true, false) => self.integrate(ctx, t, h, |time, s| held_derivative(&c, dynamics, s, torque_at(time))),
+        }
+    }
+}
+
+impl Plant {
+    /// Advance the state from `t` by `h` under the right-hand side `rhs`; a non-finite result is a discard that
+    /// keeps the state at `t`.
+    fn integrate(&mut self, ctx: &Context, t: f64, h: f64, rhs: impl Fn(f64, &State) -> State + Copy) -> FmiResult {
         let next = self.stepper.advance(rhs, t, &self.state, h).y;
         if !next.iter().all(|x| x.is_finite()) {
             return Err(Fault::discard(format!(
