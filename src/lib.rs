@@ -2,7 +2,9 @@
 //! Co-Simulation FMUs.
 //!
 //! The crate is a cdylib (the FMU binary, exporting the `fmi2*` C API) and an rlib (for the tests, the
-//! benchmarks and the command line). All `unsafe` code lives in [`fmi2::exports`]; everything else is safe Rust.
+//! benchmarks and the command line). All of the library's `unsafe` code lives in [`fmi2::exports`], the FMU side of
+//! the C boundary; everything else is safe Rust. (The command line's small FMI master, which loads a packed FMU as
+//! any master would, is the importer side of the same boundary and the only other place with `unsafe`.)
 #![deny(unsafe_code)]
 
 pub mod integrate;

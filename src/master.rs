@@ -471,7 +471,7 @@ mod tests {
 
     #[test]
     fn resource_uri_is_percent_encoded() {
-        assert_eq!(file_uri(Path::new("/tmp/a b/résources")), "file:///tmp/a%20b/r%C3%A9sources");
+        assert_eq!(file_uri(Path::new("/models/a b/résources")), "file:///models/a%20b/r%C3%A9sources");
     }
 
     #[test]

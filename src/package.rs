@@ -12,18 +12,8 @@ use zip::{CompressionMethod, DateTime, ZipWriter};
 use crate::fmi2::{Model, Value};
 use crate::fmus::ModelEntry;
 
-/// The FMI platform folder of the machine the crate is built for.
-pub const PLATFORM: &str = if cfg!(all(target_os = "linux", target_pointer_width = "64")) {
-    "linux64"
-} else if cfg!(all(target_os = "macos", target_pointer_width = "64")) {
-    "darwin64"
-} else if cfg!(all(target_os = "windows", target_pointer_width = "64")) {
-    "win64"
-} else if cfg!(target_os = "windows") {
-    "win32"
-} else {
-    "linux32"
-};
+/// The FMI platform folder of the target the crate is built for (set by `build.rs`).
+pub const PLATFORM: &str = env!("FMI_PLATFORM");
 
 /// The file name of the FMU binary for `identifier` on this platform.
 pub fn binary_name(identifier: &str) -> String {
