@@ -137,7 +137,8 @@ fn exponents_from_name(unit: &str) -> [i32; 4] {
         None => (unit, None),
     };
     for (part, sign) in [(Some(numerator), 1), (denominator, -1)] {
-        for factor in part.into_iter().flat_map(|p| p.split('.')) {
+        // "1" stands for nothing, as in "1/rad".
+        for factor in part.into_iter().flat_map(|p| p.split('.')).filter(|f| *f != "1") {
             let digits = factor.find(|c: char| c.is_ascii_digit()).unwrap_or(factor.len());
             let (base, power) = factor.split_at(digits);
             let power: i32 = if power.is_empty() { 1 } else { power.parse().expect("integer power") };

@@ -52,8 +52,9 @@ macro_rules! with_controller_parameters {
         Variable::real("v_gain", "a in v_ref = a*tanh(b*theta_i) (the paper's text: 7)", Causality::Parameter, |m: &$model| m.cp.v_gain)
             .unit("m/s")
             .start_real(10.0, |m: &mut $model, v| m.cp.v_gain = v),
-        Variable::real("v_slope", "b in v_ref = a*tanh(b*theta_i), 1/rad (the paper's text: 2.5)", Causality::Parameter,
+        Variable::real("v_slope", "b in v_ref = a*tanh(b*theta_i) (the paper's text: 2.5)", Causality::Parameter,
             |m: &$model| m.cp.v_slope)
+            .unit("1/rad")
             .start_real(1.05, |m: &mut $model, v| m.cp.v_slope = v),
         Variable::real("stop_factor", "The stop target is x_target = x + stop_factor*v at the release", Causality::Parameter,
             |m: &$model| m.cp.stop_factor)
