@@ -23,7 +23,7 @@ use quick_xml::events::Event;
 use quick_xml::Reader;
 
 use segway_fmu::fmi2::exports::{
-    self as fmu_side, fmi2Boolean, fmi2CallbackFunctions, fmi2CallbackLogger, fmi2CoSimulation, fmi2Component,
+    self as fmu_side, fmi2Boolean, fmi2CallbackFunctions, fmi2CoSimulation, fmi2Component,
     fmi2ComponentEnvironment, fmi2Integer, fmi2Real, fmi2Status, fmi2String, fmi2Type, fmi2ValueReference,
 };
 use segway_fmu::fmi2::Status;
@@ -297,7 +297,7 @@ impl Fmu {
     pub fn instantiate(&self, name: &str) -> Result<Slave<'_>, MasterError> {
         let log = Box::new(RefCell::new(Vec::new()));
         let callbacks = Box::new(fmi2CallbackFunctions {
-            logger: Some(logger_callback()),
+            logger: Some(fmu_side::as_variadic_logger(log_message)),
             allocateMemory: None,
             freeMemory: None,
             stepFinished: None,
@@ -332,8 +332,8 @@ impl Fmu {
 ///
 /// The standard's logger is variadic (`message` is a printf format). Rust cannot define a variadic function, so
 /// this one takes the first variadic argument as a sixth fixed one: the FMUs of this crate always log with the
-/// format "%s" and the text as that argument. On the ABIs listed in the `cfg` below the first variadic pointer
-/// argument arrives where a sixth fixed one would; elsewhere only the format is read.
+/// format "%s" and the text as that argument. Where `MESSAGE_ARGUMENT_IS_READABLE` says the first variadic
+/// pointer argument arrives where a sixth fixed one would, it is read; elsewhere only the format is.
 unsafe extern "C" fn log_message(
     environment: fmi2ComponentEnvironment,
     _instance_name: fmi2String,
@@ -343,15 +343,15 @@ unsafe extern "C" fn log_message(
     first_argument: *const c_char,
 ) {
     let text = |p: *const c_char| {
-        // SAFETY: the FMU passes NUL-terminated strings (or NULL).
-        (!p.is_null()).then(|| unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()).unwrap_or_default()
+        if p.is_null() {
+            return String::new();
+        }
+        // SAFETY: the FMU passes NUL-terminated strings.
+        unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
     };
     let format = text(format);
-    let reads_argument = cfg!(any(
-        all(target_arch = "x86_64", any(unix, windows)),
-        all(target_arch = "aarch64", not(target_vendor = "apple"))
-    ));
-    let message = if format == "%s" && reads_argument { text(first_argument) } else { format };
+    let message =
+        if format == "%s" && fmu_side::MESSAGE_ARGUMENT_IS_READABLE { text(first_argument) } else { format };
     // SAFETY: `environment` is the `componentEnvironment` set in `Fmu::instantiate`: the instance's message
     // list, alive as long as the instance; the FMU calls the logger only from inside a call of this master.
     if let Some(log) = unsafe { (environment as *const RefCell<Vec<String>>).as_ref() } {
@@ -359,14 +359,6 @@ unsafe extern "C" fn log_message(
             log.push(format!("[{} {}] {message}", status_name(status), text(category)));
         }
     }
-}
-
-fn logger_callback() -> fmi2CallbackLogger {
-    type SixArguments = unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, *const c_char);
-    let fixed: SixArguments = log_message;
-    // SAFETY: see `log_message`: called as variadic, it reads the five fixed arguments and, where the ABI passes
-    // it in the same place, the first variadic one.
-    unsafe { std::mem::transmute::<SixArguments, fmi2CallbackLogger>(fixed) }
 }
 
 /// One instance of a loaded FMU. Freed (`fmi2FreeInstance`) when dropped.

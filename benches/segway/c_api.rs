@@ -5,7 +5,7 @@
 use std::ffi::{c_char, c_int, c_void, CString};
 
 use segway_fmu::fmi2::exports::{
-    fmi2CallbackFunctions, fmi2CallbackLogger, fmi2CoSimulation, fmi2Component, fmi2DoStep,
+    as_variadic_logger, fmi2CallbackFunctions, fmi2CoSimulation, fmi2Component, fmi2DoStep,
     fmi2EnterInitializationMode, fmi2ExitInitializationMode, fmi2FreeInstance, fmi2GetReal, fmi2Instantiate,
     fmi2Reset, fmi2SetReal, fmi2SetupExperiment,
 };
@@ -13,19 +13,19 @@ use segway_fmu::fmi2::Model;
 
 /// The master's logger: drops every message. The benchmark runs with logging off, so it is only called on errors,
 /// which the status codes report anyway.
-extern "C" fn ignore_message(_: *mut c_void, _: *const c_char, _: c_int, _: *const c_char, _: *const c_char) {}
+unsafe extern "C" fn ignore_message(
+    _: *mut c_void,
+    _: *const c_char,
+    _: c_int,
+    _: *const c_char,
+    _: *const c_char,
+    _: *const c_char,
+) {
+}
 
 fn callbacks() -> fmi2CallbackFunctions {
-    // SAFETY: the logger type is variadic, which stable Rust cannot define. A callee that reads none of the
-    // variadic arguments is called correctly through a variadic pointer on the C ABIs Rust supports (the caller
-    // passes the fixed arguments where a non-variadic call would).
-    let logger = unsafe {
-        std::mem::transmute::<extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char), fmi2CallbackLogger>(
-            ignore_message,
-        )
-    };
     fmi2CallbackFunctions {
-        logger: Some(logger),
+        logger: Some(as_variadic_logger(ignore_message)),
         allocateMemory: None,
         freeMemory: None,
         stepFinished: None,

@@ -51,6 +51,29 @@ pub type fmi2CallbackLogger = unsafe extern "C" fn(
     ...
 );
 
+/// A logger callback as a master written in stable Rust can define it (stable Rust cannot define a C-variadic
+/// function): the five fixed arguments and the first variadic one. Every FMU of this crate calls its logger as
+/// `logger(env, name, status, category, "%s", message)`, so this is all such a master needs.
+pub type LoggerWithOneArgument =
+    unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, fmi2String);
+
+/// Whether a callee of type [`LoggerWithOneArgument`], called through the variadic pointer type, finds the first
+/// variadic argument where it looks for its sixth: true where the C ABI passes variadic pointer arguments like
+/// fixed ones (x86-64 System V and Windows, AArch64 other than Apple's, which puts variadic arguments on the
+/// stack). Where it is false, the callee must not read its sixth argument.
+pub const MESSAGE_ARGUMENT_IS_READABLE: bool = cfg!(any(
+    all(target_arch = "x86_64", any(unix, windows)),
+    all(target_arch = "aarch64", not(target_vendor = "apple"))
+));
+
+/// `logger` as the standard's variadic `fmi2CallbackLogger`, for the masters written in Rust that drive these
+/// FMUs (the command line's and the tests').
+pub fn as_variadic_logger(logger: LoggerWithOneArgument) -> fmi2CallbackLogger {
+    // SAFETY: both are `extern "C"` function pointers; a call through the variadic type passes the five fixed
+    // arguments as the fixed-arity callee expects them, and the sixth as `MESSAGE_ARGUMENT_IS_READABLE` says.
+    unsafe { std::mem::transmute::<LoggerWithOneArgument, fmi2CallbackLogger>(logger) }
+}
+
 /// `fmi2CallbackFunctions`, laid out as the standard's header declares it.
 #[repr(C)]
 pub struct fmi2CallbackFunctions {

@@ -107,21 +107,9 @@ unsafe extern "C" fn record(
     }
 }
 
-type FixedLogger = unsafe extern "C" fn(
-    fmi2ComponentEnvironment,
-    fmi2String,
-    fmi2Status,
-    fmi2String,
-    fmi2String,
-    fmi2String,
-);
-
 /// [`record`] as the variadic `fmi2CallbackLogger` (see the comment above `record` for why this is sound).
 pub fn logger() -> fmi2CallbackLogger {
-    let fixed: FixedLogger = record;
-    // SAFETY: both are plain function pointers of the C ABI; the calling conventions agree for the arguments
-    // the FMUs pass (see above).
-    unsafe { std::mem::transmute::<FixedLogger, fmi2CallbackLogger>(fixed) }
+    segway_fmu::fmi2::exports::as_variadic_logger(record)
 }
 
 impl Log {
