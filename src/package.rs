@@ -61,6 +61,25 @@ pub fn documentation<M: Model>() -> String {
         ));
     }
     html.push_str("</table>\n");
+    let caps = &M::INFO.capabilities;
+    let yes_no = |b: bool| if b { "yes" } else { "no" };
+    html.push_str(&format!(
+        "\n<h2>FMI 2.0 Co-Simulation capabilities</h2>\n<ul>\n\
+         <li>variable communication step sizes: yes</li>\n\
+         <li>FMU state get and set (<code>fmi2GetFMUstate</code>, <code>fmi2SetFMUstate</code>): {}</li>\n\
+         <li>FMU state serialization: {}</li>\n\
+         <li>directional derivatives (<code>fmi2GetDirectionalDerivative</code>): {}</li>\n\
+         <li>input interpolation (<code>fmi2SetRealInputDerivatives</code>): {}</li>\n\
+         <li>output derivatives (<code>fmi2GetRealOutputDerivatives</code>) up to order {}</li>\n\
+         <li>asynchronous stepping: no (<code>fmi2DoStep</code> always completes before it returns; \
+         <code>fmi2CancelStep</code> is never allowed)</li>\n\
+         <li>several instances in one process and across threads: yes (no global state)</li>\n</ul>\n",
+        yes_no(caps.can_get_and_set_fmu_state),
+        yes_no(caps.can_serialize_fmu_state),
+        yes_no(caps.provides_directional_derivative),
+        yes_no(caps.can_interpolate_inputs),
+        caps.max_output_derivative_order,
+    ));
     html
 }
 
