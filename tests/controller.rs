@@ -188,6 +188,23 @@ fn a_point_well_before_t_hold_does_not_switch() {
 }
 
 #[test]
+fn the_hold_lasts_t_hold_from_the_start_of_the_experiment_in_both_fmus() {
+    // An experiment that starts at t = 5: the rider lets go at 5 + t_hold = 8 s, in the controller as in the
+    // closed-loop FMU (which counts from its start by construction).
+    for id in [ID, "Segway"] {
+        let slave = Slave::new(id);
+        slave.ok(slave.setup_experiment(None, 5.0, None), "fmi2SetupExperiment(start = 5)");
+        slave.enter_initialization();
+        slave.exit_initialization();
+        assert_eq!(slave.get_integer("mode"), 1, "{id} at the start");
+        let t = slave.step_to(5.0, 8.0 - 0.01, 0.01);
+        assert_eq!(slave.get_integer("mode"), 1, "{id} at t = {t}, before 5 + t_hold");
+        slave.ok(slave.step(t, 0.01), "fmi2DoStep to 8 s");
+        assert_eq!(slave.get_integer("mode"), 2, "{id} at t = 8 = 5 + t_hold");
+    }
+}
+
+#[test]
 fn t_hold_zero_starts_in_mode_2() {
     let slave = Slave::new(ID);
     slave.ok(slave.set_real("t_hold", 0.0), "fmi2SetReal(t_hold)");

@@ -203,7 +203,12 @@ impl<M: Model> Instance<M> {
     }
 
     fn context(&self) -> Context<'_> {
-        Context { tolerance: self.now.tolerance, logger: &self.logger, input_derivatives: &self.now.input_derivatives }
+        Context {
+            tolerance: self.now.tolerance,
+            start_time: self.now.start_time,
+            logger: &self.logger,
+            input_derivatives: &self.now.input_derivatives,
+        }
     }
 
     /// Refuse a call whose capability the model does not declare.
@@ -657,7 +662,12 @@ impl<M: Model> Component for Instance<M> {
         }
         self.now.model.check_inputs()?;
         let now = &mut self.now;
-        let ctx = Context { tolerance: now.tolerance, logger: &self.logger, input_derivatives: &now.input_derivatives };
+        let ctx = Context {
+            tolerance: now.tolerance,
+            start_time: now.start_time,
+            logger: &self.logger,
+            input_derivatives: &now.input_derivatives,
+        };
         now.model.do_step(&ctx, t, h)?;
         // The interpolated inputs end where their polynomials took them; their derivatives served this step.
         for d in std::mem::take(&mut now.input_derivatives) {

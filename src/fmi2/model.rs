@@ -56,6 +56,9 @@ pub struct InputDerivatives {
 pub struct Context<'a> {
     /// The relative tolerance the master asked for in `fmi2SetupExperiment`, if any.
     pub tolerance: Option<f64>,
+    /// The experiment's start time (`startTime` of `fmi2SetupExperiment`, 0 when it was not called): models that
+    /// count time from the start, like the rider's hold, count from here.
+    pub start_time: f64,
     pub logger: &'a Logger,
     /// The input derivatives in force for the next step (empty unless the master set some).
     pub input_derivatives: &'a [InputDerivatives],

@@ -132,9 +132,10 @@ pub struct Controller {
     /// The gains; recomputed from the parameters at every `calculate` until initialization ends, fixed after.
     gains: Gains,
     gains_fixed: bool,
-    /// The communication point the controller is at: 0 until its first step (the generic layer does not hand a
-    /// model the start time), then the end of its last step.
-    time: f64,
+    /// How long the experiment has run at the communication point the controller is at: 0 until its first step,
+    /// then the end of its last step less the start time. The rider holds the rod for `t_hold` from the start,
+    /// as in the closed-loop Segway FMU.
+    elapsed: f64,
     /// The stop target, once latched at the release.
     latched_target: Option<f64>,
     /// Outputs, brought up to date by `calculate`.
@@ -146,7 +147,7 @@ impl Controller {
     /// The mode at the current communication point: 2 once latched, or from `t_hold` on (then the latch follows
     /// at the step that starts there, from the inputs the master set for that point).
     pub fn mode(&self) -> Mode {
-        if self.latched_target.is_some() || self.time >= self.cp.t_hold - switch_tolerance(self.cp.t_hold) {
+        if self.latched_target.is_some() || self.elapsed >= self.cp.t_hold - switch_tolerance(self.cp.t_hold) {
             Mode::Balance
         } else {
             Mode::Hold
@@ -240,7 +241,7 @@ impl Model for Controller {
             measured: State::new(0.0, 0.0, cp.theta_i, 0.0),
             gains: Gains { mode1: Default::default(), mode2: Default::default() },
             gains_fixed: false,
-            time: 0.0,
+            elapsed: 0.0,
             latched_target: None,
             torque: 0.0,
             x_target: 0.0,
@@ -255,7 +256,7 @@ impl Model for Controller {
         out.f64s(self.measured.as_slice());
         save_gains(out, &self.gains);
         out.bool(self.gains_fixed);
-        out.f64(self.time);
+        out.f64(self.elapsed);
         out.option_f64(self.latched_target);
         out.f64s(&[self.torque, self.x_target]);
         Ok(())
@@ -267,7 +268,7 @@ impl Model for Controller {
         self.measured = State::from(input.f64s::<4>()?);
         self.gains = load_gains(input)?;
         self.gains_fixed = input.bool()?;
-        self.time = input.f64()?;
+        self.elapsed = input.f64()?;
         self.latched_target = input.option_f64()?;
         [self.torque, self.x_target] = input.f64s()?;
         Ok(())
@@ -318,7 +319,7 @@ impl Model for Controller {
         // A master would hold this torque over the step: refuse to step on one that is not a number (inputs so
         // large that the law overflows), keeping the controller where it was.
         let mut next = self.clone();
-        next.time = t;
+        next.elapsed = t - ctx.start_time;
         next.calculate();
         if !next.torque.is_finite() {
             return Err(Fault::discard(format!(
@@ -327,7 +328,7 @@ impl Model for Controller {
             )));
         }
         // The master's clock is the controller's: a step starts where the last ended.
-        self.time = t;
+        self.elapsed = t - ctx.start_time;
         if self.mode() == Mode::Balance && self.latched_target.is_none() {
             // The release: the inputs are the plant state at this communication point.
             let target = stop_target(&self.measured, &self.cp);
@@ -337,7 +338,7 @@ impl Model for Controller {
                 self.measured[0], self.measured[1]
             ));
         }
-        self.time = t + h;
+        self.elapsed = t + h - ctx.start_time;
         Ok(())
     }
 }
