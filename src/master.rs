@@ -26,6 +26,7 @@ use segway_fmu::fmi2::exports::{
     self as fmu_side, fmi2Boolean, fmi2CallbackFunctions, fmi2CoSimulation, fmi2Component,
     fmi2ComponentEnvironment, fmi2Integer, fmi2Real, fmi2Status, fmi2String, fmi2Type, fmi2ValueReference,
 };
+use segway_fmu::fmi2::uri::path_to_file_uri;
 use segway_fmu::fmi2::Status;
 use segway_fmu::package::{binary_name, PLATFORM};
 
@@ -181,22 +182,6 @@ fn unpack(fmu: &Path) -> Result<Unpacked, MasterError> {
     Ok(unpacked)
 }
 
-/// `path` as a `file://` URI, percent-encoded, as `fmuResourceLocation` wants it.
-fn file_uri(path: &Path) -> String {
-    let mut uri = String::from("file://");
-    let text = path.to_string_lossy().replace('\\', "/");
-    if !text.starts_with('/') {
-        uri.push('/');
-    }
-    for byte in text.bytes() {
-        match byte {
-            b'A'..=b'Z' | b'a'..=b'z' | b'0'..=b'9' | b'-' | b'.' | b'_' | b'~' | b'/' | b':' => uri.push(byte as char),
-            _ => uri.push_str(&format!("%{byte:02X}")),
-        }
-    }
-    uri
-}
-
 // The C functions the master calls, typed as the standard declares them. The `const` items below make the compiler
 // check each type against the FMU side's export of the same name, so the two sides cannot disagree.
 type Instantiate = unsafe extern "C" fn(
@@ -307,7 +292,7 @@ impl Fmu {
         let c_name = CString::new(name).map_err(|_| MasterError::Description("an instance name has a NUL byte".into()))?;
         let guid = CString::new(self.description.guid.as_str())
             .map_err(|_| MasterError::Description("the GUID has a NUL byte".into()))?;
-        let resources = CString::new(file_uri(&self.unpacked.0.join("resources"))).unwrap_or_default();
+        let resources = CString::new(path_to_file_uri(&self.unpacked.0.join("resources"))).unwrap_or_default();
         // SAFETY: every pointer is valid for the call; `callbacks` and `log` are boxed and owned by the `Slave`,
         // so they outlive the instance, which `Slave::drop` frees first.
         let component = unsafe {
@@ -460,11 +445,6 @@ impl Drop for Slave<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn resource_uri_is_percent_encoded() {
-        assert_eq!(file_uri(Path::new("/models/a b/résources")), "file:///models/a%20b/r%C3%A9sources");
-    }
 
     #[test]
     fn description_of_the_plant_is_read() {

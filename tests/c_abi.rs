@@ -101,20 +101,23 @@ fn any_instance_name_is_accepted_and_reported_intact() {
 #[test]
 fn resource_locations_that_real_masters_send_are_accepted() {
     let guid = guid(PLANT);
+    // Each location, and what the instance says of it in its instantiation event.
     let locations = [
-        Some(c"file:///models/plant/resources"),
-        Some(c"file:////models/plant/resources"),
-        Some(c"file:///models/plant/resources/"),
-        Some(c"file:///C:/My%20Models/plant%E2%82%AC/resources"),
-        Some(c"file://localhost/models/plant/resources"),
-        Some(c""),
-        None,
+        (Some(c"file:///models/plant/resources"), "resources in /models/plant/resources"),
+        (Some(c"file:////models/plant/resources"), "resources in /models/plant/resources"),
+        (Some(c"file:///models/plant/resources/"), "resources in /models/plant/resources"),
+        (Some(c"file:///C:/My%20Models/plant%E2%82%AC/resources"), "resources in C:/My Models/plant\u{20ac}/resources"),
+        (Some(c"file://localhost/models/plant/resources"), "resources in /models/plant/resources"),
+        (Some(c""), "names no folder here"),
+        (None, "no resource location given"),
     ];
-    for location in locations {
+    for (location, said) in locations {
         let log = Log::new();
         let resources = location.map_or(null(), |l| l.as_ptr());
-        let c = unsafe { instantiate_raw(&log, c"plant".as_ptr(), fmi2CoSimulation, guid.as_ptr(), resources, false) };
+        let c = unsafe { instantiate_raw(&log, c"plant".as_ptr(), fmi2CoSimulation, guid.as_ptr(), resources, true) };
         assert!(!c.is_null(), "{location:?} refused: {:#?}", log.messages());
+        let events: Vec<String> = log.messages().into_iter().map(|m| m.text).collect();
+        assert!(events.iter().any(|text| text.contains(said)), "{location:?}: {events:#?}");
         let slave = Slave::adopt(PLANT, c, log);
         slave.initialize(None);
         slave.ok(slave.step(0.0, 1e-3), "fmi2DoStep");

@@ -12,6 +12,7 @@ pub mod model;
 pub mod serialize;
 pub mod state;
 pub mod status;
+pub mod uri;
 pub mod variables;
 
 pub use instance::{Component, Instance};

@@ -39,7 +39,13 @@ pub const MODELS: &[ModelEntry] = &[ModelEntry::of::<Plant>(), ModelEntry::of::<
 /// A new instance of the model whose GUID is `guid`, or `None` if no model has that GUID.
 pub fn instantiate(guid: &str, logger: Logger, logging_on: bool, resources: Option<String>) -> Option<Box<dyn Component>> {
     let entry = MODELS.iter().find(|m| (m.guid)() == guid)?;
-    logger.event(&format!("instantiated {} (GUID {guid})", entry.identifier));
+    // No model reads resources, so a location that names no folder is only worth a word in the log.
+    let resources_at = match resources.as_deref().map(crate::fmi2::uri::file_uri_to_path) {
+        None => "no resource location given".to_string(),
+        Some(Ok(folder)) => format!("resources in {}", folder.display()),
+        Some(Err(why)) => format!("the resource location names no folder here ({why}); no model reads resources"),
+    };
+    logger.event(&format!("instantiated {} (GUID {guid}); {resources_at}", entry.identifier));
     Some((entry.instantiate)(logger, logging_on, resources))
 }
 
