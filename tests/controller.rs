@@ -28,6 +28,7 @@ fn gains(slave: &Slave, names: &[&str; 4]) -> RowVector4<f64> {
 }
 
 /// The linear model of model.md written out from the physical parameters: (A, B).
+#[allow(clippy::too_many_arguments)] // the eight parameters of model.md, by their symbols
 fn linear_model(big_m: f64, m: f64, r: f64, i_w: f64, i_r: f64, l: f64, g: f64, k: f64) -> (Matrix4<f64>, Vector4<f64>) {
     let (k1, k2, k3, k4, k5) = ((big_m + m) * r + i_w / r, m * l * r, m * l, i_r + m * l * l, m * g * l);
     let delta = k1 * k4 - k2 * k3;

@@ -255,9 +255,8 @@ fn check_structure(identifier: &str, xml: &str) {
             ("independent", "continuous") => &[],
             other => panic!("{}", here(&format!("causality/variability {other:?} is not allowed"))),
         };
-        match initial {
-            Some(i) => assert!(allowed_initial.contains(&i), "{}", here(&format!("initial {i} not allowed"))),
-            None => {}
+        if let Some(i) = initial {
+            assert!(allowed_initial.contains(&i), "{}", here(&format!("initial {i} not allowed")));
         }
         let effective_initial = initial.or(allowed_initial.first().copied());
         let needs_start = causality == "input" || matches!(effective_initial, Some("exact" | "approx"));

@@ -129,9 +129,10 @@ fn floor(uncertainty: f64, scale: f64) -> f64 {
 /// The fewest RK4 substeps whose error is at most `target`: doubling, then bisection (the error falls
 /// monotonically with the substeps until roundoff takes over); `None` beyond 2^max_power.
 fn rk4_substeps_for(error_at: impl Fn(usize) -> f64, target: f64, max_power: u32) -> Option<usize> {
-    // `!(e <= target)`: a blown-up (NaN) run is not within any target.
+    // A blown-up (NaN) run is not within any target.
+    let within = |substeps: usize| error_at(substeps) <= target;
     let mut hi = 1;
-    while !(error_at(hi) <= target) {
+    while !within(hi) {
         if hi >= 1 << max_power {
             return None;
         }
@@ -140,7 +141,7 @@ fn rk4_substeps_for(error_at: impl Fn(usize) -> f64, target: f64, max_power: u32
     let mut lo = hi / 2; // error_at(lo) > target, or lo = 0
     while hi - lo > 1 {
         let mid = (lo + hi) / 2;
-        if !(error_at(mid) <= target) {
+        if !within(mid) {
             lo = mid;
         } else {
             hi = mid;
