@@ -298,6 +298,19 @@ impl<M: Model> Instance<M> {
     }
 }
 
+impl<M: Model> Instance<M> {
+    /// The shared body of the `fmi2Get*` calls: bring calculated outputs up to date, then read each value
+    /// reference, which must be of type `ty` (`read` only sees rows of that type; its fallback is never used).
+    fn read_all<T>(&mut self, vr: &[u32], values: &mut [T], ty: BaseType, read: impl Fn(&Value<M>, &M) -> T) -> FmiResult {
+        Self::check_lengths(vr, values.len())?;
+        self.refresh();
+        for (&r, out) in vr.iter().zip(values.iter_mut()) {
+            *out = read(&self.variable(r, ty)?.value, &self.now.model);
+        }
+        Ok(())
+    }
+}
+
 impl<M: Model> Component for Instance<M> {
     fn identifier(&self) -> &'static str {
         M::INFO.identifier
@@ -385,37 +398,24 @@ impl<M: Model> Component for Instance<M> {
     }
 
     fn get_real(&mut self, vr: &[u32], values: &mut [f64]) -> FmiResult {
-        Self::check_lengths(vr, values.len())?;
-        self.refresh();
-        for (&r, out) in vr.iter().zip(values.iter_mut()) {
-            if let Value::Real { get, .. } = self.variable(r, BaseType::Real)?.value {
-                *out = get(&self.now.model);
-            }
-        }
-        Ok(())
+        self.read_all(vr, values, BaseType::Real, |value, model| match value {
+            Value::Real { get, .. } => get(model),
+            _ => f64::NAN,
+        })
     }
 
     fn get_integer(&mut self, vr: &[u32], values: &mut [i32]) -> FmiResult {
-        Self::check_lengths(vr, values.len())?;
-        self.refresh();
-        for (&r, out) in vr.iter().zip(values.iter_mut()) {
-            match self.variable(r, BaseType::Integer)?.value {
-                Value::Integer { get, .. } | Value::Enumeration { get, .. } => *out = get(&self.now.model),
-                _ => {}
-            }
-        }
-        Ok(())
+        self.read_all(vr, values, BaseType::Integer, |value, model| match value {
+            Value::Integer { get, .. } | Value::Enumeration { get, .. } => get(model),
+            _ => 0,
+        })
     }
 
     fn get_boolean(&mut self, vr: &[u32], values: &mut [i32]) -> FmiResult {
-        Self::check_lengths(vr, values.len())?;
-        self.refresh();
-        for (&r, out) in vr.iter().zip(values.iter_mut()) {
-            if let Value::Boolean { get, .. } = self.variable(r, BaseType::Boolean)?.value {
-                *out = get(&self.now.model) as i32;
-            }
-        }
-        Ok(())
+        self.read_all(vr, values, BaseType::Boolean, |value, model| match value {
+            Value::Boolean { get, .. } => get(model) as i32,
+            _ => 0,
+        })
     }
 
     fn get_string(&mut self, vr: &[u32]) -> FmiResult {
