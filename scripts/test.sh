@@ -57,6 +57,7 @@ have_libclang() {
     compgen -G "/usr/lib/llvm-*/lib/libclang*.so*" >/dev/null
 }
 
+source scripts/apt-install.sh
 section "system packages"
 missing=()
 have_libclang || missing+=(libclang-dev)
@@ -65,14 +66,7 @@ python3 -c 'import ensurepip, venv' 2>/dev/null || missing+=(python3-venv)
 if [[ ${#missing[@]} -eq 0 ]]; then
     echo "present: libclang, a C compiler, python3 with venv"
 else
-    echo "installing Debian packages: ${missing[*]}"
-    if [[ $(id -u) -ne 0 ]]; then
-        echo "error: installing them needs root (apt-get); install ${missing[*]} and re-run" >&2
-        exit 1
-    fi
-    export DEBIAN_FRONTEND=noninteractive
-    apt-get update -qq
-    apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+    apt_install "${missing[@]}"
 fi
 
 # --- Python virtualenv ------------------------------------------------------------------------------------------

@@ -10,16 +10,8 @@ set -euo pipefail
 
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
-if ! command -v valgrind >/dev/null; then
-    echo "installing valgrind (apt-get)"
-    if [[ $(id -u) -ne 0 ]]; then
-        echo "error: valgrind is missing and installing it needs root" >&2
-        exit 1
-    fi
-    export DEBIAN_FRONTEND=noninteractive
-    apt-get update -qq
-    apt-get install -y -qq --no-install-recommends valgrind >/dev/null
-fi
+source scripts/apt-install.sh
+command -v valgrind >/dev/null || apt_install valgrind
 
 binaries=("$@")
 if [[ ${#binaries[@]} -eq 0 ]]; then
