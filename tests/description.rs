@@ -399,8 +399,8 @@ fn every_model_description_is_structurally_valid_fmi_2() {
 fn guid_is_the_described_one_stable_and_distinct_per_model() {
     let mut seen = BTreeSet::new();
     for entry in MODELS {
-        let guid = (entry.guid)();
-        assert_eq!(guid, (entry.guid)(), "{}: the GUID is the same on every call", entry.identifier);
+        let guid = entry.guid();
+        assert_eq!(guid, entry.guid(), "{}: the GUID is the same on every call", entry.identifier);
         let described = parse(&(entry.description)()).required("guid").to_string();
         assert_eq!(described, guid, "{}: the description carries the instance's GUID", entry.identifier);
         assert!(seen.insert(guid), "{}: its GUID is another model's", entry.identifier);

@@ -109,7 +109,7 @@ impl Plant {
 fn the_packed_plant_reproduces_the_open_loop_step() {
     let import = import();
     let entry = segway_fmu::fmus::entry(PLANT).unwrap();
-    assert_eq!(import.model_description().guid, (entry.guid)());
+    assert_eq!(import.model_description().guid, entry.guid());
     let mut plant = Plant::new(&import, "open loop");
     assert_eq!(Common::get_version(&plant.instance), "2.0");
     assert_eq!(Common::get_types_platform(&plant.instance), "default");

@@ -56,7 +56,7 @@ impl CInstance {
     /// Instantiates the model `identifier` (logging off, no stop time) and initializes it at t = 0.
     pub fn new(identifier: &str) -> CInstance {
         let entry = segway_fmu::fmus::entry(identifier).unwrap_or_else(|| panic!("no model {identifier}"));
-        let guid = CString::new((entry.guid)()).expect("a GUID has no NUL");
+        let guid = CString::new(entry.guid()).expect("a GUID has no NUL");
         let name = CString::new(format!("bench-{identifier}")).expect("no NUL");
         let functions = callbacks();
         // SAFETY: valid NUL-terminated strings and a callback struct that lives through the call.

@@ -4,7 +4,6 @@
 
 use std::any::Any;
 
-use super::description::guid;
 use super::logging::{LogCategory, Logger};
 use super::model::{unsupported, Context, InputDerivatives, Model, MAX_INPUT_DERIVATIVE_ORDER};
 use super::serialize::{self, Reader, Writer};
@@ -92,6 +91,8 @@ pub struct Instance<M: Model> {
     logger: Logger,
     logging_on: bool,
     resource_location: Option<String>,
+    /// The model's GUID, which serialized states carry.
+    guid: &'static str,
     now: Snapshot<M>,
 }
 
@@ -160,8 +161,9 @@ pub trait Component: Send {
 }
 
 impl<M: Model> Instance<M> {
-    pub fn new(logger: Logger, logging_on: bool, resource_location: Option<String>) -> Self {
-        Instance { logger, logging_on, resource_location, now: Self::fresh() }
+    /// `guid` is the model's GUID (the registry works it out once); serialized states carry it.
+    pub fn new(logger: Logger, logging_on: bool, resource_location: Option<String>, guid: &'static str) -> Self {
+        Instance { logger, logging_on, resource_location, guid, now: Self::fresh() }
     }
 
     /// The instance as `fmi2Instantiate` leaves it, and `fmi2Reset` again.
@@ -508,12 +510,12 @@ impl<M: Model> Component for Instance<M> {
         Self::require(M::INFO.capabilities.can_serialize_fmu_state, "serializing an FMU state")?;
         let mut payload = Writer::default();
         self.snapshot(state)?.save(&mut payload)?;
-        Ok(serialize::seal(M::INFO.identifier, &guid::<M>(), &payload.into_bytes()))
+        Ok(serialize::seal(M::INFO.identifier, self.guid, &payload.into_bytes()))
     }
 
     fn deserialize_fmu_state(&mut self, bytes: &[u8]) -> FmiResult<Box<dyn Any + Send>> {
         Self::require(M::INFO.capabilities.can_serialize_fmu_state, "deserializing an FMU state")?;
-        let mut payload = Reader::new(serialize::open(bytes, M::INFO.identifier, &guid::<M>())?);
+        let mut payload = Reader::new(serialize::open(bytes, M::INFO.identifier, self.guid)?);
         let snapshot = Snapshot::<M>::load(&mut payload)?;
         payload.finish()?;
         Ok(Box::new(snapshot))

@@ -3,6 +3,8 @@
 
 use crate::fmi2::description::{guid, model_description};
 use crate::fmi2::logging::Logger;
+use std::sync::OnceLock;
+
 use crate::fmi2::{Component, Instance, Model};
 
 pub mod closed_loop;
@@ -14,31 +16,47 @@ pub use plant::Plant;
 /// What the packager and `fmi2Instantiate` need to know of one model.
 pub struct ModelEntry {
     pub identifier: &'static str,
-    pub guid: fn() -> String,
+    /// The GUID, made on first use. It is a pure function of the compiled-in description (rendering it costs
+    /// about 80 µs), so it is worked out once per process rather than at every `fmi2Instantiate` and every
+    /// serialized state; the cell is written once and only ever read after, so no instance can see another
+    /// through it.
+    guid: OnceLock<String>,
+    make_guid: fn() -> String,
     pub description: fn() -> String,
     /// The documentation page's body: the model's text and the table of its variables.
     pub documentation: fn() -> String,
-    instantiate: fn(Logger, bool, Option<String>) -> Box<dyn Component>,
+    instantiate: fn(Logger, bool, Option<String>, &'static str) -> Box<dyn Component>,
 }
 
 impl ModelEntry {
     const fn of<M: Model>() -> ModelEntry {
         ModelEntry {
             identifier: M::INFO.identifier,
-            guid: guid::<M>,
+            guid: OnceLock::new(),
+            make_guid: guid::<M>,
             description: model_description::<M>,
             documentation: crate::package::documentation::<M>,
-            instantiate: |logger, logging_on, resources| Box::new(Instance::<M>::new(logger, logging_on, resources)),
+            instantiate: |logger, logging_on, resources, guid| {
+                Box::new(Instance::<M>::new(logger, logging_on, resources, guid))
+            },
         }
+    }
+
+    /// The model's GUID, as its description states it.
+    pub fn guid(&'static self) -> &'static str {
+        self.guid.get_or_init(self.make_guid)
     }
 }
 
+static ENTRIES: [ModelEntry; 3] =
+    [ModelEntry::of::<Plant>(), ModelEntry::of::<controller::Controller>(), ModelEntry::of::<closed_loop::Segway>()];
+
 /// Every model this binary implements.
-pub const MODELS: &[ModelEntry] = &[ModelEntry::of::<Plant>(), ModelEntry::of::<controller::Controller>(), ModelEntry::of::<closed_loop::Segway>()];
+pub static MODELS: &[ModelEntry] = &ENTRIES;
 
 /// A new instance of the model whose GUID is `guid`, or `None` if no model has that GUID.
 pub fn instantiate(guid: &str, logger: Logger, logging_on: bool, resources: Option<String>) -> Option<Box<dyn Component>> {
-    let entry = MODELS.iter().find(|m| (m.guid)() == guid)?;
+    let entry = MODELS.iter().find(|m| m.guid() == guid)?;
     // No model reads resources, so a location that names no folder is only worth a word in the log.
     let resources_at = match resources.as_deref().map(crate::fmi2::uri::file_uri_to_path) {
         None => "no resource location given".to_string(),
@@ -46,12 +64,12 @@ pub fn instantiate(guid: &str, logger: Logger, logging_on: bool, resources: Opti
         Some(Err(why)) => format!("the resource location names no folder here ({why}); no model reads resources"),
     };
     logger.event(&format!("instantiated {} (GUID {guid}); {resources_at}", entry.identifier));
-    Some((entry.instantiate)(logger, logging_on, resources))
+    Some((entry.instantiate)(logger, logging_on, resources, entry.guid()))
 }
 
 /// The models and GUIDs this binary knows, for the message that refuses an unknown GUID.
 pub fn known() -> String {
-    MODELS.iter().map(|m| format!("{} {}", m.identifier, (m.guid)())).collect::<Vec<_>>().join(", ")
+    MODELS.iter().map(|m| format!("{} {}", m.identifier, m.guid())).collect::<Vec<_>>().join(", ")
 }
 
 pub fn entry(identifier: &str) -> Option<&'static ModelEntry> {
@@ -94,9 +112,9 @@ mod tests {
     #[test]
     fn guids_are_distinct_and_stable() {
         for (i, a) in MODELS.iter().enumerate() {
-            assert_eq!((a.guid)(), (a.guid)());
+            assert_eq!(a.guid(), (a.make_guid)(), "the cached GUID is the one the description states");
             for b in &MODELS[i + 1..] {
-                assert_ne!((a.guid)(), (b.guid)());
+                assert_ne!(a.guid(), b.guid());
             }
         }
     }

@@ -155,7 +155,7 @@ impl Log {
 /// The GUID of the model `identifier`, as a C string.
 pub fn guid(identifier: &str) -> CString {
     let entry = segway_fmu::fmus::entry(identifier).unwrap_or_else(|| panic!("no model {identifier}"));
-    CString::new((entry.guid)()).unwrap()
+    CString::new(entry.guid()).unwrap()
 }
 
 /// The generated description of `identifier`, parsed by the `fmi` crate.
