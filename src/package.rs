@@ -73,7 +73,7 @@ pub fn documentation<M: Model>() -> String {
          <li>output derivatives (<code>fmi2GetRealOutputDerivatives</code>) up to order {}</li>\n\
          <li>asynchronous stepping: no (<code>fmi2DoStep</code> always completes before it returns; \
          <code>fmi2CancelStep</code> is never allowed)</li>\n\
-         <li>several instances in one process and across threads: yes (no global state)</li>\n</ul>\n",
+         <li>several instances in one process and across threads: yes (instances share no mutable state)</li>\n</ul>\n",
         yes_no(caps.can_get_and_set_fmu_state),
         yes_no(caps.can_serialize_fmu_state),
         yes_no(caps.provides_directional_derivative),
