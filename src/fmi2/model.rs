@@ -28,6 +28,18 @@ pub struct Capabilities {
     pub provides_directional_derivative: bool,
 }
 
+impl Capabilities {
+    /// Every optional capability of FMI 2.0 Co-Simulation but asynchronous stepping, which every FMU of this
+    /// crate declares.
+    pub const ALL: Capabilities = Capabilities {
+        can_interpolate_inputs: true,
+        max_output_derivative_order: 2,
+        can_get_and_set_fmu_state: true,
+        can_serialize_fmu_state: true,
+        provides_directional_derivative: true,
+    };
+}
+
 /// The identity of a model: everything of its description that is not a variable.
 pub struct ModelInfo {
     /// The model identifier: the name of the binary and of the `.fmu`.

@@ -2,7 +2,7 @@
 //! that want the paper's scenario without wiring two FMUs. Inside it the controller acts continuously and the mode
 //! switch happens exactly at `t_hold`, so the result does not depend on the communication step.
 
-use crate::fmi2::model::{Context, DefaultExperiment, ModelInfo};
+use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, ModelInfo};
 use crate::fmi2::variables::{value_reference, value_references};
 use crate::fmi2::{Causality, Fault, FmiResult, Model, Reader, Variable, Writer};
 use crate::integrate::Stepper;
@@ -11,7 +11,7 @@ use crate::segway::sensitivity::{held_jacobian, jacobian};
 use crate::segway::{ClosedLoop, Coefficients, ControllerParams, Dynamics, Gains, Mode, Params, ScenarioError, State};
 
 use super::controller::{
-    load_controller_params, load_gains, save_controller_params, save_gains, with_controller_parameters, EVERY_CAPABILITY,
+    load_controller_params, load_gains, save_controller_params, save_gains, with_controller_parameters,
 };
 use super::plant::{load_params, save_params, Plant, PAPER_TILT};
 use super::with_physical_parameters;
@@ -65,7 +65,7 @@ impl Model for Segway {
         // The plant's `Dynamics` type: the same parameter, the same items.
         types: Plant::INFO.types,
         default_experiment: DefaultExperiment { start_time: 0.0, stop_time: 20.0, step_size: 0.01 },
-        capabilities: EVERY_CAPABILITY,
+        capabilities: Capabilities::ALL,
         documentation: include_str!("closed_loop.html"),
     };
 

@@ -86,15 +86,6 @@ macro_rules! with_controller_parameters {
 }
 pub(crate) use {canonical_gain, gain, with_controller_parameters};
 
-/// Every optional capability of FMI 2.0 Co-Simulation but asynchronous stepping.
-pub(crate) const EVERY_CAPABILITY: Capabilities = Capabilities {
-    can_interpolate_inputs: true,
-    max_output_derivative_order: 2,
-    can_get_and_set_fmu_state: true,
-    can_serialize_fmu_state: true,
-    provides_directional_derivative: true,
-};
-
 /// The measured plant state, in the order of `State`.
 const MEASURED: [u32; 4] = value_references(Controller::VARIABLES, ["x", "v", "theta", "omega"]);
 const TORQUE: u32 = value_reference(Controller::VARIABLES, "torque");
@@ -191,7 +182,7 @@ impl Model for Controller {
         description: "Two-mode state-feedback controller of the planar Segway: speed tracking while the rider holds the rod, then balance and stop at a calibrated distance",
         types: &[],
         default_experiment: DefaultExperiment { start_time: 0.0, stop_time: 20.0, step_size: 1e-3 },
-        capabilities: EVERY_CAPABILITY,
+        capabilities: Capabilities::ALL,
         documentation: include_str!("controller.html"),
     };
 

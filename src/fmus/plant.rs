@@ -90,13 +90,7 @@ impl Model for Plant {
             items: &DYNAMICS_ITEMS,
         }],
         default_experiment: DefaultExperiment { start_time: 0.0, stop_time: 1.0, step_size: 1e-3 },
-        capabilities: Capabilities {
-            can_interpolate_inputs: true,
-            max_output_derivative_order: 2,
-            can_get_and_set_fmu_state: true,
-            can_serialize_fmu_state: true,
-            provides_directional_derivative: true,
-        },
+        capabilities: Capabilities::ALL,
         documentation: include_str!("plant.html"),
     };
 
