@@ -42,14 +42,13 @@ else
 fi
 mkdir -p "$results" "$plots"
 
+echo "==> system packages"
+source scripts/prerequisites.sh
+# cargo bench builds the dev-dependencies too: libclang for bindgen (the `fmi` crate) and a C compiler to link.
+require libclang c-compiler
+
 echo "==> python virtualenv ($VENV, $REQUIREMENTS)"
-stamp=$VENV/.bench-requirements.sha256
-wanted=$(cat "$REQUIREMENTS" tests/python/requirements.txt | sha256sum | cut -d' ' -f1)
-if ! [[ -x $VENV/bin/python && -f $stamp && $(cat "$stamp") == "$wanted" ]]; then
-    [[ -x $VENV/bin/python ]] || python3 -m venv "$VENV"
-    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$REQUIREMENTS"
-    echo "$wanted" >"$stamp"
-fi
+ensure_venv "$VENV" bench "$REQUIREMENTS" tests/python/requirements.txt
 
 echo "==> pack the FMUs (cargo run --release -- pack)"
 cargo run --release --quiet -- pack

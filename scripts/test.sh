@@ -46,44 +46,16 @@ trap on_exit EXIT
 
 # --- system packages --------------------------------------------------------------------------------------------
 
-# Whether libclang (for bindgen, which the `fmi` crate runs at build time) is where clang-sys looks for it.
-have_libclang() {
-    if [[ -n ${LIBCLANG_PATH:-} ]] && compgen -G "$LIBCLANG_PATH/libclang*.so*" >/dev/null; then
-        return 0
-    fi
-    if ldconfig -p 2>/dev/null | grep -Eq 'libclang(-[0-9.]+)?\.so'; then
-        return 0
-    fi
-    compgen -G "/usr/lib/llvm-*/lib/libclang*.so*" >/dev/null
-}
-
-source scripts/apt-install.sh
+source scripts/prerequisites.sh
 section "system packages"
-missing=()
-have_libclang || missing+=(libclang-dev)
-command -v cc >/dev/null || missing+=(gcc libc6-dev)
-python3 -c 'import ensurepip, venv' 2>/dev/null || missing+=(python3-venv)
-if [[ ${#missing[@]} -eq 0 ]]; then
-    echo "present: libclang, a C compiler, python3 with venv"
-else
-    apt_install "${missing[@]}"
-fi
+# libclang for bindgen (the `fmi` crate, a native FMI master of the tests, runs it at build time) and a C compiler
+# that links; a Python with venv and pip is checked (and installed) when .venv has to be made.
+require libclang c-compiler
 
 # --- Python virtualenv ------------------------------------------------------------------------------------------
 
 section "python virtualenv (.venv, $REQUIREMENTS)"
-stamp=$VENV/.requirements.sha256
-wanted=$(sha256sum "$REQUIREMENTS" | cut -d' ' -f1)
-if [[ -x $VENV/bin/python && -f $stamp && $(cat "$stamp") == "$wanted" ]] && "$VENV/bin/python" -c 'import fmpy' 2>/dev/null; then
-    echo "up to date: $VENV"
-else
-    if ! [[ -x $VENV/bin/python ]] || ! "$VENV/bin/python" -c 'pass' 2>/dev/null; then
-        rm -rf "$VENV"
-        python3 -m venv "$VENV"
-    fi
-    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$REQUIREMENTS"
-    echo "$wanted" >"$stamp"
-fi
+ensure_venv "$VENV" test "$REQUIREMENTS"
 "$VENV/bin/python" -c 'import fmpy, numpy, scipy, pytest; print("fmpy", fmpy.__version__, "| numpy", numpy.__version__, "| scipy", scipy.__version__, "| pytest", pytest.__version__)'
 
 # --- Rust -------------------------------------------------------------------------------------------------------

@@ -10,8 +10,9 @@ set -euo pipefail
 
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
-source scripts/apt-install.sh
-command -v valgrind >/dev/null || apt_install valgrind
+source scripts/prerequisites.sh
+# cargo builds the test binaries with the dev-dependencies: libclang for bindgen (the `fmi` crate) and a linker.
+require libclang c-compiler valgrind
 
 binaries=("$@")
 if [[ ${#binaries[@]} -eq 0 ]]; then
@@ -19,20 +20,13 @@ if [[ ${#binaries[@]} -eq 0 ]]; then
 fi
 export SEGWAY_FUZZ_CASES=${SEGWAY_FUZZ_CASES:-300}
 
-# Build the test binaries and find their paths from cargo's JSON messages.
+# Build the test binaries; cargo names each one's path on its "Executable tests/NAME.rs (PATH)" line.
 args=()
 for name in "${binaries[@]}"; do
     args+=(--test "$name")
 done
 mapfile -t paths < <(
-    cargo test --release --no-run --message-format=json "${args[@]}" 2>/dev/null \
-        | python3 -c '
-import json, sys
-for line in sys.stdin:
-    m = json.loads(line)
-    if m.get("reason") == "compiler-artifact" and m.get("executable") and m["target"]["kind"] == ["test"]:
-        print(m["executable"])
-'
+    cargo test --release --no-run "${args[@]}" 2>&1 | sed -n 's/^ *Executable tests\/.*(\(.*\))$/\1/p'
 )
 if [[ ${#paths[@]} -ne ${#binaries[@]} ]]; then
     echo "error: expected ${#binaries[@]} test binaries, cargo built ${#paths[@]}" >&2

@@ -504,3 +504,21 @@ fn probe_descriptions_are_structurally_valid_with_initial_unknowns() {
     let y = structure.child("Outputs").unwrap().children_named("Unknown").next().unwrap();
     assert_eq!(y.attr("dependencies"), Some("3"), "y depends on u (index 3)");
 }
+
+/// The description of `name` in `identifier`'s model description.
+fn variable_description(identifier: &str, name: &str) -> String {
+    let entry = fmus::entry(identifier).expect("a model of this binary");
+    let root = parse(&(entry.description)());
+    let variables = root.child("ModelVariables").expect("<ModelVariables>");
+    let variable = variables.children_named("ScalarVariable").find(|v| v.required("name") == name);
+    variable.unwrap_or_else(|| panic!("{identifier} has no variable {name}")).required("description").to_string()
+}
+
+#[test]
+fn t_hold_says_when_each_model_switches() {
+    // The controller only sees the master's communication points; the closed loop switches inside a step.
+    let controller = variable_description("SegwayController", "t_hold");
+    assert!(controller.contains("first communication point at or after"), "{controller}");
+    let segway = variable_description("Segway", "t_hold");
+    assert!(segway.contains("exactly at t_hold") && !segway.contains("communication point"), "{segway}");
+}

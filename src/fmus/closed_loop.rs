@@ -69,7 +69,8 @@ impl Model for Segway {
         documentation: include_str!("closed_loop.html"),
     };
 
-    const VARIABLES: &'static [Variable<Self>] = &with_controller_parameters![Segway;
+    const VARIABLES: &'static [Variable<Self>] = &with_controller_parameters![Segway,
+        t_hold: "t_h: how long the rider holds the rod, from the start time; mode 2 starts exactly at t_hold";
         Variable::enumeration("dynamics", "Which form of the equations of motion to integrate", Causality::Parameter,
             "Dynamics", |m: &Self| m.dynamics.index())
             .start_int(1, |m: &mut Self, i| m.dynamics = Dynamics::from_index(i).unwrap_or_default()),

@@ -37,14 +37,15 @@ macro_rules! gain {
 
 /// A variable table that starts with the physical parameters, then the controller's parameters and its designed
 /// gains, for every model with the fields `params: Params`, `cp: ControllerParams` and `gains: Gains` (the
-/// controller and the closed-loop Segway), so that both name and describe them alike.
+/// controller and the closed-loop Segway), so that both name and describe them alike. `t_hold` is described by
+/// each model: when mode 2 starts is where the two differ.
 macro_rules! with_controller_parameters {
-    ($model:ty; $($row:expr),* $(,)?) => { $crate::fmus::with_physical_parameters![$model;
+    ($model:ty, t_hold: $t_hold_description:literal; $($row:expr),* $(,)?) => { $crate::fmus::with_physical_parameters![$model;
         Variable::real("theta_i", "theta_i: the tilt the rider holds the rod at while the hold lasts", Causality::Parameter,
             |m: &$model| m.cp.theta_i)
             .unit("rad")
             .start_real($crate::fmus::plant::PAPER_TILT, |m: &mut $model, v| m.cp.theta_i = v),
-        Variable::real("t_hold", "t_h: how long the rider holds the rod; mode 2 starts at the first communication point at or after it",
+        Variable::real("t_hold", $t_hold_description,
             Causality::Parameter, |m: &$model| m.cp.t_hold)
             .unit("s")
             .min(0.0)
@@ -186,7 +187,8 @@ impl Model for Controller {
         documentation: include_str!("controller.html"),
     };
 
-    const VARIABLES: &'static [Variable<Self>] = &with_controller_parameters![Controller;
+    const VARIABLES: &'static [Variable<Self>] = &with_controller_parameters![Controller,
+        t_hold: "t_h: how long the rider holds the rod, from the start time; mode 2 starts at the first communication point at or after it";
         Variable::real("x", "Measured wheel position", Causality::Input, |m: &Self| m.measured[0])
             .unit("m")
             .start_real(0.0, |m: &mut Self, v| m.measured[0] = v),
