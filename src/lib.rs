@@ -12,3 +12,4 @@ pub mod segway;
 pub mod fmi2;
 pub mod fmus;
 pub mod package;
+pub mod cross_check;

@@ -111,6 +111,10 @@ fn pack(out: &Path) -> Result<(), String> {
         let size = fs::metadata(path).map(|m| m.len()).unwrap_or(0);
         println!("wrote {} ({} KiB)", path.display(), size.div_ceil(1024));
     }
+    let cross_check = out.join("cross-check");
+    let folders = segway_fmu::cross_check::write(&cross_check, out)
+        .map_err(|e| format!("writing the cross-check files failed: {e}"))?;
+    println!("wrote {} (the FMI cross-check files of {} FMUs)", cross_check.display(), folders.len());
     Ok(())
 }
 

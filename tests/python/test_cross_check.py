@@ -1,0 +1,84 @@
+"""The FMI cross-check tree of target/fmu/cross-check/: the folders the main command writes for every FMU
+(fmus/...), fmpy's import of each (results/..., written here by cross_check_import.py), both checked by fmpy's
+own cross-check validator, and fmpy's results against the exporter's reference results far tighter than that
+validator's 10 % band."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from fmpy.cross_check.validate_vendor_repo import read_csv, validate_repo
+
+from conftest import FMU_DIR, PACK_HINT, fmu_path, report
+from cross_check_import import import_all, model_folders
+
+# fmpy's validator imports from a SciPy namespace that SciPy deprecated; that is fmpy's to mend.
+pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
+
+ROOT = FMU_DIR / "cross-check"
+MODELS = {"SegwayPlant", "SegwayController", "Segway"}
+
+
+@pytest.fixture(scope="module")
+def imported():
+    if not (ROOT / "fmus").is_dir():
+        pytest.fail(f"{ROOT / 'fmus'} is missing: {PACK_HINT}", pytrace=False)
+    return import_all(ROOT)
+
+
+def test_every_fmu_has_its_folder_with_the_packed_fmu():
+    folders = model_folders(ROOT)
+    assert {f.name for f in folders} == MODELS
+    for folder in folders:
+        assert folder.parts[-6:-1] == ("2.0", "cs", "linux64", "segway-fmu", folder.parts[-2])
+        assert (folder / f"{folder.name}.fmu").read_bytes() == fmu_path(folder.name).read_bytes()
+        assert (folder / "ReadMe.txt").read_text().strip()
+        # A model with inputs ships them; the closed loop has none.
+        assert (folder / f"{folder.name}_in.csv").is_file() == (folder.name != "Segway")
+
+
+def test_fmpy_reproduces_every_reference(imported):
+    for out, problem in imported:
+        assert problem is None, f"{out}: {problem}"
+        assert (out / "passed").is_file() and (out / "ReadMe.txt").is_file()
+
+
+def test_the_tree_validates_under_fmpys_cross_check_rules(imported):
+    fmu_count, result_count, problems = validate_repo(str(ROOT))
+    assert problems == []
+    assert (fmu_count, result_count) == (3, 3)
+
+
+def test_fmpy_results_equal_the_references(imported):
+    for out, _ in imported:
+        model = out.name
+        (folder,) = [f for f in model_folders(ROOT) if f.name == model]
+        reference = read_csv(str(folder / f"{model}_ref.csv"))
+        result = read_csv(str(out / f"{model}_out.csv"))
+        assert np.array_equal(result["time"], reference["time"]), f"{model}: the time grids differ"
+        worst = 0.0
+        for name in reference.dtype.names[1:]:
+            ref, res = reference[name], result[name]
+            scale = np.maximum(np.abs(ref), 1.0)
+            worst = max(worst, float(np.max(np.abs(res - ref) / scale)))
+        report(f"cross-check {model} (CS): fmpy's result against the exporter's reference, worst "
+               f"|difference|/max(|ref|, 1) = {worst:.1e} over {reference.size} rows")
+        # The reference applies the inputs as fmpy reads them (interpolated with fmpy's weights) and runs the
+        # same code in-process, so through fmpy and the C ABI the FMU gives the same bits.
+        assert worst == 0.0, model
+
+
+def test_the_references_are_the_papers_scenario():
+    folders = {f.name: f for f in model_folders(ROOT)}
+    segway = read_csv(str(folders["Segway"] / "Segway_ref.csv"))
+    at = lambda t: segway[np.argmin(np.abs(segway["time"] - t))]
+    # model.md's reference table (tight-tolerance integration, exact switch).
+    assert abs(at(3.0)["x"] - 6.544749) < 1e-6 and abs(at(3.0)["v"] - 2.416747) < 1e-6
+    assert abs(at(20.0)["x"] - 14.27733) < 1e-5 and abs(at(20.0)["x_target"] - 14.27834) < 1e-5
+    plant = read_csv(str(folders["SegwayPlant"] / "SegwayPlant_ref.csv"))
+    held = plant[plant["time"] <= 1.5]
+    # While the rider holds it the rod stays at its start tilt and does not turn; free, the torque turns it back.
+    assert np.all(held["theta"] == np.pi / 12) and np.all(held["omega"] == 0.0)
+    assert plant["theta"][-1] < 0.0
+    controller = read_csv(str(folders["SegwayController"] / "SegwayController_ref.csv"))
+    assert set(controller["mode"][controller["time"] < 3.0]) == {1} and set(controller["mode"][controller["time"] > 3.0]) == {2}
