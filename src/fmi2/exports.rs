@@ -84,10 +84,11 @@ pub struct fmi2CallbackFunctions {
     pub componentEnvironment: fmi2ComponentEnvironment,
 }
 
-/// The master's logger callback and its environment pointer, copied out of `fmi2CallbackFunctions` at
-/// instantiation (the standard does not promise the struct outlives the call).
+/// The master's logger and `stepFinished` callbacks and its environment pointer, copied out of
+/// `fmi2CallbackFunctions` at instantiation (the standard does not promise the struct outlives the call).
 struct MasterLogger {
     logger: fmi2CallbackLogger,
+    step_finished: Option<unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2Status)>,
     environment: fmi2ComponentEnvironment,
 }
 
@@ -116,6 +117,13 @@ impl LogSink for MasterLogger {
             )
         }
     }
+
+    fn step_finished(&self, status: Status) {
+        if let Some(step_finished) = self.step_finished {
+            // SAFETY: the master's own callback, with the environment pointer it gave.
+            unsafe { step_finished(self.environment, status as fmi2Status) }
+        }
+    }
 }
 
 fn panic_text(payload: &(dyn Any + Send)) -> String {
@@ -138,21 +146,26 @@ unsafe fn component<'a>(c: fmi2Component) -> Option<&'a mut Box<dyn Component>> 
 
 /// Run `body` for the instance behind `c` as FMI function `f`: the one path every export takes.
 fn guard(c: fmi2Component, f: Function, body: impl FnOnce(&mut dyn Component) -> FmiResult) -> fmi2Status {
+    run(c, f, body) as fmi2Status
+}
+
+/// [`guard`], with the status as a [`Status`].
+fn run(c: fmi2Component, f: Function, body: impl FnOnce(&mut dyn Component) -> FmiResult) -> Status {
     // SAFETY: see `component`.
     let Some(instance) = (unsafe { component(c) }) else {
-        return Status::Error as fmi2Status;
+        return Status::Error;
     };
     let outcome = catch_unwind(AssertUnwindSafe(|| {
         instance.begin(f)?;
         body(instance.as_mut())
     }));
     let fault = match outcome {
-        Ok(Ok(())) => return Status::Ok as fmi2Status,
+        Ok(Ok(())) => return Status::Ok,
         Ok(Err(fault)) => fault,
         Err(payload) => Fault::fatal(format!("internal error: {}", panic_text(payload.as_ref()))),
     };
     // Reporting must not unwind either; if it panics too, the status is still returned.
-    catch_unwind(AssertUnwindSafe(|| instance.fail(f, &fault))).unwrap_or(Status::Fatal) as fmi2Status
+    catch_unwind(AssertUnwindSafe(|| instance.fail(f, &fault))).unwrap_or(Status::Fatal)
 }
 
 fn check_pointer<T>(p: *const T, n: usize, what: &str) -> FmiResult {
@@ -249,7 +262,10 @@ pub unsafe extern "C" fn fmi2Instantiate(
     let Some(callback) = functions.logger else {
         return std::ptr::null_mut();
     };
-    let sink = || Box::new(MasterLogger { logger: callback, environment: functions.componentEnvironment });
+    let sink = || {
+        let (step_finished, environment) = (functions.stepFinished, functions.componentEnvironment);
+        Box::new(MasterLogger { logger: callback, step_finished, environment })
+    };
     let name = if instanceName.is_null() {
         None
     } else {
@@ -496,7 +512,8 @@ pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstat
 #[no_mangle]
 pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
     guard(c, Function::FreeFmuState, |_| {
-        let slot = FMUstate.as_mut().ok_or_else(|| Fault::error("the FMUstate argument is NULL"))?;
+        // FMI 2.0, 2.1.8: "If a null pointer is provided, the call is ignored."
+        let Some(slot) = FMUstate.as_mut() else { return Ok(()) };
         if !slot.is_null() {
             drop(Box::from_raw(*slot as *mut StateBox));
             *slot = std::ptr::null_mut();
@@ -617,7 +634,14 @@ pub unsafe extern "C" fn fmi2DoStep(
 ) -> fmi2Status {
     // Whether the master may still roll back changes nothing: a state is a copy, and none is kept here.
     let _ = noSetFMUStatePriorToCurrentPoint;
-    guard(c, Function::DoStep, |i| i.do_step(currentCommunicationPoint, communicationStepSize))
+    let status = run(c, Function::DoStep, |i| i.do_step(currentCommunicationPoint, communicationStepSize));
+    // Every fmi2DoStep of an instance ends in one stepFinished with the status it returns, so that a master
+    // that waits for the callback is never left waiting.
+    // SAFETY: see `component`.
+    if let Some(instance) = unsafe { component(c) } {
+        instance.logger().step_finished(status);
+    }
+    status as fmi2Status
 }
 
 /// SAFETY: `c` as for every export.

@@ -5,7 +5,7 @@
 use std::any::Any;
 
 use super::logging::{LogCategory, Logger};
-use super::model::{unsupported, Context, InputDerivatives, Model, MAX_INPUT_DERIVATIVE_ORDER};
+use super::model::{unsupported, Context, InputPolynomial, Model};
 use super::serialize::{self, Reader, Writer};
 use super::state::{Function, State};
 use super::status::{Fault, FmiResult, Status};
@@ -34,10 +34,12 @@ struct Snapshot<M> {
     stop_time: Option<f64>,
     tolerance: Option<f64>,
     dirty: bool,
-    /// What `fmi2SetRealInputDerivatives` set for the next step: at most one entry per input. Setting the input
-    /// itself clears its entry (a new value without derivatives is held); a completed step moves the input to the
-    /// value its polynomial reached and clears them all, so that each set of derivatives serves one step.
-    input_derivatives: Vec<InputDerivatives>,
+    /// The inputs the master gave derivatives (`fmi2SetRealInputDerivatives`), at most one entry per input. The
+    /// value and the derivatives given at one communication point, in either order, make one polynomial; it
+    /// stays in force over the following steps until the master sets that input's value or derivatives at a
+    /// later point. The model's own copy of the input follows the polynomial from step to step; `fmi2GetReal`
+    /// reads back the polynomial's `value`, which is what the master set.
+    input_polynomials: Vec<InputPolynomial>,
 }
 
 impl<M: Model> Snapshot<M> {
@@ -48,10 +50,15 @@ impl<M: Model> Snapshot<M> {
         out.option_f64(self.stop_time);
         out.option_f64(self.tolerance);
         out.bool(self.dirty);
-        out.u32(self.input_derivatives.len() as u32);
-        for d in &self.input_derivatives {
-            out.u32(d.vr);
-            out.f64s(&d.orders);
+        out.u32(self.input_polynomials.len() as u32);
+        for p in &self.input_polynomials {
+            out.u32(p.vr);
+            out.f64s(&[p.from, p.value]);
+            out.u32(p.derivatives.len() as u32);
+            for &(order, d) in &p.derivatives {
+                out.u32(order);
+                out.f64(d);
+            }
         }
         self.model.save(out)
     }
@@ -65,10 +72,16 @@ impl<M: Model> Snapshot<M> {
         let tolerance = input.option_f64()?;
         let dirty = input.bool()?;
         let count = input.u32()?;
-        let mut input_derivatives = Vec::new();
+        let mut input_polynomials = Vec::new();
         for _ in 0..count {
             // Read one by one: a count that the bytes cannot back ends in an error, not in a huge allocation.
-            input_derivatives.push(InputDerivatives { vr: input.u32()?, orders: input.f64s()? });
+            let vr = input.u32()?;
+            let [from, value] = input.f64s()?;
+            let mut derivatives = Vec::new();
+            for _ in 0..input.u32()? {
+                derivatives.push((input.u32()?, input.f64()?));
+            }
+            input_polynomials.push(InputPolynomial { vr, from, value, derivatives });
         }
         let mut model = M::new();
         model.load(input)?;
@@ -81,7 +94,7 @@ impl<M: Model> Snapshot<M> {
             stop_time,
             tolerance,
             dirty,
-            input_derivatives,
+            input_polynomials,
         })
     }
 }
@@ -177,7 +190,7 @@ impl<M: Model> Instance<M> {
             stop_time: None,
             tolerance: None,
             dirty: true,
-            input_derivatives: Vec::new(),
+            input_polynomials: Vec::new(),
         }
     }
 
@@ -208,8 +221,9 @@ impl<M: Model> Instance<M> {
         Context {
             tolerance: self.now.tolerance,
             start_time: self.now.start_time,
+            time: self.now.time,
             logger: &self.logger,
-            input_derivatives: &self.now.input_derivatives,
+            input_polynomials: &self.now.input_polynomials,
         }
     }
 
@@ -300,7 +314,97 @@ impl<M: Model> Instance<M> {
     }
 }
 
+/// After a model discarded a whole step, the instance computes what it can of it in pieces that halve after each
+/// failure: at most this many halvings (a resolution of 2⁻²⁰ of the step) …
+const PIECE_HALVINGS: u32 = 20;
+/// … and at most this many pieces tried, whatever made the model fail.
+const PIECE_ATTEMPTS: u32 = 64;
+
 impl<M: Model> Instance<M> {
+    /// `fmi2GetString` and `fmi2SetString`: every value reference must be a String variable. No model has one,
+    /// so any reference is refused; the message names each wrong one (the first ten), not only the first.
+    fn check_strings(&self, vr: &[u32]) -> FmiResult {
+        let wrong: Vec<String> =
+            vr.iter().filter_map(|&r| self.variable(r, BaseType::String).err()).map(|f| f.message).collect();
+        match wrong.len() {
+            0 => Ok(()),
+            n if n <= 10 => Err(Fault::error(wrong.join("; "))),
+            n => Err(Fault::error(format!("{}; and {} more", wrong[..10].join("; "), n - 10))),
+        }
+    }
+
+    /// The current value of the Real variable `vr` (checked by the caller) in the model.
+    fn real_value(&self, vr: u32) -> f64 {
+        match M::VARIABLES[vr as usize].value {
+            Value::Real { get, .. } => get(&self.now.model),
+            _ => f64::NAN,
+        }
+    }
+
+    /// After `fmi2SetReal` of inputs that follow a polynomial. FMI 2.0, 4.2.1: "Inputs and their derivatives are
+    /// set with respect to the beginning of a communication time step", in no prescribed order: a value set at
+    /// the point its derivatives were set for joins them; one set at a later point ends the old polynomial, and
+    /// the input holds the new value.
+    fn set_polynomial_values(&mut self, vr: &[u32], values: &[f64]) {
+        let time = self.now.time;
+        for (&r, &value) in vr.iter().zip(values) {
+            let polynomials = &mut self.now.input_polynomials;
+            if let Some(i) = polynomials.iter().position(|p| p.vr == r) {
+                if polynomials[i].from == time {
+                    polynomials[i].value = value;
+                } else {
+                    polynomials.remove(i);
+                }
+            }
+        }
+    }
+
+    /// Run the model from `t` by `h`, then move the model's copy of every interpolated input to where its
+    /// polynomial is at `t + h`. On `Err` the model is as it was at `t` (what [`Model::do_step`] promises).
+    fn advance(&mut self, t: f64, h: f64) -> FmiResult {
+        let now = &mut self.now;
+        let ctx = Context {
+            tolerance: now.tolerance,
+            start_time: now.start_time,
+            time: t,
+            logger: &self.logger,
+            input_polynomials: &now.input_polynomials,
+        };
+        now.model.do_step(&ctx, t, h)?;
+        for p in &now.input_polynomials {
+            if let Value::Real { set: Some(set), .. } = M::VARIABLES[p.vr as usize].value {
+                set(&mut now.model, p.value_at(t + h));
+            }
+        }
+        Ok(())
+    }
+
+    /// After the model discarded the whole step from `t` by `h`: compute as much of it as can be, in pieces from
+    /// `t` that halve after each failure, and return the time reached (`t` if no piece could be computed).
+    fn longest_prefix(&mut self, t: f64, h: f64) -> f64 {
+        let end = t + h;
+        let (mut reached, mut piece, mut halvings, mut attempts) = (t, h / 2.0, 1, 0);
+        while reached < end && halvings <= PIECE_HALVINGS && attempts < PIECE_ATTEMPTS {
+            attempts += 1;
+            let to = if reached + piece >= end { end } else { reached + piece };
+            match self.advance(reached, to - reached) {
+                Ok(()) => reached = to,
+                Err(_) => {
+                    piece /= 2.0;
+                    halvings += 1;
+                }
+            }
+        }
+        reached
+    }
+
+    /// The instance is at communication point `time` after a step that computed up to there.
+    fn arrive(&mut self, time: f64) {
+        self.now.time = time;
+        self.now.last_successful_time = time;
+        self.now.dirty = true;
+    }
+
     /// The shared body of the `fmi2Get*` calls: bring calculated outputs up to date, then read each value
     /// reference, which must be of type `ty` (`read` only sees rows of that type; its fallback is never used).
     fn read_all<T>(&mut self, vr: &[u32], values: &mut [T], ty: BaseType, read: impl Fn(&Value<M>, &M) -> T) -> FmiResult {
@@ -348,11 +452,6 @@ impl<M: Model> Component for Instance<M> {
 
     fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> FmiResult {
         self.trace(|| format!("fmi2SetupExperiment(tolerance = {tolerance:?}, start = {start}, stop = {stop:?})"));
-        if let Some(tol) = tolerance {
-            if !(tol.is_finite() && tol > 0.0) {
-                return Err(Fault::error(format!("tolerance = {tol} must be positive and finite")));
-            }
-        }
         if !start.is_finite() {
             return Err(Fault::error(format!("startTime = {start} must be finite")));
         }
@@ -361,16 +460,32 @@ impl<M: Model> Component for Instance<M> {
                 return Err(Fault::error(format!("stopTime = {stop} must be finite and not before startTime = {start}")));
             }
         }
-        self.now.tolerance = tolerance;
         self.now.start_time = start;
         self.now.stop_time = stop;
-        Ok(())
+        // FMI 2.0, 2.1.6: "An FMU for Co-Simulation might ignore this argument." A tolerance that cannot be one is
+        // ignored, not refused; the call says so with fmi2Warning (logged where the master enabled warnings).
+        match tolerance {
+            Some(tol) if !(tol.is_finite() && tol > 0.0) => {
+                self.now.tolerance = None;
+                Err(Fault::warning(format!(
+                    "tolerance = {tol} is not a positive finite number: ignored, the FMU keeps its own accuracy"
+                )))
+            }
+            _ => {
+                self.now.tolerance = tolerance;
+                Ok(())
+            }
+        }
     }
 
     fn enter_initialization_mode(&mut self) -> FmiResult {
         self.trace(|| "fmi2EnterInitializationMode()".into());
         self.now.time = self.now.start_time;
         self.now.last_successful_time = self.now.start_time;
+        // Input derivatives set before this were set for the first step, which starts at the start time.
+        for p in &mut self.now.input_polynomials {
+            p.from = self.now.start_time;
+        }
         self.now.state = State::InitializationMode;
         self.now.dirty = true;
         Ok(())
@@ -403,7 +518,15 @@ impl<M: Model> Component for Instance<M> {
         self.read_all(vr, values, BaseType::Real, |value, model| match value {
             Value::Real { get, .. } => get(model),
             _ => f64::NAN,
-        })
+        })?;
+        // An input is the master's: one that follows a polynomial reads back as the master set it, not as
+        // where the polynomial has taken the model's copy since.
+        for p in &self.now.input_polynomials {
+            for (_, out) in vr.iter().zip(values.iter_mut()).filter(|(&r, _)| r == p.vr) {
+                *out = p.value;
+            }
+        }
+        Ok(())
     }
 
     fn get_integer(&mut self, vr: &[u32], values: &mut [i32]) -> FmiResult {
@@ -421,10 +544,7 @@ impl<M: Model> Component for Instance<M> {
     }
 
     fn get_string(&mut self, vr: &[u32]) -> FmiResult {
-        match vr.first() {
-            None => Ok(()),
-            Some(&r) => self.variable(r, BaseType::String).map(|_| ()),
-        }
+        self.check_strings(vr)
     }
 
     fn set_real(&mut self, vr: &[u32], values: &[f64]) -> FmiResult {
@@ -441,7 +561,9 @@ impl<M: Model> Component for Instance<M> {
                 set(&mut self.now.model, value);
             }
         }
-        self.now.input_derivatives.retain(|d| !vr.contains(&d.vr));
+        if !self.now.input_polynomials.is_empty() {
+            self.set_polynomial_values(vr, values);
+        }
         self.now.dirty = true;
         Ok(())
     }
@@ -489,10 +611,7 @@ impl<M: Model> Component for Instance<M> {
 
     fn set_string(&mut self, vr: &[u32], values: &[&str]) -> FmiResult {
         Self::check_lengths(vr, values.len())?;
-        match vr.first() {
-            None => Ok(()),
-            Some(&r) => self.variable(r, BaseType::String).map(|_| ()),
-        }
+        self.check_strings(vr)
     }
 
     fn get_fmu_state(&mut self) -> FmiResult<Box<dyn Any + Send>> {
@@ -584,7 +703,19 @@ impl<M: Model> Component for Instance<M> {
 
     fn set_real_input_derivatives(&mut self, vr: &[u32], order: &[i32], values: &[f64]) -> FmiResult {
         self.trace(|| format!("fmi2SetRealInputDerivatives(vr = {vr:?}, order = {order:?}, values = {values:?})"));
-        Self::require(M::INFO.capabilities.can_interpolate_inputs, "input interpolation (fmi2SetRealInputDerivatives)")?;
+        if !M::INFO.capabilities.can_interpolate_inputs {
+            let has_inputs = M::VARIABLES
+                .iter()
+                .any(|v| v.causality == Causality::Input && v.variability == Variability::Continuous);
+            return Err(if has_inputs {
+                unsupported("input interpolation (fmi2SetRealInputDerivatives)", M::INFO.identifier)
+            } else {
+                Fault::error(format!(
+                    "{} has no continuous-time Real input whose derivatives could be set (canInterpolateInputs = false)",
+                    M::INFO.identifier
+                ))
+            });
+        }
         Self::check_lengths(vr, order.len())?;
         Self::check_lengths(vr, values.len())?;
         for ((&r, &o), &value) in vr.iter().zip(order).zip(values) {
@@ -595,26 +726,38 @@ impl<M: Model> Component for Instance<M> {
                     var.name
                 )));
             }
-            if !(1..=MAX_INPUT_DERIVATIVE_ORDER as i32).contains(&o) {
-                return Err(Fault::error(format!(
-                    "order {o} for '{}': the orders are 1 to {MAX_INPUT_DERIVATIVE_ORDER}",
-                    var.name
-                )));
+            // FMI 2.0, 4.2.1: "1 means the first derivative, 0 is not allowed"; no highest order is declared, so
+            // every order from 1 up is taken.
+            if o < 1 {
+                return Err(Fault::error(format!("order {o} for '{}': the orders are 1, 2, 3, …", var.name)));
             }
             if !value.is_finite() {
                 return Err(Fault::error(format!("derivative {o} of '{}' = {value} is not a finite number", var.name)));
             }
         }
+        let time = self.now.time;
         for ((&r, &o), &value) in vr.iter().zip(order).zip(values) {
-            let entries = &mut self.now.input_derivatives;
-            let index = match entries.iter().position(|d| d.vr == r) {
-                Some(i) => i,
+            let start = self.real_value(r);
+            let polynomials = &mut self.now.input_polynomials;
+            let fresh = InputPolynomial { vr: r, from: time, value: start, derivatives: Vec::new() };
+            // Derivatives given at a new communication point start a new polynomial from the value the input has
+            // there; given again at the same point, they join the ones given before.
+            let i = match polynomials.iter().position(|p| p.vr == r) {
+                Some(i) if polynomials[i].from == time => i,
+                Some(i) => {
+                    polynomials[i] = fresh;
+                    i
+                }
                 None => {
-                    entries.push(InputDerivatives { vr: r, orders: [0.0; MAX_INPUT_DERIVATIVE_ORDER] });
-                    entries.len() - 1
+                    polynomials.push(fresh);
+                    polynomials.len() - 1
                 }
             };
-            entries[index].orders[o as usize - 1] = value;
+            let derivatives = &mut polynomials[i].derivatives;
+            match derivatives.binary_search_by_key(&(o as u32), |&(n, _)| n) {
+                Ok(k) => derivatives[k].1 = value,
+                Err(k) => derivatives.insert(k, (o as u32, value)),
+            }
         }
         Ok(())
     }
@@ -663,25 +806,30 @@ impl<M: Model> Component for Instance<M> {
             }
         }
         self.now.model.check_inputs()?;
-        let now = &mut self.now;
-        let ctx = Context {
-            tolerance: now.tolerance,
-            start_time: now.start_time,
-            logger: &self.logger,
-            input_derivatives: &now.input_derivatives,
-        };
-        now.model.do_step(&ctx, t, h)?;
-        // The interpolated inputs end where their polynomials took them; their derivatives served this step.
-        for d in std::mem::take(&mut now.input_derivatives) {
-            if let Value::Real { get, set: Some(set), .. } = M::VARIABLES[d.vr as usize].value {
-                let [first, second] = d.orders;
-                let start = get(&now.model);
-                set(&mut now.model, start + h * (first + 0.5 * h * second));
+        let fault = match self.advance(t, h) {
+            Ok(()) => {
+                self.arrive(t + h);
+                return Ok(());
             }
+            Err(fault) if fault.status == Status::Discard => fault,
+            Err(fault) => return Err(fault),
+        };
+        // FMI 2.0, 4.2.2: fmi2Discard "if the slave computed successfully only a subinterval of the communication
+        // step", fmi2Error if "the communication step could not be carried out at all".
+        let reached = self.longest_prefix(t, h);
+        if reached == t {
+            return Err(Fault::error(format!(
+                "{}; no part of the step could be computed, the instance stays at t = {t}",
+                fault.message
+            )));
         }
-        self.now.time = t + h;
-        self.now.last_successful_time = self.now.time;
-        self.now.dirty = true;
+        self.arrive(reached);
+        if reached < t + h {
+            return Err(Fault::discard(format!(
+                "{}; the step was computed until t = {reached} only (fmi2LastSuccessfulTime), the state there is kept",
+                fault.message
+            )));
+        }
         Ok(())
     }
 

@@ -64,9 +64,14 @@ impl LogCategory {
     }
 }
 
-/// Where an instance's messages go: the master's logger callback. Implemented at the C boundary.
+/// Where an instance's messages go: the master's callbacks (its logger, and its `stepFinished` where it gave
+/// one). Implemented at the C boundary.
 pub trait LogSink: Send {
     fn log(&self, instance_name: &str, status: Status, category: &str, message: &str);
+
+    /// Tell the master that a communication step finished with `status` (FMI 2.0, 2.1.5: "If a pointer to a
+    /// function is provided, it must be called by the FMU after a completed communication step.").
+    fn step_finished(&self, _status: Status) {}
 }
 
 /// A sink that drops everything; used where no master is attached (tests of the generic layer).
@@ -84,8 +89,7 @@ pub struct Logger {
 }
 
 impl Logger {
-    /// With `logging_on` every category is enabled; without it only the calls that did not succeed are reported
-    /// (warnings, discards, errors), so that a master that did not ask for debug logging still learns why.
+    /// With `logging_on` every category is enabled; without it none is (see [`Logger::log`] for errors).
     pub fn new(sink: Box<dyn LogSink>, instance_name: String, logging_on: bool) -> Self {
         let mut logger = Logger { sink, instance_name, enabled: 0 };
         logger.reset(logging_on);
@@ -93,11 +97,7 @@ impl Logger {
     }
 
     pub fn reset(&mut self, logging_on: bool) {
-        self.enabled = if logging_on {
-            LogCategory::ALL.iter().map(|c| c.bit()).sum()
-        } else {
-            LogCategory::Warning.bit() | LogCategory::Discard.bit() | LogCategory::Error.bit() | LogCategory::Fatal.bit()
-        };
+        self.enabled = if logging_on { LogCategory::ALL.iter().map(|c| c.bit()).sum() } else { 0 };
     }
 
     pub fn instance_name(&self) -> &str {
@@ -140,8 +140,11 @@ impl Logger {
         Ok(())
     }
 
+    /// Send `message` to the master if its category is enabled (FMI 2.0, 2.1.5: the logger "should only be called
+    /// for log categories that were enabled"). Errors and fatal errors always go: the standard expects the logger
+    /// to have shown why a call returned fmi2Error or fmi2Fatal, and the master has no other way to learn it.
     pub fn log(&self, status: Status, category: LogCategory, message: &str) {
-        if self.is_enabled(category) {
+        if self.is_enabled(category) || matches!(status, Status::Error | Status::Fatal) {
             self.sink.log(&self.instance_name, status, category.name(), message);
         }
     }
@@ -152,5 +155,9 @@ impl Logger {
 
     pub fn warning(&self, message: &str) {
         self.log(Status::Warning, LogCategory::Warning, message);
+    }
+
+    pub fn step_finished(&self, status: Status) {
+        self.sink.step_finished(status);
     }
 }

@@ -17,7 +17,7 @@ pub mod variables;
 
 pub use instance::{Component, Instance};
 pub use logging::{LogCategory, LogSink, Logger};
-pub use model::{Capabilities, Context, DefaultExperiment, EnumerationType, InputDerivatives, Model, ModelInfo};
+pub use model::{Capabilities, Context, DefaultExperiment, EnumerationType, InputPolynomial, Model, ModelInfo};
 pub use serialize::{Reader, Writer};
 pub use status::{Fault, FmiResult, Status};
 pub use variables::{Causality, Initial, Value, Variability, Variable};

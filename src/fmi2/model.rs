@@ -52,16 +52,54 @@ pub struct ModelInfo {
     pub documentation: &'static str,
 }
 
-/// The highest order of input derivative `fmi2SetRealInputDerivatives` accepts: a model that interpolates its
-/// inputs follows `u(t) = u + u'·(t − t0) + u''·(t − t0)²/2` within a step.
-pub const MAX_INPUT_DERIVATIVE_ORDER: usize = 2;
-
-/// The time derivatives of one Real input set with `fmi2SetRealInputDerivatives`, orders 1 to
-/// [`MAX_INPUT_DERIVATIVE_ORDER`], at the instance's current time.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct InputDerivatives {
+/// A Real input as the master gave it with `fmi2SetRealInputDerivatives`: from the communication point `from` on,
+/// `u(t) = value + Σₖ u⁽ᵏ⁾·(t − from)ᵏ/k!`, derivatives of any order (FMI 2.0 declares no highest order, so none
+/// is refused). It stays in force over every following step until the master sets that input's value or
+/// derivatives at a later communication point.
+#[derive(Clone, Debug, PartialEq)]
+pub struct InputPolynomial {
     pub vr: u32,
-    pub orders: [f64; MAX_INPUT_DERIVATIVE_ORDER],
+    /// The communication point the value and the derivatives were given for.
+    pub from: f64,
+    /// The input's value at `from`: what the master set, and what `fmi2GetReal` of the input reads back.
+    pub value: f64,
+    /// (order, derivative at `from`), orders ascending and unique, none zero.
+    pub derivatives: Vec<(u32, f64)>,
+}
+
+impl InputPolynomial {
+    /// The `order`-th time derivative of the input at `time` (order 0: its value).
+    pub fn derivative_at(&self, time: f64, order: u32) -> f64 {
+        let tau = time - self.from;
+        let mut sum = if order == 0 { self.value } else { 0.0 };
+        // c = τ^(k − order)/(k − order)!, built term by term: factorials of high orders would overflow, the
+        // quotient does not until the terms stop mattering.
+        let mut c = 1.0;
+        let mut k = order;
+        for &(n, d) in self.derivatives.iter().filter(|&&(n, d)| n >= order && d != 0.0) {
+            while k < n {
+                k += 1;
+                c *= tau / (k - order) as f64;
+                if c == 0.0 {
+                    return sum;
+                }
+            }
+            sum += c * d;
+            if !sum.is_finite() {
+                return sum;
+            }
+        }
+        sum
+    }
+
+    pub fn value_at(&self, time: f64) -> f64 {
+        self.derivative_at(time, 0)
+    }
+
+    /// Whether the input stays at its value (every derivative given is zero).
+    pub fn is_constant(&self) -> bool {
+        self.derivatives.iter().all(|&(_, d)| d == 0.0)
+    }
 }
 
 /// What a model may use while it initializes or steps: the experiment's settings and the instance's logger.
@@ -71,15 +109,24 @@ pub struct Context<'a> {
     /// The experiment's start time (`startTime` of `fmi2SetupExperiment`, 0 when it was not called): models that
     /// count time from the start, like the rider's hold, count from here.
     pub start_time: f64,
+    /// The communication point the instance is at.
+    pub time: f64,
     pub logger: &'a Logger,
-    /// The input derivatives in force for the next step (empty unless the master set some).
-    pub input_derivatives: &'a [InputDerivatives],
+    /// The inputs that follow a polynomial the master gave (empty unless it set input derivatives).
+    pub input_polynomials: &'a [InputPolynomial],
 }
 
 impl Context<'_> {
-    /// The derivatives of orders 1, 2, … of the Real input `vr` at the current time; zeros where none were set.
-    pub fn input_derivatives(&self, vr: u32) -> [f64; MAX_INPUT_DERIVATIVE_ORDER] {
-        self.input_derivatives.iter().find(|d| d.vr == vr).map_or([0.0; MAX_INPUT_DERIVATIVE_ORDER], |d| d.orders)
+    /// The polynomial the Real input `vr` follows, if the master gave it derivatives; without one the input holds
+    /// its value.
+    pub fn input_polynomial(&self, vr: u32) -> Option<&InputPolynomial> {
+        self.input_polynomials.iter().find(|p| p.vr == vr)
+    }
+
+    /// The `order`-th time derivative (order ≥ 1) of the Real input `vr` at the current communication point; 0
+    /// where none was given.
+    pub fn input_derivative(&self, vr: u32, order: u32) -> f64 {
+        self.input_polynomial(vr).map_or(0.0, |p| p.derivative_at(self.time, order))
     }
 }
 

@@ -41,6 +41,10 @@ impl Fault {
         Fault { status: Status::Error, message: message.into() }
     }
 
+    pub fn warning(message: impl Into<String>) -> Self {
+        Fault { status: Status::Warning, message: message.into() }
+    }
+
     pub fn discard(message: impl Into<String>) -> Self {
         Fault { status: Status::Discard, message: message.into() }
     }

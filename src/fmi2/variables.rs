@@ -162,11 +162,18 @@ impl<M> Variable<M> {
         Self::new(name, description, causality, value)
     }
 
+    /// Integers, enumerations and booleans that change in time are discrete. FMI 2.0, 2.2.7: "Only a variable of
+    /// type = "Real" can be "continuous"". Parameters keep their fixed variability.
+    const fn discrete(mut self) -> Self {
+        if matches!(self.variability, Variability::Continuous) {
+            self.variability = Variability::Discrete;
+        }
+        self
+    }
+
     pub const fn integer(name: &'static str, description: &'static str, causality: Causality, get: fn(&M) -> i32) -> Self {
         let value = Value::Integer { start: None, min: None, max: None, get, set: None };
-        let mut v = Self::new(name, description, causality, value);
-        v.variability = Variability::Discrete;
-        v
+        Self::new(name, description, causality, value).discrete()
     }
 
     pub const fn enumeration(
@@ -176,13 +183,11 @@ impl<M> Variable<M> {
         type_name: &'static str,
         get: fn(&M) -> i32,
     ) -> Self {
-        Self::new(name, description, causality, Value::Enumeration { type_name, start: None, get, set: None })
+        Self::new(name, description, causality, Value::Enumeration { type_name, start: None, get, set: None }).discrete()
     }
 
     pub const fn boolean(name: &'static str, description: &'static str, causality: Causality, get: fn(&M) -> bool) -> Self {
-        let mut v = Self::new(name, description, causality, Value::Boolean { start: None, get, set: None });
-        v.variability = Variability::Discrete;
-        v
+        Self::new(name, description, causality, Value::Boolean { start: None, get, set: None }).discrete()
     }
 
     pub const fn variability(mut self, variability: Variability) -> Self {

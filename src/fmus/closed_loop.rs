@@ -65,7 +65,8 @@ impl Model for Segway {
         // The plant's `Dynamics` type: the same parameter, the same items.
         types: Plant::INFO.types,
         default_experiment: DefaultExperiment { start_time: 0.0, stop_time: 20.0, step_size: 0.01 },
-        capabilities: Capabilities::ALL,
+        // No inputs: nothing to interpolate.
+        capabilities: Capabilities { can_interpolate_inputs: false, ..Capabilities::ALL },
         documentation: include_str!("closed_loop.html"),
     };
 
@@ -199,7 +200,7 @@ impl Model for Segway {
         // `advance` leaves the loop unchanged when it fails, which is what fmi2Discard promises.
         self.closed_loop.advance(h, &Stepper::default()).map_err(|e| match e {
             ScenarioError::NonFinite { .. } => {
-                Fault::discard(format!("{e} (communication point t = {t}, h = {h}); the state at t = {t} is kept"))
+                Fault::discard(format!("{e} (communication point t = {t}, h = {h})"))
             }
             other => Fault::error(other.to_string()),
         })?;

@@ -281,8 +281,7 @@ impl Model for Controller {
     /// The outputs move with the inputs only: d^k T/dt^k = ∂T/∂s · d^k s/dt^k with the plant state's derivatives
     /// as the master set them (zero if it did not: the inputs are then held); the law is linear in s.
     fn output_derivative(&self, ctx: &Context, vr: u32, order: u32) -> FmiResult<f64> {
-        let k = order as usize - 1;
-        let inputs = RowVector4::from_fn(|_, j| ctx.input_derivatives(MEASURED[j])[k]);
+        let inputs = RowVector4::from_fn(|_, j| ctx.input_derivative(MEASURED[j], order));
         Ok(match vr {
             TORQUE => self.torque_gradient().dot(&inputs),
             X_TARGET => self.target_gradient().dot(&inputs),

@@ -67,10 +67,9 @@ const DER_V_DEPENDS_ON: &[&str] = &["theta", "omega", "torque", "hold"];
 const DER_THETA_DEPENDS_ON: &[&str] = &["omega", "hold"];
 
 fn set_hold(plant: &mut Plant, hold: bool) {
-    // The rider takes the rod where it is and stops it turning.
-    if hold && !plant.hold {
-        plant.state[3] = 0.0;
-    }
+    // The rider takes the rod where it is and stops it turning: ω is set to 0 where the rod is held from, at the
+    // end of initialization or at the start of the next step, and logged there (a setter has no logger, and ω at
+    // this communication point does not depend on the input hold).
     plant.hold = hold;
 }
 
@@ -186,8 +185,7 @@ impl Model for Plant {
             // s̈ = ∂ṡ/∂s · ṡ + ∂ṡ/∂T · Ṫ, with Ṫ as the master set it for the next step (0 if it did not).
             _ => {
                 let (a, b) = self.rate_jacobian();
-                let [slope, _] = ctx.input_derivatives(TORQUE);
-                Ok((a * rate + b * slope)[i])
+                Ok((a * rate + b * ctx.input_derivative(TORQUE, 1))[i])
             }
         }
     }
@@ -225,26 +223,19 @@ impl Model for Plant {
         self.params.validate().map_err(|e| Fault::error(e.to_string()))?;
         self.coefficients = self.params.coefficients();
         self.stepper = stepper_for(ctx.tolerance);
-        if self.hold {
-            self.state[3] = 0.0;
-        }
+        self.stop_the_held_rod(ctx, "at the end of initialization");
         Ok(())
     }
 
     fn do_step(&mut self, ctx: &Context, t: f64, h: f64) -> FmiResult {
         let (c, dynamics, torque) = (self.coefficients, self.dynamics, self.torque);
-        if self.hold {
-            self.state[3] = 0.0;
-        }
+        self.stop_the_held_rod(ctx, &format!("at t = {t}"));
         // Pick the right-hand side once per step, not once per evaluation: the stepper calls it ten times or
         // more per step, and each form below compiles to its own loop.
-        // Within the step the torque follows the master's derivatives: T + T'·τ + T''·τ²/2, τ = time since t.
-        let [slope, curvature] = ctx.input_derivatives(TORQUE);
-        let torque_at = move |time: f64| {
-            let tau = time - t;
-            torque + tau * (slope + 0.5 * tau * curvature)
-        };
-        match (self.hold, slope == 0.0 && curvature == 0.0) {
+        // Within the step the torque follows the polynomial of the master's derivatives, if it gave any.
+        let polynomial = ctx.input_polynomial(TORQUE).filter(|p| !p.is_constant());
+        let torque_at = move |time: f64| polynomial.map_or(torque, |p| p.value_at(time));
+        match (self.hold, polynomial.is_none()) {
             (false, true) => self.integrate(ctx, t, h, |_, s| derivative(&c, dynamics, s, torque)),
             (true, true) => self.integrate(ctx, t, h, |_, s| held_derivative(&c, dynamics, s, torque)),
             (false, false) => self.integrate(ctx, t, h, |time, s| derivative(&c, dynamics, s, torque_at(time))),
@@ -254,13 +245,25 @@ impl Model for Plant {
 }
 
 impl Plant {
+    /// A held rod does not turn: set ω to 0 while `hold` is true, and say so when that changes ω (the master
+    /// may have set it, initial = "exact"), so that the master knows why its value changed.
+    fn stop_the_held_rod(&mut self, ctx: &Context, when: &str) {
+        if self.hold && self.state[3] != 0.0 {
+            ctx.logger.event(&format!(
+                "the rider holds the rod: omega = {} rad/s is set to 0 {when} (a held rod does not turn)",
+                self.state[3]
+            ));
+            self.state[3] = 0.0;
+        }
+    }
+
     /// Advance the state from `t` by `h` under the right-hand side `rhs`; a non-finite result is a discard that
     /// keeps the state at `t`.
     fn integrate(&mut self, ctx: &Context, t: f64, h: f64, rhs: impl Fn(f64, &State) -> State + Copy) -> FmiResult {
         let next = self.stepper.advance(rhs, t, &self.state, h).y;
         if !next.iter().all(|x| x.is_finite()) {
             return Err(Fault::discard(format!(
-                "the state became non-finite in the step from t = {t} by h = {h}; the state at t = {t} is kept"
+                "the state became non-finite in the step from t = {t} by h = {h}"
             )));
         }
         let half_turn = std::f64::consts::FRAC_PI_2;
