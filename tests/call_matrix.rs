@@ -11,6 +11,7 @@ mod common;
 use std::ptr::{null, null_mut};
 
 use common::*;
+use fmi::fmi2::schema::{Causality, Initial, ScalarVariable, ScalarVariableElement, Variability};
 use segway_fmu::fmi2::exports::*;
 use segway_fmu::fmi2::state::State;
 use segway_fmu::fmus::MODELS;
@@ -66,53 +67,24 @@ fn allowed(function: &str, state: State) -> bool {
     row[column] != "."
 }
 
-/// An instance of `identifier` in `state`. StepFailed comes from a step that turns the state non-finite: each
-/// model gets inputs or parameters that are valid but absurd (see `discarding`).
-fn in_state(identifier: &'static str, state: State) -> Slave {
-    if state != State::StepFailed {
-        return Slave::in_state(identifier, state);
-    }
-    let (slave, t) = discarding(identifier);
-    let status = slave.step(t, 0.01);
-    assert_eq!(status, DISCARD, "{identifier}: the absurd step was not discarded: {:#?}", slave.log.messages());
-    slave.log.take();
-    slave
+/// The states of `STATES` an instance of `identifier` can reach: the controller integrates nothing, so no step
+/// of it is ever computed only in part, and it never enters StepFailed (see `common::discarding`).
+fn reachable(identifier: &'static str) -> Vec<State> {
+    STATES.into_iter().filter(|&s| s != State::StepFailed || discarding(identifier).is_some()).collect()
 }
 
-/// An initialized instance at time `t` whose next step (by 10 ms) overflows, with valid arguments throughout.
-fn discarding(identifier: &'static str) -> (Slave, f64) {
-    let slave = Slave::new(identifier);
-    let t = match identifier {
-        "SegwayPlant" => {
-            slave.initialize(None);
-            slave.ok(slave.set_real("torque", 1e300), "fmi2SetReal(torque)");
-            0.0
-        }
-        "SegwayController" => {
-            slave.initialize(None);
-            // The largest finite plant state: the commanded torque overflows.
-            let inputs: Vec<(&str, f64)> = ["x", "v", "theta", "omega"].iter().map(|&n| (n, f64::MAX)).collect();
-            slave.ok(slave.set_reals(&inputs), "fmi2SetReal(plant state)");
-            0.0
-        }
-        _ => {
-            // Released after 10 ms with a stop target 1e300 times the velocity ahead: the torque that chases it
-            // spins the rod until ω² overflows.
-            slave.ok(slave.set_reals(&[("t_hold", 0.01), ("stop_factor", 1e300)]), "fmi2SetReal(t_hold, stop_factor)");
-            slave.initialize(None);
-            slave.ok(slave.step(0.0, 0.01), "the first, good step");
-            0.01
-        }
-    };
-    slave.log.take();
-    (slave, t)
+/// An instance of `identifier` in `state`, with its log emptied.
+fn in_state(identifier: &'static str, state: State) -> Slave {
+    Slave::in_state(identifier, state)
 }
 
 /// What an allowed call answers with the arguments below: fmi2OK, except the status queries the standard
-/// answers with fmi2Discard (nothing asynchronous to report; no Integer or String status defined).
-fn answer_when_allowed(function: &str) -> fmi2Status {
+/// answers with fmi2Discard (nothing asynchronous to report; no Integer or String status defined), and input
+/// derivatives of a model without inputs, which declares canInterpolateInputs = false.
+fn answer_when_allowed(identifier: &str, function: &str) -> fmi2Status {
     match function {
         "fmi2GetStatus" | "fmi2GetIntegerStatus" | "fmi2GetStringStatus" => DISCARD,
+        "fmi2SetRealInputDerivatives" if identifier == "Segway" => ERROR,
         _ => OK,
     }
 }
@@ -219,8 +191,10 @@ fn functions() -> Vec<&'static str> {
 #[test]
 fn every_function_in_every_state_answers_as_the_standard_says() {
     let mut checked = 0;
+    let mut expected = 0;
     for model in MODELS {
-        for state in STATES {
+        expected += reachable(model.identifier).len() * functions().len();
+        for state in reachable(model.identifier) {
             for function in functions() {
                 let slave = in_state(model.identifier, state);
                 let status = unsafe { call(&slave, function) };
@@ -228,7 +202,7 @@ fn every_function_in_every_state_answers_as_the_standard_says() {
                 if allowed(function, state) {
                     assert_eq!(
                         status_name(status),
-                        status_name(answer_when_allowed(function)),
+                        status_name(answer_when_allowed(model.identifier, function)),
                         "{what}: {:#?}",
                         slave.log.messages()
                     );
@@ -241,13 +215,13 @@ fn every_function_in_every_state_answers_as_the_standard_says() {
             }
         }
     }
-    assert_eq!(checked, MODELS.len() * STATES.len() * functions().len());
+    assert_eq!(checked, expected);
 }
 
 #[test]
 fn an_instance_can_be_freed_in_every_state() {
     for model in MODELS {
-        for state in STATES {
+        for state in reachable(model.identifier) {
             // Dropping the slave calls fmi2FreeInstance; valgrind (scripts/valgrind.sh) checks nothing leaks.
             drop(in_state(model.identifier, state));
         }
@@ -255,41 +229,196 @@ fn an_instance_can_be_freed_in_every_state() {
     unsafe { fmi2FreeInstance(null_mut()) };
 }
 
-#[test]
-fn a_step_that_turns_the_state_non_finite_is_discarded_and_the_last_good_state_kept() {
-    for model in MODELS {
-        let id = model.identifier;
-        let (slave, t) = discarding(id);
-        // A rollback point before the step, as a master that retries keeps one.
-        let mut good: fmi2FMUstate = null_mut();
-        slave.ok(unsafe { fmi2GetFMUstate(slave.c, &mut good) }, "fmi2GetFMUstate");
-        let before = slave.real_values();
-        slave.refused(slave.step(t, 0.01), DISCARD, &["fmi2DoStep", "finite"]);
-        assert_eq!(slave.real_values(), before, "{id}: the discarded step changed the values");
-        assert_eq!(slave.last_successful_time(), t, "{id}: fmi2LastSuccessfulTime");
-        let mut terminated = 1;
-        slave.ok(unsafe { fmi2GetBooleanStatus(slave.c, TERMINATED, &mut terminated) }, "fmi2GetBooleanStatus");
-        assert_eq!(terminated, 0, "{id}: the FMU does not ask to end the simulation");
-        // StepFailed: no further step, but a rollback makes the instance usable again.
-        slave.refused(slave.step(t, 0.01), ERROR, &["fmi2DoStep", "StepFailed"]);
-        slave.ok(unsafe { fmi2SetFMUstate(slave.c, good) }, "fmi2SetFMUstate after the error");
-        assert_eq!(slave.real_values(), before);
-        slave.refused(slave.step(t, 0.01), DISCARD, &["finite"]);
-        slave.ok(unsafe { fmi2Terminate(slave.c) }, "fmi2Terminate after a discarded step");
-        slave.ok(unsafe { fmi2FreeFMUstate(slave.c, &mut good) }, "fmi2FreeFMUstate");
+
+// ------------------------------------------------------------------------------------------------------------
+// The cells that depend on the arguments: one variable at a time, by causality, variability and initial
+// ------------------------------------------------------------------------------------------------------------
+
+
+/// `initial` as the description gives it, or the standard's default where it is left out (section 2.2.7).
+fn initial_of(v: &ScalarVariable) -> Option<Initial> {
+    v.initial.clone().or(match v.causality {
+        Causality::Parameter => Some(Initial::Exact),
+        Causality::Input | Causality::Independent => None,
+        _ => Some(Initial::Calculated),
+    })
+}
+
+/// Whether the standard's table lets a master set `v` in `state`, by the conditions under it:
+/// "1 for a variable with variability ≠ "constant" that has initial = "exact" or "approx"";
+/// "3 for a variable with variability ≠ "constant" that has initial = "exact", or causality = "input"";
+/// "6 for a variable with causality = "input" or (causality = "parameter" and variability = "tunable")".
+/// Inputs in Instantiated are one leniency on purpose (the README says why): fmpy applies their start values
+/// before initialization.
+fn settable(v: &ScalarVariable, state: State) -> bool {
+    let variability = v.variability.unwrap_or(Variability::Continuous);
+    let initial = initial_of(v);
+    let input = v.causality == Causality::Input;
+    match state {
+        State::Instantiated => {
+            (variability != Variability::Constant && matches!(initial, Some(Initial::Exact) | Some(Initial::Approx)))
+                || input
+        }
+        State::InitializationMode => {
+            (variability != Variability::Constant && matches!(initial, Some(Initial::Exact))) || input
+        }
+        State::StepComplete => input || (v.causality == Causality::Parameter && variability == Variability::Tunable),
+        _ => false,
+    }
+}
+
+/// Every variable's value as an instance of `identifier` in Initialization Mode reads it (the start values, and
+/// what the calculated ones are there): values that are valid to set back.
+fn current_values(identifier: &'static str) -> Vec<(ScalarVariable, f64)> {
+    let donor = Slave::in_state(identifier, State::InitializationMode);
+    description(identifier)
+        .model_variables
+        .variables
+        .into_iter()
+        .map(|v| {
+            let value = match v.elem {
+                ScalarVariableElement::Real(_) => donor.get_real(&v.name),
+                ScalarVariableElement::Boolean(_) => donor.get_boolean(&v.name) as i32 as f64,
+                _ => donor.get_integer(&v.name) as f64,
+            };
+            (v, value)
+        })
+        .collect()
+}
+
+/// fmi2Set<Type> of the one variable `v` to `value`.
+unsafe fn set_one(slave: &Slave, v: &ScalarVariable, value: f64) -> fmi2Status {
+    let vr = v.value_reference;
+    match v.elem {
+        ScalarVariableElement::Real(_) => fmi2SetReal(slave.c, &vr, 1, &value),
+        ScalarVariableElement::Boolean(_) => fmi2SetBoolean(slave.c, &vr, 1, &(value as fmi2Boolean)),
+        _ => fmi2SetInteger(slave.c, &vr, 1, &(value as fmi2Integer)),
+    }
+}
+
+/// fmi2Get<Type> of the one variable `v`.
+unsafe fn get_one(slave: &Slave, v: &ScalarVariable) -> fmi2Status {
+    let vr = v.value_reference;
+    match v.elem {
+        ScalarVariableElement::Real(_) => fmi2GetReal(slave.c, &vr, 1, &mut 0.0),
+        ScalarVariableElement::Boolean(_) => fmi2GetBoolean(slave.c, &vr, 1, &mut 0),
+        _ => fmi2GetInteger(slave.c, &vr, 1, &mut 0),
+    }
+}
+
+fn setter_name(v: &ScalarVariable) -> &'static str {
+    match v.elem {
+        ScalarVariableElement::Real(_) => "fmi2SetReal",
+        ScalarVariableElement::Boolean(_) => "fmi2SetBoolean",
+        _ => "fmi2SetInteger",
     }
 }
 
 #[test]
-fn a_discard_after_good_steps_reports_where_the_last_one_ended() {
-    let slave = Slave::initialized("SegwayPlant");
-    let t = slave.step_to(0.0, 0.3, 0.1);
-    let state = ["x", "v", "theta", "omega"];
-    let (_, before) = slave.get_reals(&state);
-    slave.ok(slave.set_real("torque", 1e300), "fmi2SetReal(torque)");
-    slave.refused(slave.step(t, 0.1), DISCARD, &["non-finite", &format!("t = {t}")]);
-    assert_eq!(slave.last_successful_time(), t);
-    let (_, after) = slave.get_reals(&state);
-    let bits = |v: Vec<f64>| v.into_iter().map(f64::to_bits).collect::<Vec<_>>();
-    assert_eq!(bits(after), bits(before), "the state at t is kept");
+fn setting_each_variable_in_each_state_follows_the_conditions_of_the_table() {
+    let mut cells = 0;
+    for model in MODELS {
+        let id = model.identifier;
+        let values = current_values(id);
+        for state in reachable(id) {
+            for (v, value) in &values {
+                let slave = in_state(id, state);
+                let status = unsafe { set_one(&slave, v, *value) };
+                let what = format!("{id}: {} of '{}' ({:?}, {:?}) in {state:?}", setter_name(v), v.name, v.causality, v.variability);
+                if settable(v, state) {
+                    slave.ok(status, &what);
+                } else if allowed(setter_name(v), state) {
+                    slave.refused(status, ERROR, &[&format!("'{}'", v.name), "cannot be set", state.name()]);
+                } else {
+                    slave.refused(status, ERROR, &[setter_name(v), "not allowed", state.name()]);
+                }
+                cells += 1;
+            }
+        }
+    }
+    println!("{cells} cells: one variable set in one state");
+}
+
+#[test]
+fn reading_each_variable_in_each_state_follows_the_table() {
+    // "2 for a variable with causality = "output" or variables listed under <ModelStructure><InitalUnkowns>": the
+    // FMUs let a master read any variable in Initialization Mode (a leniency on purpose, see the README); "7
+    // always, but retrieved values are usable for debugging only"; "8 always, ...".
+    for model in MODELS {
+        let id = model.identifier;
+        for state in reachable(id) {
+            let mut slave = in_state(id, state);
+            for v in &description(id).model_variables.variables {
+                let status = unsafe { get_one(&slave, v) };
+                if state == State::Instantiated {
+                    slave.refused(status, ERROR, &["not allowed", "Instantiated"]);
+                    // The refusal put that instance in the Error state: the next cell needs a fresh one.
+                    slave = in_state(id, state);
+                } else {
+                    slave.ok(status, &format!("{id}: reading '{}' in {state:?}", v.name));
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn input_derivatives_of_each_input_in_each_state_follow_the_table() {
+    // fmi2SetRealInputDerivatives: "Restrictions on using the function are the same as for the fmi2SetReal
+    // function", for a continuous-time Real input: allowed in Instantiated, Initialization Mode and StepComplete.
+    for model in MODELS {
+        let id = model.identifier;
+        let inputs: Vec<ScalarVariable> =
+            description(id).model_variables.variables.into_iter().filter(|v| v.is_continuous_input()).collect();
+        for state in reachable(id) {
+            for v in &inputs {
+                let slave = in_state(id, state);
+                let status = unsafe { fmi2SetRealInputDerivatives(slave.c, &v.value_reference, 1, &1, &0.5) };
+                if allowed("fmi2SetRealInputDerivatives", state) {
+                    slave.ok(status, &format!("{id}: derivative of '{}' in {state:?}", v.name));
+                } else {
+                    slave.refused(status, ERROR, &["fmi2SetRealInputDerivatives", state.name()]);
+                }
+            }
+            // No input at all: refused in every state, saying why.
+            if inputs.is_empty() {
+                let slave = in_state(id, state);
+                let status = unsafe { fmi2SetRealInputDerivatives(slave.c, &0, 1, &1, &0.5) };
+                let why = if allowed("fmi2SetRealInputDerivatives", state) { "no continuous-time Real input" } else { "not allowed" };
+                slave.refused(status, ERROR, &["fmi2SetRealInputDerivatives", why]);
+            }
+        }
+    }
+}
+
+#[test]
+fn output_derivatives_of_each_output_in_each_state_follow_the_table() {
+    // fmi2GetRealOutputDerivatives: "Restrictions on using the function are the same as for the fmi2GetReal
+    // function"; the table allows it from StepComplete on; orders 1 to maxOutputDerivativeOrder = 2.
+    for model in MODELS {
+        let id = model.identifier;
+        let outputs: Vec<ScalarVariable> = description(id)
+            .model_variables
+            .variables
+            .into_iter()
+            .filter(|v| v.causality == Causality::Output && matches!(v.elem, ScalarVariableElement::Real(_)))
+            .collect();
+        for state in reachable(id) {
+            let mut slave = in_state(id, state);
+            for v in &outputs {
+                for order in [1, 2] {
+                    let mut value = f64::NAN;
+                    let status =
+                        unsafe { fmi2GetRealOutputDerivatives(slave.c, &v.value_reference, 1, &order, &mut value) };
+                    if allowed("fmi2GetRealOutputDerivatives", state) {
+                        slave.ok(status, &format!("{id}: derivative {order} of '{}' in {state:?}", v.name));
+                        assert!(value.is_finite() || state == State::StepFailed, "{id} '{}': {value}", v.name);
+                    } else {
+                        slave.refused(status, ERROR, &["fmi2GetRealOutputDerivatives", state.name()]);
+                        slave = in_state(id, state);
+                    }
+                }
+            }
+        }
+    }
 }

@@ -251,13 +251,10 @@ impl Slave {
             }
             State::StepComplete => slave.initialize(None),
             State::StepFailed => {
-                // A value that overflows what the step computes: the step is discarded. The plant's ω² and the
-                // controller's ω gain overflow with a huge ω; the Segway FMU has no inputs, and a huge velocity
-                // reference overflows its accelerations.
-                let (name, huge) = if identifier == "Segway" { ("v_gain", 1.7e308) } else { ("omega", 1e308) };
-                slave.ok(slave.set_real(name, huge), &format!("fmi2SetReal({name})"));
-                slave.initialize(None);
-                assert_eq!(slave.step(0.0, 0.01), DISCARD, "{:#?}", slave.log.messages());
+                let (slave, t, h) = discarding(identifier).unwrap_or_else(|| panic!("{identifier} never discards a step"));
+                assert_eq!(slave.step(t, h), DISCARD, "{:#?}", slave.log.messages());
+                slave.log.take();
+                return slave;
             }
             State::Terminated => {
                 slave.initialize(None);
@@ -384,6 +381,32 @@ impl Slave {
         self.ok(status, "fmi2GetReal(all Reals)");
         values.iter().map(|v| v.to_bits()).collect()
     }
+}
+
+/// An initialized instance at time `t` whose next step, by `h`, can be computed only in part (the state overflows
+/// within it), with valid arguments throughout; `None` for the controller, which integrates nothing and so never
+/// computes only a part of a step. Logging is on, so that the discard is reported.
+///
+/// - SegwayPlant upright at rest but for v = 1e308: x = 1e308·t overflows at t = f64::MAX/1e308 ≈ 1.797 s, within
+///   a step of 2 s;
+/// - Segway released at t_hold = 10 ms with a stop target 1e300 times the velocity ahead: the first 10 ms of a
+///   step of 20 ms are computed, then the torque that chases the target overflows the state.
+pub fn discarding(identifier: &'static str) -> Option<(Slave, f64, f64)> {
+    let slave = Slave::with_logging(identifier, true);
+    let (t, h) = match identifier {
+        "SegwayPlant" => {
+            slave.ok(slave.set_reals(&[("v", 1e308), ("theta", 0.0)]), "fmi2SetReal(v, theta)");
+            (0.0, 2.0)
+        }
+        "Segway" => {
+            slave.ok(slave.set_reals(&[("t_hold", 0.01), ("stop_factor", 1e300)]), "fmi2SetReal(t_hold, stop_factor)");
+            (0.0, 0.02)
+        }
+        _ => return None,
+    };
+    slave.initialize(None);
+    slave.log.take();
+    Some((slave, t, h))
 }
 
 impl Drop for Slave {
