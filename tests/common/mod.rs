@@ -61,10 +61,11 @@ pub struct Message {
     pub text: String,
 }
 
-/// The messages the logger received for one instance.
+/// The messages the logger received for one instance, and the statuses its `stepFinished` callback received.
 #[derive(Default, Debug)]
 pub struct Log {
     messages: Mutex<Vec<Message>>,
+    steps_finished: Mutex<Vec<fmi2Status>>,
 }
 
 // The logger is C-variadic (`..., fmi2String message, ...)`) and stable Rust cannot define a variadic function.
@@ -107,6 +108,14 @@ unsafe extern "C" fn record(
     }
 }
 
+unsafe extern "C" fn record_step_finished(environment: fmi2ComponentEnvironment, status: fmi2Status) {
+    if let Some(log) = (environment as *const Log).as_ref() {
+        if let Ok(mut statuses) = log.steps_finished.lock() {
+            statuses.push(status);
+        }
+    }
+}
+
 /// [`record`] as the variadic `fmi2CallbackLogger` (see the comment above `record` for why this is sound).
 pub fn logger() -> fmi2CallbackLogger {
     segway_fmu::fmi2::exports::as_variadic_logger(record)
@@ -117,16 +126,21 @@ impl Log {
         Box::default()
     }
 
-    /// Callbacks whose logger records into this log. The memory callbacks are NULL: these FMUs declare
-    /// `canNotUseMemoryManagementFunctions`.
+    /// Callbacks whose logger and `stepFinished` record into this log. The memory callbacks are NULL: these FMUs
+    /// declare `canNotUseMemoryManagementFunctions`.
     pub fn callbacks(&self) -> fmi2CallbackFunctions {
         fmi2CallbackFunctions {
             logger: Some(logger()),
             allocateMemory: None,
             freeMemory: None,
-            stepFinished: None,
+            stepFinished: Some(record_step_finished),
             componentEnvironment: self as *const Log as fmi2ComponentEnvironment,
         }
+    }
+
+    /// The statuses `stepFinished` received so far, and forget them.
+    pub fn take_steps_finished(&self) -> Vec<fmi2Status> {
+        std::mem::take(&mut *self.steps_finished.lock().unwrap())
     }
 
     pub fn messages(&self) -> Vec<Message> {

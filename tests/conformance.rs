@@ -1,0 +1,426 @@
+//! FMI 2.0.4 read against the FMUs, through the C ABI in process: each test quotes the sentence of the standard
+//! it checks (section numbers of the 2.0.4 text). Input derivatives (4.2.1), the stepFinished callback (2.1.5),
+//! logging with loggingOn = false (2.1.3, 2.1.5), the tolerance of fmi2SetupExperiment (2.1.6),
+//! fmi2FreeFMUstate(c, NULL) (2.1.8), what fmi2DoStep returns (4.2.2), the rider's hold of a rod the master set
+//! turning, and the capabilities and attributes each model declares (2.2.7, 4.3.1).
+#![allow(clippy::missing_safety_doc)]
+
+mod common;
+
+use std::ptr::null_mut;
+
+use common::*;
+use fmi::fmi2::schema::{Causality, ScalarVariableElement, Variability};
+use segway_fmu::fmi2::exports::*;
+use segway_fmu::fmi2::state::State;
+use segway_fmu::fmus::plant::PAPER_TILT;
+use segway_fmu::fmus::MODELS;
+
+const PLANT: &str = "SegwayPlant";
+const STATE: [&str; 4] = ["x", "v", "theta", "omega"];
+const START: [f64; 4] = [0.0, 0.0, PAPER_TILT, 0.0];
+
+/// `fmi2SetRealInputDerivatives` of `(name, order, value)` triples; the status.
+fn set_derivatives(slave: &Slave, derivatives: &[(&str, i32, f64)]) -> fmi2Status {
+    let vr: Vec<_> = derivatives.iter().map(|&(n, _, _)| slave.vr(n)).collect();
+    let order: Vec<_> = derivatives.iter().map(|&(_, o, _)| o).collect();
+    let value: Vec<_> = derivatives.iter().map(|&(_, _, v)| v).collect();
+    unsafe { fmi2SetRealInputDerivatives(slave.c, vr.as_ptr(), vr.len(), order.as_ptr(), value.as_ptr()) }
+}
+
+fn state_of(slave: &Slave) -> Vec<f64> {
+    STATE.iter().map(|n| slave.get_real(n)).collect()
+}
+
+fn output_derivatives(slave: &Slave, names: &[&str], order: i32) -> Vec<f64> {
+    let vr: Vec<_> = names.iter().map(|n| slave.vr(n)).collect();
+    let orders = vec![order; vr.len()];
+    let mut values = vec![f64::NAN; vr.len()];
+    let status =
+        unsafe { fmi2GetRealOutputDerivatives(slave.c, vr.as_ptr(), vr.len(), orders.as_ptr(), values.as_mut_ptr()) };
+    slave.ok(status, &format!("fmi2GetRealOutputDerivatives(order {order})"));
+    values
+}
+
+/// The plant's accuracy bar per step (README): 1e-9 relative plus 1e-12 absolute per component.
+fn within_bar(got: &[f64], want: &[f64; 4]) -> bool {
+    close(got, want, 1e-9, 1e-12)
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// 1, 2, 7: input derivatives
+// ------------------------------------------------------------------------------------------------------------
+
+#[test]
+fn an_inputs_value_and_derivatives_give_the_same_step_in_either_order() {
+    // 4.2.1: "Inputs and their derivatives are set with respect to the beginning of a communication time step."
+    // No order of fmi2SetReal and fmi2SetRealInputDerivatives is prescribed: T(t) = 1 + 10 t either way.
+    let run = |value_first: bool| {
+        let slave = Slave::initialized(PLANT);
+        if value_first {
+            slave.ok(slave.set_real("torque", 1.0), "fmi2SetReal(torque)");
+        }
+        slave.ok(set_derivatives(&slave, &[("torque", 1, 10.0)]), "fmi2SetRealInputDerivatives");
+        if !value_first {
+            slave.ok(slave.set_real("torque", 1.0), "fmi2SetReal(torque)");
+        }
+        slave.ok(slave.step(0.0, 0.1), "fmi2DoStep");
+        state_of(&slave)
+    };
+    let (value_first, slope_first) = (run(true), run(false));
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&value_first), bits(&slope_first), "the order of the two calls changed the step");
+    let want = open_loop_reference_from(START, |t| 1.0 + 10.0 * t, 0.1, 40_000);
+    assert!(within_bar(&slope_first, &want), "{slope_first:?} vs {want:?}");
+    let held = open_loop_reference_from(START, |_| 1.0, 0.1, 40_000);
+    println!("v(0.1 s) with T = 1 + 10 t, slope set first: {:.6} (reference {:.6}; held T = 1 would give {:.6})", slope_first[1], want[1], held[1]);
+    assert!((slope_first[1] - held[1]).abs() > 0.1);
+}
+
+#[test]
+fn derivatives_of_any_order_are_taken_and_followed() {
+    // 4.2.1: "Also, higher derivatives can be set to allow higher order interpolation." FMI 2.0 declares no
+    // highest order, so none is refused: T(t) = 1 + 2t + 3t²/2 + 4t³/6 + 5t⁴/24 within one step.
+    let torque_at = |t: f64| 1.0 + 2.0 * t + 1.5 * t * t + 4.0 * t.powi(3) / 6.0 + 5.0 * t.powi(4) / 24.0;
+    for h in [0.01, 0.25, 1.0] {
+        let slave = Slave::initialized(PLANT);
+        slave.ok(slave.set_real("torque", 1.0), "fmi2SetReal(torque)");
+        let orders = [("torque", 4, 5.0), ("torque", 2, 3.0), ("torque", 3, 4.0), ("torque", 1, 2.0)];
+        slave.ok(set_derivatives(&slave, &orders), "fmi2SetRealInputDerivatives(orders 1 to 4)");
+        slave.ok(slave.step(0.0, h), &format!("fmi2DoStep(0, {h})"));
+        let want = open_loop_reference_from(START, torque_at, h, 40_000);
+        let got = state_of(&slave);
+        assert!(within_bar(&got, &want), "h = {h}: {got:?} vs {want:?}");
+    }
+    // An order far beyond anything that matters over the step is accepted and changes nothing measurable.
+    let with_high_order = |order: Option<i32>| {
+        let slave = Slave::initialized(PLANT);
+        slave.ok(slave.set_real("torque", 1.0), "fmi2SetReal(torque)");
+        slave.ok(set_derivatives(&slave, &[("torque", 1, 2.0)]), "order 1");
+        if let Some(order) = order {
+            slave.ok(set_derivatives(&slave, &[("torque", order, 1.0)]), &format!("order {order}"));
+        }
+        slave.ok(slave.step(0.0, 0.1), "fmi2DoStep");
+        state_of(&slave)
+    };
+    assert_eq!(with_high_order(Some(i32::MAX)), with_high_order(None));
+    assert_eq!(with_high_order(Some(400)), with_high_order(None));
+    // "1 means the first derivative, 0 is not allowed."
+    let slave = Slave::initialized(PLANT);
+    slave.refused(set_derivatives(&slave, &[("torque", 0, 1.0)]), ERROR, &["order 0", "torque"]);
+}
+
+#[test]
+fn an_input_reads_back_as_set_and_its_polynomial_stays_in_force_until_set_again() {
+    // 4.2.1: "The returned outputs correspond to the current slave time. E.g. after a successful fmi2DoStep(..)
+    // the returned values are related to the end of the communication time step." An input is not returned by
+    // the slave but set by the master: it reads back as the master set it. The polynomial it was given stays in
+    // force until the master sets that input again, so the outputs' derivatives at the end of the step follow it.
+    let slave = Slave::initialized(PLANT);
+    slave.ok(slave.set_real("torque", 1.0), "fmi2SetReal(torque)");
+    slave.ok(set_derivatives(&slave, &[("torque", 1, 10.0), ("torque", 2, -4.0)]), "fmi2SetRealInputDerivatives");
+    let torque_at = |t: f64| 1.0 + 10.0 * t - 2.0 * t * t;
+    slave.ok(slave.step(0.0, 0.1), "fmi2DoStep");
+    assert_eq!(slave.get_real("torque"), 1.0, "the input reads back as the master set it");
+    // Nothing set at t = 0.1: the next step follows the same polynomial.
+    slave.ok(slave.step(0.1, 0.1), "fmi2DoStep");
+    assert_eq!(slave.get_real("torque"), 1.0);
+    let want = open_loop_reference_from(START, torque_at, 0.2, 40_000);
+    assert!(within_bar(&state_of(&slave), &want), "{:?} vs {want:?}", state_of(&slave));
+    // The second output derivative at t = 0.2 has the torque's slope there, 10 − 4·0.2: against differences of
+    // the first derivative over the next two short steps (the polynomial still in force).
+    let delta = 1e-4;
+    let mut t = 0.2;
+    let (mut first, mut second) = (Vec::new(), Vec::new());
+    for _ in 0..3 {
+        first.push(output_derivatives(&slave, &STATE, 1));
+        second.push(output_derivatives(&slave, &STATE, 2));
+        slave.ok(slave.step(t, delta), "fmi2DoStep(δ)");
+        t += delta;
+    }
+    for i in 0..4 {
+        let difference = (-3.0 * first[0][i] + 4.0 * first[1][i] - first[2][i]) / (2.0 * delta);
+        assert!((second[0][i] - difference).abs() < 1e-6 * (1.0 + difference.abs()), "{}: {} vs {difference}", STATE[i], second[0][i]);
+    }
+    // A value set at a later point ends the polynomial: the input holds it from there.
+    slave.ok(slave.set_real("torque", 1.0), "fmi2SetReal(torque) at a later point");
+    let before = state_of(&slave);
+    slave.ok(slave.step(t, 0.1), "fmi2DoStep");
+    let held_from = |s: Vec<f64>| -> [f64; 4] { s.try_into().unwrap() };
+    let want = common::open_loop_reference_from(held_from(before), |_| 1.0, 0.1, 40_000);
+    assert!(within_bar(&state_of(&slave), &want), "held from the later point: {:?} vs {want:?}", state_of(&slave));
+}
+
+#[test]
+fn the_controllers_output_derivatives_after_a_step_follow_its_inputs_polynomials() {
+    // As above, for the controller: T = −K·(s − s_ref) is linear in its inputs, so after a step of h its output
+    // derivative is ∂T/∂s · ṡ(t + h), with ṡ(t + h) = ṡ + h·s̈ from the derivatives the master gave at t.
+    let slave = Slave::initialized("SegwayController");
+    let (rate, acceleration) = ([0.5, -1.0, 0.3, 2.0], [0.1, 0.2, -0.4, 1.0]);
+    let given: Vec<_> = STATE.iter().zip(rate).map(|(&n, d)| (n, 1, d)).chain(STATE.iter().zip(acceleration).map(|(&n, d)| (n, 2, d))).collect();
+    slave.ok(set_derivatives(&slave, &given), "fmi2SetRealInputDerivatives");
+    let set: Vec<f64> = state_of(&slave);
+    let h = 0.05;
+    slave.ok(slave.step(0.0, h), "fmi2DoStep");
+    assert_eq!(state_of(&slave), set, "the inputs read back as set");
+    let gradient: Vec<f64> = STATE
+        .iter()
+        .map(|k| {
+            let (u, k) = (slave.vr("torque"), slave.vr(k));
+            let mut out = f64::NAN;
+            slave.ok(unsafe { fmi2GetDirectionalDerivative(slave.c, &u, 1, &k, 1, &1.0, &mut out) }, "∂torque/∂input");
+            out
+        })
+        .collect();
+    let want: f64 = (0..4).map(|j| gradient[j] * (rate[j] + h * acceleration[j])).sum();
+    let got = output_derivatives(&slave, &["torque"], 1)[0];
+    assert!(want.abs() > 0.1 && (got - want).abs() < 1e-12 * want.abs(), "torque' = {got}, expected {want}");
+    let want: f64 = (0..4).map(|j| gradient[j] * acceleration[j]).sum();
+    let got = output_derivatives(&slave, &["torque"], 2)[0];
+    assert!((got - want).abs() < 1e-12 * want.abs().max(1.0), "torque'' = {got}, expected {want}");
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// 3: stepFinished
+// ------------------------------------------------------------------------------------------------------------
+
+#[test]
+fn step_finished_is_called_after_every_step_with_its_status() {
+    // 2.1.5: "If a pointer to a function is provided, it must be called by the FMU after a completed
+    // communication step."
+    let slave = Slave::initialized(PLANT);
+    slave.log.take_steps_finished();
+    slave.step_to(0.0, 0.3, 0.1);
+    assert_eq!(slave.log.take_steps_finished(), [OK, OK, OK]);
+    let (slave, t, h) = discarding(PLANT).unwrap();
+    assert_eq!(slave.step(t, h), DISCARD);
+    assert_eq!(slave.log.take_steps_finished(), [DISCARD]);
+    let slave = Slave::initialized(PLANT);
+    slave.log.take_steps_finished();
+    assert_eq!(slave.step(0.0, -1.0), ERROR);
+    assert_eq!(slave.log.take_steps_finished(), [ERROR], "a refused step ends in the callback too");
+    // "A null pointer can be provided." Then nothing is called and the steps still work.
+    let log = Log::new();
+    let mut callbacks = log.callbacks();
+    callbacks.stepFinished = None;
+    let guid = guid(PLANT);
+    let c = unsafe { fmi2Instantiate(c"plant".as_ptr(), fmi2CoSimulation, guid.as_ptr(), RESOURCES.as_ptr(), &callbacks, 0, 0) };
+    let slave = Slave::adopt(PLANT, c, log);
+    slave.initialize(None);
+    slave.step_to(0.0, 0.2, 0.1);
+    assert!(slave.log.take_steps_finished().is_empty());
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// 4, 5: logging with loggingOn = false, and the tolerance
+// ------------------------------------------------------------------------------------------------------------
+
+#[test]
+fn with_logging_off_only_errors_reach_the_logger_until_categories_are_enabled() {
+    // 2.1.5: "logger should only be called for log categories that were enabled by a call to
+    // fmi2SetDebugLogging (see below) or via loggingOn = fmi2True in fmi2Instantiate."
+    // 2.1.3 on fmi2Discard: "... if the FMU was called in debug mode (loggingOn = fmi2True). Otherwise, logger
+    // should not show a message." On fmi2Error: "Function logger was called in the FMU".
+    let slave = Slave::with_logging(PLANT, false);
+    assert_eq!(slave.setup_experiment(Some(-1.0), 0.0, None), WARNING);
+    slave.enter_initialization();
+    slave.ok(slave.set_reals(&[("v", 1e308), ("theta", 0.0)]), "fmi2SetReal(v, theta)");
+    slave.exit_initialization();
+    let mut state: fmi2FMUstate = null_mut();
+    slave.ok(unsafe { fmi2GetFMUstate(slave.c, &mut state) }, "fmi2GetFMUstate");
+    assert_eq!(slave.step(0.0, 2.0), DISCARD);
+    assert_eq!(slave.log.take(), [], "neither the warning nor the discard was enabled");
+    // An error always arrives.
+    slave.refused(unsafe { fmi2GetStatus(slave.c, 42, &mut 0) }, ERROR, &["42", "fmi2StatusKind"]);
+    // Enabled, the discard arrives (and nothing else).
+    slave.ok(unsafe { fmi2SetFMUstate(slave.c, state) }, "fmi2SetFMUstate");
+    let category = c"logStatusDiscard";
+    slave.ok(unsafe { fmi2SetDebugLogging(slave.c, 1, 1, &category.as_ptr()) }, "fmi2SetDebugLogging(logStatusDiscard)");
+    assert_eq!(slave.step(0.0, 2.0), DISCARD);
+    let messages = slave.log.take();
+    assert!(messages.len() == 1 && messages[0].category == "logStatusDiscard" && messages[0].status == DISCARD, "{messages:#?}");
+    unsafe { fmi2FreeFMUstate(slave.c, &mut state) };
+    // Everything switched off on an instance made with logging on: errors still arrive.
+    let slave = Slave::with_logging(PLANT, true);
+    slave.ok(unsafe { fmi2SetDebugLogging(slave.c, 0, 0, std::ptr::null()) }, "fmi2SetDebugLogging(off)");
+    slave.log.take();
+    slave.refused(slave.step(0.0, 0.1), ERROR, &["fmi2DoStep", "Instantiated"]);
+}
+
+#[test]
+fn a_tolerance_that_cannot_be_used_is_ignored_with_a_warning() {
+    // 2.1.6: "An FMU for Co-Simulation might ignore this argument."
+    let reference = {
+        let slave = Slave::initialized(PLANT);
+        slave.step_to(0.0, 1.0, 0.25);
+        slave.real_values()
+    };
+    for tolerance in [f64::NAN, -1e-4, 0.0, f64::INFINITY] {
+        let slave = Slave::with_logging(PLANT, true);
+        let status = slave.setup_experiment(Some(tolerance), 0.0, None);
+        let message = slave.refused(status, WARNING, &["fmi2SetupExperiment", &format!("tolerance = {tolerance}"), "ignored"]);
+        assert_eq!(message.category, "logStatusWarning");
+        slave.enter_initialization();
+        slave.exit_initialization();
+        slave.step_to(0.0, 1.0, 0.25);
+        assert_eq!(slave.real_values(), reference, "tolerance {tolerance} was not ignored");
+    }
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// 6: fmi2FreeFMUstate(c, NULL)
+// ------------------------------------------------------------------------------------------------------------
+
+#[test]
+fn freeing_a_null_fmu_state_pointer_is_ignored() {
+    // 2.1.8, fmi2FreeFMUstate: "If a null pointer is provided, the call is ignored."
+    for model in MODELS {
+        let slave = Slave::with_logging(model.identifier, true);
+        slave.initialize(None);
+        slave.log.take();
+        slave.ok(unsafe { fmi2FreeFMUstate(slave.c, null_mut()) }, "fmi2FreeFMUstate(c, NULL)");
+        slave.ok(unsafe { fmi2FreeFMUstate(slave.c, &mut null_mut()) }, "fmi2FreeFMUstate(c, &NULL)");
+        slave.ok(slave.step(0.0, 0.1), "a step after it: the instance is not in the error state");
+        assert!(slave.log.take().iter().all(|m| m.status == OK), "nothing was reported");
+    }
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// 8: fmi2Discard only for a step computed in part
+// ------------------------------------------------------------------------------------------------------------
+
+#[test]
+fn a_step_computed_in_part_is_discarded_and_one_computed_not_at_all_is_an_error() {
+    // 4.2.2: "fmi2Discard - if the slave computed successfully only a subinterval of the communication step." and
+    // "fmi2Error - the communication step could not be carried out at all." 4.2.3, fmi2LastSuccessfulTime:
+    // "Returns the end time of the last successfully completed communication step."
+    // The plant upright at rest with v = 1e308: x = 1e308·t, which overflows at t* = f64::MAX/1e308.
+    let (slave, t, h) = discarding(PLANT).unwrap();
+    let message = slave.refused(slave.step(t, h), DISCARD, &["fmi2DoStep", "non-finite", "computed until"]);
+    let reached = slave.last_successful_time();
+    let overflow = f64::MAX / 1e308;
+    println!("SegwayPlant, v = 1e308: discarded at t = {reached} (x overflows at {overflow}): {}", message.text);
+    assert!(reached <= overflow && reached > overflow - h * 2f64.powi(-19), "reached {reached}");
+    let x = slave.get_real("x");
+    assert!((x - 1e308 * reached).abs() <= 1e-12 * x, "x = {x} at t = {reached}: the state there is kept");
+    let mut terminated = 1;
+    slave.ok(unsafe { fmi2GetBooleanStatus(slave.c, TERMINATED, &mut terminated) }, "fmi2Terminated");
+    assert_eq!(terminated, 0);
+    slave.refused(slave.step(reached, 0.1), ERROR, &["fmi2DoStep", "StepFailed"]);
+
+    // The closed loop: the first 10 ms up to t_hold are computed, the rest overflows.
+    let (slave, t, h) = discarding("Segway").unwrap();
+    slave.refused(slave.step(t, h), DISCARD, &["fmi2DoStep", "computed until"]);
+    assert_eq!(slave.last_successful_time(), 0.01);
+    assert_eq!(slave.get_integer("mode"), 2, "the loop is at the release");
+
+    // Nothing computable: a torque of 1e300 overflows the state in any piece of the step.
+    let slave = Slave::with_logging(PLANT, true);
+    slave.initialize(None);
+    let t = slave.step_to(0.0, 0.2, 0.1);
+    slave.ok(slave.set_real("torque", 1e300), "fmi2SetReal(torque)");
+    let mut good: fmi2FMUstate = null_mut();
+    slave.ok(unsafe { fmi2GetFMUstate(slave.c, &mut good) }, "fmi2GetFMUstate");
+    let before = slave.real_values();
+    slave.log.take();
+    slave.refused(slave.step(t, 0.1), ERROR, &["fmi2DoStep", "no part of the step", &format!("t = {t}")]);
+    assert_eq!(slave.real_values(), before, "the state at t is kept");
+    slave.ok(unsafe { fmi2SetFMUstate(slave.c, good) }, "fmi2SetFMUstate after the error");
+    assert_eq!(slave.last_successful_time(), t);
+    slave.ok(unsafe { fmi2FreeFMUstate(slave.c, &mut good) }, "fmi2FreeFMUstate");
+
+    // The controller integrates nothing: a torque that is not finite for the inputs computes nothing.
+    let slave = Slave::initialized("SegwayController");
+    let inputs: Vec<(&str, f64)> = STATE.iter().map(|&n| (n, f64::MAX)).collect();
+    slave.ok(slave.set_reals(&inputs), "fmi2SetReal(inputs)");
+    slave.refused(slave.step(0.0, 0.01), ERROR, &["fmi2DoStep", "not finite", "no part of the step"]);
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// 9: the rider's hold of a rod the master set turning
+// ------------------------------------------------------------------------------------------------------------
+
+#[test]
+fn a_held_rods_omega_is_set_to_zero_and_the_log_says_so() {
+    // 2.1.5, Function logger: "Pointer to a function that is called by the FMU [usually if an fmi2XXX function
+    // does not behave as desired]." The master set omega (initial = "exact") and hold: a held rod does not turn,
+    // so omega becomes 0, and the log says why its value changed.
+    let slave = Slave::with_logging(PLANT, true);
+    slave.ok(slave.setup_experiment(None, 0.0, None), "fmi2SetupExperiment");
+    slave.enter_initialization();
+    slave.ok(slave.set_real("omega", 0.7), "fmi2SetReal(omega)");
+    slave.ok(slave.set_boolean("hold", true), "fmi2SetBoolean(hold)");
+    slave.log.take();
+    slave.exit_initialization();
+    let message = slave.log.expect(OK, &["omega = 0.7", "set to 0", "end of initialization"]);
+    assert_eq!(message.category, "logEvents");
+    assert_eq!(slave.get_real("omega"), 0.0);
+    // Taken while it turns: at the start of the next step.
+    let slave = Slave::with_logging(PLANT, true);
+    slave.initialize(None);
+    let t = slave.step_to(0.0, 0.5, 0.1);
+    let (theta, omega) = (slave.get_real("theta"), slave.get_real("omega"));
+    assert!(omega.abs() > 0.1);
+    slave.ok(slave.set_boolean("hold", true), "fmi2SetBoolean(hold)");
+    slave.log.take();
+    slave.ok(slave.step(t, 0.1), "fmi2DoStep");
+    slave.log.expect(OK, &[&format!("omega = {omega}"), "set to 0", &format!("t = {t}")]);
+    assert_eq!((slave.get_real("theta"), slave.get_real("omega")), (theta, 0.0), "the held rod does not turn");
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// 10: declare only what an FMU can act on
+// ------------------------------------------------------------------------------------------------------------
+
+#[test]
+fn each_model_declares_input_interpolation_only_where_it_has_inputs() {
+    // 4.3.1, canInterpolateInputs: "The slave is able to interpolate continuous inputs. Calling of
+    // fmi2SetRealInputDerivatives(..) has an effect for the slave."
+    for model in MODELS {
+        let id = model.identifier;
+        let description = description(id);
+        let has_inputs = description.model_variables.variables.iter().any(|v| v.is_continuous_input());
+        let declared = description.co_simulation.as_ref().expect("a CoSimulation element").can_interpolate_inputs;
+        assert_eq!(declared, Some(has_inputs), "{id}: canInterpolateInputs");
+    }
+    let slave = Slave::initialized("Segway");
+    let x = slave.vr("x");
+    let status = unsafe { fmi2SetRealInputDerivatives(slave.c, &x, 1, &1, &1.0) };
+    slave.refused(status, ERROR, &["Segway has no continuous-time Real input", "canInterpolateInputs = false"]);
+}
+
+#[test]
+fn only_real_variables_are_continuous() {
+    // 2.2.7, variability: ""continuous": Only a variable of type = "Real" can be "continuous"."
+    let mut checked = 0;
+    for model in MODELS {
+        for v in description(model.identifier).model_variables.variables {
+            if !matches!(v.elem, ScalarVariableElement::Real(_)) {
+                let variability = v.variability.unwrap_or(Variability::Continuous);
+                assert_ne!(variability, Variability::Continuous, "{}: '{}'", model.identifier, v.name);
+                if v.causality == Causality::Parameter {
+                    assert_eq!(variability, Variability::Fixed, "{}: '{}'", model.identifier, v.name);
+                }
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked >= 5, "{checked}");
+}
+
+#[test]
+fn string_calls_check_every_value_reference() {
+    // 2.1.7: fmi2GetString/fmi2SetString take "vr[]": each of them is checked, not only the first. No model has a
+    // String variable, so each reference is named in the refusal.
+    for state in [State::InitializationMode, State::StepComplete] {
+        let slave = Slave::in_state(PLANT, state);
+        let vr = [0, 999, slave.vr("hold")];
+        let mut out = [std::ptr::null(); 3];
+        let status = unsafe { fmi2GetString(slave.c, vr.as_ptr(), 3, out.as_mut_ptr()) };
+        slave.refused(status, ERROR, &["value reference 0", "value reference 999", "'hold'"]);
+        let slave = Slave::in_state(PLANT, state);
+        let text = [c"a".as_ptr(); 3];
+        let status = unsafe { fmi2SetString(slave.c, vr.as_ptr(), 3, text.as_ptr()) };
+        slave.refused(status, ERROR, &["value reference 0", "value reference 999", "'hold'"]);
+    }
+}
