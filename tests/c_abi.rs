@@ -496,12 +496,10 @@ fn an_undefined_stop_time_is_ignored_whatever_its_value() {
 
 #[test]
 fn impossible_experiments_are_refused_naming_the_argument() {
-    // (tolerance, startTime, stopTime, what the message says)
+    // (tolerance, startTime, stopTime, what the message says). A tolerance that cannot be one is ignored with a
+    // warning, not refused (tests/conformance.rs).
     type Case = (Option<f64>, f64, Option<f64>, &'static [&'static str]);
-    let cases: [Case; 6] = [
-        (Some(f64::NAN), 0.0, None, &["tolerance = NaN"]),
-        (Some(-1e-4), 0.0, None, &["tolerance = -0.0001"]),
-        (Some(0.0), 0.0, None, &["tolerance = 0"]),
+    let cases: [Case; 3] = [
         (None, f64::NAN, None, &["startTime = NaN"]),
         (None, f64::INFINITY, None, &["startTime = inf"]),
         (None, 2.0, Some(1.0), &["stopTime = 1", "startTime = 2"]),
@@ -690,8 +688,8 @@ fn fmu_state_calls_with_null_arguments() {
     // A NULL state in the slot: nothing to free, the call is ignored.
     let mut empty: fmi2FMUstate = null_mut();
     slave.ok(unsafe { fmi2FreeFMUstate(slave.c, &mut empty) }, "fmi2FreeFMUstate(&NULL)");
-    // No slot at all.
-    slave.refused(unsafe { fmi2FreeFMUstate(slave.c, null_mut()) }, ERROR, &["fmi2FreeFMUstate", "NULL"]);
+    // No slot at all: "If a null pointer is provided, the call is ignored." (FMI 2.0, 2.1.8)
+    slave.ok(unsafe { fmi2FreeFMUstate(slave.c, null_mut()) }, "fmi2FreeFMUstate(NULL)");
     let slave = initialized();
     slave.refused(unsafe { fmi2GetFMUstate(slave.c, null_mut()) }, ERROR, &["fmi2GetFMUstate", "NULL"]);
     let slave = initialized();

@@ -96,10 +96,13 @@ fn a_state_restores_its_place_in_the_state_machine() {
         // Back in Instantiated: the experiment can be set up and initialized again, and stepping works.
         copy.initialize(None);
         copy.ok(copy.step(0.0, 0.01), "fmi2DoStep after re-initialization");
-        let failed = Slave::in_state(id, State::StepFailed);
-        let good = serialized(&stepped(id));
-        failed.ok(restore(&failed, &good), "restoring a good state after a discarded step");
-        failed.ok(failed.step(0.05, 0.01), "stepping on from the restored state");
+        // The controller integrates nothing, so it never discards a step and never enters StepFailed.
+        if discarding(id).is_some() {
+            let failed = Slave::in_state(id, State::StepFailed);
+            let good = serialized(&stepped(id));
+            failed.ok(restore(&failed, &good), "restoring a good state after a discarded step");
+            failed.ok(failed.step(0.05, 0.01), "stepping on from the restored state");
+        }
     }
 }
 
@@ -475,8 +478,8 @@ fn a_torque_ramp_within_a_step_meets_the_steps_accuracy_bar() {
         slave.ok(slave.step(0.0, h), &format!("fmi2DoStep(0, {h})"));
         let got: Vec<f64> = STATE.iter().map(|n| slave.get_real(n)).collect();
         bar(&got, &open_loop_reference_from(start, torque_at, h, 40_000), &format!("one step of {h} s"));
-        // The torque ends where its polynomial went, and its derivatives served that step only.
-        assert!((slave.get_real("torque") - torque_at(h)).abs() < 1e-14 * (1.0 + torque_at(h)));
+        // The torque reads back as the master set it, wherever its polynomial has gone.
+        assert_eq!(slave.get_real("torque"), 1.0);
     }
     let slave = Slave::initialized("SegwayPlant");
     let h = 0.05;
@@ -490,39 +493,14 @@ fn a_torque_ramp_within_a_step_meets_the_steps_accuracy_bar() {
     bar(&got, &open_loop_reference_from(start, torque_at, 1.0, 40_000), "20 steps of 50 ms");
 }
 
-#[test]
-fn setting_an_input_clears_its_derivatives_and_a_step_uses_them_up() {
-    let run = |prepare: &dyn Fn(&Slave)| -> Vec<Vec<u64>> {
-        let slave = Slave::initialized("SegwayPlant");
-        slave.ok(slave.set_real("torque", 1.0), "fmi2SetReal(torque)");
-        prepare(&slave);
-        trajectory(&slave, 0.0, 0.1, 3)
-    };
-    let held = run(&|_| {});
-    assert_eq!(run(&|s| {
-        set_torque_derivatives(s, 5.0, 7.0);
-        s.ok(s.set_real("torque", 1.0), "fmi2SetReal(torque) again");
-    }), held, "a new torque without derivatives is held");
-    let ramped = run(&|s| set_torque_derivatives(s, 5.0, 0.0));
-    assert_ne!(ramped[0], held[0]);
-    // After the first step the torque holds where the ramp ended (1 + 5·0.1): the same as a run that sets it.
-    let restarted = {
-        let slave = Slave::initialized("SegwayPlant");
-        slave.ok(slave.set_real("torque", 1.0), "fmi2SetReal(torque)");
-        set_torque_derivatives(&slave, 5.0, 0.0);
-        let mut rows = trajectory(&slave, 0.0, 0.1, 1);
-        slave.ok(slave.set_real("torque", slave.get_real("torque")), "fmi2SetReal(torque) to its own value");
-        rows.extend(trajectory(&slave, 0.1, 0.1, 2));
-        rows
-    };
-    assert_eq!(ramped, restarted);
-}
+// How the value and the derivatives of an input combine over steps (either order at one point, in force until
+// set again, read back as set) is checked in tests/conformance.rs against the standard's sentences.
 
 #[test]
 fn bad_input_and_output_derivative_calls_are_refused() {
     let cases: [(&str, i32, f64, &[&str]); 5] = [
-        ("torque", 0, 1.0, &["order 0", "1 to 2"]),
-        ("torque", 3, 1.0, &["order 3", "1 to 2"]),
+        ("torque", 0, 1.0, &["order 0", "the orders are 1, 2, 3"]),
+        ("torque", -3, 1.0, &["order -3", "the orders are 1, 2, 3"]),
         ("torque", 1, f64::INFINITY, &["inf", "not a finite number"]),
         ("x", 1, 1.0, &["'x'", "not a continuous-time Real input"]),
         ("rod_mass", 1, 1.0, &["'rod_mass'", "not a continuous-time Real input"]),

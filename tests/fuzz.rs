@@ -361,9 +361,13 @@ fn check_sequence(model: usize, ops: &[Op]) -> Result<(), TestCaseError> {
             status_name(status),
             run.slave.log.messages()
         );
-        if status != OK && !run.logging_changed {
-            let said = run.slave.log.messages().iter().any(|m| m.status == status && !m.text.is_empty());
-            prop_assert!(said, "{identifier}, call {i} {op:?}: {} without a message", status_name(status));
+        // Logging is off: an error is always reported; a warning or a discard only where the master enabled
+        // its category (FMI 2.0, 2.1.5: the logger "should only be called for log categories that were enabled").
+        let said = run.slave.log.messages().iter().any(|m| m.status == status && !m.text.is_empty());
+        if status == ERROR {
+            prop_assert!(said, "{identifier}, call {i} {op:?}: fmi2Error without a message");
+        } else if status != OK && !run.logging_changed {
+            prop_assert!(!said, "{identifier}, call {i} {op:?}: {} logged with logging off", status_name(status));
         }
     }
     SEQUENCES.fetch_add(1, Ordering::Relaxed);

@@ -189,3 +189,29 @@ pub trait Model: Clone + Send + 'static {
 pub fn unsupported(what: &str, identifier: &str) -> Fault {
     Fault::error(format!("{what} is not supported by {identifier} (its capability flag is false)"))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::InputPolynomial;
+
+    #[test]
+    fn a_polynomial_gives_its_value_and_derivatives_at_any_time() {
+        // u(t) = 2 + 3τ + 4τ²/2 + 6τ³/6 with τ = t − 1.
+        let p = InputPolynomial { vr: 0, from: 1.0, value: 2.0, derivatives: vec![(1, 3.0), (2, 4.0), (3, 6.0)] };
+        let tau: f64 = 0.5;
+        assert_eq!(p.value_at(1.0), 2.0);
+        assert!((p.value_at(1.5) - (2.0 + 3.0 * tau + 2.0 * tau * tau + tau.powi(3))).abs() < 1e-15);
+        assert!((p.derivative_at(1.5, 1) - (3.0 + 4.0 * tau + 3.0 * tau * tau)).abs() < 1e-15);
+        assert!((p.derivative_at(1.5, 2) - (4.0 + 6.0 * tau)).abs() < 1e-15);
+        assert_eq!(p.derivative_at(1.5, 3), 6.0);
+        assert_eq!(p.derivative_at(1.5, 4), 0.0);
+        assert!(!p.is_constant());
+    }
+
+    #[test]
+    fn orders_far_beyond_what_matters_neither_overflow_nor_take_long() {
+        let p = InputPolynomial { vr: 0, from: 0.0, value: 1.0, derivatives: vec![(1, 1.0), (u32::MAX, 1e300)] };
+        assert_eq!(p.value_at(0.5), 1.5);
+        assert_eq!(p.value_at(0.0), 1.0);
+    }
+}

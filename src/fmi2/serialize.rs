@@ -310,8 +310,9 @@ mod tests {
         not_ours[0] = b'X';
         assert!(refusal(&not_ours).contains("not a serialized FMU state"));
         let mut next_version = frame.clone();
-        next_version[8] = 2;
-        assert!(refusal(&next_version).contains("format version 2"));
+        let next = FORMAT_VERSION + 1;
+        next_version[8..12].copy_from_slice(&next.to_le_bytes());
+        assert!(refusal(&next_version).contains(&format!("format version {next}")));
         // Every single-bit error in the body or the checksum is caught.
         for i in 12..frame.len() {
             for bit in 0..8 {

@@ -401,3 +401,24 @@ const fn same(a: &[u8], b: &[u8]) -> bool {
     }
     true
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_reals_change_continuously_and_parameters_stay_fixed() {
+        // FMI 2.0, 2.2.7: "Only a variable of type = "Real" can be "continuous"".
+        let get = |_: &()| 0;
+        let enumeration = Variable::<()>::enumeration("e", "", Causality::Output, "T", get);
+        let integer = Variable::<()>::integer("i", "", Causality::Local, get);
+        let boolean = Variable::<()>::boolean("b", "", Causality::Input, |_: &()| false);
+        for v in [&enumeration, &integer, &boolean] {
+            assert_eq!(v.variability, Variability::Discrete, "{}", v.name);
+        }
+        let parameter = Variable::<()>::integer("p", "", Causality::Parameter, get);
+        assert_eq!(parameter.variability, Variability::Fixed);
+        let real = Variable::<()>::real("r", "", Causality::Output, |_: &()| 0.0);
+        assert_eq!(real.variability, Variability::Continuous);
+    }
+}
