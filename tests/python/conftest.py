@@ -9,7 +9,7 @@ Helpers for test files (import them with `from conftest import ...`):
 - `model_description(identifier)`: its description, as fmpy reads it (cached).
 - `unzipped(identifier)`: the folder it was extracted to, once per session.
 - `Slave(identifier, ...)`: one instance through fmpy's FMU2Slave, whose log messages are collected in
-  `slave.messages`; `slave.set(name=value)`, `slave.get("x", "v")`, `slave.initialize()`, `slave.step(h)`.
+  `slave.messages` and the statuses its stepFinished callback received in `slave.steps_finished`; `slave.set(name=value)`, `slave.get("x", "v")`, `slave.initialize()`, `slave.step(h)`.
 - `refused(slave, call, *words)`: assert that an FMI call fails with an exception and logs a message naming
   the problem.
 - `report(text)`: a measured figure, printed in a "measured figures" section at the end of the run.
@@ -40,6 +40,7 @@ from fmpy.fmi2 import (
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
+    fmi2StepFinishedTYPE,
     printLogMessage,
 )
 from fmpy.logging import addLoggerProxy
@@ -119,6 +120,8 @@ class LogMessage:
 
 # componentEnvironment value -> the message list of the instance that was given it.
 _ROUTES: dict[int, list[LogMessage]] = {}
+# componentEnvironment value -> the statuses stepFinished received for that instance.
+_STEP_ROUTES: dict[int, list[int]] = {}
 _environments = itertools.count(1)
 
 
@@ -136,11 +139,19 @@ def _route(environment, instance_name, status, category, message):
 _ROUTER = fmi2CallbackLoggerTYPE(_route)
 
 
+def _route_step_finished(environment, status):
+    _STEP_ROUTES.setdefault(environment or 0, []).append(status)
+
+
+_STEP_FINISHED = fmi2StepFinishedTYPE(_route_step_finished)
+
+
 def _callbacks(environment: int) -> fmi2CallbackFunctions:
     callbacks = fmi2CallbackFunctions()
     callbacks.logger = _ROUTER
     callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
     callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    callbacks.stepFinished = _STEP_FINISHED
     callbacks.componentEnvironment = c_void_p(environment)
     # Points the process-wide proxy at the router (again: someone may have re-pointed it) and puts the proxy,
     # which formats the variadic arguments, in the struct.
@@ -173,6 +184,8 @@ class Slave:
         self.time = 0.0
         environment = next(_environments)
         _ROUTES[environment] = self.messages
+        self.steps_finished: list[int] = []
+        _STEP_ROUTES[environment] = self.steps_finished
         self._callbacks = _callbacks(environment)
         self.fmu = FMU2Slave(
             guid=self.description.guid if guid is None else guid,

@@ -42,7 +42,11 @@ def test_every_capability_is_declared_and_fmpy_validates_it(identifier):
     assert validate_fmu(str(fmu_path(identifier))) == []
     cs = model_description(identifier).coSimulation
     assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate
-    assert cs.providesDirectionalDerivative and cs.canInterpolateInputs
+    assert cs.providesDirectionalDerivative
+    # 4.3.1, canInterpolateInputs: "Calling of fmi2SetRealInputDerivatives(..) has an effect for the slave": only
+    # where there is a continuous-time Real input (Segway has no input).
+    has_inputs = any(v.causality == "input" and v.type == "Real" for v in model_description(identifier).modelVariables)
+    assert cs.canInterpolateInputs == has_inputs
     assert cs.maxOutputDerivativeOrder == 2
     assert not cs.canRunAsynchronuously
 

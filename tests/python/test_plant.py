@@ -250,8 +250,11 @@ def test_hold_taken_and_released_during_a_run():
         free = plant.get(*STATE)
         assert free[3] != 0.0
         plant.set(hold=True)
+        # The rider stops the rod at the start of the next step (omega at this point is the state's, which does
+        # not depend on the input hold; and 4.2.4 allows no fmi2GetXXX between fmi2SetXXX and fmi2DoStep).
+        plant.step(0.01)
         assert plant.get("omega") == 0.0 and plant.get("theta") == free[2], "held where it was, stopped"
-        for _ in range(30):
+        for _ in range(29):
             plant.step(0.01)
         held = plant.get(*STATE)
         want = held_closed_form(free[0], free[1], free[2], T, 0.3)
