@@ -240,3 +240,112 @@ fn impossible_scenarios_are_refused_naming_the_parameter() {
         slave.refused(status, common::ERROR, &[name]);
     }
 }
+
+/// The plant's eight physical parameters, as the FMU names them, with values off the paper's.
+const OTHER_PLANT: [(&str, f64); 8] = [
+    ("wheel_mass", 3.0),
+    ("rod_mass", 2.6),
+    ("wheel_radius", 0.055),
+    ("wheel_inertia", 0.005),
+    ("rod_inertia", 0.03),
+    ("rod_length", 1.8),
+    ("gravity", 9.7),
+    ("torque_ratio", 5.0),
+];
+
+/// Everything the loop computes: the outputs and the gains.
+const COMPUTED: [&str; 15] = [
+    "x", "v", "theta", "omega", "torque", "v_ref", "x_target", "K1_x", "K1_v", "K1_theta", "K1_omega", "K2_x",
+    "K2_v", "K2_theta", "K2_omega",
+];
+
+/// `design_<name>` = value for each plant parameter given.
+fn set_design(slave: &Slave, plant: &[(&str, f64)]) {
+    for &(name, value) in plant {
+        slave.ok(slave.set_real(&format!("design_{name}"), value), &format!("fmi2SetReal(design_{name})"));
+    }
+}
+
+/// The bits of `COMPUTED` at every communication point of the 20 s scenario at h = 0.05, set up by `configure`.
+fn run_bits(configure: impl Fn(&Slave)) -> Vec<Vec<u64>> {
+    let slave = Slave::new(ID);
+    configure(&slave);
+    slave.initialize(None);
+    let read = |slave: &Slave| {
+        let (status, values) = slave.get_reals(&COMPUTED);
+        slave.ok(status, "fmi2GetReal(computed)");
+        values.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+    };
+    let mut rows = vec![read(&slave)];
+    let mut t = 0.0;
+    while t < 20.0 - 1e-9 {
+        t = advance_to(&slave, t, t + 0.05, 0.05);
+        rows.push(read(&slave));
+    }
+    rows
+}
+
+#[test]
+fn a_controller_designed_for_the_plant_itself_runs_bit_for_bit_as_before() {
+    for plant in [&[][..], &OTHER_PLANT[..]] {
+        let set_plant = |slave: &Slave| slave.ok(slave.set_reals(plant), "fmi2SetReal(plant)");
+        // Today's loop: design_for_plant is true by default.
+        let today = run_bits(set_plant);
+        // The same plant spelled out as the design (the design_ parameters start at the paper's values).
+        let spelled_out = run_bits(|slave| {
+            set_plant(slave);
+            slave.ok(slave.set_boolean("design_for_plant", false), "fmi2SetBoolean(design_for_plant)");
+            set_design(slave, plant);
+        });
+        // While design_for_plant is true the design_ parameters are not used, not even validated.
+        let ignored = run_bits(|slave| {
+            set_plant(slave);
+            set_design(slave, &[("rod_mass", 9.0), ("rod_length", -1.0)]);
+        });
+        assert_eq!(today, spelled_out, "plant {plant:?}: the loop designed for an equal design_ plant differs");
+        assert_eq!(today, ignored, "plant {plant:?}: design_ parameters changed a loop designed for the plant");
+    }
+}
+
+#[test]
+fn a_controller_designed_for_another_plant_has_that_plants_gains() {
+    use segway_fmu::segway::{design_gains, ControllerParams, Params};
+    // The real plant is the paper's; the controller is designed for OTHER_PLANT.
+    let slave = Slave::new(ID);
+    slave.ok(slave.set_boolean("design_for_plant", false), "fmi2SetBoolean(design_for_plant)");
+    set_design(&slave, &OTHER_PLANT);
+    slave.initialize(None);
+    let [wheel_mass, rod_mass, wheel_radius, wheel_inertia, rod_inertia, rod_length, gravity, torque_ratio] =
+        OTHER_PLANT.map(|(_, value)| value);
+    let design = Params { wheel_mass, rod_mass, wheel_radius, wheel_inertia, rod_inertia, rod_length, gravity, torque_ratio };
+    let want = design_gains(&design.coefficients(), &ControllerParams::default()).unwrap();
+    let (status, got) = slave.get_reals(&COMPUTED[7..]);
+    slave.ok(status, "fmi2GetReal(gains)");
+    let want: Vec<f64> = want.mode1.iter().chain(want.mode2.iter()).copied().collect();
+    assert_eq!(got, want, "the gains are design_gains of the design_ parameters");
+    let (paper_k1, paper_k2) = gains();
+    assert!((got[1] - paper_k1[1]).abs() > 0.05 && (got[6] - paper_k2[2]).abs() > 0.5, "{got:?}: the paper's gains");
+    // The loop uses them: T(0) = K1·(s − [0, v_ref, θ_i, 0]) = −K1_v·v_ref with the designed K1.
+    let torque = slave.get_real("torque");
+    assert_eq!(torque, -got[1] * slave.get_real("v_ref"));
+    // And the loop is the paper's plant under that controller: mode 2 torque from the designed K2.
+    let t = advance_to(&slave, 0.0, 4.0, 0.1);
+    let (s, torque) = outputs(&slave);
+    let k2 = RowVector4::new(got[4], got[5], got[6], got[7]);
+    let offset = Vector4::new(s[0] - slave.get_real("x_target"), s[1], s[2], s[3]);
+    assert!((torque + (k2 * offset)[0]).abs() < 1e-12, "t = {t}: T = {torque}, -K2·(s - s_ref) = {}", -(k2 * offset)[0]);
+}
+
+#[test]
+fn an_impossible_design_is_refused_naming_its_parameter() {
+    for (name, value) in [("rod_mass", -1.0), ("wheel_radius", 0.0), ("gravity", -9.81), ("rod_inertia", 0.0)] {
+        let slave = Slave::new(ID);
+        slave.ok(slave.set_boolean("design_for_plant", false), "fmi2SetBoolean(design_for_plant)");
+        set_design(&slave, &[(name, value)]);
+        slave.ok(slave.setup_experiment(None, 0.0, None), "fmi2SetupExperiment");
+        slave.enter_initialization();
+        assert!(slave.get_real("K2_x").is_nan(), "design_{name} = {value}: the gains of no design read as NaN");
+        let status = unsafe { segway_fmu::fmi2::exports::fmi2ExitInitializationMode(slave.c) };
+        slave.refused(status, common::ERROR, &[&format!("design_{name}")]);
+    }
+}

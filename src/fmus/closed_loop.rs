@@ -4,7 +4,7 @@
 
 use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, ModelInfo};
 use crate::fmi2::variables::{value_reference, value_references};
-use crate::fmi2::{Causality, Fault, FmiResult, Model, Reader, Variable, Writer};
+use crate::fmi2::{Causality, Fault, FmiResult, Model, Reader, Variability, Variable, Writer};
 use crate::integrate::Stepper;
 use crate::segway::control::torque_jacobian;
 use crate::segway::sensitivity::{held_jacobian, jacobian};
@@ -14,12 +14,15 @@ use super::controller::{
     load_controller_params, load_gains, save_controller_params, save_gains, with_controller_parameters,
 };
 use super::plant::{load_params, save_params, Plant, PAPER_TILT};
-use super::with_physical_parameters;
 
 #[derive(Clone, Debug)]
 pub struct Segway {
     pub params: Params,
     pub cp: ControllerParams,
+    /// Whether the controller is designed for `params` (the paper's loop) or for `design` (a controller designed
+    /// for a plant other than the real one).
+    design_for_plant: bool,
+    pub(crate) design: Params,
     dynamics: Dynamics,
     /// The gains of `closed_loop`, where the shared variable rows read them.
     gains: Gains,
@@ -32,7 +35,8 @@ pub struct Segway {
 impl Segway {
     /// The loop at t = 0 for the current parameters: s(0) = [0, 0, θ_i, 0].
     fn start(&self) -> Result<ClosedLoop, ScenarioError> {
-        ClosedLoop::from_rest(self.params, self.dynamics, self.cp)
+        let design = if self.design_for_plant { &self.params } else { &self.design };
+        ClosedLoop::from_rest_designed_for(self.params, design, self.dynamics, self.cp)
     }
 
     fn state(&self, i: usize) -> f64 {
@@ -70,7 +74,9 @@ impl Model for Segway {
         documentation: include_str!("closed_loop.html"),
     };
 
-    const VARIABLES: &'static [Variable<Self>] = &with_controller_parameters![Segway,
+    const VARIABLES: &'static [Variable<Self>] = &with_controller_parameters![Segway as
+        params "" "",
+        design "design_" "The plant the controller is designed for, used for the gains when design_for_plant is false: ";
         t_hold: "t_h: how long the rider holds the rod, from the start time; mode 2 starts exactly at t_hold";
         Variable::enumeration("dynamics", "Which form of the equations of motion to integrate", Causality::Parameter,
             "Dynamics", |m: &Self| m.dynamics.index())
@@ -100,6 +106,11 @@ impl Model for Segway {
             Causality::Output, |m: &Self| m.closed_loop.x_target)
             .unit("m")
             .depends_on(&[]).initial_depends_on(&[]),
+        Variable::boolean("design_for_plant",
+            "True: the gains are designed for the plant's own parameters; false: for the design_ parameters",
+            Causality::Parameter, |m: &Self| m.design_for_plant)
+            .variability(Variability::Fixed)
+            .start_bool(true, |m: &mut Self, b| m.design_for_plant = b),
     ];
 
     fn new() -> Self {
@@ -107,12 +118,23 @@ impl Model for Segway {
         let cp = ControllerParams { theta_i: PAPER_TILT, ..ControllerParams::default() };
         let closed_loop = ClosedLoop::from_rest(params, Dynamics::default(), cp)
             .expect("the paper's scenario is a valid closed loop");
-        Segway { params, cp, dynamics: Dynamics::default(), gains: closed_loop.gains, closed_loop, initialized: false }
+        Segway {
+            params,
+            cp,
+            design_for_plant: true,
+            design: params,
+            dynamics: Dynamics::default(),
+            gains: closed_loop.gains,
+            closed_loop,
+            initialized: false,
+        }
     }
 
     fn save(&self, out: &mut Writer) -> FmiResult {
         save_params(out, &self.params);
         save_controller_params(out, &self.cp);
+        out.bool(self.design_for_plant);
+        save_params(out, &self.design);
         out.i32(self.dynamics.index());
         save_gains(out, &self.gains);
         out.bool(self.initialized);
@@ -137,6 +159,8 @@ impl Model for Segway {
         };
         self.params = load_params(input)?;
         self.cp = load_controller_params(input)?;
+        self.design_for_plant = input.bool()?;
+        self.design = load_params(input)?;
         self.dynamics = dynamics(input.i32()?)?;
         self.gains = load_gains(input)?;
         self.initialized = input.bool()?;

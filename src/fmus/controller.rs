@@ -9,7 +9,6 @@ use crate::segway::{design_gains, ControllerParams, Gains, Mode, Params, State};
 use nalgebra::RowVector4;
 
 use super::plant::{load_params, save_params, PAPER_TILT};
-use super::with_physical_parameters;
 
 /// How close to `t_hold` a communication point counts as reaching it: masters accumulate their clock by float
 /// addition, so 3000 steps of 1 ms may end at 2.9999999999996.
@@ -38,9 +37,15 @@ macro_rules! gain {
 /// A variable table that starts with the physical parameters, then the controller's parameters and its designed
 /// gains, for every model with the fields `params: Params`, `cp: ControllerParams` and `gains: Gains` (the
 /// controller and the closed-loop Segway), so that both name and describe them alike. `t_hold` is described by
-/// each model: when mode 2 starts is where the two differ.
+/// each model: when mode 2 starts is where the two differ. As with `with_physical_parameters!`,
+/// `with_controller_parameters![Model as FIELD "PREFIX" "WHAT", ...; t_hold: "..."; rows]` lists the `Params`
+/// fields whose physical parameters the table carries.
 macro_rules! with_controller_parameters {
-    ($model:ty, t_hold: $t_hold_description:literal; $($row:expr),* $(,)?) => { $crate::fmus::with_physical_parameters![$model;
+    ($model:ty, t_hold: $t_hold_description:literal; $($row:expr),* $(,)?) => {
+        $crate::fmus::controller::with_controller_parameters![$model as params "" ""; t_hold: $t_hold_description; $($row),*]
+    };
+    ($model:ty as $($field:ident $prefix:literal $what:literal),+; t_hold: $t_hold_description:literal; $($row:expr),* $(,)?) => {
+        $crate::fmus::with_physical_parameters![$model as $($field $prefix $what),+;
         Variable::real("theta_i", "theta_i: the tilt the rider holds the rod at while the hold lasts", Causality::Parameter,
             |m: &$model| m.cp.theta_i)
             .unit("rad")
@@ -366,7 +371,9 @@ mod tests {
         assert_eq!((controller.params, controller.cp), (Params::default(), ControllerParams::default()));
         let mut segway = Segway::new();
         segway.cp = nan_controller_params();
+        segway.design.rod_mass = f64::NAN;
         apply_real_parameter_starts(&mut segway);
         assert_eq!((segway.params, segway.cp), (Params::default(), ControllerParams::default()));
+        assert_eq!(segway.design, Params::default(), "the design_ parameters start at the paper's values");
     }
 }

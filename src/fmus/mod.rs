@@ -79,26 +79,34 @@ pub fn entry(identifier: &str) -> Option<&'static ModelEntry> {
 /// A variable table that starts with the eight physical parameters of the Segway, for every model that carries
 /// a `params: Params` field, so that the plant and the controller name and describe them alike. Start values are
 /// the paper's; a unit test checks them against `Params::default()`.
+///
+/// `with_physical_parameters![Model as FIELD "PREFIX" "WHAT", ...; rows]` writes the eight for each `Params` field
+/// listed, named with the prefix and described after WHAT (the Segway's plant and the plant its controller is
+/// designed for: `params "" "", design "design_" "..."`).
 macro_rules! with_physical_parameters {
-    ($model:ty; $($row:expr),* $(,)?) => { [
-        with_physical_parameters!(@row $model, wheel_mass, "M: mass of the wheel and base (positive)", "kg", 3.5),
-        with_physical_parameters!(@row $model, rod_mass, "m: mass of the rod (positive)", "kg", 2.0),
-        with_physical_parameters!(@row $model, wheel_radius, "R: wheel radius (positive)", "m", 0.05),
-        with_physical_parameters!(@row $model, wheel_inertia, "I_w: moment of inertia of the wheel (positive)", "kg.m2", 0.004375),
-        with_physical_parameters!(@row $model, rod_inertia, "I_r: moment of inertia of the rod about its centre of mass (positive)", "kg.m2", 0.02667),
-        with_physical_parameters!(@row $model, rod_length, "l: distance from the axle to the rod's centre of mass (positive)", "m", 2.0),
-        with_physical_parameters!(@row $model, gravity, "g: gravitational acceleration (not negative)", "m/s2", 9.81),
-        Variable::real("torque_ratio", "K: the rod receives -K*T when the wheel receives the torque T", Causality::Parameter,
-            |m: &$model| m.params.torque_ratio)
-            .unit("1")
-            .start_real(6.0, |m: &mut $model, v| m.params.torque_ratio = v),
+    ($model:ty; $($row:expr),* $(,)?) => { $crate::fmus::with_physical_parameters![$model as params "" ""; $($row),*] };
+    ($model:ty as $($field:ident $prefix:literal $what:literal),+; $($row:expr),* $(,)?) => { [
+        $(
+            $crate::fmus::with_physical_parameters!(@row $model, $field, $prefix, $what, wheel_mass, "M: mass of the wheel and base (positive)", "kg", 3.5),
+            $crate::fmus::with_physical_parameters!(@row $model, $field, $prefix, $what, rod_mass, "m: mass of the rod (positive)", "kg", 2.0),
+            $crate::fmus::with_physical_parameters!(@row $model, $field, $prefix, $what, wheel_radius, "R: wheel radius (positive)", "m", 0.05),
+            $crate::fmus::with_physical_parameters!(@row $model, $field, $prefix, $what, wheel_inertia, "I_w: moment of inertia of the wheel (positive)", "kg.m2", 0.004375),
+            $crate::fmus::with_physical_parameters!(@row $model, $field, $prefix, $what, rod_inertia, "I_r: moment of inertia of the rod about its centre of mass (positive)", "kg.m2", 0.02667),
+            $crate::fmus::with_physical_parameters!(@row $model, $field, $prefix, $what, rod_length, "l: distance from the axle to the rod's centre of mass (positive)", "m", 2.0),
+            $crate::fmus::with_physical_parameters!(@row $model, $field, $prefix, $what, gravity, "g: gravitational acceleration (not negative)", "m/s2", 9.81),
+            Variable::real(concat!($prefix, "torque_ratio"), concat!($what, "K: the rod receives -K*T when the wheel receives the torque T"),
+                Causality::Parameter, |m: &$model| m.$field.torque_ratio)
+                .unit("1")
+                .start_real(6.0, |m: &mut $model, v| m.$field.torque_ratio = v),
+        )+
         $($row),*
     ] };
-    (@row $model:ty, $field:ident, $description:literal, $unit:literal, $start:literal) => {
-        Variable::real(stringify!($field), $description, Causality::Parameter, |m: &$model| m.params.$field)
+    (@row $model:ty, $params:ident, $prefix:literal, $what:literal, $field:ident, $description:literal, $unit:literal, $start:literal) => {
+        Variable::real(concat!($prefix, stringify!($field)), concat!($what, $description), Causality::Parameter,
+            |m: &$model| m.$params.$field)
             .unit($unit)
             .min(0.0)
-            .start_real($start, |m: &mut $model, v| m.params.$field = v)
+            .start_real($start, |m: &mut $model, v| m.$params.$field = v)
     };
 }
 pub(crate) use with_physical_parameters;

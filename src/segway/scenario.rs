@@ -16,6 +16,9 @@ use super::params::{Coefficients, ParamError, Params};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ScenarioError {
     Params(ParamError),
+    /// A parameter of the plant the controller is designed for (see [`ClosedLoop::new`]) is refused; its FMI
+    /// name is the plant's with the prefix `design_`.
+    DesignParams(ParamError),
     Design(DesignError),
     /// The state became non-finite while advancing from `t`; the loop was left as it was before the step.
     NonFinite {
@@ -31,6 +34,7 @@ impl fmt::Display for ScenarioError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             ScenarioError::Params(e) => e.fmt(f),
+            ScenarioError::DesignParams(e) => write!(f, "design_{e}"),
             ScenarioError::Design(e) => e.fmt(f),
             ScenarioError::NonFinite { t } => {
                 write!(f, "the state became non-finite in the step from t = {t}")
@@ -80,22 +84,27 @@ pub struct ClosedLoop {
 }
 
 impl ClosedLoop {
-    /// A closed loop at t = 0 from `s0` (the paper: `[0, 0, θ_i, 0]`). With t_hold > 0 it starts in mode 1, where
-    /// the rider holds the rod: ω is set to 0 and θ stays at s0's θ. With t_hold = 0 it starts in mode 2 with the
+    /// A closed loop at t = 0 from `s0` (the paper: `[0, 0, θ_i, 0]`), the plant having the parameters `params`
+    /// and the controller's gains designed for a plant with the parameters `design` (`&params` for the paper's
+    /// loop; another value models a controller designed for a plant that differs from the real one: the gains
+    /// are the only thing the controller derives from the plant). With t_hold > 0 it starts in mode 1, where the
+    /// rider holds the rod: ω is set to 0 and θ stays at s0's θ. With t_hold = 0 it starts in mode 2 with the
     /// target latched from s0.
     pub fn new(
         params: Params,
+        design: &Params,
         dynamics: Dynamics,
         cp: ControllerParams,
         s0: State,
     ) -> Result<Self, ScenarioError> {
         params.validate()?;
+        design.validate().map_err(ScenarioError::DesignParams)?;
         cp.validate()?;
         if !s0.iter().all(|v| v.is_finite()) {
             return Err(ScenarioError::NonFinite { t: 0.0 });
         }
         let coefficients = params.coefficients();
-        let gains = design_gains(&coefficients, &cp)?;
+        let gains = design_gains(&design.coefficients(), &cp)?;
         let mut closed_loop = ClosedLoop {
             params,
             coefficients,
@@ -116,13 +125,23 @@ impl ClosedLoop {
         Ok(closed_loop)
     }
 
-    /// The paper's scenario: from rest at `[0, 0, θ_i, 0]`.
+    /// The paper's scenario: from rest at `[0, 0, θ_i, 0]`, the controller designed for the plant.
     pub fn from_rest(
         params: Params,
         dynamics: Dynamics,
         cp: ControllerParams,
     ) -> Result<Self, ScenarioError> {
-        ClosedLoop::new(params, dynamics, cp, State::new(0.0, 0.0, cp.theta_i, 0.0))
+        ClosedLoop::from_rest_designed_for(params, &params, dynamics, cp)
+    }
+
+    /// The paper's scenario from rest with the controller designed for a plant with the parameters `design`.
+    pub fn from_rest_designed_for(
+        params: Params,
+        design: &Params,
+        dynamics: Dynamics,
+        cp: ControllerParams,
+    ) -> Result<Self, ScenarioError> {
+        ClosedLoop::new(params, design, dynamics, cp, State::new(0.0, 0.0, cp.theta_i, 0.0))
     }
 
     /// The torque the controller commands now.
@@ -254,12 +273,21 @@ mod tests {
             ..Params::default()
         };
         assert!(matches!(
-            ClosedLoop::new(bad, Dynamics::Nonlinear, cp, State::zeros()),
+            ClosedLoop::new(bad, &bad, Dynamics::Nonlinear, cp, State::zeros()),
             Err(ScenarioError::Params(ParamError {
                 name: "rod_length",
                 ..
             }))
         ));
+        let refused = ClosedLoop::new(Params::default(), &bad, Dynamics::Nonlinear, cp, State::zeros());
+        assert!(matches!(
+            refused,
+            Err(ScenarioError::DesignParams(ParamError {
+                name: "rod_length",
+                ..
+            }))
+        ));
+        assert!(refused.unwrap_err().to_string().starts_with("design_rod_length = 0 is not allowed"));
         let mut ok = paper_loop();
         assert!(ok.advance(-1.0, &Stepper::default()).is_err());
         assert!(ok.advance(f64::NAN, &Stepper::default()).is_err());
@@ -274,7 +302,7 @@ mod tests {
             ..ControllerParams::default()
         };
         let s0 = State::new(1.0, 2.0, 0.1, 0.0);
-        let closed_loop = ClosedLoop::new(Params::default(), Dynamics::Nonlinear, cp, s0).unwrap();
+        let closed_loop = ClosedLoop::new(Params::default(), &Params::default(), Dynamics::Nonlinear, cp, s0).unwrap();
         assert_eq!(closed_loop.mode, Mode::Balance);
         assert_eq!(closed_loop.x_target, 1.0 + 3.2 * 2.0);
     }
