@@ -54,8 +54,8 @@ require libclang c-compiler
 
 # --- Python virtualenv ------------------------------------------------------------------------------------------
 
-section "python virtualenv (.venv, $REQUIREMENTS)"
-ensure_venv "$VENV" test "$REQUIREMENTS"
+section "python virtualenv (.venv, $REQUIREMENTS, the study tool python/)"
+ensure_venv "$VENV" test "$REQUIREMENTS" python/requirements.txt
 "$VENV/bin/python" -c 'import fmpy, numpy, scipy, pytest; print("fmpy", fmpy.__version__, "| numpy", numpy.__version__, "| scipy", scipy.__version__, "| pytest", pytest.__version__)'
 
 # --- Rust -------------------------------------------------------------------------------------------------------
