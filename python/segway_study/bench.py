@@ -25,7 +25,7 @@ def main(args, scenario: Scenario) -> int:
     runs = runs_of(args.runs)
     workers = args.workers or os.cpu_count() or 1
     load_before = os.getloadavg()
-    serial, parallel, serial_cpu, parallel_cpu = [], [], [], []
+    serial, parallel, serial_cpu, parallel_cpu, worker_share = [], [], [], [], []
     with cluster.client_for(args.scheduler, workers) as client:
         workers = cluster.worker_count(client)
         # Warm up: every worker extracts the FMU and loads it; this process too.
@@ -44,7 +44,9 @@ def main(args, scenario: Scenario) -> int:
             cluster.run_on_client(client, runs, package, scenario, size=args.batch_size)
             parallel.append(len(runs) / (time.perf_counter() - start))
             local = time.process_time() - cpu
-            parallel_cpu.append((worker_cpu() - before + local) / len(runs))
+            on_workers = worker_cpu() - before
+            parallel_cpu.append((on_workers + local) / len(runs))
+            worker_share.append(on_workers / len(runs))
     load_after = os.getloadavg()
     best_serial, best_parallel = max(serial), max(parallel)
     ideal = best_serial * workers
@@ -56,6 +58,7 @@ def main(args, scenario: Scenario) -> int:
         "efficiency": round(best_parallel / ideal, 3),
         "cpu_ms_per_run_serial": round(1e3 * min(serial_cpu), 3),
         "cpu_ms_per_run_cluster": round(1e3 * min(parallel_cpu), 3),
+        "cpu_ms_per_run_cluster_workers_only": round(1e3 * min(worker_share), 3),
         "cpu_overhead_of_the_cluster": round(min(parallel_cpu) / min(serial_cpu) - 1, 3),
         "load_average_before": [round(v, 2) for v in load_before],
         "load_average_after": [round(v, 2) for v in load_after],
@@ -66,5 +69,6 @@ def main(args, scenario: Scenario) -> int:
           f"{ideal:.1f} (serial x {workers}); the aim is >= 85 %; load average {load_before[0]:.2f} before, "
           f"{load_after[0]:.2f} after, on {os.cpu_count()} cores")
     print(f"CPU per run: {1e3 * min(serial_cpu):.2f} ms in one process, {1e3 * min(parallel_cpu):.2f} ms on the "
-          f"cluster (workers, scheduler and client): Dask adds {100 * (min(parallel_cpu) / min(serial_cpu) - 1):.1f} %")
+          f"cluster (workers, scheduler and client; {1e3 * min(worker_share):.2f} ms on the workers alone): Dask adds "
+          f"{100 * (min(parallel_cpu) / min(serial_cpu) - 1):.1f} %")
     return 0

@@ -100,6 +100,14 @@ def where(args, outcome) -> str:
     return f"{outcome.workers} workers at {args.scheduler}" if args.scheduler else f"LocalCluster of {outcome.workers} workers"
 
 
+def shown_path(path: Path) -> str:
+    """The path relative to the repository when it is inside it (study.json travels with the pictures)."""
+    try:
+        return str(path.resolve().relative_to(REPO_ROOT))
+    except ValueError:
+        return str(path)
+
+
 def conduct(args, study: spec.Study, scenario: Scenario, on_batch=None) -> cluster.Outcome:
     """Runs the study and writes DIR/runs.csv, DIR/study.json and the pictures."""
     package = FmuPackage.read(args.fmu)
@@ -109,7 +117,7 @@ def conduct(args, study: spec.Study, scenario: Scenario, on_batch=None) -> clust
     results.write_csv(args.out / "runs.csv", study.varied, study.rows, outcome.results)
     line = results.summary(outcome, where(args, outcome))
     results.write_json(args.out / "study.json", {
-        "command": study.kind, **study.settings, "fmu": str(args.fmu), "fmu_sha256": package.digest,
+        "command": study.kind, **study.settings, "fmu": shown_path(args.fmu), "fmu_sha256": package.digest,
         "step": scenario.step, "stop_time": scenario.stop_time, "runs": len(study.runs), "failed": outcome.failed,
         "seconds": round(outcome.seconds, 3), "runs_per_second": round(outcome.rate, 2), "where": where(args, outcome),
         "load_average": os.getloadavg(), "summary": line,

@@ -106,6 +106,7 @@ def run_on_client(client, runs: list[dict], package: FmuPackage, scenario: Scena
                   on_batch: Callable[[list[tuple[int, dict]]], None] | None = None) -> list[dict]:
     from dask.distributed import as_completed
 
+    client.wait_for_workers(1, timeout=120)  # an existing cluster may still be starting its workers
     workers = worker_count(client)
     size = size or batch_size(len(runs), workers)
     shipped = client.scatter(package, broadcast=True, hash=False)

@@ -15,12 +15,13 @@ import numpy as np  # noqa: E402
 
 from .runner import OUTPUTS, Trajectory  # noqa: E402
 
-DPI = 80
+DPI = 72
 
 # What each figure shows, with its unit.
 LABELS = {
     "stop_error": "stop error x_final - x_target (m)",
     "x_final": "x_final (m)",
+    "x_target": "x_target (m)",
     "settling_time": "settling time (s)",
     "peak_torque": "peak |torque| (N.m)",
     "peak_jerk": "peak |jerk| after the release (m/s^3)",
@@ -78,10 +79,23 @@ def _edges(values: list[float]) -> np.ndarray:
     return np.concatenate([[v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]])
 
 
+def varying(results: list[dict], metrics) -> list[str]:
+    """The metrics that take more than one value over the runs (max |theta| is theta_i while the rider holds
+    the rod, unless the rod swings farther after the release: often one value for a whole study)."""
+    kept = []
+    for metric in metrics:
+        y = _values(results, metric)
+        y = y[np.isfinite(y)]
+        if y.size and np.ptp(y) > 0:
+            kept.append(metric)
+    return kept or list(metrics[:1])
+
+
 def curves(path: Path, study, results: list[dict]):
     """Each figure against each varied parameter: a line for a one-parameter grid, points otherwise."""
-    metrics = ("x_final", "x_target", *SHOWN)
-    fig, axes = plt.subplots(len(study.varied), len(metrics), figsize=(2.6 * len(metrics), 2.4 * len(study.varied)),
+    # x_target is x_final less the stop error: not shown again.
+    metrics = varying(results, ("x_final", *SHOWN))
+    fig, axes = plt.subplots(len(study.varied), len(metrics), figsize=(2.4 * len(metrics), 2.2 * len(study.varied)),
                              constrained_layout=True, squeeze=False)
     line = study.kind == "grid" and len(study.varied) == 1
     for i, name in enumerate(study.varied):
@@ -91,16 +105,19 @@ def curves(path: Path, study, results: list[dict]):
             if line:
                 ax.plot(x, y, "-o", markersize=3)
             else:
-                ax.plot(x, y, ".", markersize=3, alpha=0.6)
+                ax.plot(x, y, ".", markersize=2, antialiased=False)
             ax.set_xlabel(name)
-            ax.set_title(LABELS.get(metric, metric + " (m)"), fontsize=8)
+            ax.set_title(LABELS[metric], fontsize=8)
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
 
 
 def histograms(path: Path, results: list[dict]):
-    metrics = ("x_final", *SHOWN[:-1])
-    fig, axes = plt.subplots(2, 3, figsize=(12, 6), constrained_layout=True)
+    metrics = varying(results, ("x_final", "x_target", *SHOWN[:-1]))
+    rows = math.ceil(len(metrics) / 3)
+    fig, axes = plt.subplots(rows, 3, figsize=(12, 3 * rows), constrained_layout=True, squeeze=False)
+    for ax in axes.flat[len(metrics):]:
+        ax.axis("off")
     for ax, metric in zip(axes.flat, metrics):
         y = _values(results, metric)
         y = y[np.isfinite(y)]

@@ -20,9 +20,9 @@ import pytest
 
 from conftest import Slave, fmu_path, report
 
-segway_study = pytest.importorskip("segway_study", reason="the study tool is installed by scripts/test.sh")
-from segway_study import cli  # noqa: E402
-from segway_study.results import read_csv  # noqa: E402
+# Installed into .venv by scripts/test.sh (pip install -e python/).
+from segway_study import cli
+from segway_study.results import read_csv
 
 H, STOP = 0.01, 20.0
 FIGURES = ("x_final", "x_target", "stop_error", "settling_time", "peak_torque", "max_abs_theta", "peak_jerk",
@@ -205,6 +205,8 @@ def test_montecarlo_is_reproducible_by_its_seed(tmp_path):
     assert first == again
     assert [r["rod_mass"] for r in first] != [r["rod_mass"] for r in other]
     assert list(first[0])[:4] == ["run", "rod_mass", "torque_ratio", "rod_length"], "the default distributions"
+    # README: the Segway stops within millimetres of wherever its target is.
+    assert all(r["error"] == "" and not r["toppled"] and abs(r["stop_error"]) < 0.01 for r in first), first
     # Each drawn plant runs under the controller designed for the nominal one.
     row = first[0]
     plant = {name: row[name] for name in ("rod_mass", "torque_ratio", "rod_length")}
