@@ -221,3 +221,12 @@ def test_montecarlo_with_the_plant_equal_to_its_design_is_the_nominal_run(tmp_pa
     assert all(r["rod_mass"] == 2.0 and r["error"] == "" and same(r, nominal) for r in rows), (rows, nominal)
     # model.md's reference figures of the paper's scenario.
     assert abs(nominal["x_target"] - 14.27834) < 1e-5 and abs(nominal["x_final"] - 14.27733) < 1e-5
+
+
+def test_grid_with_the_nominal_design_varies_the_plant_only(tmp_path):
+    assert study("grid", "rod_mass=3:3:1", "--design", "nominal", "--workers", "0", "--no-plots",
+                 "--out", str(tmp_path / "nominal")) == 0
+    assert study("grid", "rod_mass=3:3:1", "--workers", "0", "--no-plots", "--out", str(tmp_path / "plant")) == 0
+    [nominal], [plant] = read_csv(tmp_path / "nominal" / "runs.csv"), read_csv(tmp_path / "plant" / "runs.csv")
+    assert same(nominal, direct(rod_mass=3.0, design_for_plant=False))
+    assert same(plant, direct(rod_mass=3.0)) and not same(plant, nominal)
