@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The benchmark suite, one command: `cargo bench --bench segway` (the native cost of a step against the no-FMI
-# limit, work against precision, many instances), the fmpy comparison of SegwayPlant with the same plant written
+# limit and against plain C built here with the machine's cc, work against precision, many instances), the fmpy
+# comparison of SegwayPlant with the same plant written
 # in Python (pythonfmu, built here), and the report with its plots.
 #
 #   bash scripts/bench.sh           the full run (several minutes): writes BENCHMARKS.md, with its plots and the raw
@@ -53,8 +54,16 @@ ensure_venv "$VENV" bench "$REQUIREMENTS" tests/python/requirements.txt
 echo "==> pack the FMUs (cargo run --release -- pack)"
 cargo run --release --quiet -- pack
 
+echo "==> the C programs the benchmark compares against (benches/c, cc -O2)"
+c_dir=$results/c
+mkdir -p "$c_dir"
+for program in segway_rk4 controller_fmu; do
+    cc -O2 -Wall -Wextra -Werror -shared -fPIC -o "$c_dir/lib$program.so" "benches/c/$program.c" -lm
+done
+command -v valgrind >/dev/null || echo "   (valgrind is not installed: the instruction counts are left out)"
+
 echo "==> cargo bench --bench segway ($mode)"
-cargo bench --quiet --bench segway -- "${quick_flag[@]}" --out "$results"
+cargo bench --quiet --bench segway -- "${quick_flag[@]}" --out "$results" --c-dir "$c_dir"
 
 echo "==> the Python plant (pythonfmu build)"
 "$VENV/bin/pythonfmu" build -f benches/python/python_segway_plant.py -d "$results" --no-external-tool >/dev/null
@@ -65,6 +74,14 @@ echo "==> fmpy: SegwayPlant against the pythonfmu plant"
     --out "$results/fmpy.json"
 
 echo "==> report"
+# The committed figures, for the report's "(was …)" beside each one that changed.
+previous=$results/previous
+mkdir -p "$previous"
+previous_flag=()
+if git show HEAD:benches/results/rust.json >"$previous/rust.json" 2>/dev/null &&
+    git show HEAD:benches/results/fmpy.json >"$previous/fmpy.json" 2>/dev/null; then
+    previous_flag=(--previous "$previous")
+fi
 if [[ $mode == full ]]; then
     cp "$results/rust.json" "$results/fmpy.json" "$plots/"
 fi
@@ -73,5 +90,5 @@ if [[ -n $commit && -n $(git status --porcelain --untracked-files=no 2>/dev/null
     commit="$commit (with uncommitted changes)"
 fi
 "$VENV/bin/python" benches/python/report.py --results "$results" --report "$report" --plots "$plots" \
-    --commit "$commit"
+    --commit "$commit" "${previous_flag[@]}"
 echo "benchmarks done: $report"

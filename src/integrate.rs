@@ -1,5 +1,6 @@
-//! The stepper the plant uses inside a communication step: Gragg–Bulirsch–Stoer extrapolation of the modified
-//! midpoint rule, with step-size and order control (after Hairer, Nørsett & Wanner, *Solving ODEs I*, II.9, ODEX).
+//! The stepper the plant uses inside a communication step: one classical RK4 step where its embedded error
+//! estimate allows, else Gragg–Bulirsch–Stoer extrapolation of the modified midpoint rule, with step-size and order
+//! control (after Hairer, Nørsett & Wanner, *Solving ODEs I*, II.9, ODEX).
 //!
 //! Why this method:
 //! - The bar is tight: per communication step (1e-4 s to 1 s, input held or ramped), every component within
@@ -12,6 +13,12 @@
 //!   right-hand-side calls at h = 1e-4 s), a long one uses orders 12–16 and a few macro steps. Fixed substeps
 //!   of a fixed-order method would either waste work on short steps or fail the bar when parameters make the
 //!   plant faster (the error control sees the plant's own time scales).
+//! - Short steps need far less: at h = 1 ms the rod's time scales make one RK4 step exact to about 1e-13, a
+//!   thousandth of the bar. So the first macro step tries RK4 over the whole communication step first, judged by
+//!   its embedded third-order companion against the promise itself ([`PROBE_RELAXATION`]); that costs four
+//!   evaluations and one at the end of the step, which is where the next step starts: a caller that keeps it
+//!   (the plant does, see `segway::RateMemo`) spends four per step, as plain RK4 would. When the estimate refuses,
+//!   the extrapolation goes on from the two evaluations they share; three are lost.
 //! - It is deterministic (no state survives between calls) and allocation-free (fixed arrays on the stack).
 //!
 //! Error control: the difference between the last two diagonal entries of the extrapolation table, scaled per
@@ -57,10 +64,13 @@ const MIN_STEP_FRACTION: f64 = 1e-12;
 pub struct Stepper {
     rtol: f64,
     atol: f64,
-    /// The local tolerance the error control works to, tighter than `rtol` to cover accumulation over
-    /// macro steps.
-    local_rtol: f64,
-    local_atol: f64,
+    /// The tolerance the extrapolation works to (relative, absolute): tighter than `rtol` to cover the
+    /// accumulation over macro steps.
+    local: (f64, f64),
+    /// The tolerance of the RK4 probe (see [`rk4_probe`]).
+    probe: (f64, f64),
+    /// The first target column, from the tolerance (worked out once, not at every call).
+    initial_target: usize,
 }
 
 /// The result of [`Stepper::advance`].
@@ -85,19 +95,26 @@ impl Default for Stepper {
     /// | 1e-11 | 0.13 | 17 | 26 | 65 | 512 | 1021 | 1605 |
     /// | 1e-12 | 0.007 | 17 | 26 | 82 | 577 | 1151 | 1824 |
     ///
-    /// 1e-11 misses the required 10x margin; 1e-12 keeps 150x for 10–25 % more work. The worst cases are
-    /// components passing near zero (v = −0.2 m/s while the rod spins), where the bar is nearly absolute.
-    /// The closed loop (continuous feedback in both modes, and the plant under a held controller torque) is
-    /// easier: worst 0.004 of the bar with 10, 17, 26, 82, 439, 831 calls for the same step sizes. From the
-    /// upright start, 1 s of falling rod in one call takes 330 calls (error 1.7e-13; at tolerance 1e-6: 118
-    /// calls, error 4.9e-8).
+    /// (measured before the RK4 probe, which now adds three calls where it fails: 20, 29, 85, 580, 1154, 1827
+    /// at most for 1e-12, worst 0.003 of the bar; where it succeeds, a step costs 5 calls.) 1e-11 misses the
+    /// required 10x margin; 1e-12 keeps 150x for 10–25 % more work. The worst cases are components passing near
+    /// zero (v = −0.2 m/s while the rod spins), where the bar is nearly absolute. The closed loop (continuous
+    /// feedback in both modes, and the plant under a held controller torque) is easier: worst 0.003 of the bar
+    /// with at most 5, 20, 29, 85, 442, 834 calls for the same step sizes. From the upright start, 1 s of falling
+    /// rod in one call takes 330 calls (error 1.7e-13; at tolerance 1e-6: 118 calls, error 4.9e-8).
     fn default() -> Self {
         Stepper::with_tolerance(DEFAULT_TOLERANCE)
     }
 }
 
-/// The local tolerance as a fraction of the requested one.
+/// The extrapolation's local tolerance as a fraction of the requested one.
 const LOCAL_SAFETY: f64 = 0.1;
+/// The RK4 probe's tolerance as a multiple of the requested one: 1e-10 at the default, a tenth of the promised
+/// 1e-9. Its estimate is of the third-order companion, an order below the result taken, which is more accurate
+/// by about λ·h for a solution of time scale 1/λ: measured over the falling rod and the closed loop at
+/// h = 1e-4 and 1e-3 s (tests/domain.rs, `integrator_meets_the_bar`), the steps it accepts err by at most 0.001
+/// of the bar.
+pub const PROBE_RELAXATION: f64 = 100.0;
 
 impl Stepper {
     /// A stepper aiming at relative accuracy `rtol` per step (absolute `rtol`·1e-3). Values outside
@@ -108,12 +125,16 @@ impl Stepper {
         } else {
             rtol.clamp(TIGHTEST_TOLERANCE, LOOSEST_TOLERANCE)
         };
-        let local_rtol = rtol * LOCAL_SAFETY;
+        let with_absolute = |r: f64| (r, r * ABSOLUTE_PER_RELATIVE);
+        let local = rtol * LOCAL_SAFETY;
+        // About 0.6 columns per decade of tolerance, as ODEX does.
+        let initial_target = ((-local.log10() * 0.6 + 0.5) as usize).clamp(MIN_TARGET, MAX_TARGET);
         Stepper {
             rtol,
             atol: rtol * ABSOLUTE_PER_RELATIVE,
-            local_rtol,
-            local_atol: local_rtol * ABSOLUTE_PER_RELATIVE,
+            local: with_absolute(local),
+            probe: with_absolute(rtol * PROBE_RELAXATION),
+            initial_target,
         }
     }
 
@@ -125,12 +146,6 @@ impl Stepper {
     /// The absolute tolerance in force.
     pub fn absolute_tolerance(&self) -> f64 {
         self.atol
-    }
-
-    /// The first target column (0-based): about 0.6 columns per decade of tolerance, as ODEX does.
-    fn initial_target(&self) -> usize {
-        let k = (-self.local_rtol.log10() * 0.6 + 0.5) as usize;
-        k.clamp(MIN_TARGET, MAX_TARGET)
     }
 
     /// Integrates `y' = f(t, y)` from `(t0, y0)` over `h`, returning the state at `t0 + h`.
@@ -158,7 +173,7 @@ impl Stepper {
         let mut done = 0.0;
         let mut slope = rhs(t0, &y);
         let mut step = h;
-        let mut target = self.initial_target();
+        let mut target = self.initial_target;
         let mut attempts = 0;
         loop {
             if !is_finite(&y) {
@@ -183,7 +198,19 @@ impl Stepper {
                 break;
             }
             let t = t0 + done;
-            match self.macro_step(&mut rhs, t, &y, &slope, step, target) {
+            // The first macro step (the whole communication step) tries classical RK4 first (see `rk4_probe`);
+            // when that fails, the extrapolation starts from the midpoint column it leaves.
+            let mut first_column = None;
+            if attempts == 1 {
+                match rk4_probe(&mut rhs, t, &y, &slope, step, self.probe) {
+                    Ok(y_rk4) => {
+                        y = y_rk4;
+                        break;
+                    }
+                    Err(column) => first_column = Some(column),
+                }
+            }
+            match self.macro_step(&mut rhs, t, &y, &slope, step, target, last, first_column) {
                 Attempt::Accepted {
                     y: y_new,
                     next_step,
@@ -208,6 +235,7 @@ impl Stepper {
 
     /// One extrapolation step of length `step` from `(t, y)` with `slope = f(t, y)`, aiming to converge at
     /// column `target`.
+    #[allow(clippy::too_many_arguments)]
     fn macro_step<const N: usize, F: FnMut(f64, &SVector<f64, N>) -> SVector<f64, N>>(
         &self,
         rhs: &mut F,
@@ -216,6 +244,8 @@ impl Stepper {
         slope: &SVector<f64, N>,
         step: f64,
         target: usize,
+        last: bool,
+        first_column: Option<SVector<f64, N>>,
     ) -> Attempt<N> {
         // table[j] holds T_{k,j} of the current row k (Aitken–Neville in place, from the left).
         let mut table = [SVector::<f64, N>::zeros(); MAX_COLUMNS];
@@ -225,7 +255,10 @@ impl Stepper {
         let last_column = target + 1;
         let mut k = 0;
         loop {
-            let mut next = midpoint(rhs, t, y, slope, step, step_number(k));
+            let mut next = match (k, first_column) {
+                (0, Some(column)) => column,
+                _ => midpoint(rhs, t, y, slope, step, step_number(k)),
+            };
             // Extrapolate row k in h²: T_{k,j} = T_{k,j-1} + (T_{k,j-1} − T_{k-1,j-1}) / ((n_k / n_{k-j})² − 1).
             for j in 1..=k {
                 let ratio = step_number(k) as f64 / step_number(k - j) as f64;
@@ -236,7 +269,11 @@ impl Stepper {
             table[k] = next;
             if k > 0 {
                 // Non-finite values make the error infinite: a rejection, not a result.
-                let error = self.scaled_error(y, &table[k], &table[k - 1]);
+                let error = scaled_error(self.local, y, &table[k], &table[k - 1]);
+                if error <= 1.0 && last {
+                    // The communication step is done: no next step to plan.
+                    return Attempt::Accepted { y: table[k], next_step: step, next_target: target };
+                }
                 // The estimate is of T_{k,k-1}, order 2k: local error ∝ step^(2k+1).
                 let factor = if error > 0.0 {
                     0.94 * (0.65 / error).powf(1.0 / (2 * k + 1) as f64)
@@ -265,23 +302,57 @@ impl Stepper {
         }
     }
 
-    /// max_i |a_i − b_i| / (atol + rtol·max(|y_i|, |a_i|)), with the local (tighter) tolerances; infinite when
-    /// `a` or `b` is not finite (`f64::max` would silently skip a NaN).
-    fn scaled_error<const N: usize>(
-        &self,
-        y: &SVector<f64, N>,
-        a: &SVector<f64, N>,
-        b: &SVector<f64, N>,
-    ) -> f64 {
-        let mut worst = 0.0f64;
-        for i in 0..N {
-            if !(a[i].is_finite() && b[i].is_finite()) {
-                return f64::INFINITY;
-            }
-            let scale = self.local_atol + self.local_rtol * y[i].abs().max(a[i].abs());
-            worst = worst.max((a[i] - b[i]).abs() / scale);
+}
+
+/// max_i |a_i − b_i| / (atol + rtol·max(|y_i|, |a_i|)) for `tolerance` = (rtol, atol); infinite when `a` or `b` is
+/// not finite (`f64::max` would silently skip a NaN).
+#[inline]
+fn scaled_error<const N: usize>(
+    (rtol, atol): (f64, f64),
+    y: &SVector<f64, N>,
+    a: &SVector<f64, N>,
+    b: &SVector<f64, N>,
+) -> f64 {
+    let mut worst = 0.0f64;
+    for i in 0..N {
+        if !(a[i].is_finite() && b[i].is_finite()) {
+            return f64::INFINITY;
         }
-        worst
+        let scale = atol + rtol * y[i].abs().max(a[i].abs());
+        worst = worst.max((a[i] - b[i]).abs() / scale);
+    }
+    worst
+}
+
+/// Classical RK4 over `step` from `(t, y)` with `slope = f(t, y)`, accepted when its embedded third-order
+/// companion (weights 1/6, 1/3, 1/3, 0, 1/6 on the four stages and on f at the end; Hairer, Nørsett & Wanner,
+/// II.4) agrees with it within `tolerance`: the estimate is of the third-order solution, so the fourth-order one
+/// taken keeps a margin of about 1/(λ·step) for a solution of time scale 1/λ. On short communication steps it is
+/// the cheapest way to the bar: four evaluations and the one at the end, which is where the next step starts
+/// (a caller that keeps it, as the plant does, gets that one back). It costs three evaluations when it fails;
+/// the extrapolation then goes on from the shared first two (`f(t, y)` and the midpoint's): the error is the
+/// first column of the extrapolation table, `y + step·f(t + step/2, y + step/2·slope)`, bit for bit.
+#[inline]
+fn rk4_probe<const N: usize, F: FnMut(f64, &SVector<f64, N>) -> SVector<f64, N>>(
+    rhs: &mut F,
+    t: f64,
+    y: &SVector<f64, N>,
+    slope: &SVector<f64, N>,
+    step: f64,
+    tolerance: (f64, f64),
+) -> Result<SVector<f64, N>, SVector<f64, N>> {
+    let half = 0.5 * step;
+    let k2 = rhs(t + half, &(y + slope * half));
+    let k3 = rhs(t + half, &(y + k2 * half));
+    let k4 = rhs(t + step, &(y + k3 * step));
+    let sixth = step / 6.0;
+    let next = y + (slope + (k2 + k3) * 2.0 + k4) * sixth;
+    let k5 = rhs(t + step, &next);
+    let companion = next + (k5 - k4) * sixth;
+    if scaled_error(tolerance, y, &next, &companion) <= 1.0 {
+        Ok(next)
+    } else {
+        Err(y + k2 * step)
     }
 }
 

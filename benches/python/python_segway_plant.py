@@ -6,9 +6,11 @@ the implementation and not the method:
 - the same variables that matter in a step: the eight physical parameters, the inputs `torque` and `hold`, the
   outputs `x`, `v`, `theta`, `omega` (the `dynamics` choice is left out: this plant is always the nonlinear one);
 - the same equations of motion (model.md, "Plant equations"), with the terms in the same order;
-- the same stepper: a line-by-line port of the crate's Gragg-Bulirsch-Stoer extrapolation (src/integrate.rs:
-  step numbers 2, 4, 6, ..., Aitken-Neville in h^2, the same error norm, order and step-size control, default
-  relative tolerance 1e-12). Python's floats and `math` functions are the same IEEE doubles and C library the
+- the same stepper: a line-by-line port of the crate's (src/integrate.rs): the RK4 probe with its embedded
+  third-order estimate on the first macro step, then Gragg-Bulirsch-Stoer extrapolation (step numbers 2, 4, 6,
+  ..., Aitken-Neville in h^2, the same error norm, order and step-size control, default relative tolerance
+  1e-12), and the plant's memo of the last derivative (split as drift + gain * torque), which gives the next
+  step its first evaluation when it starts where the last one ended. Python's floats and `math` functions are the same IEEE doubles and C library the
   Rust code uses, so both FMUs compute the same trajectory to the last bit or nearly; the benchmark prints the
   difference.
 
@@ -33,6 +35,7 @@ LOOSEST_TOLERANCE = 1e-3
 ABSOLUTE_PER_RELATIVE = 1e-3
 DEFAULT_TOLERANCE = 1e-12
 LOCAL_SAFETY = 0.1
+PROBE_RELAXATION = 100.0
 MAX_ATTEMPTS = 100_000
 MIN_STEP_FRACTION = 1e-12
 INF = math.inf
@@ -60,6 +63,32 @@ def midpoint(rhs, t, y, slope, step, n):
         d0, d1, d2, d3 = rhs(t + m * h, (c0, c1, c2, c3))
         p0, p1, p2, p3, c0, c1, c2, c3 = c0, c1, c2, c3, p0 + d0 * h2, p1 + d1 * h2, p2 + d2 * h2, p3 + d3 * h2
     return (c0, c1, c2, c3)
+
+
+def scaled_error(tolerance, y, a, b):
+    rtol, atol = tolerance
+    worst = 0.0
+    for yi, ai, bi in zip(y, a, b):
+        if not (math.isfinite(ai) and math.isfinite(bi)):
+            return INF
+        scale = atol + rtol * max(abs(yi), abs(ai))
+        worst = max(worst, abs(ai - bi) / scale)
+    return worst
+
+
+def rk4_probe(rhs, t, y, slope, step, tolerance):
+    """RK4 over the step with its embedded third-order companion: (True, y_rk4) or (False, first column)."""
+    half = 0.5 * step
+    k2 = rhs(t + half, tuple(yi + si * half for yi, si in zip(y, slope)))
+    k3 = rhs(t + half, tuple(yi + ki * half for yi, ki in zip(y, k2)))
+    k4 = rhs(t + step, tuple(yi + ki * step for yi, ki in zip(y, k3)))
+    sixth = step / 6.0
+    nxt = tuple(yi + (s1 + (s2 + s3) * 2.0 + s4) * sixth for yi, s1, s2, s3, s4 in zip(y, slope, k2, k3, k4))
+    k5 = rhs(t + step, nxt)
+    companion = tuple(n + (s5 - s4) * sixth for n, s4, s5 in zip(nxt, k4, k5))
+    if scaled_error(tolerance, y, nxt, companion) <= 1.0:
+        return True, nxt
+    return False, tuple(yi + ki * step for yi, ki in zip(y, k2))
 
 
 def hopeless(k, target, error):
@@ -90,21 +119,14 @@ class Stepper:
     def __init__(self, rtol=DEFAULT_TOLERANCE):
         rtol = DEFAULT_TOLERANCE if math.isnan(rtol) else min(max(rtol, TIGHTEST_TOLERANCE), LOOSEST_TOLERANCE)
         self.rtol = rtol
-        self.local_rtol = rtol * LOCAL_SAFETY
-        self.local_atol = self.local_rtol * ABSOLUTE_PER_RELATIVE
-        k = int(-math.log10(self.local_rtol) * 0.6 + 0.5)
+        local = rtol * LOCAL_SAFETY
+        self.local = (local, local * ABSOLUTE_PER_RELATIVE)
+        probe = rtol * PROBE_RELAXATION
+        self.probe = (probe, probe * ABSOLUTE_PER_RELATIVE)
+        k = int(-math.log10(local) * 0.6 + 0.5)
         self.initial_target = min(max(k, MIN_TARGET), MAX_TARGET)
 
-    def scaled_error(self, y, a, b):
-        worst = 0.0
-        for yi, ai, bi in zip(y, a, b):
-            if not (math.isfinite(ai) and math.isfinite(bi)):
-                return INF
-            scale = self.local_atol + self.local_rtol * max(abs(yi), abs(ai))
-            worst = max(worst, abs(ai - bi) / scale)
-        return worst
-
-    def macro_step(self, rhs, t, y, slope, step, target):
+    def macro_step(self, rhs, t, y, slope, step, target, last, first_column):
         """One extrapolation step: ("accepted", y, next_step, next_target) or ("rejected", next_step)."""
         table = [None] * MAX_COLUMNS
         proposed = [0.0] * MAX_COLUMNS
@@ -112,7 +134,10 @@ class Stepper:
         last_column = target + 1
         k = 0
         while True:
-            nxt = midpoint(rhs, t, y, slope, step, step_number(k))
+            if k == 0 and first_column is not None:
+                nxt = first_column
+            else:
+                nxt = midpoint(rhs, t, y, slope, step, step_number(k))
             for j in range(1, k + 1):
                 ratio = step_number(k) / step_number(k - j)
                 denominator = ratio * ratio - 1.0
@@ -122,7 +147,9 @@ class Stepper:
                 nxt = extrapolated
             table[k] = nxt
             if k > 0:
-                error = self.scaled_error(y, table[k], table[k - 1])
+                error = scaled_error(self.local, y, table[k], table[k - 1])
+                if error <= 1.0 and last:
+                    return ("accepted", table[k], step, target)
                 factor = 0.94 * (0.65 / error) ** (1.0 / (2 * k + 1)) if error > 0.0 else 4.0
                 proposed[k] = step * min(max(factor, 0.05), 4.0)
                 work[k] = cost(k) / proposed[k]
@@ -157,7 +184,14 @@ class Stepper:
             if attempts > MAX_ATTEMPTS or step < h * MIN_STEP_FRACTION:
                 y = (math.nan,) * 4
                 break
-            outcome = self.macro_step(f, t0 + done, y, slope, step, target)
+            first_column = None
+            if attempts == 1:
+                accepted, value = rk4_probe(f, t0 + done, y, slope, step, self.probe)
+                if accepted:
+                    y = value
+                    break
+                first_column = value
+            outcome = self.macro_step(f, t0 + done, y, slope, step, target, last, first_column)
             if outcome[0] == "accepted":
                 _, y, next_step, next_target = outcome
                 if last:
@@ -205,6 +239,7 @@ class PythonSegwayPlant(Fmi2Slave):
         for name in ("x", "v", "theta", "omega"):
             self.register_variable(Real(name, causality=Fmi2Causality.output))
         self.stepper = Stepper()
+        self._memo = None
         self.exit_initialization_mode()
 
     def _set_hold(self, hold):
@@ -222,26 +257,41 @@ class PythonSegwayPlant(Fmi2Slave):
         self.k4 = i_r + m * l * l
         self.k5 = m * g * l
         self.k6 = big_m * l * r
+        self._memo = None
 
-    def accelerations(self, theta, omega, torque):
+    def accelerations(self, theta, omega):
+        """((v' drift, omega' drift), (v' gain, omega' gain)): the accelerations are drift + gain * torque."""
         k1, k2, k3, k4, k5, k6, k = self.k1, self.k2, self.k3, self.k4, self.k5, self.k6, self.torque_ratio
         s, cos, omega_sq = math.sin(theta), math.cos(theta), omega * omega
         det = k1 * k4 - k2 * k3 * cos * cos
-        v_dot = ((k4 + k * k2 * cos) * torque + k4 * k6 * s * omega_sq - k2 * k5 * s * cos) / det
-        omega_dot = (k1 * k5 * s - (k * k1 + k3 * cos) * torque - k3 * k6 * cos * s * omega_sq) / det
-        return v_dot, omega_dot
+        drift = ((k4 * k6 * s * omega_sq - k2 * k5 * s * cos) / det,
+                 (k1 * k5 * s - k3 * k6 * cos * s * omega_sq) / det)
+        gain = ((k4 + k * k2 * cos) / det, -(k * k1 + k3 * cos) / det)
+        return drift, gain
+
+    def split_rate(self, y, held):
+        """(drift, gain) of the state derivative at y, from the memo when it holds that state."""
+        memo = self._memo
+        if memo is not None and memo[0] == y and memo[1] == held:
+            return memo[2]
+        if held:
+            (v_drift, _), (v_gain, _) = self.accelerations(y[2], 0.0)
+            rate = ((y[1], v_drift, 0.0, 0.0), (0.0, v_gain, 0.0, 0.0))
+        else:
+            (v_drift, omega_drift), (v_gain, omega_gain) = self.accelerations(y[2], y[3])
+            rate = ((y[1], v_drift, y[3], omega_drift), (0.0, v_gain, 0.0, omega_gain))
+        self._memo = (y, held, rate)
+        return rate
 
     def do_step(self, current_time, step_size):
         torque = self.torque
-        if self._hold:
+        held = self._hold
+        if held:
             self.omega = 0.0
 
-            def rhs(_, y):
-                return (y[1], self.accelerations(y[2], 0.0, torque)[0], 0.0, 0.0)
-        else:
-            def rhs(_, y):
-                v_dot, omega_dot = self.accelerations(y[2], y[3], torque)
-                return (y[1], v_dot, y[3], omega_dot)
+        def rhs(_, y):
+            drift, gain = self.split_rate(y, held)
+            return tuple(d + g * torque for d, g in zip(drift, gain))
         state = (self.x, self.v, self.theta, self.omega)
         nxt = self.stepper.advance(rhs, current_time, state, step_size)
         if not is_finite(nxt):

@@ -1,7 +1,10 @@
 """The benchmark report: the tables of one run (rust.json from `cargo bench --bench segway`, fmpy.json from
 fmpy_bench.py) as Markdown, and the plots as SVG.
 
-    python report.py --results DIR --report REPORT.md --plots PLOT_DIR [--commit HASH]
+    python report.py --results DIR --report REPORT.md --plots PLOT_DIR [--commit HASH] [--previous DIR]
+
+With --previous (a directory holding the rust.json and fmpy.json of an earlier run, as scripts/bench.sh takes them
+from the last commit), each figure that changed shows the earlier one beside it: "new (was old)".
 """
 
 import argparse
@@ -30,6 +33,17 @@ def spread(s, digits=0):
 
 def sci(x, digits=1):
     return "n/a" if x is None or not math.isfinite(x) else f"{x:.{digits}e}"
+
+
+def was(new_text, old_text):
+    """'new (was old)' where an earlier run gave another figure; the new figure alone otherwise."""
+    if old_text is None or old_text == new_text:
+        return new_text
+    return f"{new_text} (was {old_text})"
+
+
+def by_key(rows, key):
+    return {r[key]: r for r in rows} if rows else {}
 
 
 def relpath(path, start):
@@ -126,7 +140,8 @@ def plot_scale(scale, path):
 # The Markdown
 
 
-def step_cost_section(rust):
+def step_cost_section(rust, previous):
+    old_rows = by_key(previous["step_cost"], "name") if previous else {}
     out = [
         "## 1. Cost of one co-simulation step (native, in process)",
         "",
@@ -140,10 +155,16 @@ def step_cost_section(rust):
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for c in rust["step_cost"]:
+        o = old_rows.get(c["name"])
+
+        def cells(c):
+            return [spread(c["fmu_ns"]), spread(c["direct_ns"]), spread(c["ratio"], 3),
+                    f"{1e9 / c['fmu_ns']['median']:,.0f}", f"{c['evaluations_per_step']:.1f}"]
+
+        changed = [was(n, p) for n, p in zip(cells(c), cells(o) if o else [None] * 5)]
         out.append(
-            f"| {c['name']} | {c['calls']} | {c['ratio']['n']} × {c['steps']:.0f} | {spread(c['fmu_ns'])} | "
-            f"{spread(c['direct_ns'])} | {spread(c['ratio'], 3)} | {1e9 / c['fmu_ns']['median']:,.0f} | "
-            f"{c['evaluations_per_step']:.1f} | {c['allocations_per_step']:.4g} |"
+            f"| {c['name']} | {c['calls']} | {c['ratio']['n']} × {c['steps']:.0f} | " + " | ".join(changed)
+            + f" | {c['allocations_per_step']:.4g} |"
         )
     out += [
         "",
@@ -154,8 +175,45 @@ def step_cost_section(rust):
     return out
 
 
-def precision_section(precision, plots, report_dir):
+def against_c_section(rust):
+    rows = rust.get("against_c") or []
+    out = [
+        "### Against plain C doing the same job",
+        "",
+    ]
+    if not rows:
+        return out + ["Not measured in this run (the C programs of benches/c are built by scripts/bench.sh).", ""]
+    out += [
+        "The same run, the same alternation: SegwayPlant against a plain C program (`cc -O2`) that advances the same",
+        "equations by one classical RK4 step per communication step, and SegwayController against a minimal C FMU of",
+        "the same law (the standard's checks, in the manner of the Reference-FMUs). Each pair is first checked to",
+        "compute the same trajectory (the largest difference in the error measure of section 2 is given with the",
+        "bound it was checked against). Instructions per step are counted with `valgrind --tool=callgrind`",
+        "(deterministic: the difference of two runs of 1000 and 3000 steps; the three calls split by leaving one out).",
+        "",
+        "| FMU | against | runs × steps | FMU ns/step | C ns/step | ratio FMU/C | bar | trajectories agree to |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        out.append(
+            f"| {r['name']}: {r['calls']} | {r['c_side']} | {r['ratio']['n']} × {r['steps']:.0f} | "
+            f"{spread(r['fmu_ns'])} | {spread(r['c_ns'])} | {spread(r['ratio'], 3)} | {r['bar']:g} | "
+            f"{sci(r['difference'])} (bound {sci(r['difference_bound'])}) |"
+        )
+    counted = [(r["name"], i) for r in rows for i in r["instructions"]]
+    if counted:
+        out += ["", "| FMU | calls | FMU instructions | C instructions | ratio |", "|---|---|---|---|---|"]
+        for name, i in counted:
+            out.append(f"| {name} | {i['calls']} | {i['fmu']:.0f} | {i['c']:.0f} | {i['fmu'] / i['c']:.2f} |")
+    else:
+        out += ["", "Instruction counts: not measured (valgrind is not installed)."]
+    return out + [""]
+
+
+def precision_section(precision, plots, report_dir, previous):
     one = precision["one_step"]
+    old_one = by_key(previous["precision"]["one_step"]["rows"], "h") if previous else {}
+    old_loop = by_key(previous["precision"]["closed_loop"]["per_communication_step"], "setting") if previous else {}
     out = [
         "## 2. Work against precision",
         "",
@@ -187,8 +245,12 @@ def precision_section(precision, plots, report_dir):
         else:
             need_text = f"{need:.0f} ({need / ours['work']:.2g}×)"
         bar = row["rk4_work_for_bar"]
+        o = old_one.get(row["h"])
+        old_ours = o["stepper"][0] if o else None
+        work = was(f"{ours['work']:.0f}", old_ours and f"{old_ours['work']:.0f}")
+        error = was(sci(ours["error"]), old_ours and sci(old_ours["error"]))
         out.append(
-            f"| {row['h']:g} | {ours['work']:.0f} | {sci(ours['error'])} | {sci(rk4['error'])} "
+            f"| {row['h']:g} | {work} | {error} | {sci(rk4['error'])} "
             f"({rk4['setting']:.0f} substeps) | {need_text} | {'n/a' if bar is None else f'{bar:.0f}'} | "
             f"{row['stepper_work_for_bar']:.0f} | {sci(row['reference_uncertainty'])} |"
         )
@@ -214,7 +276,9 @@ def precision_section(precision, plots, report_dir):
             rk4_text = "not reached by 2^16 steps per second"
         else:
             rk4_text = f"{rk4_work:.0f} evals ({rk4_work / p['work']:.2g}×)"
-        out.append(f"| {p['setting']:g} | {p['work']:.0f} | {sci(p['error'])} | {rk4_text} |")
+        o = old_loop.get(p["setting"])
+        work = was(f"{p['work']:.0f}", o and f"{o['work']:.0f}")
+        out.append(f"| {p['setting']:g} | {work} | {was(sci(p['error']), o and sci(o['error']))} | {rk4_text} |")
 
     def curve_table(title, setting_name, points, setting_format):
         rows = [f"| {title} | " + " | ".join(setting_format(p["setting"]) for p in points) + " |",
@@ -238,8 +302,14 @@ def precision_section(precision, plots, report_dir):
     return out
 
 
-def fmpy_section(rust, fmpy):
+def fmpy_section(rust, fmpy, previous_fmpy):
     free = next(c for c in rust["step_cost"] if c["name"] == "SegwayPlant, free")
+    o = previous_fmpy
+
+    def seconds_and_ratio(f):
+        return [spread(f["rust_seconds"], 3) + " s", spread(f["python_seconds"], 3) + " s", spread(f["ratio"], 1)]
+
+    rust_s, python_s, ratio = (was(n, p) for n, p in zip(seconds_and_ratio(fmpy), seconds_and_ratio(o) if o else [None] * 3))
     steps = fmpy["steps"]
     inside = steps * free["fmu_ns"]["median"] * 1e-9
     share = inside / fmpy["rust_seconds"]["median"]
@@ -250,14 +320,14 @@ def fmpy_section(rust, fmpy):
         f"`fmpy.simulate_fmu` (fmpy {v['fmpy']}, Python {v['python']}) of SegwayPlant for {steps} steps of 1 ms,",
         f"against the same plant written in Python with pythonfmu {v['pythonfmu']}",
         "(`benches/python/python_segway_plant.py`: the same equations and a line-by-line port of the same",
-        "extrapolation stepper, so both do the same work). No input; the rod falls from π/12 and swings.",
+        "stepper and derivative memo, so both do the same work). No input; the rod falls from π/12 and swings.",
         f"{fmpy['repeats']} runs of each, alternating; the FMUs were extracted once.",
         "",
         "| | |",
         "|---|---|",
-        f"| Rust SegwayPlant | {spread(fmpy['rust_seconds'], 3)} s |",
-        f"| pythonfmu plant | {spread(fmpy['python_seconds'], 3)} s |",
-        f"| ratio, Python / Rust | {spread(fmpy['ratio'], 1)} |",
+        f"| Rust SegwayPlant | {rust_s} |",
+        f"| pythonfmu plant | {python_s} |",
+        f"| ratio, Python / Rust | {ratio} |",
         f"| fmpy's loop with the Rust FMU, per step | {fmpy['rust_seconds']['median'] / steps * 1e6:.2f} µs |",
         f"| the Python plant's extra time per step (difference of the medians) | "
         f"{(fmpy['python_seconds']['median'] - fmpy['rust_seconds']['median']) / steps * 1e6:.2f} µs |",
@@ -270,7 +340,8 @@ def fmpy_section(rust, fmpy):
     ]
 
 
-def scale_section(scale, plots, report_dir):
+def scale_section(scale, plots, report_dir, previous):
+    old_rows = by_key(previous["scale"]["rows"], "instances") if previous else {}
     threads = f"{scale['threads']:.0f}"
     out = [
         "## 4. Scale",
@@ -285,9 +356,12 @@ def scale_section(scale, plots, report_dir):
         "|---|---|---|---|---|---|",
     ]
     for r in scale["rows"]:
+        o = old_rows.get(r["instances"])
         out.append(
-            f"| {r['instances']:.0f} | {r['heap_bytes_per_instance']:.0f} | {r['runs']:.0f} | {spread(r['single_ns'])} | "
-            f"{spread(r['parallel_ns'])} | {spread(r['speedup'], 2)} |"
+            f"| {r['instances']:.0f} | "
+            + was(f"{r['heap_bytes_per_instance']:.0f}", o and f"{o['heap_bytes_per_instance']:.0f}")
+            + f" | {r['runs']:.0f} | {was(spread(r['single_ns']), o and spread(o['single_ns']))} | "
+            f"{was(spread(r['parallel_ns']), o and spread(o['parallel_ns']))} | {spread(r['speedup'], 2)} |"
         )
     out += ["", f"![scale]({relpath(plots['scale'], report_dir)})", ""]
     return out
@@ -299,7 +373,14 @@ def main():
     parser.add_argument("--report", required=True)
     parser.add_argument("--plots", required=True)
     parser.add_argument("--commit", default="")
+    parser.add_argument("--previous", help="directory with an earlier run's rust.json and fmpy.json, shown beside")
     args = parser.parse_args()
+    previous, previous_fmpy = None, None
+    if args.previous:
+        with open(os.path.join(args.previous, "rust.json")) as f:
+            previous = json.load(f)
+        with open(os.path.join(args.previous, "fmpy.json")) as f:
+            previous_fmpy = json.load(f)
     with open(os.path.join(args.results, "rust.json")) as f:
         rust = json.load(f)
     with open(os.path.join(args.results, "fmpy.json")) as f:
@@ -324,10 +405,16 @@ def main():
         f"{relpath(os.path.join(args.plots, 'rust.json'), report_dir)} and fmpy.json beside it.",
         "",
     ]
-    lines += step_cost_section(rust)
-    lines += precision_section(rust["precision"], plots, report_dir)
-    lines += fmpy_section(rust, fmpy)
-    lines += scale_section(rust["scale"], plots, report_dir)
+    if previous:
+        lines += [
+            f"Where a figure changed from the previous report's run, the earlier one is given beside it, \"(was …)\".",
+            "",
+        ]
+    lines += step_cost_section(rust, previous)
+    lines += against_c_section(rust)
+    lines += precision_section(rust["precision"], plots, report_dir, previous)
+    lines += fmpy_section(rust, fmpy, previous_fmpy)
+    lines += scale_section(rust["scale"], plots, report_dir, previous)
     with open(args.report, "w") as f:
         f.write("\n".join(lines))
     print(f"  wrote {args.report} and {', '.join(plots.values())}")

@@ -3,11 +3,14 @@
 //! alternately in one run, the work–precision study and the scale study are not micro-benchmarks, the heap is
 //! measured with a counting allocator, and the quick mode must finish in seconds.
 //!
-//!   cargo bench --bench segway -- [--quick] [--out DIR]
+//!   cargo bench --bench segway -- [--quick] [--out DIR] [--c-dir DIR]
 //!
 //! Prints a table and writes DIR/rust.json (default target/bench/full, or target/bench/quick with --quick).
-//! Run by `cargo test --benches` (no --bench flag), it takes the quick mode.
+//! `--c-dir` names where scripts/bench.sh built the C programs of benches/c; without it the comparison with C is
+//! left out. Run by `cargo test --benches` (no --bench flag), it takes the quick mode.
+//! `--count KIND STEPS --c-dir DIR` runs one path only, for callgrind (see against_c.rs).
 
+mod against_c;
 mod alloc;
 mod c_api;
 mod paper;
@@ -27,26 +30,36 @@ static ALLOCATOR: alloc::Counting = alloc::Counting::new();
 struct Options {
     quick: bool,
     out: PathBuf,
+    c_dir: Option<PathBuf>,
+    count: Option<(String, usize)>,
 }
 
 fn options() -> Options {
     let mut quick = false;
     let mut benching = false;
     let mut out = None;
+    let mut c_dir = None;
+    let mut count = None;
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
         match arg.as_str() {
             "--quick" => quick = true,
             "--out" => out = Some(PathBuf::from(args.next().expect("--out needs a directory"))),
+            "--c-dir" => c_dir = Some(PathBuf::from(args.next().expect("--c-dir needs a directory"))),
+            "--count" => {
+                let kind = args.next().expect("--count needs a kind");
+                let steps = args.next().and_then(|n| n.parse().ok()).expect("--count needs a number of steps");
+                count = Some((kind, steps));
+            }
             // cargo bench passes --bench; filters are not supported (every figure belongs to one report).
             "--bench" => benching = true,
-            other => panic!("unknown argument {other}: expected --quick or --out DIR"),
+            other => panic!("unknown argument {other}: expected --quick, --out DIR, --c-dir DIR or --count KIND N"),
         }
     }
     // Without --bench the binary runs as a test (`cargo test --benches`): the quick mode, not minutes of timing.
     let quick = quick || !benching;
     let out = out.unwrap_or_else(|| PathBuf::from(if quick { "target/bench/quick" } else { "target/bench/full" }));
-    Options { quick, out }
+    Options { quick, out, c_dir, count }
 }
 
 /// The processor's model name, as /proc/cpuinfo gives it (empty where there is none).
@@ -69,6 +82,10 @@ fn load_average() -> f64 {
 
 fn main() {
     let options = options();
+    if let Some((kind, steps)) = &options.count {
+        against_c::count_mode(options.c_dir.as_deref().expect("--count needs --c-dir"), kind, *steps);
+        return;
+    }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let effort = if options.quick { Effort { pairs: 3, steps: 100 } } else { Effort { pairs: 101, steps: 1000 } };
     // The free plant is timed over exactly the run the fmpy comparison makes (fmpy_bench.py reads the count from
@@ -104,6 +121,22 @@ fn main() {
         print!("{}", c.console());
     }
 
+    let c_programs = options.c_dir.as_deref().and_then(against_c::CPrograms::load);
+    let against_c = match &c_programs {
+        None => {
+            println!("\n1b. Against plain C: left out (the C programs of benches/c are built by scripts/bench.sh)");
+            Vec::new()
+        }
+        Some(c) => {
+            println!("\n1b. Against plain C doing the same job, h = 1 ms, with instructions per step (callgrind)");
+            let rows = vec![against_c::plant(c, effort, true), against_c::controller(c, controller_effort, true)];
+            for row in &rows {
+                print!("{}", row.console());
+            }
+            rows
+        }
+    };
+
     let precision = precision::run(options.quick);
     println!("\n{}", precision.1);
 
@@ -120,6 +153,7 @@ fn main() {
         ("cpu", text(&cpu_model().replace('"', "'"))),
         ("fmpy_steps", num(fmpy_effort.steps as f64)),
         ("step_cost", array(comparisons.iter().map(|c| c.json()))),
+        ("against_c", array(against_c.iter().map(|c| c.json()))),
         ("precision", precision.0),
         ("scale", scale_json),
         ("seconds", num(started.elapsed().as_secs_f64())),

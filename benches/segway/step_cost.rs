@@ -88,20 +88,7 @@ fn compare(
     let (a, b) = (fmu(), direct());
     let allocations = ALLOCATOR.allocations() - before;
     assert_eq!(a.to_bits(), b.to_bits(), "{name}: the FMU and the direct path disagree ({a} vs {b})");
-    let per_step = 1e9 / effort.steps as f64;
-    let (mut fmu_ns, mut direct_ns, mut ratio) = (Samples::default(), Samples::default(), Samples::default());
-    for pair in 0..effort.pairs {
-        let (f, d) = if pair % 2 == 0 {
-            let f = seconds(|| { black_box(fmu()); });
-            (f, seconds(|| { black_box(direct()); }))
-        } else {
-            let d = seconds(|| { black_box(direct()); });
-            (seconds(|| { black_box(fmu()); }), d)
-        };
-        fmu_ns.push(f * per_step);
-        direct_ns.push(d * per_step);
-        ratio.push(f / d);
-    }
+    let (fmu_ns, direct_ns, ratio) = alternately(effort, fmu, direct);
     Comparison {
         name,
         steps: effort.steps,
@@ -113,6 +100,26 @@ fn compare(
         // The warm-up run on the FMU path includes no instantiation: anything counted is per step.
         allocations_per_step: allocations as f64 / effort.steps as f64,
     }
+}
+
+/// Times `a` and `b` (each runs `effort.steps` steps) in `effort.pairs` pairs, alternating which goes first:
+/// (a's ns per step, b's ns per step, the ratio a/b per pair).
+pub fn alternately<A, B>(effort: Effort, mut a: impl FnMut() -> A, mut b: impl FnMut() -> B) -> (Samples, Samples, Samples) {
+    let per_step = 1e9 / effort.steps as f64;
+    let (mut a_ns, mut b_ns, mut ratio) = (Samples::default(), Samples::default(), Samples::default());
+    for pair in 0..effort.pairs {
+        let (ta, tb) = if pair % 2 == 0 {
+            let ta = seconds(|| { black_box(a()); });
+            (ta, seconds(|| { black_box(b()); }))
+        } else {
+            let tb = seconds(|| { black_box(b()); });
+            (seconds(|| { black_box(a()); }), tb)
+        };
+        a_ns.push(ta * per_step);
+        b_ns.push(tb * per_step);
+        ratio.push(ta / tb);
+    }
+    (a_ns, b_ns, ratio)
 }
 
 /// What drives the plant in a timing run.
@@ -182,7 +189,7 @@ pub fn plant(drive: Drive, effort: Effort) -> Comparison {
 
 /// The plant states the controller is fed: the paper's closed loop sampled every 1 ms from t = 0, through the
 /// release at 3 s when there are enough steps.
-fn sampled_closed_loop(steps: usize) -> Vec<State> {
+pub fn sampled_closed_loop(steps: usize) -> Vec<State> {
     let mut closed_loop = paper::closed_loop();
     let stepper = Stepper::default();
     (0..steps)

@@ -8,7 +8,9 @@ use crate::fmi2::{Causality, Fault, FmiResult, Model, Reader, Variability, Varia
 use crate::integrate::Stepper;
 use crate::segway::control::torque_jacobian;
 use crate::segway::sensitivity::{held_jacobian, jacobian};
-use crate::segway::{ClosedLoop, Coefficients, ControllerParams, Dynamics, Gains, Mode, Params, ScenarioError, State};
+use crate::segway::{
+    ClosedLoop, Coefficients, ControllerParams, Dynamics, Gains, Mode, Params, RateMemo, ScenarioError, State,
+};
 
 use super::controller::{
     load_controller_params, load_gains, save_controller_params, save_gains, with_controller_parameters,
@@ -30,6 +32,9 @@ pub struct Segway {
     /// at every `calculate`, so that a master reading in initialization mode sees what its parameters give.
     closed_loop: ClosedLoop,
     initialized: bool,
+    /// The plant derivative the last step evaluated last, for the next step's first evaluation (see
+    /// [`crate::segway::RateMemo`]); cleared whenever `closed_loop` is replaced, not part of the FMU state.
+    memo: RateMemo,
 }
 
 impl Segway {
@@ -127,6 +132,7 @@ impl Model for Segway {
             gains: closed_loop.gains,
             closed_loop,
             initialized: false,
+            memo: RateMemo::default(),
         }
     }
 
@@ -176,11 +182,13 @@ impl Model for Segway {
         let s = State::from(input.f64s::<4>()?);
         let coefficients = Coefficients { k1, k2, k3, k4, k5, k6, torque_ratio };
         self.closed_loop = ClosedLoop { params, coefficients, dynamics: loop_dynamics, cp, gains, v_ref, mode, x_target, s, t };
+        self.memo.clear();
         Ok(())
     }
 
     fn exit_initialization(&mut self, _ctx: &Context) -> FmiResult {
         self.closed_loop = self.start().map_err(|e| Fault::error(e.to_string()))?;
+        self.memo.clear();
         self.gains = self.closed_loop.gains;
         self.initialized = true;
         Ok(())
@@ -222,7 +230,7 @@ impl Model for Segway {
     fn do_step(&mut self, ctx: &Context, t: f64, h: f64) -> FmiResult {
         let before = self.closed_loop.mode;
         // `advance` leaves the loop unchanged when it fails, which is what fmi2Discard promises.
-        self.closed_loop.advance(h, &Stepper::default()).map_err(|e| match e {
+        self.closed_loop.advance_with(h, &Stepper::default(), &mut self.memo).map_err(|e| match e {
             ScenarioError::NonFinite { .. } => {
                 Fault::discard(format!("{e} (communication point t = {t}, h = {h})"))
             }

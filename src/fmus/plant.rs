@@ -5,7 +5,7 @@ use crate::fmi2::variables::{value_reference, value_references};
 use crate::fmi2::{Causality, Fault, FmiResult, Initial, Model, Reader, Variable, Writer};
 use crate::integrate::Stepper;
 use crate::segway::sensitivity::{held_jacobian, jacobian};
-use crate::segway::{derivative, held_derivative, Coefficients, Dynamics, Params, State};
+use crate::segway::{derivative, held_derivative, Coefficients, Dynamics, Params, RateMemo, State};
 
 use super::with_physical_parameters;
 
@@ -25,6 +25,11 @@ pub struct Plant {
     hold: bool,
     /// Whether the log already said that the rod passed the horizontal (said once per run).
     turned_over: bool,
+    /// The derivative the last step evaluated last, usually at the state it ended in: the next step's first
+    /// evaluation when it starts from there, whatever torque was set in between. Keyed by the state, so no set,
+    /// restored state or reset can make it answer wrongly; not part of the FMU state (a restored copy recomputes
+    /// the same bits).
+    memo: RateMemo,
 }
 
 impl Plant {
@@ -158,6 +163,7 @@ impl Model for Plant {
             torque: 0.0,
             hold: false,
             turned_over: false,
+            memo: RateMemo::default(),
         }
     }
 
@@ -210,6 +216,7 @@ impl Model for Plant {
             .ok_or_else(|| Fault::error(format!("the serialized FMU state has no valid dynamics ({index})")))?;
         let [k1, k2, k3, k4, k5, k6, torque_ratio] = input.f64s()?;
         self.coefficients = Coefficients { k1, k2, k3, k4, k5, k6, torque_ratio };
+        self.memo.clear();
         // The stepper is a pure function of its tolerance (clamping an already clamped value changes nothing).
         self.stepper = Stepper::with_tolerance(input.f64()?);
         self.state = State::from(input.f64s::<4>()?);
@@ -222,24 +229,26 @@ impl Model for Plant {
     fn exit_initialization(&mut self, ctx: &Context) -> FmiResult {
         self.params.validate().map_err(|e| Fault::error(e.to_string()))?;
         self.coefficients = self.params.coefficients();
+        self.memo.clear();
         self.stepper = stepper_for(ctx.tolerance);
-        self.stop_the_held_rod(ctx, "at the end of initialization");
+        self.stop_the_held_rod(ctx, || "at the end of initialization".into());
         Ok(())
     }
 
     fn do_step(&mut self, ctx: &Context, t: f64, h: f64) -> FmiResult {
         let (c, dynamics, torque) = (self.coefficients, self.dynamics, self.torque);
-        self.stop_the_held_rod(ctx, &format!("at t = {t}"));
-        // Pick the right-hand side once per step, not once per evaluation: the stepper calls it ten times or
-        // more per step, and each form below compiles to its own loop.
+        self.stop_the_held_rod(ctx, || format!("at t = {t}"));
         // Within the step the torque follows the polynomial of the master's derivatives, if it gave any.
         let polynomial = ctx.input_polynomial(TORQUE).filter(|p| !p.is_constant());
         let torque_at = move |time: f64| polynomial.map_or(torque, |p| p.value_at(time));
-        match (self.hold, polynomial.is_none()) {
-            (false, true) => self.integrate(ctx, t, h, |_, s| derivative(&c, dynamics, s, torque)),
-            (true, true) => self.integrate(ctx, t, h, |_, s| held_derivative(&c, dynamics, s, torque)),
-            (false, false) => self.integrate(ctx, t, h, |time, s| derivative(&c, dynamics, s, torque_at(time))),
-            (true, false) => self.integrate(ctx, t, h, |time, s| held_derivative(&c, dynamics, s, torque_at(time))),
+        let held = self.hold;
+        // Pick the right-hand side once per step, not once per evaluation: each form below compiles to its own loop.
+        // Every evaluation goes through the memo: the torque-free part of the derivative is the expensive one (sin,
+        // cos), the torque enters after it.
+        if polynomial.is_none() {
+            self.integrate(ctx, t, h, |_, s, memo| memo.rate(&c, dynamics, held, s).at(torque))
+        } else {
+            self.integrate(ctx, t, h, |time, s, memo| memo.rate(&c, dynamics, held, s).at(torque_at(time)))
         }
     }
 }
@@ -247,11 +256,13 @@ impl Model for Plant {
 impl Plant {
     /// A held rod does not turn: set ω to 0 while `hold` is true, and say so when that changes ω (the master
     /// may have set it, initial = "exact"), so that the master knows why its value changed.
-    fn stop_the_held_rod(&mut self, ctx: &Context, when: &str) {
+    /// `when` is only made when there is something to say (this runs at every step).
+    fn stop_the_held_rod(&mut self, ctx: &Context, when: impl FnOnce() -> String) {
         if self.hold && self.state[3] != 0.0 {
             ctx.logger.event(&format!(
-                "the rider holds the rod: omega = {} rad/s is set to 0 {when} (a held rod does not turn)",
-                self.state[3]
+                "the rider holds the rod: omega = {} rad/s is set to 0 {} (a held rod does not turn)",
+                self.state[3],
+                when()
             ));
             self.state[3] = 0.0;
         }
@@ -259,8 +270,15 @@ impl Plant {
 
     /// Advance the state from `t` by `h` under the right-hand side `rhs`; a non-finite result is a discard that
     /// keeps the state at `t`.
-    fn integrate(&mut self, ctx: &Context, t: f64, h: f64, rhs: impl Fn(f64, &State) -> State + Copy) -> FmiResult {
-        let next = self.stepper.advance(rhs, t, &self.state, h).y;
+    fn integrate(
+        &mut self,
+        ctx: &Context,
+        t: f64,
+        h: f64,
+        rhs: impl Fn(f64, &State, &mut RateMemo) -> State + Copy,
+    ) -> FmiResult {
+        let mut memo = self.memo;
+        let next = self.stepper.advance(|time, s| rhs(time, s, &mut memo), t, &self.state, h).y;
         if !next.iter().all(|x| x.is_finite()) {
             return Err(Fault::discard(format!(
                 "the state became non-finite in the step from t = {t} by h = {h}"
@@ -273,7 +291,8 @@ impl Plant {
             let (mut before, mut after) = (0.0, h);
             for _ in 0..60 {
                 let mid = 0.5 * (before + after);
-                if self.stepper.advance(rhs, t, &self.state, mid).y[2].abs() > half_turn {
+                let mut scratch = RateMemo::default();
+                if self.stepper.advance(|time, s| rhs(time, s, &mut scratch), t, &self.state, mid).y[2].abs() > half_turn {
                     after = mid;
                 } else {
                     before = mid;
@@ -286,6 +305,7 @@ impl Plant {
             self.turned_over = true;
         }
         self.state = next;
+        self.memo = memo;
         Ok(())
     }
 }

@@ -57,48 +57,118 @@ impl Dynamics {
     }
 }
 
-/// The accelerations `(v̇, ω̇)` for tilt `theta`, tilt rate `omega` and wheel torque `torque`.
-///
-/// The nonlinear pair `k1 ẍ + k2 C θ̈ = T + k6 S ω²`, `k3 C ẍ + k4 θ̈ = k5 S − K T` solved by Cramer's rule;
-/// the variants only change which `S`, `C` and ω² terms enter.
+/// The state derivative at one state, with everything but the torque worked out: the equations are affine in T.
+/// Every derivative of the crate is computed through it, in the same order of operations, so that one kept from an
+/// evaluation ([`RateMemo`]) gives bit for bit the derivative a fresh evaluation would give, for any torque.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AffineRate {
+    /// ẋ = v and θ̇ = ω (0 while held).
+    x_rate: f64,
+    theta_rate: f64,
+    /// v̇ = ((a·T + b) − c) / det with a = k4 + K k2 C, b = k4 k6 S ω², c = k2 k5 S C.
+    v_terms: [f64; 3],
+    /// ω̇ = ((p − q·T) − r) / det with p = k1 k5 S, q = K k1 + k3 C, r = k3 k6 C S ω²; `None` while held (ω̇ = 0).
+    omega_terms: Option<[f64; 3]>,
+    det: f64,
+}
+
+impl AffineRate {
+    /// `ṡ` under wheel torque `torque`.
+    #[inline]
+    pub fn at(&self, torque: f64) -> State {
+        let [a, b, c] = self.v_terms;
+        let v_dot = (a * torque + b - c) / self.det;
+        let omega_dot = match self.omega_terms {
+            Some([p, q, r]) => (p - q * torque - r) / self.det,
+            None => 0.0,
+        };
+        State::new(self.x_rate, v_dot, self.theta_rate, omega_dot)
+    }
+}
+
+/// The nonlinear pair `k1 ẍ + k2 C θ̈ = T + k6 S ω²`, `k3 C ẍ + k4 θ̈ = k5 S − K T` solved by Cramer's rule for
+/// tilt `theta` and tilt rate `omega`; the variants only change which `S`, `C` and ω² terms enter.
 #[inline]
-fn accelerations(
-    c: &Coefficients,
-    dynamics: Dynamics,
-    theta: f64,
-    omega: f64,
-    torque: f64,
-) -> (f64, f64) {
+fn affine(c: &Coefficients, dynamics: Dynamics, s: &State, held: bool) -> AffineRate {
+    let (theta, omega) = (s[2], if held { 0.0 } else { s[3] });
     // (S, C, weight of the ω² terms)
-    let (s, cos, omega_sq) = match dynamics {
+    let (sin, cos, omega_sq) = match dynamics {
         Dynamics::Nonlinear => (theta.sin(), theta.cos(), omega * omega),
         Dynamics::Linear => (theta, 1.0, 0.0),
         Dynamics::SmallAngle => (theta, 1.0, omega * omega),
     };
     let k = c.torque_ratio;
     let det = c.k1 * c.k4 - c.k2 * c.k3 * cos * cos;
-    let v_dot = ((c.k4 + k * c.k2 * cos) * torque + c.k4 * c.k6 * s * omega_sq
-        - c.k2 * c.k5 * s * cos)
-        / det;
-    let omega_dot =
-        (c.k1 * c.k5 * s - (k * c.k1 + c.k3 * cos) * torque - c.k3 * c.k6 * cos * s * omega_sq)
-            / det;
-    (v_dot, omega_dot)
+    let v_terms = [c.k4 + k * c.k2 * cos, c.k4 * c.k6 * sin * omega_sq, c.k2 * c.k5 * sin * cos];
+    let omega_terms = (!held).then(|| [c.k1 * c.k5 * sin, k * c.k1 + c.k3 * cos, c.k3 * c.k6 * cos * sin * omega_sq]);
+    AffineRate { x_rate: s[1], theta_rate: if held { 0.0 } else { s[3] }, v_terms, omega_terms, det }
+}
+
+/// The torque-free part of the free plant's derivative at `s` (see [`AffineRate`]).
+#[inline]
+pub fn affine_rate(c: &Coefficients, dynamics: Dynamics, s: &State) -> AffineRate {
+    affine(c, dynamics, s, false)
+}
+
+/// The torque-free part of the derivative while the rider holds the rod (see [`held_derivative`]).
+#[inline]
+pub fn held_affine_rate(c: &Coefficients, dynamics: Dynamics, s: &State) -> AffineRate {
+    affine(c, dynamics, s, true)
 }
 
 /// The state derivative `ṡ` of the free plant under wheel torque `torque`.
 #[inline]
 pub fn derivative(c: &Coefficients, dynamics: Dynamics, s: &State, torque: f64) -> State {
-    let (v_dot, omega_dot) = accelerations(c, dynamics, s[2], s[3], torque);
-    State::new(s[1], v_dot, s[3], omega_dot)
+    affine_rate(c, dynamics, s).at(torque)
 }
 
 /// The state derivative while the rider holds the rod: θ stays where it is, ω = 0, and the wheel accelerates as the
 /// equations say for that fixed θ (and ω = 0). The torque the rider needs to hold the rod is not modelled.
 #[inline]
 pub fn held_derivative(c: &Coefficients, dynamics: Dynamics, s: &State, torque: f64) -> State {
-    let (v_dot, _) = accelerations(c, dynamics, s[2], 0.0, torque);
-    State::new(s[1], v_dot, 0.0, 0.0)
+    held_affine_rate(c, dynamics, s).at(torque)
+}
+
+/// The last derivative evaluated (as an [`AffineRate`]), with the state and equations it belongs to. A stepper's last evaluation
+/// of a communication step is often at the state the step ends in (the first evaluation of the next step), so
+/// keeping it saves that evaluation whenever the next step starts from the same state, whatever torque the master
+/// set in between (what it keeps does not depend on it). It is keyed by the state's bits, the equations and the hold,
+/// so it can never answer for another state: a set, a restored FMU state or a reset that changes the state makes
+/// it miss, and a hit gives the same bits as a fresh evaluation. The coefficients are not part of the key: whoever
+/// changes them clears the memo.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RateMemo {
+    entry: Option<MemoEntry>,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct MemoEntry {
+    state: [u64; 4],
+    dynamics: Dynamics,
+    held: bool,
+    rate: AffineRate,
+}
+
+impl RateMemo {
+    /// The derivative at `s` (held or free) up to the torque, from the memo when it holds that state, else
+    /// evaluated and kept.
+    #[inline]
+    pub fn rate(&mut self, c: &Coefficients, dynamics: Dynamics, held: bool, s: &State) -> AffineRate {
+        let bits = [s[0].to_bits(), s[1].to_bits(), s[2].to_bits(), s[3].to_bits()];
+        if let Some(e) = &self.entry {
+            if e.state == bits && e.dynamics == dynamics && e.held == held {
+                return e.rate;
+            }
+        }
+        let rate = affine(c, dynamics, s, held);
+        self.entry = Some(MemoEntry { state: bits, dynamics, held, rate });
+        rate
+    }
+
+    /// Forget the kept derivative (the coefficients changed).
+    pub fn clear(&mut self) {
+        self.entry = None;
+    }
 }
 
 /// The linearisation about the upright equilibrium θ = 0: `(A, B)` with `ṡ = A s + B T`.
@@ -172,6 +242,22 @@ mod tests {
             "{first} {second}"
         );
         assert_eq!((d[0], d[2]), (s[1], s[3]));
+    }
+
+    #[test]
+    fn memo_answers_bit_for_bit_and_only_for_its_state() {
+        let c = Params::default().coefficients();
+        let s = State::new(1.0, 2.0, 0.26, -3.0);
+        let mut memo = RateMemo::default();
+        let first = memo.rate(&c, Dynamics::Nonlinear, false, &s).at(0.7);
+        // A hit under another torque is the fresh evaluation, to the bit.
+        assert_eq!(memo.rate(&c, Dynamics::Nonlinear, false, &s).at(-1.3), derivative(&c, Dynamics::Nonlinear, &s, -1.3));
+        assert_eq!(first, derivative(&c, Dynamics::Nonlinear, &s, 0.7));
+        // Another state, the hold or other equations miss.
+        let moved = State::new(1.0, 2.0, 0.26 + 1e-16, -3.0);
+        assert_eq!(memo.rate(&c, Dynamics::Nonlinear, false, &moved).at(0.7), derivative(&c, Dynamics::Nonlinear, &moved, 0.7));
+        assert_eq!(memo.rate(&c, Dynamics::Nonlinear, true, &moved).at(0.7), held_derivative(&c, Dynamics::Nonlinear, &moved, 0.7));
+        assert_eq!(memo.rate(&c, Dynamics::SmallAngle, true, &moved).at(0.7), held_derivative(&c, Dynamics::SmallAngle, &moved, 0.7));
     }
 
     #[test]

@@ -9,6 +9,6 @@ pub mod scenario;
 pub mod sensitivity;
 
 pub use control::{design_gains, ControllerParams, DesignError, Gains, Mode};
-pub use dynamics::{derivative, held_derivative, linearization, Dynamics, State};
+pub use dynamics::{affine_rate, derivative, held_affine_rate, held_derivative, linearization, AffineRate, Dynamics, RateMemo, State};
 pub use params::{Coefficients, ParamError, Params};
 pub use scenario::{ClosedLoop, ScenarioError};

@@ -9,7 +9,7 @@ use crate::integrate::Stepper;
 use super::control::{
     self, design_gains, stop_target, v_ref, ControllerParams, DesignError, Gains, Mode,
 };
-use super::dynamics::{derivative, held_derivative, Dynamics, State};
+use super::dynamics::{Dynamics, RateMemo, State};
 use super::params::{Coefficients, ParamError, Params};
 
 /// Why a closed loop could not be built or advanced.
@@ -162,16 +162,26 @@ impl ClosedLoop {
     }
 
     fn rhs(&self, mode: Mode, x_target: f64, s: &State) -> State {
+        self.rhs_with(&mut RateMemo::default(), mode, x_target, s)
+    }
+
+    /// The closed loop's derivative through `memo`: the law is cheap, the plant's split derivative is not.
+    #[inline]
+    fn rhs_with(&self, memo: &mut RateMemo, mode: Mode, x_target: f64, s: &State) -> State {
         let torque = control::torque(mode, &self.gains, &self.cp, s, self.v_ref, x_target);
-        match mode {
-            Mode::Hold => held_derivative(&self.coefficients, self.dynamics, s, torque),
-            Mode::Balance => derivative(&self.coefficients, self.dynamics, s, torque),
-        }
+        memo.rate(&self.coefficients, self.dynamics, mode == Mode::Hold, s).at(torque)
     }
 
     /// Integrates the continuous closed loop over `h` (≥ 0), splitting the step at t_hold to switch modes there.
     /// Returns the right-hand-side calls made. On error the loop is unchanged.
     pub fn advance(&mut self, h: f64, stepper: &Stepper) -> Result<u32, ScenarioError> {
+        self.advance_with(h, stepper, &mut RateMemo::default())
+    }
+
+    /// [`ClosedLoop::advance`], keeping the last plant derivative evaluated in `memo` from one call to the next:
+    /// a step that starts where the last one ended then saves its first evaluation (the results are the same bits).
+    /// The memo must belong to this loop's coefficients (cleared when they change).
+    pub fn advance_with(&mut self, h: f64, stepper: &Stepper, memo: &mut RateMemo) -> Result<u32, ScenarioError> {
         if !(h >= 0.0 && h.is_finite()) {
             return Err(ScenarioError::InvalidStep { h });
         }
@@ -182,7 +192,7 @@ impl ClosedLoop {
             let t_hold = next.cp.t_hold;
             let reaches_switch = t_end >= t_hold - SWITCH_TIME_TOLERANCE * t_hold.max(1.0);
             let hold_until = if reaches_switch { t_hold } else { t_end };
-            evaluations += next.integrate(hold_until - next.t, stepper)?;
+            evaluations += next.integrate(hold_until - next.t, stepper, memo)?;
             next.x_target = stop_target(&next.s, &next.cp);
             if reaches_switch {
                 next.t = t_hold;
@@ -190,7 +200,7 @@ impl ClosedLoop {
             }
         }
         if next.mode == Mode::Balance && t_end > next.t {
-            evaluations += next.integrate(t_end - next.t, stepper)?;
+            evaluations += next.integrate(t_end - next.t, stepper, memo)?;
         }
         next.t = t_end;
         *self = next;
@@ -198,13 +208,15 @@ impl ClosedLoop {
     }
 
     /// Integrates the current mode over `h` (nothing for h <= 0), advancing `t` by h.
-    fn integrate(&mut self, h: f64, stepper: &Stepper) -> Result<u32, ScenarioError> {
+    fn integrate(&mut self, h: f64, stepper: &Stepper, memo: &mut RateMemo) -> Result<u32, ScenarioError> {
         if h <= 0.0 {
             return Ok(0);
         }
         let (mode, x_target) = (self.mode, self.x_target);
+        // A failed step leaves the memo as it was: it is keyed by state, so what it kept is still true.
+        let mut kept = *memo;
         let out = stepper.advance(
-            |_, s: &State| self.rhs(mode, x_target, s),
+            |_, s: &State| self.rhs_with(&mut kept, mode, x_target, s),
             self.t,
             &self.s,
             h,
@@ -212,6 +224,7 @@ impl ClosedLoop {
         if !out.y.iter().all(|v| v.is_finite()) {
             return Err(ScenarioError::NonFinite { t: self.t });
         }
+        *memo = kept;
         self.s = out.y;
         self.t += h;
         Ok(out.evaluations)

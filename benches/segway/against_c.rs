@@ -1,0 +1,376 @@
+//! SegwayPlant and SegwayController against plain C doing the same job (benches/c, built by scripts/bench.sh with
+//! the machine's `cc -O2`): the plant against a program that advances the same equations by one RK4 step per
+//! communication step, the controller against a minimal C FMU of the same law. Timed alternately in the same run
+//! like the rest of section 1, each pair checked to compute the same trajectory, and counted in instructions with
+//! callgrind (deterministic, unlike time on a shared machine): the benchmark runs itself under valgrind in its
+//! `--count` mode (below) for two numbers of steps and takes the difference, so that loading, instantiation and
+//! initialization cancel out.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use segway_fmu::fmus::controller::Controller;
+use segway_fmu::fmus::plant::PAPER_TILT;
+use segway_fmu::fmus::Plant;
+use segway_fmu::segway::Params;
+
+use crate::c_api::{value_reference, Api, CInstance, Rk4Program};
+use crate::paper;
+use crate::stats::{array, num, object, text, Samples};
+use crate::step_cost::{alternately, sampled_closed_loop, Effort, H};
+
+/// The C side, loaded from the directory scripts/bench.sh builds it into.
+pub struct CPrograms {
+    dir: PathBuf,
+    rk4: Rk4Program,
+    controller: Api,
+}
+
+impl CPrograms {
+    /// The two libraries in `dir`, or `None` where they were not built (`cargo bench` without the script).
+    pub fn load(dir: &Path) -> Option<CPrograms> {
+        let (rk4, controller) = (dir.join("libsegway_rk4.so"), dir.join("libcontroller_fmu.so"));
+        if !(rk4.exists() && controller.exists()) {
+            return None;
+        }
+        Some(CPrograms { dir: dir.to_path_buf(), rk4: Rk4Program::load(&rk4), controller: Api::load(&controller) })
+    }
+}
+
+/// One FMU against its C counterpart.
+pub struct Against {
+    pub name: &'static str,
+    pub calls: &'static str,
+    pub c_side: &'static str,
+    pub steps: usize,
+    pub fmu_ns: Samples,
+    pub c_ns: Samples,
+    pub ratio: Samples,
+    pub bar: f64,
+    /// The largest difference of the two trajectories, max |a − b| / (|b| + 1e-3) over steps and outputs, and the
+    /// bound it is checked against.
+    pub difference: f64,
+    pub difference_bound: f64,
+    /// Instructions per step (label, FMU, C), where valgrind ran.
+    pub instructions: Vec<(&'static str, f64, f64)>,
+}
+
+impl Against {
+    pub fn json(&self) -> String {
+        object(&[
+            ("name", text(self.name)),
+            ("calls", text(self.calls)),
+            ("c_side", text(self.c_side)),
+            ("steps", num(self.steps as f64)),
+            ("fmu_ns", self.fmu_ns.json()),
+            ("c_ns", self.c_ns.json()),
+            ("ratio", self.ratio.json()),
+            ("bar", num(self.bar)),
+            ("difference", num(self.difference)),
+            ("difference_bound", num(self.difference_bound)),
+            (
+                "instructions",
+                array(self.instructions.iter().map(|(label, fmu, c)| {
+                    object(&[("calls", text(label)), ("fmu", num(*fmu)), ("c", num(*c))])
+                })),
+            ),
+        ])
+    }
+
+    pub fn console(&self) -> String {
+        let mut out = format!(
+            "  {:<18} FMU {:>10} ns/step   C {:>10} ns/step   ratio {} (bar {})   trajectories agree to {:.1e}\n",
+            self.name,
+            self.fmu_ns.show(0),
+            self.c_ns.show(0),
+            self.ratio.show(3),
+            self.bar,
+            self.difference
+        );
+        for (label, fmu, c) in &self.instructions {
+            out += &format!("      instructions, {label}: FMU {fmu:.0}, C {c:.0} ({:.2}x)\n", fmu / c);
+        }
+        out
+    }
+}
+
+/// The largest difference of two trajectories in the benchmark's error measure.
+fn largest_difference(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .flat_map(|(x, y)| x.iter().zip(y).map(|(p, q)| (p - q).abs() / (q.abs() + 1e-3)))
+        .fold(0.0, f64::max)
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// The plant
+
+fn coefficients() -> [f64; 7] {
+    let c = Params::default().coefficients();
+    [c.k1, c.k2, c.k3, c.k4, c.k5, c.k6, c.torque_ratio]
+}
+
+fn gain() -> [f64; 4] {
+    let g = paper::balancing_gain();
+    [g[0], g[1], g[2], g[3]]
+}
+
+/// SegwayPlant under the balancing feedback for `steps` steps (set torque, step, get the four outputs); every
+/// state when `record`.
+struct PlantRun {
+    instance: CInstance,
+    torque_vr: [u32; 1],
+    outputs: [u32; 4],
+}
+
+impl PlantRun {
+    fn new() -> PlantRun {
+        PlantRun {
+            instance: CInstance::new("SegwayPlant"),
+            torque_vr: [value_reference::<Plant>("torque")],
+            outputs: ["x", "v", "theta", "omega"].map(value_reference::<Plant>),
+        }
+    }
+
+    fn run(&mut self, steps: usize, mut record: Option<&mut Vec<Vec<f64>>>) -> f64 {
+        let gain = paper::balancing_gain();
+        self.instance.restart();
+        let mut y = [0.0; 4];
+        self.instance.get_real(&self.outputs, &mut y);
+        for k in 0..steps {
+            self.instance.set_real(&self.torque_vr, &[paper::balancing_torque(&gain, &y)]);
+            self.instance.do_step(k as f64 * H, H);
+            self.instance.get_real(&self.outputs, &mut y);
+            if let Some(r) = record.as_deref_mut() {
+                r.push(y.to_vec());
+            }
+        }
+        y.iter().sum()
+    }
+}
+
+fn rk4_run(c: &CPrograms, steps: usize, record: Option<&mut Vec<[f64; 4]>>) -> f64 {
+    let mut state = [0.0, 0.0, PAPER_TILT, 0.0];
+    c.rk4.run(&coefficients(), &gain(), H, steps, &mut state, record);
+    state.iter().sum()
+}
+
+/// SegwayPlant (set torque, fmi2DoStep, get x, v, theta, omega) against the C program's RK4 steps.
+pub fn plant(c: &CPrograms, effort: Effort, count: bool) -> Against {
+    let steps = effort.steps;
+    let mut fmu = PlantRun::new();
+    let (mut fmu_states, mut c_states) = (Vec::new(), Vec::new());
+    fmu.run(steps, Some(&mut fmu_states));
+    rk4_run(c, steps, Some(&mut c_states));
+    let c_states: Vec<Vec<f64>> = c_states.iter().map(|s| s.to_vec()).collect();
+    let difference = largest_difference(&fmu_states, &c_states);
+    // RK4 at 1 ms errs by about 1e-13 of the measure per step (section 2); over a run of the balancing loop that
+    // stays below the plant's one-step bar.
+    let difference_bound = 1e-9;
+    assert!(difference <= difference_bound, "SegwayPlant and the C RK4 program disagree: {difference:e}");
+    let (fmu_ns, c_ns, ratio) = alternately(effort, || fmu.run(steps, None), || rk4_run(c, steps, None));
+    let instructions = if count {
+        per_step_instructions(&c.dir, &["plant-fmu", "plant-c"]).map_or_else(Vec::new, |n| {
+            vec![("fmi2SetReal(torque) + fmi2DoStep + fmi2GetReal(4) against one RK4 step", n[0], n[1])]
+        })
+    } else {
+        Vec::new()
+    };
+    Against {
+        name: "SegwayPlant",
+        calls: "fmi2SetReal(torque), fmi2DoStep(h = 1 ms), fmi2GetReal(x, v, theta, omega); balancing feedback",
+        c_side: "plain C: one classical RK4 step per communication step (benches/c/segway_rk4.c)",
+        steps,
+        fmu_ns,
+        c_ns,
+        ratio,
+        bar: 1.2,
+        difference,
+        difference_bound,
+        instructions,
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// The controller
+
+/// The C FMU's parameters (benches/c/controller_fmu.c): the gains and references SegwayController designs.
+fn c_controller_parameters() -> (Vec<u32>, Vec<f64>) {
+    let l = paper::closed_loop();
+    let (k1, k2) = (l.gains.mode1, l.gains.mode2);
+    let values = vec![
+        k1[0], k1[1], k1[2], k1[3], k2[0], k2[1], k2[2], k2[3], l.v_ref, l.cp.theta_i, l.cp.t_hold, l.cp.stop_factor,
+        l.cp.torque_limit,
+    ];
+    ((5..5 + values.len() as u32).collect(), values)
+}
+
+/// Which of the three calls a controller run makes per step (the instruction counts tell them apart by difference).
+#[derive(Clone, Copy)]
+enum Calls {
+    All,
+    StepGet,
+    SetStep,
+}
+
+struct ControllerRun {
+    instance: CInstance,
+    inputs: [u32; 4],
+    torque: [u32; 1],
+    states: Vec<[f64; 4]>,
+}
+
+impl ControllerRun {
+    fn new(api: Option<Api>, states: &[segway_fmu::segway::State]) -> ControllerRun {
+        let states = states.iter().map(|s| [s[0], s[1], s[2], s[3]]).collect();
+        match api {
+            None => ControllerRun {
+                instance: CInstance::new("SegwayController"),
+                inputs: ["x", "v", "theta", "omega"].map(value_reference::<Controller>),
+                torque: [value_reference::<Controller>("torque")],
+                states,
+            },
+            Some(api) => ControllerRun {
+                instance: CInstance::with(api, "controller_fmu", "", c_controller_parameters()),
+                inputs: [0, 1, 2, 3],
+                torque: [4],
+                states,
+            },
+        }
+    }
+
+    fn run(&mut self, steps: usize, calls: Calls, mut record: Option<&mut Vec<Vec<f64>>>) -> f64 {
+        self.instance.restart();
+        let mut sum = 0.0;
+        let mut torque = [0.0];
+        let n = self.states.len();
+        for k in 0..steps {
+            if !matches!(calls, Calls::StepGet) {
+                self.instance.set_real(&self.inputs, &self.states[k % n]);
+            }
+            self.instance.do_step(k as f64 * H, H);
+            if !matches!(calls, Calls::SetStep) {
+                self.instance.get_real(&self.torque, &mut torque);
+            }
+            sum += torque[0];
+            if let Some(r) = record.as_deref_mut() {
+                r.push(torque.to_vec());
+            }
+        }
+        sum
+    }
+}
+
+/// SegwayController (set x, v, theta, omega, fmi2DoStep, get torque) against the same calls on the C FMU.
+pub fn controller(c: &CPrograms, effort: Effort, count: bool) -> Against {
+    let steps = effort.steps;
+    let states = sampled_closed_loop(steps);
+    let mut fmu = ControllerRun::new(None, &states);
+    let mut c_fmu = ControllerRun::new(Some(c.controller), &states);
+    let (mut fmu_torques, mut c_torques) = (Vec::new(), Vec::new());
+    fmu.run(steps, Calls::All, Some(&mut fmu_torques));
+    c_fmu.run(steps, Calls::All, Some(&mut c_torques));
+    let difference = largest_difference(&fmu_torques, &c_torques);
+    // The same law on the same numbers: only the order of the dot products' additions may differ.
+    let difference_bound = 1e-12;
+    assert!(difference <= difference_bound, "SegwayController and the C FMU disagree: {difference:e}");
+    let (fmu_ns, c_ns, ratio) =
+        alternately(effort, || fmu.run(steps, Calls::All, None), || c_fmu.run(steps, Calls::All, None));
+    let mut instructions = Vec::new();
+    if count {
+        let kinds = ["controller-fmu-all", "controller-fmu-step-get", "controller-fmu-set-step"];
+        let c_kinds = ["controller-c-all", "controller-c-step-get", "controller-c-set-step"];
+        let both = kinds.iter().chain(&c_kinds).copied().collect::<Vec<_>>();
+        if let Some(n) = per_step_instructions(&c.dir, &both) {
+            // all = set + step + get; step-get lacks the set, set-step the get.
+            let split = |all: f64, step_get: f64, set_step: f64| {
+                let (set, get) = (all - step_get, all - set_step);
+                [all, set, all - set - get, get]
+            };
+            let (f, cc) = (split(n[0], n[1], n[2]), split(n[3], n[4], n[5]));
+            let labels = ["the three calls", "fmi2SetReal(4 inputs)", "fmi2DoStep", "fmi2GetReal(torque)"];
+            instructions = labels.iter().zip(f.iter().zip(&cc)).map(|(l, (a, b))| (*l, *a, *b)).collect();
+        }
+    }
+    Against {
+        name: "SegwayController",
+        calls: "fmi2SetReal(x, v, theta, omega), fmi2DoStep(h = 1 ms), fmi2GetReal(torque); the paper's closed loop sampled",
+        c_side: "a minimal C FMU of the same law, the same three calls (benches/c/controller_fmu.c)",
+        steps,
+        fmu_ns,
+        c_ns,
+        ratio,
+        bar: 1.5,
+        difference,
+        difference_bound,
+        instructions,
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Counting instructions
+
+/// The steps of the two runs each count is the difference of.
+const COUNT_STEPS: [usize; 2] = [1000, 3000];
+
+/// The `--count KIND STEPS` mode: run only KIND for STEPS steps (under callgrind, started by
+/// [`per_step_instructions`]).
+pub fn count_mode(c_dir: &Path, kind: &str, steps: usize) {
+    let c = CPrograms::load(c_dir).expect("the C programs are built");
+    // The controller is fed the same states whatever the count, so that computing them cancels out.
+    let states = sampled_closed_loop(COUNT_STEPS[1]);
+    let sum = match kind {
+        "plant-fmu" => PlantRun::new().run(steps, None),
+        "plant-c" => rk4_run(&c, steps, None),
+        _ => {
+            let (api, calls) = kind.strip_prefix("controller-").and_then(|k| k.split_once('-')).map_or_else(
+                || panic!("unknown count kind {kind}"),
+                |(side, calls)| (side, calls),
+            );
+            let api = match api {
+                "fmu" => None,
+                "c" => Some(c.controller),
+                _ => panic!("unknown count kind {kind}"),
+            };
+            let calls = match calls {
+                "all" => Calls::All,
+                "step-get" => Calls::StepGet,
+                "set-step" => Calls::SetStep,
+                _ => panic!("unknown count kind {kind}"),
+            };
+            ControllerRun::new(api, &states).run(steps, calls, None)
+        }
+    };
+    std::hint::black_box(sum);
+}
+
+/// Instructions per step of each count kind: callgrind's total for `COUNT_STEPS[1]` steps less that for
+/// `COUNT_STEPS[0]`, over the difference. `None` (with a note) where valgrind is not installed or fails.
+fn per_step_instructions(c_dir: &Path, kinds: &[&str]) -> Option<Vec<f64>> {
+    let exe = std::env::current_exe().ok()?;
+    let total = |kind: &str, steps: usize| -> Option<f64> {
+        let out = Command::new("valgrind")
+            .args(["--tool=callgrind", "--callgrind-out-file=/dev/null"])
+            .arg(&exe)
+            .args(["--count", kind, &steps.to_string(), "--c-dir"])
+            .arg(c_dir)
+            .output()
+            .map_err(|e| eprintln!("  (no instruction counts: valgrind did not start: {e})"))
+            .ok()?;
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        let collected = stderr.lines().find_map(|l| l.split("Collected :").nth(1)).and_then(|n| n.trim().parse().ok());
+        if !out.status.success() || collected.is_none() {
+            eprintln!("  (no instruction counts: valgrind failed on {kind}: {stderr})");
+            return None;
+        }
+        collected
+    };
+    kinds
+        .iter()
+        .map(|kind| {
+            let (a, b) = (total(kind, COUNT_STEPS[0])?, total(kind, COUNT_STEPS[1])?);
+            Some((b - a) / (COUNT_STEPS[1] - COUNT_STEPS[0]) as f64)
+        })
+        .collect()
+}
