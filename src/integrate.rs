@@ -103,9 +103,19 @@ impl Default for Stepper {
     /// with at most 5, 20, 29, 85, 442, 834 calls for the same step sizes. From the upright start, 1 s of falling
     /// rod in one call takes 330 calls (error 1.7e-13; at tolerance 1e-6: 118 calls, error 4.9e-8).
     fn default() -> Self {
-        Stepper::with_tolerance(DEFAULT_TOLERANCE)
+        DEFAULT_STEPPER
     }
 }
+
+/// [`Stepper::with_tolerance`]`(DEFAULT_TOLERANCE)`, worked out once (a unit test checks it): models that step
+/// with the default make one per communication step, and the logarithm in `with_tolerance` is not free.
+const DEFAULT_STEPPER: Stepper = Stepper {
+    rtol: DEFAULT_TOLERANCE,
+    atol: DEFAULT_TOLERANCE * ABSOLUTE_PER_RELATIVE,
+    local: (DEFAULT_TOLERANCE * LOCAL_SAFETY, DEFAULT_TOLERANCE * LOCAL_SAFETY * ABSOLUTE_PER_RELATIVE),
+    probe: (DEFAULT_TOLERANCE * PROBE_RELAXATION, DEFAULT_TOLERANCE * PROBE_RELAXATION * ABSOLUTE_PER_RELATIVE),
+    initial_target: MAX_TARGET,
+};
 
 /// The extrapolation's local tolerance as a fraction of the requested one.
 const LOCAL_SAFETY: f64 = 0.1;
@@ -508,10 +518,15 @@ mod tests {
     }
 
     #[test]
+    fn the_default_is_the_default_tolerance() {
+        assert_eq!(Stepper::default(), Stepper::with_tolerance(DEFAULT_TOLERANCE));
+    }
+
+    #[test]
     fn tolerances_are_clamped() {
         assert_eq!(Stepper::with_tolerance(0.0).tolerance(), TIGHTEST_TOLERANCE);
         assert_eq!(Stepper::with_tolerance(1.0).tolerance(), LOOSEST_TOLERANCE);
-        assert_eq!(Stepper::with_tolerance(f64::NAN), Stepper::default());
+        assert_eq!(Stepper::with_tolerance(f64::NAN), Stepper::with_tolerance(DEFAULT_TOLERANCE));
         assert_eq!(
             Stepper::with_tolerance(-1.0).tolerance(),
             TIGHTEST_TOLERANCE

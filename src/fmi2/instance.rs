@@ -258,25 +258,35 @@ impl<M: Model> Instance<M> {
         }
     }
 
+    /// The row of value reference `vr`, which must be of type `expected`. Inlined for the hot path of every get
+    /// and set; the messages are made out of line, only when the reference is wrong.
+    #[inline]
     fn variable(&self, vr: u32, expected: BaseType) -> FmiResult<&'static Variable<M>> {
         let table: &'static [Variable<M>] = M::VARIABLES;
-        let var = table.get(vr as usize).ok_or_else(|| {
-            Fault::error(format!(
+        match table.get(vr as usize) {
+            Some(var) if var.base_type() == expected => Ok(var),
+            _ => Err(Self::wrong_reference(vr, expected)),
+        }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn wrong_reference(vr: u32, expected: BaseType) -> Fault {
+        let table: &'static [Variable<M>] = M::VARIABLES;
+        let Some(var) = table.get(vr as usize) else {
+            return Fault::error(format!(
                 "unknown value reference {vr} ({} has value references 0 to {})",
                 M::INFO.identifier,
                 table.len().saturating_sub(1)
-            ))
-        })?;
-        if var.base_type() != expected {
-            return Err(Fault::error(format!(
-                "value reference {vr} is the {} variable '{}', not {} {}",
-                var.base_type().name(),
-                var.name,
-                if expected == BaseType::Integer { "an" } else { "a" },
-                expected.name()
-            )));
-        }
-        Ok(var)
+            ));
+        };
+        Fault::error(format!(
+            "value reference {vr} is the {} variable '{}', not {} {}",
+            var.base_type().name(),
+            var.name,
+            if expected == BaseType::Integer { "an" } else { "a" },
+            expected.name()
+        ))
     }
 
     fn check_lengths(vr: &[u32], n: usize) -> FmiResult {
@@ -549,15 +559,28 @@ impl<M: Model> Component for Instance<M> {
 
     fn set_real(&mut self, vr: &[u32], values: &[f64]) -> FmiResult {
         self.trace(|| format!("fmi2SetReal(vr = {vr:?}, values = {values:?})"));
-        let vars = self.check_all(vr, values, BaseType::Real, |_, v: f64| {
-            if v.is_finite() {
-                Ok(())
-            } else {
-                Err(format!("{v} is not a finite number"))
-            }
-        })?;
-        for (var, &value) in vars.zip(values) {
-            if let Value::Real { set: Some(set), .. } = var.value {
+        // The usual call sets inputs that may be set, to finite values: check that in one tight pass (the same
+        // checks as `check_all`'s), and let `check_all` find and name the problem only when there is one.
+        let table: &'static [Variable<M>] = M::VARIABLES;
+        let state = self.now.state;
+        let all_good = vr.len() == values.len()
+            && vr.iter().zip(values).all(|(&r, v)| {
+                v.is_finite()
+                    && table.get(r as usize).is_some_and(|var| {
+                        matches!(var.value, Value::Real { .. }) && var.check_settable(state).is_ok()
+                    })
+            });
+        if !all_good {
+            let _ = self.check_all(vr, values, BaseType::Real, |_, v: f64| {
+                if v.is_finite() {
+                    Ok(())
+                } else {
+                    Err(format!("{v} is not a finite number"))
+                }
+            })?;
+        }
+        for (&r, &value) in vr.iter().zip(values) {
+            if let Value::Real { set: Some(set), .. } = table[r as usize].value {
                 set(&mut self.now.model, value);
             }
         }

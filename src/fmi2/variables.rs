@@ -297,7 +297,17 @@ impl<M> Variable<M> {
 
     /// Whether the standard lets a master set this variable in `state` (FMI 2.0, section 4.2.4 and the table of
     /// section 2.2.7): `Err` says why not.
+    #[inline]
     pub fn check_settable(&self, state: State) -> Result<(), String> {
+        if self.settable_in(state) {
+            Ok(())
+        } else {
+            Err(self.not_settable(state))
+        }
+    }
+
+    #[inline]
+    fn settable_in(&self, state: State) -> bool {
         let writable_now = match state {
             State::Instantiated => {
                 self.variability != Variability::Constant
@@ -314,17 +324,19 @@ impl<M> Variable<M> {
             }
             _ => false,
         };
-        if writable_now && self.has_start() {
-            Ok(())
-        } else {
-            Err(format!(
-                "variable '{}' (causality {}, variability {}) cannot be set in state {}",
-                self.name,
-                self.causality.name(),
-                self.variability.name(),
-                state.name()
-            ))
-        }
+        writable_now && self.has_start()
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn not_settable(&self, state: State) -> String {
+        format!(
+            "variable '{}' (causality {}, variability {}) cannot be set in state {}",
+            self.name,
+            self.causality.name(),
+            self.variability.name(),
+            state.name()
+        )
     }
 }
 

@@ -126,8 +126,10 @@ pub struct Controller {
     pub cp: ControllerParams,
     /// The measured plant state [x, v, θ, ω] (the inputs).
     pub measured: State,
-    /// The gains; recomputed from the parameters at every `calculate` until initialization ends, fixed after.
+    /// The gains and the velocity reference; recomputed from the parameters at every `calculate` until
+    /// initialization ends, fixed after (the parameters are fixed then too).
     gains: Gains,
+    v_ref: f64,
     gains_fixed: bool,
     /// How long the experiment has run at the communication point the controller is at: 0 until its first step,
     /// then the end of its last step less the start time. The rider holds the rod for `t_hold` from the start,
@@ -144,11 +146,7 @@ impl Controller {
     /// The mode at the current communication point: 2 once latched, or from `t_hold` on (then the latch follows
     /// at the step that starts there, from the inputs the master set for that point).
     pub fn mode(&self) -> Mode {
-        if self.latched_target.is_some() || self.elapsed >= self.cp.t_hold - switch_tolerance(self.cp.t_hold) {
-            Mode::Balance
-        } else {
-            Mode::Hold
-        }
+        self.mode_at(self.elapsed)
     }
 
     pub fn gains(&self) -> &Gains {
@@ -167,7 +165,7 @@ impl Controller {
     /// the latch also the law's dependence through the target, T = −K2·(s − [x_target, 0, 0, 0]).
     fn torque_gradient(&self) -> RowVector4<f64> {
         let mode = self.mode();
-        let law = control::torque_jacobian(mode, &self.gains, &self.cp, &self.measured, v_ref(&self.cp), self.x_target);
+        let law = control::torque_jacobian(mode, &self.gains, &self.cp, &self.measured, self.v_ref, self.x_target);
         let saturated = law == RowVector4::zeros();
         if mode == Mode::Balance && !saturated {
             law + self.gains.mode2[0] * self.target_gradient()
@@ -179,6 +177,22 @@ impl Controller {
     fn set_gains_from_parameters(&mut self) {
         let nan = nalgebra::RowVector4::repeat(f64::NAN);
         self.gains = design_gains(&self.params.coefficients(), &self.cp).unwrap_or(Gains { mode1: nan, mode2: nan });
+        self.v_ref = v_ref(&self.cp);
+    }
+
+    /// The stop target and the torque at the inputs, at the communication point `elapsed` after the start.
+    fn law_at(&self, elapsed: f64) -> (f64, f64) {
+        let x_target = self.latched_target.unwrap_or_else(|| stop_target(&self.measured, &self.cp));
+        let mode = self.mode_at(elapsed);
+        (x_target, control::torque(mode, &self.gains, &self.cp, &self.measured, self.v_ref, x_target))
+    }
+
+    fn mode_at(&self, elapsed: f64) -> Mode {
+        if self.latched_target.is_some() || elapsed >= self.cp.t_hold - switch_tolerance(self.cp.t_hold) {
+            Mode::Balance
+        } else {
+            Mode::Hold
+        }
     }
 }
 
@@ -219,7 +233,7 @@ impl Model for Controller {
             .int_range(1, 2)
             .depends_on(&[])
             .initial_depends_on(&[]),
-        Variable::real("v_ref", "The velocity reference of mode 1, v_gain*tanh(v_slope*theta_i)", Causality::Output, |m: &Self| v_ref(&m.cp))
+        Variable::real("v_ref", "The velocity reference of mode 1, v_gain*tanh(v_slope*theta_i)", Causality::Output, |m: &Self| m.v_ref)
             .unit("m/s")
             .depends_on(&[])
             .initial_depends_on(&[]),
@@ -238,6 +252,7 @@ impl Model for Controller {
             cp,
             measured: State::new(0.0, 0.0, cp.theta_i, 0.0),
             gains: Gains { mode1: Default::default(), mode2: Default::default() },
+            v_ref: v_ref(&cp),
             gains_fixed: false,
             elapsed: 0.0,
             latched_target: None,
@@ -265,6 +280,7 @@ impl Model for Controller {
         self.cp = load_controller_params(input)?;
         self.measured = State::from(input.f64s::<4>()?);
         self.gains = load_gains(input)?;
+        self.v_ref = v_ref(&self.cp);
         self.gains_fixed = input.bool()?;
         self.elapsed = input.f64()?;
         self.latched_target = input.option_f64()?;
@@ -298,6 +314,7 @@ impl Model for Controller {
         self.params.validate().map_err(|e| Fault::error(e.to_string()))?;
         self.cp.validate().map_err(|e| Fault::error(e.to_string()))?;
         self.gains = design_gains(&self.params.coefficients(), &self.cp).map_err(|e| Fault::error(e.to_string()))?;
+        self.v_ref = v_ref(&self.cp);
         self.gains_fixed = true;
         self.calculate();
         Ok(())
@@ -308,17 +325,14 @@ impl Model for Controller {
             // In initialization mode the parameters may still change: the gains follow them.
             self.set_gains_from_parameters();
         }
-        self.x_target = self.latched_target.unwrap_or_else(|| stop_target(&self.measured, &self.cp));
-        self.torque = control::torque(self.mode(), &self.gains, &self.cp, &self.measured, v_ref(&self.cp), self.x_target);
+        (self.x_target, self.torque) = self.law_at(self.elapsed);
     }
 
     fn do_step(&mut self, ctx: &Context, t: f64, h: f64) -> FmiResult {
         // A master would hold this torque over the step: refuse to step on one that is not a number (inputs so
-        // large that the law overflows), keeping the controller where it was.
-        let mut next = self.clone();
-        next.elapsed = t - ctx.start_time;
-        next.calculate();
-        if !next.torque.is_finite() {
+        // large that the law overflows), keeping the controller where it was. (Worked out without a copy of the
+        // controller: this runs at every step.)
+        if !self.law_at(t - ctx.start_time).1.is_finite() {
             return Err(Fault::discard(format!(
                 "the torque for the inputs x = {}, v = {}, theta = {}, omega = {} is not finite; the step from t = {t} is refused",
                 self.measured[0], self.measured[1], self.measured[2], self.measured[3]

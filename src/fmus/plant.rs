@@ -277,6 +277,7 @@ impl Plant {
         h: f64,
         rhs: impl Fn(f64, &State, &mut RateMemo) -> State + Copy,
     ) -> FmiResult {
+        // A local copy: the compiler keeps it out of the model, which the stepper's state may alias.
         let mut memo = self.memo;
         let next = self.stepper.advance(|time, s| rhs(time, s, &mut memo), t, &self.state, h).y;
         if !next.iter().all(|x| x.is_finite()) {

@@ -60,16 +60,17 @@ impl Dynamics {
 /// The state derivative at one state, with everything but the torque worked out: the equations are affine in T.
 /// Every derivative of the crate is computed through it, in the same order of operations, so that one kept from an
 /// evaluation ([`RateMemo`]) gives bit for bit the derivative a fresh evaluation would give, for any torque.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct AffineRate {
     /// ẋ = v and θ̇ = ω (0 while held).
     x_rate: f64,
     theta_rate: f64,
     /// v̇ = ((a·T + b) − c) / det with a = k4 + K k2 C, b = k4 k6 S ω², c = k2 k5 S C.
     v_terms: [f64; 3],
-    /// ω̇ = ((p − q·T) − r) / det with p = k1 k5 S, q = K k1 + k3 C, r = k3 k6 C S ω²; `None` while held (ω̇ = 0).
-    omega_terms: Option<[f64; 3]>,
+    /// ω̇ = ((p − q·T) − r) / det with p = k1 k5 S, q = K k1 + k3 C, r = k3 k6 C S ω²; ω̇ = 0 while held.
+    omega_terms: [f64; 3],
     det: f64,
+    held: bool,
 }
 
 impl AffineRate {
@@ -77,11 +78,9 @@ impl AffineRate {
     #[inline]
     pub fn at(&self, torque: f64) -> State {
         let [a, b, c] = self.v_terms;
+        let [p, q, r] = self.omega_terms;
         let v_dot = (a * torque + b - c) / self.det;
-        let omega_dot = match self.omega_terms {
-            Some([p, q, r]) => (p - q * torque - r) / self.det,
-            None => 0.0,
-        };
+        let omega_dot = if self.held { 0.0 } else { (p - q * torque - r) / self.det };
         State::new(self.x_rate, v_dot, self.theta_rate, omega_dot)
     }
 }
@@ -98,10 +97,14 @@ fn affine(c: &Coefficients, dynamics: Dynamics, s: &State, held: bool) -> Affine
         Dynamics::SmallAngle => (theta, 1.0, omega * omega),
     };
     let k = c.torque_ratio;
-    let det = c.k1 * c.k4 - c.k2 * c.k3 * cos * cos;
-    let v_terms = [c.k4 + k * c.k2 * cos, c.k4 * c.k6 * sin * omega_sq, c.k2 * c.k5 * sin * cos];
-    let omega_terms = (!held).then(|| [c.k1 * c.k5 * sin, k * c.k1 + c.k3 * cos, c.k3 * c.k6 * cos * sin * omega_sq]);
-    AffineRate { x_rate: s[1], theta_rate: if held { 0.0 } else { s[3] }, v_terms, omega_terms, det }
+    AffineRate {
+        x_rate: s[1],
+        theta_rate: omega,
+        v_terms: [c.k4 + k * c.k2 * cos, c.k4 * c.k6 * sin * omega_sq, c.k2 * c.k5 * sin * cos],
+        omega_terms: [c.k1 * c.k5 * sin, k * c.k1 + c.k3 * cos, c.k3 * c.k6 * cos * sin * omega_sq],
+        det: c.k1 * c.k4 - c.k2 * c.k3 * cos * cos,
+        held,
+    }
 }
 
 /// The torque-free part of the free plant's derivative at `s` (see [`AffineRate`]).
@@ -138,36 +141,36 @@ pub fn held_derivative(c: &Coefficients, dynamics: Dynamics, s: &State, torque: 
 /// changes them clears the memo.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct RateMemo {
-    entry: Option<MemoEntry>,
-}
-
-#[derive(Clone, Copy, Debug)]
-struct MemoEntry {
+    /// The bits of the state the derivative was evaluated at.
     state: [u64; 4],
-    dynamics: Dynamics,
-    held: bool,
+    /// 0 when empty, else the equations' index (1, 2, 3) doubled, plus 1 when held.
+    tag: u8,
     rate: AffineRate,
 }
 
 impl RateMemo {
+    fn tag(dynamics: Dynamics, held: bool) -> u8 {
+        (dynamics.index() as u8) * 2 + held as u8
+    }
+
     /// The derivative at `s` (held or free) up to the torque, from the memo when it holds that state, else
     /// evaluated and kept.
     #[inline]
-    pub fn rate(&mut self, c: &Coefficients, dynamics: Dynamics, held: bool, s: &State) -> AffineRate {
+    pub fn rate(&mut self, c: &Coefficients, dynamics: Dynamics, held: bool, s: &State) -> &AffineRate {
         let bits = [s[0].to_bits(), s[1].to_bits(), s[2].to_bits(), s[3].to_bits()];
-        if let Some(e) = &self.entry {
-            if e.state == bits && e.dynamics == dynamics && e.held == held {
-                return e.rate;
-            }
+        let tag = Self::tag(dynamics, held);
+        // One test for all four components (this runs at every evaluation).
+        let differs = (0..4).fold(0, |d, i| d | (bits[i] ^ self.state[i]));
+        if self.tag != tag || differs != 0 {
+            self.rate = affine(c, dynamics, s, held);
+            (self.state, self.tag) = (bits, tag);
         }
-        let rate = affine(c, dynamics, s, held);
-        self.entry = Some(MemoEntry { state: bits, dynamics, held, rate });
-        rate
+        &self.rate
     }
 
     /// Forget the kept derivative (the coefficients changed).
     pub fn clear(&mut self) {
-        self.entry = None;
+        self.tag = 0;
     }
 }
 

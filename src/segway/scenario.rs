@@ -213,7 +213,8 @@ impl ClosedLoop {
             return Ok(0);
         }
         let (mode, x_target) = (self.mode, self.x_target);
-        // A failed step leaves the memo as it was: it is keyed by state, so what it kept is still true.
+        // A failed step leaves the memo as it was (it is keyed by state, so what it kept would still be true); a
+        // local copy also runs faster than one behind the caller's reference.
         let mut kept = *memo;
         let out = stepper.advance(
             |_, s: &State| self.rhs_with(&mut kept, mode, x_target, s),
