@@ -169,7 +169,9 @@ def step_cost_section(rust, previous):
     out += [
         "",
         "The aim for the ratio is below 1.3. The controller's own work is a dot product, so its ratio measures the",
-        "FMI layer's fixed cost per step (three calls) against almost nothing.",
+        "FMI layer's fixed cost per step (three calls) against almost nothing. The rhs evaluations are the direct",
+        "path's; the FMUs keep the last derivative of a step for the next one (`segway::RateMemo`), so where the",
+        "RK4 probe ends a step (ending at the state the next one starts from) they make one fewer.",
         "",
     ]
     return out
