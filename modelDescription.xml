@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="SegwayPlant" guid="{8313b4cc-6d4f-561b-8713-b1c4ba3980e7}" description="Planar two-wheeled Segway (wheel plus rod) driven by a wheel torque, with the rider&apos;s hold of the rod" generationTool="segway-fmu 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="SegwayPlant" guid="{7c31faf8-0800-5071-a409-0347a0639010}" description="Planar two-wheeled Segway (wheel plus rod) driven by a wheel torque, with the rider&apos;s hold of the rod" generationTool="segway-fmu 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="SegwayPlant" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="true" maxOutputDerivativeOrder="2" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="true"/>
   <UnitDefinitions>
     <Unit name="kg">
@@ -126,9 +126,9 @@
     </Derivatives>
     <InitialUnknowns>
       <Unknown index="16" dependencies="13"/>
-      <Unknown index="17" dependencies="10 11 14 15"/>
+      <Unknown index="17" dependencies="1 2 3 4 5 6 7 8 9 10 11 14 15"/>
       <Unknown index="18" dependencies="11 15"/>
-      <Unknown index="19" dependencies="10 11 14 15"/>
+      <Unknown index="19" dependencies="1 2 3 4 5 6 7 8 9 10 11 14 15"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

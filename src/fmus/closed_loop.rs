@@ -6,14 +6,18 @@ use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, ModelInfo};
 use crate::fmi2::variables::{value_reference, value_references};
 use crate::fmi2::{Causality, Fault, FmiResult, Model, Reader, Variability, Variable, Writer};
 use crate::integrate::Stepper;
-use crate::segway::control::torque_jacobian;
+use crate::segway::control::{self, stop_target, torque_jacobian, v_ref};
+use crate::segway::real::{seed, Dual64};
 use crate::segway::sensitivity::{held_jacobian, jacobian};
 use crate::segway::{
-    ClosedLoop, Coefficients, ControllerParams, Dynamics, Gains, Mode, Params, RateMemo, ScenarioError, State,
+    design_gains, ClosedLoop, Coefficients, ControllerParams, Dynamics, Gains, Mode, Params, RateMemo, ScenarioError,
+    State,
 };
+use nalgebra::SVector;
 
 use super::controller::{
-    load_controller_params, load_gains, save_controller_params, save_gains, with_controller_parameters,
+    check_limit_differentiable, load_controller_params, load_gains, save_controller_params, save_gains,
+    with_controller_parameters, TORQUE_PARAMETERS, V_REF_DEPENDS_ON,
 };
 use super::plant::{load_params, save_params, Plant, PAPER_TILT};
 
@@ -66,6 +70,44 @@ impl Segway {
 const STATE_OUTPUTS: [u32; 4] = value_references(Segway::VARIABLES, ["x", "v", "theta", "omega"]);
 const TORQUE: u32 = value_reference(Segway::VARIABLES, "torque");
 const X_TARGET: u32 = value_reference(Segway::VARIABLES, "x_target");
+const V_REF: u32 = value_reference(Segway::VARIABLES, "v_ref");
+/// The designed gains, mode 1's then mode 2's.
+const GAINS: [u32; 8] =
+    value_references(Segway::VARIABLES, ["K1_x", "K1_v", "K1_theta", "K1_omega", "K2_x", "K2_v", "K2_theta", "K2_omega"]);
+
+impl Segway {
+    /// ∂unknown/∂(the parameter named `by`) at the start, where the loop is a function of the parameters alone:
+    /// the start [0, 0, θ_i, 0], the gains, v_ref and the first mode's torque of `ClosedLoop::new`, evaluated once
+    /// in dual numbers (see `real.rs`).
+    fn initial_partial(&self, unknown: u32, by: &str) -> FmiResult<f64> {
+        // Parameters that make no loop read as not a number (see `calculate`): they have no derivatives either.
+        self.start().map_err(|e| Fault::error(format!("no derivatives at parameters that make no closed loop: {e}")))?;
+        let seeded = |name: &'static str, value: f64| seed(by, name, value);
+        let cp = self.cp.map(seeded);
+        let zero = Dual64::from_re(0.0);
+        let start = SVector::<Dual64, 4>::new(zero, zero, cp.theta_i, zero);
+        let gains = design_gains(&self.params.map(seeded).coefficients(), &cp)
+            .map_err(|e| Fault::error(format!("the gains have no derivatives here: {e}")))?;
+        let l = &self.closed_loop;
+        let torque = || {
+            check_limit_differentiable(by, &self.cp, l.torque())?;
+            if by == "t_hold" && self.cp.t_hold == 0.0 {
+                // t_hold = 0 starts in mode 2, any positive t_hold in mode 1: the torque jumps there.
+                return Err(Fault::error("the torque has no derivative with respect to t_hold at t_hold = 0, where the start switches from mode 1 to mode 2".to_string()));
+            }
+            Ok(control::torque(l.mode, &gains, &cp, &start, v_ref(&cp), stop_target(&start, &cp)).eps)
+        };
+        let gain = GAINS.iter().position(|&g| g == unknown).map(|i| if i < 4 { gains.mode1[i] } else { gains.mode2[i - 4] });
+        match unknown {
+            TORQUE => torque(),
+            V_REF => Ok(v_ref(&cp).eps),
+            _ if unknown == STATE_OUTPUTS[2] => Ok(start[2].eps),
+            _ => gain.map(|k| k.eps).ok_or_else(|| {
+                Fault::error(format!("Segway declares no dependency of value reference {unknown} on '{by}'"))
+            }),
+        }
+    }
+}
 
 impl Model for Segway {
     const INFO: ModelInfo = ModelInfo {
@@ -91,22 +133,24 @@ impl Model for Segway {
         Variable::real("theta", "Rod tilt from the vertical, positive toward +x; theta(0) = theta_i", Causality::Output,
             |m: &Self| m.state(2))
             .unit("rad")
-            .depends_on(&[]).initial_depends_on(&[]),
+            .depends_on(&[]).initial_depends_on(&["theta_i"]),
         Variable::real("omega", "Rod tilt rate; omega(0) = 0", Causality::Output, |m: &Self| m.state(3)).unit("rad/s").depends_on(&[]).initial_depends_on(&[]),
+        // The Segway has no input and no continuous-time state: at a communication point nothing is a known, and
+        // its outputs are functions of time alone. At the start they are functions of the parameters.
         Variable::real("torque", "T: the wheel torque the controller commands now", Causality::Output, |m: &Self| m.closed_loop.torque())
             .unit("N.m")
-            .depends_on(&[]).initial_depends_on(&[]),
+            .depends_on(&[]).initial_depends_on(&TORQUE_PARAMETERS),
         Variable::integer("mode", "1 while the rider holds the rod, 2 from t_hold on", Causality::Output,
             |m: &Self| m.closed_loop.mode.index())
             .int_range(1, 2)
-            .depends_on(&[]).initial_depends_on(&[]),
+            .depends_on(&[]).initial_depends_on(&["t_hold"]),
         Variable::boolean("hold", "True in mode 1: the rider holds the rod", Causality::Output,
             |m: &Self| m.closed_loop.mode == Mode::Hold)
-            .depends_on(&[]).initial_depends_on(&[]),
+            .depends_on(&[]).initial_depends_on(&["t_hold"]),
         Variable::real("v_ref", "The velocity reference of mode 1, v_gain*tanh(v_slope*theta_i)", Causality::Output,
             |m: &Self| m.closed_loop.v_ref)
             .unit("m/s")
-            .depends_on(&[]).initial_depends_on(&[]),
+            .depends_on(&[]).initial_depends_on(V_REF_DEPENDS_ON),
         Variable::real("x_target", "The stop position: latched at t_hold as x + stop_factor*v; before it, the value it would take now",
             Causality::Output, |m: &Self| m.closed_loop.x_target)
             .unit("m")
@@ -214,8 +258,16 @@ impl Model for Segway {
         }
     }
 
-    /// The time derivatives of the outputs along the closed loop (the Segway has no inputs, so no directional
-    /// derivative is anything but zero: its model structure declares no dependencies).
+    /// Only asked in Initialization Mode: at a communication point the Segway has no known to differentiate by.
+    fn partial_derivative(&self, _ctx: &Context, unknown: u32, known: u32) -> FmiResult<f64> {
+        let by = Self::VARIABLES[known as usize].name;
+        if self.initialized {
+            return Err(Fault::error(format!("Segway has no known at a communication point ('{by}' is a parameter)")));
+        }
+        self.initial_partial(unknown, by)
+    }
+
+    /// The time derivatives of the outputs along the closed loop.
     fn output_derivative(&self, _ctx: &Context, vr: u32, order: u32) -> FmiResult<f64> {
         let (first, second, gradient) = self.rates();
         let rate = if order == 1 { first } else { second };

@@ -4,9 +4,11 @@
 use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, ModelInfo};
 use crate::fmi2::variables::{value_reference, value_references};
 use crate::fmi2::{Causality, Fault, FmiResult, Model, Reader, Variable, Writer};
-use crate::segway::control::{self, stop_target, v_ref};
+use crate::segway::control::{self, stop_target, v_ref, CANONICAL_GAIN_NAMES};
+use crate::segway::params::PHYSICAL_PARAMETER_NAMES;
+use crate::segway::real::{seed, Dual64, Real};
 use crate::segway::{design_gains, ControllerParams, Gains, Mode, Params, State};
-use nalgebra::RowVector4;
+use nalgebra::SVector;
 
 use super::plant::{load_params, save_params, PAPER_TILT};
 
@@ -24,14 +26,61 @@ macro_rules! canonical_gain {
     };
 }
 
-/// A row of the table for one designed gain (a calculated parameter).
+/// A row of the table for one designed gain (a calculated parameter): a function of the physical parameters and
+/// its mode's canonical coefficients (`depends_on`), known in Initialization Mode.
 macro_rules! gain {
-    ($model:ty, $name:literal, $mode:ident, $i:literal, $unit:literal, $description:literal) => {
-        // A function of parameters only, whose partial derivatives the FMUs do not provide: no dependencies declared.
+    ($model:ty, $name:literal, $mode:ident, $i:literal, $unit:literal, $depends_on:expr, $description:literal) => {
         Variable::real($name, $description, Causality::CalculatedParameter, |m: &$model| m.gains.$mode[$i])
             .unit($unit)
-            .initial_depends_on(&[])
+            .initial_depends_on($depends_on)
     };
+}
+
+/// The names of `parts`, one after the other, as one list of `N` names for a `dependencies` declaration.
+pub(crate) const fn names<const N: usize>(parts: &[&[&'static str]]) -> [&'static str; N] {
+    let mut all = [""; N];
+    let (mut part, mut n) = (0, 0);
+    while part < parts.len() {
+        let mut i = 0;
+        while i < parts[part].len() {
+            all[n] = parts[part][i];
+            (i, n) = (i + 1, n + 1);
+        }
+        part += 1;
+    }
+    assert!(n == N, "the parts do not make N names");
+    all
+}
+
+/// What the gains of each mode depend on: the plant's linearisation (every physical parameter) and the mode's
+/// canonical coefficients.
+pub(crate) const MODE1_GAIN_DEPENDS_ON: [&str; 12] = names(&[&PHYSICAL_PARAMETER_NAMES, &CANONICAL_GAIN_NAMES[0]]);
+pub(crate) const MODE2_GAIN_DEPENDS_ON: [&str; 12] = names(&[&PHYSICAL_PARAMETER_NAMES, &CANONICAL_GAIN_NAMES[1]]);
+/// v_ref = v_gain·tanh(v_slope·θ_i).
+pub(crate) const V_REF_DEPENDS_ON: &[&str] = &["theta_i", "v_gain", "v_slope"];
+/// The parameters the commanded torque depends on in Initialization Mode: the gains', v_ref's, θ_i (the mode 1
+/// reference), t_hold (which mode), the limit.
+pub(crate) const TORQUE_PARAMETERS: [&str; 21] = names(&[
+    &PHYSICAL_PARAMETER_NAMES,
+    &CANONICAL_GAIN_NAMES[0],
+    &CANONICAL_GAIN_NAMES[1],
+    &["theta_i", "t_hold", "v_gain", "v_slope", "torque_limit"],
+]);
+/// The controller's: also the measured state and, through the stop target of mode 2, stop_factor.
+const TORQUE_INITIALLY_DEPENDS_ON: [&str; 26] =
+    names(&[&MEASURED_NAMES, &TORQUE_PARAMETERS, &["stop_factor"]]);
+
+/// ∂torque/∂torque_limit does not exist where the limit is 0 (no limit) and the torque is not 0: any small
+/// positive limit would saturate it, so the torque jumps there.
+pub(crate) fn check_limit_differentiable(by: &str, cp: &ControllerParams, torque: f64) -> FmiResult {
+    if by == "torque_limit" && cp.torque_limit == 0.0 && torque != 0.0 {
+        return Err(Fault::error(format!(
+            "the torque ({torque} N.m) has no derivative with respect to torque_limit at torque_limit = 0, which \
+             means no limit: any positive limit below {} would saturate it",
+            torque.abs()
+        )));
+    }
+    Ok(())
 }
 
 /// A variable table that starts with the physical parameters, then the controller's parameters and its designed
@@ -79,21 +128,28 @@ macro_rules! with_controller_parameters {
             .unit("N.m")
             .min(0.0)
             .start_real(0.0, |m: &mut $model, v| m.cp.torque_limit = v),
-        $crate::fmus::controller::gain!($model, "K1_x", mode1, 0, "N", "Mode 1 gain on x (0 by design: no position feedback)"),
-        $crate::fmus::controller::gain!($model, "K1_v", mode1, 1, "N.s", "Mode 1 gain on v"),
-        $crate::fmus::controller::gain!($model, "K1_theta", mode1, 2, "N.m/rad", "Mode 1 gain on theta"),
-        $crate::fmus::controller::gain!($model, "K1_omega", mode1, 3, "N.m.s/rad", "Mode 1 gain on omega"),
-        $crate::fmus::controller::gain!($model, "K2_x", mode2, 0, "N", "Mode 2 gain on x"),
-        $crate::fmus::controller::gain!($model, "K2_v", mode2, 1, "N.s", "Mode 2 gain on v"),
-        $crate::fmus::controller::gain!($model, "K2_theta", mode2, 2, "N.m/rad", "Mode 2 gain on theta"),
-        $crate::fmus::controller::gain!($model, "K2_omega", mode2, 3, "N.m.s/rad", "Mode 2 gain on omega"),
+        $crate::fmus::controller::gain!($model, "K1_x", mode1, 0, "N", &[], "Mode 1 gain on x (0 by design: no position feedback)"),
+        $crate::fmus::controller::gain!($model, "K1_v", mode1, 1, "N.s", &$crate::fmus::controller::MODE1_GAIN_DEPENDS_ON, "Mode 1 gain on v"),
+        $crate::fmus::controller::gain!($model, "K1_theta", mode1, 2, "N.m/rad", &$crate::fmus::controller::MODE1_GAIN_DEPENDS_ON, "Mode 1 gain on theta"),
+        $crate::fmus::controller::gain!($model, "K1_omega", mode1, 3, "N.m.s/rad", &$crate::fmus::controller::MODE1_GAIN_DEPENDS_ON, "Mode 1 gain on omega"),
+        $crate::fmus::controller::gain!($model, "K2_x", mode2, 0, "N", &$crate::fmus::controller::MODE2_GAIN_DEPENDS_ON, "Mode 2 gain on x"),
+        $crate::fmus::controller::gain!($model, "K2_v", mode2, 1, "N.s", &$crate::fmus::controller::MODE2_GAIN_DEPENDS_ON, "Mode 2 gain on v"),
+        $crate::fmus::controller::gain!($model, "K2_theta", mode2, 2, "N.m/rad", &$crate::fmus::controller::MODE2_GAIN_DEPENDS_ON, "Mode 2 gain on theta"),
+        $crate::fmus::controller::gain!($model, "K2_omega", mode2, 3, "N.m.s/rad", &$crate::fmus::controller::MODE2_GAIN_DEPENDS_ON, "Mode 2 gain on omega"),
         $($row),*
     ] };
 }
 pub(crate) use {canonical_gain, gain, with_controller_parameters};
 
 /// The measured plant state, in the order of `State`.
-const MEASURED: [u32; 4] = value_references(Controller::VARIABLES, ["x", "v", "theta", "omega"]);
+const MEASURED_NAMES: [&str; 4] = ["x", "v", "theta", "omega"];
+const MEASURED: [u32; 4] = value_references(Controller::VARIABLES, MEASURED_NAMES);
+const V_REF: u32 = value_reference(Controller::VARIABLES, "v_ref");
+/// The designed gains, mode 1's then mode 2's.
+const GAINS: [u32; 8] = value_references(
+    Controller::VARIABLES,
+    ["K1_x", "K1_v", "K1_theta", "K1_omega", "K2_x", "K2_v", "K2_theta", "K2_omega"],
+);
 const TORQUE: u32 = value_reference(Controller::VARIABLES, "torque");
 const X_TARGET: u32 = value_reference(Controller::VARIABLES, "x_target");
 
@@ -118,6 +174,27 @@ pub(crate) fn save_gains(out: &mut Writer, gains: &Gains) {
 pub(crate) fn load_gains(input: &mut Reader) -> FmiResult<Gains> {
     let (mode1, mode2): ([f64; 4], [f64; 4]) = (input.f64s()?, input.f64s()?);
     Ok(Gains { mode1: mode1.into(), mode2: mode2.into() })
+}
+
+/// The controller's Real unknowns with their derivatives along one seed ([`Controller::differentiated`]).
+struct Differentiated {
+    torque: Dual64,
+    x_target: Dual64,
+    v_ref: Dual64,
+    gains: Gains<Dual64>,
+}
+
+impl Differentiated {
+    /// The derivative part of the unknown `vr`, if it is one of these.
+    fn of(&self, vr: u32) -> Option<f64> {
+        let gain = GAINS.iter().position(|&g| g == vr).map(|i| if i < 4 { self.gains.mode1[i] } else { self.gains.mode2[i - 4] });
+        match vr {
+            TORQUE => Some(self.torque.eps),
+            X_TARGET => Some(self.x_target.eps),
+            V_REF => Some(self.v_ref.eps),
+            _ => gain.map(|k| k.eps),
+        }
+    }
 }
 
 #[derive(Clone, Debug)]
@@ -153,25 +230,29 @@ impl Controller {
         &self.gains
     }
 
-    /// ∂x_target/∂(x, v, θ, ω): the target follows x + stop_factor·v until it is latched, then it is fixed.
-    fn target_gradient(&self) -> RowVector4<f64> {
-        match self.latched_target {
-            Some(_) => RowVector4::zeros(),
-            None => RowVector4::new(1.0, self.cp.stop_factor, 0.0, 0.0),
-        }
+    /// The stop target and the torque in `mode` for `gains`, the controller's parameters `cp`, the measured state
+    /// and `v_ref`, in the scalar `T`: the law of the mode, with the target latched at the release or, before it,
+    /// the one that releasing now would give (mode 2 before the latch thus also acts through the target).
+    fn law<T: Real>(&self, mode: Mode, gains: &Gains<T>, cp: &ControllerParams<T>, measured: &SVector<T, 4>, v_ref: T) -> (T, T) {
+        let x_target = self.latched_target.map_or_else(|| stop_target(measured, cp), T::constant);
+        (x_target, control::torque(mode, gains, cp, measured, v_ref, x_target))
     }
 
-    /// ∂torque/∂(x, v, θ, ω): the active mode's gain row (zero where the torque saturates), and in mode 2 before
-    /// the latch also the law's dependence through the target, T = −K2·(s − [x_target, 0, 0, 0]).
-    fn torque_gradient(&self) -> RowVector4<f64> {
-        let mode = self.mode();
-        let law = control::torque_jacobian(mode, &self.gains, &self.cp, &self.measured, self.v_ref, self.x_target);
-        let saturated = law == RowVector4::zeros();
-        if mode == Mode::Balance && !saturated {
-            law + self.gains.mode2[0] * self.target_gradient()
+    /// Every Real output and calculated parameter, in dual numbers whose derivative parts follow `seed` (given each
+    /// parameter and input by name with its value): one forward-mode evaluation of the same law as `calculate`.
+    /// Until initialization ends the gains are designed from the seeded parameters; after it they are fixed.
+    fn differentiated(&self, seed: impl Fn(&'static str, f64) -> Dual64) -> FmiResult<Differentiated> {
+        let cp = self.cp.map(&seed);
+        let measured = SVector::<Dual64, 4>::from_fn(|i, _| seed(MEASURED_NAMES[i], self.measured[i]));
+        let gains = if self.gains_fixed {
+            self.gains.constants()
         } else {
-            law
-        }
+            design_gains(&self.params.map(&seed).coefficients(), &cp)
+                .map_err(|e| Fault::error(format!("the gains have no derivatives here: {e}")))?
+        };
+        let v_ref = v_ref(&cp);
+        let (x_target, torque) = self.law(self.mode(), &gains, &cp, &measured, v_ref);
+        Ok(Differentiated { torque, x_target, v_ref, gains })
     }
 
     fn set_gains_from_parameters(&mut self) {
@@ -182,9 +263,7 @@ impl Controller {
 
     /// The stop target and the torque at the inputs, at the communication point `elapsed` after the start.
     fn law_at(&self, elapsed: f64) -> (f64, f64) {
-        let x_target = self.latched_target.unwrap_or_else(|| stop_target(&self.measured, &self.cp));
-        let mode = self.mode_at(elapsed);
-        (x_target, control::torque(mode, &self.gains, &self.cp, &self.measured, self.v_ref, x_target))
+        self.law(self.mode_at(elapsed), &self.gains, &self.cp, &self.measured, self.v_ref)
     }
 
     fn mode_at(&self, elapsed: f64) -> Mode {
@@ -223,25 +302,25 @@ impl Model for Controller {
         Variable::real("torque", "T: the wheel torque commanded for the measured state (direct feed-through)", Causality::Output,
             |m: &Self| m.torque)
             .unit("N.m")
-            .depends_on(&["x", "v", "theta", "omega"])
-            .initial_depends_on(&["x", "v", "theta", "omega"]),
+            .depends_on(&MEASURED_NAMES)
+            .initial_depends_on(&TORQUE_INITIALLY_DEPENDS_ON),
         Variable::boolean("hold", "True in mode 1: the rider holds the rod (wire it to the plant's hold)", Causality::Output,
             |m: &Self| m.mode() == Mode::Hold)
             .depends_on(&[])
-            .initial_depends_on(&[]),
+            .initial_depends_on(&["t_hold"]),
         Variable::integer("mode", "1 while the rider holds the rod, 2 after the release", Causality::Output, |m: &Self| m.mode().index())
             .int_range(1, 2)
             .depends_on(&[])
-            .initial_depends_on(&[]),
+            .initial_depends_on(&["t_hold"]),
         Variable::real("v_ref", "The velocity reference of mode 1, v_gain*tanh(v_slope*theta_i)", Causality::Output, |m: &Self| m.v_ref)
             .unit("m/s")
             .depends_on(&[])
-            .initial_depends_on(&[]),
+            .initial_depends_on(V_REF_DEPENDS_ON),
         Variable::real("x_target", "The stop position: latched at the release as x + stop_factor*v; before it, the value it would take now",
             Causality::Output, |m: &Self| m.x_target)
             .unit("m")
             .depends_on(&["x", "v"])
-            .initial_depends_on(&["x", "v"]),
+            .initial_depends_on(&["x", "v", "stop_factor"]),
     ];
 
     fn new() -> Self {
@@ -289,25 +368,24 @@ impl Model for Controller {
     }
 
     fn partial_derivative(&self, _ctx: &Context, unknown: u32, known: u32) -> FmiResult<f64> {
-        let j = MEASURED.iter().position(|&r| r == known);
-        match (unknown, j) {
-            (TORQUE, Some(j)) => Ok(self.torque_gradient()[j]),
-            (X_TARGET, Some(j)) => Ok(self.target_gradient()[j]),
-            _ => Err(Fault::error(format!(
-                "SegwayController declares no dependency of value reference {unknown} on value reference {known}"
-            ))),
+        let by = Self::VARIABLES[known as usize].name;
+        if unknown == TORQUE {
+            check_limit_differentiable(by, &self.cp, self.torque)?;
         }
+        self.differentiated(|name, value| seed(by, name, value))?.of(unknown).ok_or_else(|| {
+            Fault::error(format!("value reference {unknown} is not a Real unknown of SegwayController"))
+        })
     }
 
     /// The outputs move with the inputs only: d^k T/dt^k = ∂T/∂s · d^k s/dt^k with the plant state's derivatives
-    /// as the master set them (zero if it did not: the inputs are then held); the law is linear in s.
+    /// as the master set them (zero if it did not: the inputs are then held); the law is linear in s. That is the
+    /// derivative along the direction d^k s/dt^k, one forward-mode evaluation.
     fn output_derivative(&self, ctx: &Context, vr: u32, order: u32) -> FmiResult<f64> {
-        let inputs = RowVector4::from_fn(|_, j| ctx.input_derivative(MEASURED[j], order));
-        Ok(match vr {
-            TORQUE => self.torque_gradient().dot(&inputs),
-            X_TARGET => self.target_gradient().dot(&inputs),
-            _ => 0.0,
-        })
+        let along = |name: &str, value: f64| {
+            let rate = MEASURED_NAMES.iter().position(|&n| n == name).map_or(0.0, |j| ctx.input_derivative(MEASURED[j], order));
+            Dual64::new(value, rate)
+        };
+        Ok(self.differentiated(along)?.of(vr).unwrap_or(0.0))
     }
 
     fn exit_initialization(&mut self, _ctx: &Context) -> FmiResult {

@@ -4,8 +4,10 @@ use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, EnumerationTy
 use crate::fmi2::variables::{value_reference, value_references};
 use crate::fmi2::{Causality, Fault, FmiResult, Initial, Model, Reader, Variable, Writer};
 use crate::integrate::Stepper;
+use crate::segway::real::{seed, Dual64, Real};
 use crate::segway::sensitivity::{held_jacobian, jacobian};
 use crate::segway::{derivative, held_derivative, Coefficients, Dynamics, Params, RateMemo, State};
+use nalgebra::SVector;
 
 use super::with_physical_parameters;
 
@@ -32,16 +34,29 @@ pub struct Plant {
     memo: RateMemo,
 }
 
+/// ṡ for the parameters, state and inputs given, in the scalar `T` (see `real.rs`).
+fn rate_of<T: Real>(params: &Params<T>, dynamics: Dynamics, hold: bool, state: &SVector<T, 4>, torque: T) -> SVector<T, 4> {
+    let c = params.coefficients();
+    if hold {
+        held_derivative(&c, dynamics, state, torque)
+    } else {
+        derivative(&c, dynamics, state, torque)
+    }
+}
+
 impl Plant {
     /// ṡ at the current state and inputs. The coefficients come from the current parameters, which in
     /// Initialization Mode may have changed since the last exit (after it they are the stepped ones, bit for bit).
     fn rate(&self) -> State {
-        let c = self.params.coefficients();
-        if self.hold {
-            held_derivative(&c, self.dynamics, &self.state, self.torque)
-        } else {
-            derivative(&c, self.dynamics, &self.state, self.torque)
-        }
+        rate_of(&self.params, self.dynamics, self.hold, &self.state, self.torque)
+    }
+
+    /// ṡ and its derivative with respect to the Real variable named `by` (a parameter, a state or the torque), by
+    /// one forward-mode evaluation of the same right-hand side.
+    fn rate_differentiated(&self, by: &str) -> SVector<Dual64, 4> {
+        let params = self.params.map(|name, value| seed(by, name, value));
+        let state = SVector::<Dual64, 4>::from_fn(|i, _| seed(by, STATE_NAMES[i], self.state[i]));
+        rate_of(&params, self.dynamics, self.hold, &state, seed(by, "torque", self.torque))
     }
 
     /// (∂ṡ/∂s, ∂ṡ/∂T) at the current state and inputs.
@@ -58,17 +73,22 @@ impl Plant {
 /// Value references, looked up in the table when the crate is built.
 const TORQUE: u32 = value_reference(Plant::VARIABLES, "torque");
 /// The state [x, v, θ, ω] and its derivative, in the order of `State`.
-const STATE: [u32; 4] = value_references(Plant::VARIABLES, ["x", "v", "theta", "omega"]);
+const STATE_NAMES: [&str; 4] = ["x", "v", "theta", "omega"];
+const STATE: [u32; 4] = value_references(Plant::VARIABLES, STATE_NAMES);
 const RATE: [u32; 4] = value_references(Plant::VARIABLES, ["der(x)", "der(v)", "der(theta)", "der(omega)"]);
 
 fn position(vrs: &[u32; 4], vr: u32) -> Option<usize> {
     vrs.iter().position(|&r| r == vr)
 }
 
-/// What the state derivatives depend on, at communication points and in Initialization Mode alike. Parameters
-/// are left out on purpose: the FMU gives no partial derivatives with respect to them (FMI 2.0, 2.2.8, on
-/// leaving a parameter out of `dependencies`).
+/// What the accelerations depend on at a communication point, where the knowns are the inputs and the states
+/// (FMI 2.0, section 2.2.8: parameters are not knowns there).
 const DER_V_DEPENDS_ON: &[&str] = &["theta", "omega", "torque", "hold"];
+/// ... and in Initialization Mode, where every variable with initial = "exact" is a known too: the parameters.
+const DER_V_INITIALLY_DEPENDS_ON: &[&str] = &[
+    "theta", "omega", "torque", "hold", "wheel_mass", "rod_mass", "wheel_radius", "wheel_inertia", "rod_inertia",
+    "rod_length", "gravity", "torque_ratio", "dynamics",
+];
 const DER_THETA_DEPENDS_ON: &[&str] = &["omega", "hold"];
 
 fn set_hold(plant: &mut Plant, hold: bool) {
@@ -138,7 +158,7 @@ impl Model for Plant {
             .unit("m/s2")
             .derivative_of("v")
             .depends_on(DER_V_DEPENDS_ON)
-            .initial_depends_on(DER_V_DEPENDS_ON),
+            .initial_depends_on(DER_V_INITIALLY_DEPENDS_ON),
         Variable::real("der(theta)", "Time derivative of theta: omega (0 while held)", Causality::Local, |m: &Self| m.rate()[2])
             .unit("rad/s")
             .derivative_of("theta")
@@ -149,7 +169,7 @@ impl Model for Plant {
             .unit("rad/s2")
             .derivative_of("omega")
             .depends_on(DER_V_DEPENDS_ON)
-            .initial_depends_on(DER_V_DEPENDS_ON),
+            .initial_depends_on(DER_V_INITIALLY_DEPENDS_ON),
     ];
 
     fn new() -> Self {
@@ -168,14 +188,8 @@ impl Model for Plant {
     }
 
     fn partial_derivative(&self, _ctx: &Context, unknown: u32, known: u32) -> FmiResult<f64> {
-        let (a, b) = self.rate_jacobian();
-        let column = |i: usize| match (position(&STATE, known), known == TORQUE) {
-            (Some(j), _) => Ok(a[(i, j)]),
-            (None, true) => Ok(b[i]),
-            (None, false) => Err(Fault::error(format!("SegwayPlant declares no dependency on value reference {known}"))),
-        };
         match (position(&RATE, unknown), position(&STATE, unknown)) {
-            (Some(i), _) => column(i),
+            (Some(i), _) => Ok(self.rate_differentiated(Self::VARIABLES[known as usize].name)[i].eps),
             // An output is its state: ∂s_i/∂s_j = δ_ij (and the layer asks for nothing else).
             (None, Some(i)) => Ok(if position(&STATE, known) == Some(i) { 1.0 } else { 0.0 }),
             (None, None) => Err(Fault::error(format!("value reference {unknown} is not an unknown of SegwayPlant"))),

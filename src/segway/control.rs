@@ -5,30 +5,55 @@
 use std::f64::consts::PI;
 use std::fmt;
 
-use nalgebra::{Matrix4, RowVector4, Vector4};
+use nalgebra::{Matrix4, RowVector4, SVector, Vector4};
 
 use super::dynamics::{linearization, State};
 use super::params::{check, is_finite, is_non_negative, Coefficients, ParamError, MUST_BE_FINITE};
+use super::real::Real;
 
-/// The user's and the designer's choices for the controller.
+/// The user's and the designer's choices for the controller. `T` is the scalar (a dual number to differentiate
+/// by a parameter, see `real.rs`).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ControllerParams {
+pub struct ControllerParams<T = f64> {
     /// θ_i, the tilt the rider holds in mode 1, rad.
-    pub theta_i: f64,
+    pub theta_i: T,
     /// t_h, how long the rider holds the rod, s. Mode 2 starts at t = t_hold.
-    pub t_hold: f64,
+    pub t_hold: T,
     /// a in v_ref = a·tanh(b·θ_i), m/s.
-    pub v_gain: f64,
+    pub v_gain: T,
     /// b in v_ref = a·tanh(b·θ_i), 1/rad.
-    pub v_slope: f64,
+    pub v_slope: T,
     /// The stop target is x_f = x(t_h) + stop_factor·v(t_h), s.
-    pub stop_factor: f64,
+    pub stop_factor: T,
     /// K_canon of mode 1 (its first entry does not matter: K1(1) is set to 0 after the transformation).
-    pub canon_mode1: [f64; 4],
+    pub canon_mode1: [T; 4],
     /// K_canon of mode 2.
-    pub canon_mode2: [f64; 4],
+    pub canon_mode2: [T; 4],
     /// |T| ≤ torque_limit, N·m; 0 means no limit.
-    pub torque_limit: f64,
+    pub torque_limit: T,
+}
+
+/// The FMI variable names of the canonical coefficients, `canon_mode1_1` … `canon_mode2_4`.
+pub const CANONICAL_GAIN_NAMES: [[&str; 4]; 2] = [
+    ["canon_mode1_1", "canon_mode1_2", "canon_mode1_3", "canon_mode1_4"],
+    ["canon_mode2_1", "canon_mode2_2", "canon_mode2_3", "canon_mode2_4"],
+];
+
+impl<T: Copy> ControllerParams<T> {
+    /// Each field through `f`, which is given the field's FMI variable name (see `Params::map`).
+    pub fn map<U>(&self, f: impl Fn(&'static str, T) -> U) -> ControllerParams<U> {
+        let canon = |names: [&'static str; 4], values: [T; 4]| std::array::from_fn(|i| f(names[i], values[i]));
+        ControllerParams {
+            theta_i: f("theta_i", self.theta_i),
+            t_hold: f("t_hold", self.t_hold),
+            v_gain: f("v_gain", self.v_gain),
+            v_slope: f("v_slope", self.v_slope),
+            stop_factor: f("stop_factor", self.stop_factor),
+            canon_mode1: canon(CANONICAL_GAIN_NAMES[0], self.canon_mode1),
+            canon_mode2: canon(CANONICAL_GAIN_NAMES[1], self.canon_mode2),
+            torque_limit: f("torque_limit", self.torque_limit),
+        }
+    }
 }
 
 impl Default for ControllerParams {
@@ -113,7 +138,7 @@ impl std::error::Error for DesignError {}
 pub const SINGULAR_RATIO: f64 = 1e-12;
 
 /// The controllability matrix `[b, A b, A² b, A³ b]`.
-pub fn controllability(a: &Matrix4<f64>, b: &Vector4<f64>) -> Matrix4<f64> {
+pub fn controllability<T: Real>(a: &Matrix4<T>, b: &Vector4<T>) -> Matrix4<T> {
     let ab = a * b;
     let a2b = a * ab;
     let a3b = a * a2b;
@@ -145,12 +170,12 @@ pub fn singular_value_ratio(m: &Matrix4<f64>) -> f64 {
 
 /// The coefficients `[a0, a1, a2, a3]` of the characteristic polynomial `det(sI − A) = s⁴ + a3 s³ + a2 s² + a1 s
 /// + a0` (Faddeev–LeVerrier).
-pub fn characteristic_polynomial(a: &Matrix4<f64>) -> [f64; 4] {
-    let mut coefficients = [0.0; 4];
+pub fn characteristic_polynomial<T: Real>(a: &Matrix4<T>) -> [T; 4] {
+    let mut coefficients = [T::zero(); 4];
     let mut m = Matrix4::identity();
     for k in 1..=4 {
         let am = a * m;
-        let c = -am.trace() / k as f64;
+        let c = -am.trace() / T::constant(k as f64);
         coefficients[4 - k] = c;
         m = am + Matrix4::identity() * c;
     }
@@ -159,13 +184,14 @@ pub fn characteristic_polynomial(a: &Matrix4<f64>) -> [f64; 4] {
 
 /// The companion (controllable canonical) form of `A`: ones on the superdiagonal, last row `[−a0 −a1 −a2 −a3]`.
 /// For the Segway the last row is `[0 0 +6.742531 0]`.
-pub fn companion(a: &Matrix4<f64>) -> Matrix4<f64> {
+pub fn companion<T: Real>(a: &Matrix4<T>) -> Matrix4<T> {
     let [a0, a1, a2, a3] = characteristic_polynomial(a);
+    let (o, i) = (T::zero(), T::one());
     #[rustfmt::skip]
     let companion = Matrix4::new(
-        0.0, 1.0, 0.0, 0.0,
-        0.0, 0.0, 1.0, 0.0,
-        0.0, 0.0, 0.0, 1.0,
+        o, i, o, o,
+        o, o, i, o,
+        o, o, o, i,
         -a0, -a1, -a2, -a3,
     );
     companion
@@ -174,13 +200,14 @@ pub fn companion(a: &Matrix4<f64>) -> Matrix4<f64> {
 /// Pole placement in controllable canonical form, as the paper does it: `K = K_canon · C_x · C_z⁻¹`, with
 /// `C_z = ctrb(A, b)` and `C_x = ctrb(A_c, e4)`. `canon = [c1 c2 c3 c4]` is the gain in canonical coordinates, so
 /// `A − b K` has the characteristic polynomial `s⁴ + (a3 + c4) s³ + (a2 + c3) s² + (a1 + c2) s + (a0 + c1)`.
-pub fn place_canonical(
-    a: &Matrix4<f64>,
-    b: &Vector4<f64>,
-    canon: [f64; 4],
-) -> Result<RowVector4<f64>, DesignError> {
+pub fn place_canonical<T: Real>(
+    a: &Matrix4<T>,
+    b: &Vector4<T>,
+    canon: [T; 4],
+) -> Result<RowVector4<T>, DesignError> {
     let c_z = controllability(a, b);
-    let ratio = singular_value_ratio(&c_z);
+    // Whether C_z is invertible is a question about its value (a dual number's derivative part plays no part).
+    let ratio = singular_value_ratio(&c_z.map(Real::value));
     if ratio.is_nan() {
         return Err(DesignError::NotFinite);
     }
@@ -190,9 +217,9 @@ pub fn place_canonical(
     let c_z_inverse = c_z
         .try_inverse()
         .ok_or(DesignError::Uncontrollable { ratio })?;
-    let c_x = controllability(&companion(a), &Vector4::new(0.0, 0.0, 0.0, 1.0));
+    let c_x = controllability(&companion(a), &Vector4::new(T::zero(), T::zero(), T::zero(), T::one()));
     let k = RowVector4::from(canon) * c_x * c_z_inverse;
-    if k.iter().all(|v| v.is_finite()) {
+    if k.iter().all(|v| v.value().is_finite()) {
         Ok(k)
     } else {
         Err(DesignError::NotFinite)
@@ -201,29 +228,36 @@ pub fn place_canonical(
 
 /// The state-feedback gains of the two modes.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Gains {
+pub struct Gains<T = f64> {
     /// Mode 1 (rider holds the rod), with K1(1) = 0: no position feedback.
-    pub mode1: RowVector4<f64>,
+    pub mode1: RowVector4<T>,
     /// Mode 2 (free motion to the stop target).
-    pub mode2: RowVector4<f64>,
+    pub mode2: RowVector4<T>,
+}
+
+impl<T: Real> Gains<T> {
+    /// The same gains as constants of the scalar `U` (derivative parts 0): gains fixed at initialization.
+    pub fn constants<U: Real>(&self) -> Gains<U> {
+        Gains { mode1: self.mode1.map(|k| U::constant(k.value())), mode2: self.mode2.map(|k| U::constant(k.value())) }
+    }
 }
 
 /// Both gains for the plant linearised from `c`.
-pub fn design_gains(c: &Coefficients, cp: &ControllerParams) -> Result<Gains, DesignError> {
+pub fn design_gains<T: Real>(c: &Coefficients<T>, cp: &ControllerParams<T>) -> Result<Gains<T>, DesignError> {
     let (a, b) = linearization(c);
     let mut mode1 = place_canonical(&a, &b, cp.canon_mode1)?;
-    mode1[0] = 0.0;
+    mode1[0] = T::zero();
     let mode2 = place_canonical(&a, &b, cp.canon_mode2)?;
     Ok(Gains { mode1, mode2 })
 }
 
 /// The velocity reference of mode 1, `v_ref = a·tanh(b·θ_i)`.
-pub fn v_ref(cp: &ControllerParams) -> f64 {
+pub fn v_ref<T: Real>(cp: &ControllerParams<T>) -> T {
     cp.v_gain * (cp.v_slope * cp.theta_i).tanh()
 }
 
 /// The stop target latched at the release: `x_f = x + stop_factor·v`.
-pub fn stop_target(s_at_switch: &State, cp: &ControllerParams) -> f64 {
+pub fn stop_target<T: Real>(s_at_switch: &SVector<T, 4>, cp: &ControllerParams<T>) -> T {
     s_at_switch[0] + cp.stop_factor * s_at_switch[1]
 }
 
@@ -255,45 +289,46 @@ impl Mode {
 ///
 /// Mode 1: `T = +K1·(s − [0, v_ref, θ_i, 0])` — the sign as coded; with θ held this is `0.806448·(v_ref − v)`.
 /// Mode 2: `T = −K2·(s − [x_target, 0, 0, 0])`.
-fn linear_law(
+fn linear_law<T: Real>(
     mode: Mode,
-    gains: &Gains,
-    cp: &ControllerParams,
-    s: &State,
-    v_ref: f64,
-    x_target: f64,
-) -> (f64, RowVector4<f64>) {
+    gains: &Gains<T>,
+    cp: &ControllerParams<T>,
+    s: &SVector<T, 4>,
+    v_ref: T,
+    x_target: T,
+) -> (T, RowVector4<T>) {
+    let o = T::zero();
     match mode {
         Mode::Hold => {
-            let reference = State::new(0.0, v_ref, cp.theta_i, 0.0);
+            let reference = SVector::<T, 4>::new(o, v_ref, cp.theta_i, o);
             ((gains.mode1 * (s - reference))[0], gains.mode1)
         }
         Mode::Balance => {
-            let reference = State::new(x_target, 0.0, 0.0, 0.0);
+            let reference = SVector::<T, 4>::new(x_target, o, o, o);
             (-(gains.mode2 * (s - reference))[0], -gains.mode2)
         }
     }
 }
 
 /// Whether `torque` exceeds the limit (a limit of 0 is none).
-fn saturated(torque: f64, cp: &ControllerParams) -> bool {
-    cp.torque_limit > 0.0 && torque.abs() > cp.torque_limit
+fn saturated<T: Real>(torque: T, cp: &ControllerParams<T>) -> bool {
+    cp.torque_limit.value() > 0.0 && torque.value().abs() > cp.torque_limit.value()
 }
 
 /// The wheel torque the controller commands in `mode` at state `s`, saturated to ±torque_limit when that is > 0.
-pub fn torque(
+pub fn torque<T: Real>(
     mode: Mode,
-    gains: &Gains,
-    cp: &ControllerParams,
-    s: &State,
-    v_ref: f64,
-    x_target: f64,
-) -> f64 {
+    gains: &Gains<T>,
+    cp: &ControllerParams<T>,
+    s: &SVector<T, 4>,
+    v_ref: T,
+    x_target: T,
+) -> T {
     let (torque, _) = linear_law(mode, gains, cp, s, v_ref, x_target);
-    if saturated(torque, cp) {
-        torque.clamp(-cp.torque_limit, cp.torque_limit)
-    } else {
-        torque
+    match (saturated(torque, cp), torque.value() > 0.0) {
+        (false, _) => torque,
+        (true, true) => cp.torque_limit,
+        (true, false) => -cp.torque_limit,
     }
 }
 

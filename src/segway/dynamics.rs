@@ -4,6 +4,7 @@
 use nalgebra::{Matrix4, SVector, Vector4};
 
 use super::params::Coefficients;
+use super::real::Real;
 
 /// The plant state `[x, v, θ, ω]`: wheel position (m), wheel velocity (m/s), rod tilt (rad), tilt rate (rad/s).
 pub type State = SVector<f64, 4>;
@@ -60,41 +61,42 @@ impl Dynamics {
 /// The state derivative at one state, with everything but the torque worked out: the equations are affine in T.
 /// Every derivative of the crate is computed through it, in the same order of operations, so that one kept from an
 /// evaluation ([`RateMemo`]) gives bit for bit the derivative a fresh evaluation would give, for any torque.
+/// `T` is the scalar (a dual number to differentiate, see `real.rs`).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct AffineRate {
+pub struct AffineRate<T = f64> {
     /// ẋ = v and θ̇ = ω (0 while held).
-    x_rate: f64,
-    theta_rate: f64,
+    x_rate: T,
+    theta_rate: T,
     /// v̇ = ((a·T + b) − c) / det with a = k4 + K k2 C, b = k4 k6 S ω², c = k2 k5 S C.
-    v_terms: [f64; 3],
+    v_terms: [T; 3],
     /// ω̇ = ((p − q·T) − r) / det with p = k1 k5 S, q = K k1 + k3 C, r = k3 k6 C S ω²; ω̇ = 0 while held.
-    omega_terms: [f64; 3],
-    det: f64,
+    omega_terms: [T; 3],
+    det: T,
     held: bool,
 }
 
-impl AffineRate {
+impl<T: Real> AffineRate<T> {
     /// `ṡ` under wheel torque `torque`.
     #[inline]
-    pub fn at(&self, torque: f64) -> State {
+    pub fn at(&self, torque: T) -> SVector<T, 4> {
         let [a, b, c] = self.v_terms;
         let [p, q, r] = self.omega_terms;
         let v_dot = (a * torque + b - c) / self.det;
-        let omega_dot = if self.held { 0.0 } else { (p - q * torque - r) / self.det };
-        State::new(self.x_rate, v_dot, self.theta_rate, omega_dot)
+        let omega_dot = if self.held { T::zero() } else { (p - q * torque - r) / self.det };
+        SVector::<T, 4>::new(self.x_rate, v_dot, self.theta_rate, omega_dot)
     }
 }
 
 /// The nonlinear pair `k1 ẍ + k2 C θ̈ = T + k6 S ω²`, `k3 C ẍ + k4 θ̈ = k5 S − K T` solved by Cramer's rule for
 /// tilt `theta` and tilt rate `omega`; the variants only change which `S`, `C` and ω² terms enter.
 #[inline]
-fn affine(c: &Coefficients, dynamics: Dynamics, s: &State, held: bool) -> AffineRate {
-    let (theta, omega) = (s[2], if held { 0.0 } else { s[3] });
+fn affine<T: Real>(c: &Coefficients<T>, dynamics: Dynamics, s: &SVector<T, 4>, held: bool) -> AffineRate<T> {
+    let (theta, omega) = (s[2], if held { T::zero() } else { s[3] });
     // (S, C, weight of the ω² terms)
     let (sin, cos, omega_sq) = match dynamics {
         Dynamics::Nonlinear => (theta.sin(), theta.cos(), omega * omega),
-        Dynamics::Linear => (theta, 1.0, 0.0),
-        Dynamics::SmallAngle => (theta, 1.0, omega * omega),
+        Dynamics::Linear => (theta, T::one(), T::zero()),
+        Dynamics::SmallAngle => (theta, T::one(), omega * omega),
     };
     let k = c.torque_ratio;
     AffineRate {
@@ -121,15 +123,15 @@ pub fn held_affine_rate(c: &Coefficients, dynamics: Dynamics, s: &State) -> Affi
 
 /// The state derivative `ṡ` of the free plant under wheel torque `torque`.
 #[inline]
-pub fn derivative(c: &Coefficients, dynamics: Dynamics, s: &State, torque: f64) -> State {
-    affine_rate(c, dynamics, s).at(torque)
+pub fn derivative<T: Real>(c: &Coefficients<T>, dynamics: Dynamics, s: &SVector<T, 4>, torque: T) -> SVector<T, 4> {
+    affine(c, dynamics, s, false).at(torque)
 }
 
 /// The state derivative while the rider holds the rod: θ stays where it is, ω = 0, and the wheel accelerates as the
 /// equations say for that fixed θ (and ω = 0). The torque the rider needs to hold the rod is not modelled.
 #[inline]
-pub fn held_derivative(c: &Coefficients, dynamics: Dynamics, s: &State, torque: f64) -> State {
-    held_affine_rate(c, dynamics, s).at(torque)
+pub fn held_derivative<T: Real>(c: &Coefficients<T>, dynamics: Dynamics, s: &SVector<T, 4>, torque: T) -> SVector<T, 4> {
+    affine(c, dynamics, s, true).at(torque)
 }
 
 /// The last derivative evaluated (as an [`AffineRate`]), with the state and equations it belongs to. A stepper's last evaluation
@@ -175,22 +177,18 @@ impl RateMemo {
 }
 
 /// The linearisation about the upright equilibrium θ = 0: `(A, B)` with `ṡ = A s + B T`.
-pub fn linearization(c: &Coefficients) -> (Matrix4<f64>, Vector4<f64>) {
+pub fn linearization<T: Real>(c: &Coefficients<T>) -> (Matrix4<T>, Vector4<T>) {
     let delta = c.delta();
     let k = c.torque_ratio;
+    let (o, i) = (T::zero(), T::one());
     #[rustfmt::skip]
     let a = Matrix4::new(
-        0.0, 1.0, 0.0, 0.0,
-        0.0, 0.0, -c.k2 * c.k5 / delta, 0.0,
-        0.0, 0.0, 0.0, 1.0,
-        0.0, 0.0, c.k1 * c.k5 / delta, 0.0,
+        o, i, o, o,
+        o, o, -c.k2 * c.k5 / delta, o,
+        o, o, o, i,
+        o, o, c.k1 * c.k5 / delta, o,
     );
-    let b = Vector4::new(
-        0.0,
-        (k * c.k2 + c.k4) / delta,
-        0.0,
-        -(k * c.k1 + c.k3) / delta,
-    );
+    let b = Vector4::new(o, (k * c.k2 + c.k4) / delta, o, -(k * c.k1 + c.k3) / delta);
     (a, b)
 }
 

@@ -5,6 +5,7 @@ pub mod analysis;
 pub mod control;
 pub mod dynamics;
 pub mod params;
+pub mod real;
 pub mod scenario;
 pub mod sensitivity;
 

@@ -3,25 +3,58 @@
 
 use std::fmt;
 
-/// The physical parameters, in SI units. Field names are the FMI variable names.
+use super::real::Real;
+
+/// The physical parameters, in SI units. Field names are the FMI variable names. `T` is the scalar (a dual
+/// number to differentiate by a parameter, see `real.rs`).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Params {
+pub struct Params<T = f64> {
     /// M, wheel/base mass, kg.
-    pub wheel_mass: f64,
+    pub wheel_mass: T,
     /// m, rod mass, kg.
-    pub rod_mass: f64,
+    pub rod_mass: T,
     /// R, wheel radius, m.
-    pub wheel_radius: f64,
+    pub wheel_radius: T,
     /// I_w, wheel inertia, kg m².
-    pub wheel_inertia: f64,
+    pub wheel_inertia: T,
     /// I_r, rod inertia, kg m².
-    pub rod_inertia: f64,
+    pub rod_inertia: T,
     /// l, distance from the axle to the rod's centre of mass, m.
-    pub rod_length: f64,
+    pub rod_length: T,
     /// g, gravitational acceleration, m/s².
-    pub gravity: f64,
+    pub gravity: T,
     /// K: the rod receives −K·T when the wheel receives the torque T.
-    pub torque_ratio: f64,
+    pub torque_ratio: T,
+}
+
+/// The FMI variable names of the fields of [`Params`], in declaration order.
+pub const PHYSICAL_PARAMETER_NAMES: [&str; 8] = [
+    "wheel_mass",
+    "rod_mass",
+    "wheel_radius",
+    "wheel_inertia",
+    "rod_inertia",
+    "rod_length",
+    "gravity",
+    "torque_ratio",
+];
+
+impl<T: Copy> Params<T> {
+    /// Each field through `f`, which is given the field's FMI variable name: `p.map(|name, v| seed(by, name, v))`
+    /// is `p` with the parameter `by` seeded for differentiation.
+    pub fn map<U>(&self, f: impl Fn(&'static str, T) -> U) -> Params<U> {
+        let [m_w, m_r, r, i_w, i_r, l, g, k] = PHYSICAL_PARAMETER_NAMES;
+        Params {
+            wheel_mass: f(m_w, self.wheel_mass),
+            rod_mass: f(m_r, self.rod_mass),
+            wheel_radius: f(r, self.wheel_radius),
+            wheel_inertia: f(i_w, self.wheel_inertia),
+            rod_inertia: f(i_r, self.rod_inertia),
+            rod_length: f(l, self.rod_length),
+            gravity: f(g, self.gravity),
+            torque_ratio: f(k, self.torque_ratio),
+        }
+    }
 }
 
 impl Default for Params {
@@ -43,27 +76,41 @@ impl Default for Params {
 /// The coefficients of the paper's equations of motion
 /// `k1 ẍ + k2 cosθ θ̈ = T + k6 sinθ θ̇²` and `k3 cosθ ẍ + k4 θ̈ = k5 sinθ − K T`.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Coefficients {
+pub struct Coefficients<T = f64> {
     /// (M + m) R + I_w / R
-    pub k1: f64,
+    pub k1: T,
     /// m l R
-    pub k2: f64,
+    pub k2: T,
     /// m l
-    pub k3: f64,
+    pub k3: T,
     /// I_r + m l²
-    pub k4: f64,
+    pub k4: T,
     /// m g l
-    pub k5: f64,
+    pub k5: T,
     /// M l R (the paper uses the wheel mass here; kept as published)
-    pub k6: f64,
+    pub k6: T,
     /// K
-    pub torque_ratio: f64,
+    pub torque_ratio: T,
 }
 
-impl Coefficients {
+impl<T: Real> Coefficients<T> {
     /// Δ = k1 k4 − k2 k3, the determinant of the mass matrix at θ = 0 (its smallest value over θ).
-    pub fn delta(&self) -> f64 {
+    pub fn delta(&self) -> T {
         self.k1 * self.k4 - self.k2 * self.k3
+    }
+
+    /// The same coefficients as constants of the scalar `U` (derivative parts 0).
+    pub fn constants<U: Real>(&self) -> Coefficients<U> {
+        let c = |k: T| U::constant(k.value());
+        Coefficients {
+            k1: c(self.k1),
+            k2: c(self.k2),
+            k3: c(self.k3),
+            k4: c(self.k4),
+            k5: c(self.k5),
+            k6: c(self.k6),
+            torque_ratio: c(self.torque_ratio),
+        }
     }
 }
 
@@ -121,9 +168,9 @@ pub(crate) fn is_finite(v: f64) -> bool {
     v.is_finite()
 }
 
-impl Params {
+impl<T: Real> Params<T> {
     /// The coefficients k1..k6 and K of the equations of motion.
-    pub fn coefficients(&self) -> Coefficients {
+    pub fn coefficients(&self) -> Coefficients<T> {
         let Params {
             wheel_mass: big_m,
             rod_mass: m,
@@ -144,7 +191,9 @@ impl Params {
             torque_ratio,
         }
     }
+}
 
+impl Params {
     /// Refuses values for which the model is not physical. Positive masses, radius and inertias keep the mass
     /// matrix determinant k1 k4 − k2 k3 cos²θ ≥ Δ > 0 (since k1 k4 > (M + m) R · m l² > m² l² R = k2 k3), so the
     /// equations of motion can always be solved for the accelerations.

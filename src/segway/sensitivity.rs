@@ -1,74 +1,42 @@
 //! Exact partial derivatives of the plant's right-hand side (dynamics.rs): the Jacobian with respect to the state
-//! and the torque, for the free plant and for the rider's hold, differentiated by hand from the Cramer's-rule
-//! solution of model.md. They serve the FMU's directional derivatives and the second time derivative of its
-//! state (`s̈ = J ṡ + B Ṫ`).
+//! and the torque, for the free plant and for the rider's hold, by forward-mode automatic differentiation of the
+//! same functions the stepper integrates (one evaluation in dual numbers per column, see `real.rs`). They serve
+//! the FMU's directional derivatives and the second time derivative of its state (`s̈ = J ṡ + B Ṫ`).
 
-use nalgebra::{Matrix4, Vector4};
+use nalgebra::{Matrix4, SVector, Vector4};
 
-use super::dynamics::{Dynamics, State};
+use super::dynamics::{derivative, held_derivative, Dynamics, State};
 use super::params::Coefficients;
+use super::real::Dual64;
 
-/// The accelerations `(v̇, ω̇)` and their partials with respect to θ, ω and T.
-struct Partials {
-    /// ∂(v̇, ω̇)/∂θ
-    theta: (f64, f64),
-    /// ∂(v̇, ω̇)/∂ω
-    omega: (f64, f64),
-    /// ∂(v̇, ω̇)/∂T
-    torque: (f64, f64),
-}
-
-/// With `S`, `C`, `W` the variant's sin θ, cos θ and ω² terms (nonlinear: sin θ, cos θ, ω²; linear: θ, 1, 0;
-/// small angle: θ, 1, ω²):
-///
-/// `v̇ = N_v / D`, `N_v = (k4 + K k2 C) T + k4 k6 S W − k2 k5 S C`,
-/// `ω̇ = N_ω / D`, `N_ω = k1 k5 S − (K k1 + k3 C) T − k3 k6 C S W`, `D = k1 k4 − k2 k3 C²`,
-///
-/// so `∂(N/D)/∂q = (∂N/∂q − (N/D) ∂D/∂q) / D`.
-fn partials(c: &Coefficients, dynamics: Dynamics, theta: f64, omega: f64, torque: f64) -> Partials {
-    // (S, dS/dθ, C, dC/dθ, W, dW/dω)
-    let (s, ds, cos, dcos, w, dw) = match dynamics {
-        Dynamics::Nonlinear => (theta.sin(), theta.cos(), theta.cos(), -theta.sin(), omega * omega, 2.0 * omega),
-        Dynamics::Linear => (theta, 1.0, 1.0, 0.0, 0.0, 0.0),
-        Dynamics::SmallAngle => (theta, 1.0, 1.0, 0.0, omega * omega, 2.0 * omega),
+/// `(∂f/∂s, ∂f/∂T)` of the right-hand side `f(c, dynamics, s, T)` at `(s, torque)`: column j seeds s_j, the last
+/// seeds T.
+fn jacobian_of(
+    f: fn(&Coefficients<Dual64>, Dynamics, &SVector<Dual64, 4>, Dual64) -> SVector<Dual64, 4>,
+    c: &Coefficients,
+    dynamics: Dynamics,
+    s: &State,
+    torque: f64,
+) -> (Matrix4<f64>, Vector4<f64>) {
+    let c = c.constants::<Dual64>();
+    let column = |seeded: usize| {
+        let dual = |i: usize, x: f64| Dual64::new(x, if i == seeded { 1.0 } else { 0.0 });
+        let s = SVector::<Dual64, 4>::from_fn(|i, _| dual(i, s[i]));
+        f(&c, dynamics, &s, dual(4, torque)).map(|d| d.eps)
     };
-    let k = c.torque_ratio;
-    let d = c.k1 * c.k4 - c.k2 * c.k3 * cos * cos;
-    let n_v = (c.k4 + k * c.k2 * cos) * torque + c.k4 * c.k6 * s * w - c.k2 * c.k5 * s * cos;
-    let n_w = c.k1 * c.k5 * s - (k * c.k1 + c.k3 * cos) * torque - c.k3 * c.k6 * cos * s * w;
-    let (a_v, a_w) = (n_v / d, n_w / d);
-    let quotient = |dn_v: f64, dn_w: f64, dd: f64| ((dn_v - a_v * dd) / d, (dn_w - a_w * dd) / d);
-    let theta_partial = quotient(
-        k * c.k2 * dcos * torque + c.k4 * c.k6 * ds * w - c.k2 * c.k5 * (ds * cos + s * dcos),
-        c.k1 * c.k5 * ds - c.k3 * dcos * torque - c.k3 * c.k6 * (dcos * s + cos * ds) * w,
-        -2.0 * c.k2 * c.k3 * cos * dcos,
-    );
-    let omega_partial = quotient(c.k4 * c.k6 * s * dw, -c.k3 * c.k6 * cos * s * dw, 0.0);
-    let torque_partial = quotient(c.k4 + k * c.k2 * cos, -(k * c.k1 + c.k3 * cos), 0.0);
-    Partials { theta: theta_partial, omega: omega_partial, torque: torque_partial }
+    let a = Matrix4::from_columns(&[column(0), column(1), column(2), column(3)]);
+    (a, column(4))
 }
 
 /// `(∂ṡ/∂s, ∂ṡ/∂T)` of the free plant (`dynamics::derivative`) at state `s` and torque `torque`.
 pub fn jacobian(c: &Coefficients, dynamics: Dynamics, s: &State, torque: f64) -> (Matrix4<f64>, Vector4<f64>) {
-    let p = partials(c, dynamics, s[2], s[3], torque);
-    #[rustfmt::skip]
-    let a = Matrix4::new(
-        0.0, 1.0, 0.0, 0.0,
-        0.0, 0.0, p.theta.0, p.omega.0,
-        0.0, 0.0, 0.0, 1.0,
-        0.0, 0.0, p.theta.1, p.omega.1,
-    );
-    (a, Vector4::new(0.0, p.torque.0, 0.0, p.torque.1))
+    jacobian_of(derivative, c, dynamics, s, torque)
 }
 
 /// `(∂ṡ/∂s, ∂ṡ/∂T)` while the rider holds the rod (`dynamics::held_derivative`): θ̇ = ω̇ = 0 whatever the state,
 /// and v̇ is the free one at ω = 0, so the state's ω does not enter.
 pub fn held_jacobian(c: &Coefficients, dynamics: Dynamics, s: &State, torque: f64) -> (Matrix4<f64>, Vector4<f64>) {
-    let p = partials(c, dynamics, s[2], 0.0, torque);
-    let mut a = Matrix4::zeros();
-    a[(0, 1)] = 1.0;
-    a[(1, 2)] = p.theta.0;
-    (a, Vector4::new(0.0, p.torque.0, 0.0, 0.0))
+    jacobian_of(held_derivative, c, dynamics, s, torque)
 }
 
 #[cfg(test)]
