@@ -16,7 +16,7 @@ use crate::segway::{
 use nalgebra::SVector;
 
 use super::controller::{
-    check_limit_differentiable, load_controller_params, load_gains, save_controller_params, save_gains,
+    check_differentiable, load_controller_params, load_gains, save_controller_params, save_gains,
     with_controller_parameters, TORQUE_PARAMETERS, V_REF_DEPENDS_ON,
 };
 use super::plant::{load_params, save_params, Plant, PAPER_TILT};
@@ -90,11 +90,7 @@ impl Segway {
             .map_err(|e| Fault::error(format!("the gains have no derivatives here: {e}")))?;
         let l = &self.closed_loop;
         let torque = || {
-            check_limit_differentiable(by, &self.cp, l.torque())?;
-            if by == "t_hold" && self.cp.t_hold == 0.0 {
-                // t_hold = 0 starts in mode 2, any positive t_hold in mode 1: the torque jumps there.
-                return Err(Fault::error("the torque has no derivative with respect to t_hold at t_hold = 0, where the start switches from mode 1 to mode 2".to_string()));
-            }
+            check_differentiable(by, &self.cp, l.torque(), l.mode == Mode::Balance)?;
             Ok(control::torque(l.mode, &gains, &cp, &start, v_ref(&cp), stop_target(&start, &cp)).eps)
         };
         let gain = GAINS.iter().position(|&g| g == unknown).map(|i| if i < 4 { gains.mode1[i] } else { gains.mode2[i - 4] });

@@ -70,14 +70,23 @@ pub(crate) const TORQUE_PARAMETERS: [&str; 21] = names(&[
 const TORQUE_INITIALLY_DEPENDS_ON: [&str; 26] =
     names(&[&MEASURED_NAMES, &TORQUE_PARAMETERS, &["stop_factor"]]);
 
-/// ∂torque/∂torque_limit does not exist where the limit is 0 (no limit) and the torque is not 0: any small
-/// positive limit would saturate it, so the torque jumps there.
-pub(crate) fn check_limit_differentiable(by: &str, cp: &ControllerParams, torque: f64) -> FmiResult {
+/// Where the torque has no derivative with respect to the parameter `by` at the start, say why: with respect to
+/// torque_limit where the limit is 0 (no limit) and the torque is not 0, since any small positive limit would
+/// saturate it; with respect to t_hold where the start is already in mode 2 (`starts_in_mode_2`: t_hold 0), since
+/// any larger t_hold starts in mode 1.
+pub(crate) fn check_differentiable(by: &str, cp: &ControllerParams, torque: f64, starts_in_mode_2: bool) -> FmiResult {
     if by == "torque_limit" && cp.torque_limit == 0.0 && torque != 0.0 {
         return Err(Fault::error(format!(
             "the torque ({torque} N.m) has no derivative with respect to torque_limit at torque_limit = 0, which \
              means no limit: any positive limit below {} would saturate it",
             torque.abs()
+        )));
+    }
+    if by == "t_hold" && starts_in_mode_2 {
+        return Err(Fault::error(format!(
+            "the torque has no derivative with respect to t_hold at t_hold = {}: the start is in mode 2, and a \
+             t_hold larger by more than the release tolerance starts in mode 1",
+            cp.t_hold
         )));
     }
     Ok(())
@@ -370,7 +379,9 @@ impl Model for Controller {
     fn partial_derivative(&self, _ctx: &Context, unknown: u32, known: u32) -> FmiResult<f64> {
         let by = Self::VARIABLES[known as usize].name;
         if unknown == TORQUE {
-            check_limit_differentiable(by, &self.cp, self.torque)?;
+            // Parameters are knowns only until initialization ends, at the start.
+            let starts_in_mode_2 = self.mode() == Mode::Balance && self.latched_target.is_none();
+            check_differentiable(by, &self.cp, self.torque, starts_in_mode_2)?;
         }
         self.differentiated(|name, value| seed(by, name, value))?.of(unknown).ok_or_else(|| {
             Fault::error(format!("value reference {unknown} is not a Real unknown of SegwayController"))
