@@ -6,7 +6,9 @@
 #   bash scripts/test.sh                  everything
 #   bash scripts/test.sh -k plant         extra arguments go to pytest
 #
-# Exit status: that of the first step that fails; 5 if every step passed but pytest collected no test.
+# Exit status: that of the first step that fails. The fmpy suite fails too when pytest collects no test (5), or
+# when a full run (no extra arguments) passes fewer tests than the floor kept in tests/python/MIN_TESTS (1): the
+# README's accuracy figures rest on that suite, so it must not be able to vanish quietly.
 set -euo pipefail
 
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -79,12 +81,22 @@ section "pytest tests/python (fmpy)"
 pytest_status=0
 "$VENV/bin/python" -m pytest tests/python -q -p no:cacheprovider "$@" 2>&1 | tee "$LOG_DIR/pytest.log" \
     || pytest_status=$?
+# A count from pytest's last line ("N passed, N skipped, N xfailed in 1.2s"), 0 when it is not there.
+pytest_count() { tail -n 1 "$LOG_DIR/pytest.log" | grep -Eo "[0-9]+ $1" | grep -Eo '[0-9]+' || echo 0; }
 if [[ $pytest_status -eq 5 ]]; then
-    end_section
-    echo "pytest collected no test in tests/python" >&2
+    echo "FAILED: pytest collected no test in tests/python" >&2
     exit 5
 elif [[ $pytest_status -ne 0 ]]; then
     exit "$pytest_status"
+fi
+if [[ $# -eq 0 ]]; then
+    # Only a full run is held to the floor: `-k plant` selects fewer on purpose.
+    floor=$(grep -v '^#' tests/python/MIN_TESTS | tr -d '[:space:]')
+    if [[ $(pytest_count passed) -lt $floor ]]; then
+        echo "FAILED: pytest passed $(pytest_count passed) tests, fewer than the floor of $floor in tests/python/MIN_TESTS" >&2
+        exit 1
+    fi
+    echo "pytest passed $(pytest_count passed) tests (floor: $floor, tests/python/MIN_TESTS)"
 fi
 end_section
 section "benchmarks, quick mode (scripts/bench.sh --quick: the benchmark cannot rot; no timing is asserted)"; bash scripts/bench.sh --quick; end_section
@@ -97,7 +109,6 @@ read -r rust_passed rust_failed rust_ignored < <(
     grep -Eo 'test result: [a-zA-Z]+\. [0-9]+ passed; [0-9]+ failed; [0-9]+ ignored' "$LOG_DIR/cargo-test.log" \
         | awk '{p += $4; f += $6; i += $8} END {print p + 0, f + 0, i + 0}'
 )
-pytest_count() { tail -n 1 "$LOG_DIR/pytest.log" | grep -Eo "[0-9]+ $1" | grep -Eo '[0-9]+' || echo 0; }
 py_passed=$(pytest_count passed)
 py_skipped=$(( $(pytest_count skipped) + $(pytest_count xfailed) ))
 

@@ -87,6 +87,43 @@ fn serializing_a_restored_state_gives_the_same_bytes() {
     }
 }
 
+/// What a state holds beyond the model is used after a restore, not only carried: the stop time is enforced and
+/// the pending input derivatives apply to the next step. The state is restored into an instance set up otherwise
+/// (no stop time, no derivatives), so a field that is never saved would show.
+#[test]
+fn a_restored_state_enforces_its_stop_time_and_applies_its_input_derivatives() {
+    let original = Slave::new("SegwayPlant");
+    original.initialize(Some(0.25));
+    original.ok(original.set_real("torque", 1.0), "fmi2SetReal(torque)");
+    set_torque_derivatives(&original, 5.0, 7.0);
+    let bytes = serialized(&original);
+    let mut state: fmi2FMUstate = null_mut();
+    original.ok(unsafe { fmi2GetFMUstate(original.c, &mut state) }, "fmi2GetFMUstate");
+    let ramped = trajectory(&original, 0.0, 0.1, 2);
+    // The same instance without its derivatives steps differently: they matter.
+    let held = Slave::initialized("SegwayPlant");
+    held.ok(held.set_real("torque", 1.0), "fmi2SetReal(torque)");
+    assert_ne!(trajectory(&held, 0.0, 0.1, 1)[0], ramped[0]);
+    let past_stop = |slave: &Slave| {
+        let status = slave.step(0.2, 0.1);
+        slave.refused(status, ERROR, &["stop time"]);
+    };
+
+    // Serialized and restored in another instance, and restored in place after stepping on.
+    let copy = Slave::initialized("SegwayPlant");
+    copy.ok(copy.step(0.0, 0.5), "a step past 0.25, allowed without a stop time");
+    copy.ok(restore(&copy, &bytes), "restoring the serialized state");
+    assert_eq!(trajectory(&copy, 0.0, 0.1, 2), ramped, "the derivatives apply after deserializing");
+    past_stop(&copy);
+    let again = Slave::new("SegwayPlant");
+    again.initialize(None);
+    again.ok(unsafe { fmi2SetFMUstate(again.c, state) }, "fmi2SetFMUstate");
+    assert_eq!(trajectory(&again, 0.0, 0.1, 2), ramped, "the derivatives apply after fmi2SetFMUstate");
+    past_stop(&again);
+    original.ok(unsafe { fmi2FreeFMUstate(original.c, &mut state) }, "fmi2FreeFMUstate");
+    past_stop(&original);
+}
+
 #[test]
 fn a_state_restores_its_place_in_the_state_machine() {
     for id in identifiers() {

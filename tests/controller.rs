@@ -188,6 +188,25 @@ fn a_point_well_before_t_hold_does_not_switch() {
     assert_eq!(slave.get_integer("mode"), 2);
 }
 
+/// The release tolerance, 1e-9·max(1, t_hold), at its edge: a communication point closer to t_hold than that is
+/// the release, one just farther is not (for a t_hold below 1 s, where the tolerance is 1e-9 absolute, and above).
+#[test]
+fn the_release_tolerance_is_one_part_in_a_billion_of_t_hold_at_its_edge() {
+    for t_hold in [0.5, 3.0, 40.0] {
+        let tolerance = 1e-9 * f64::max(1.0, t_hold);
+        for (distance, mode) in [(0.9 * tolerance, 2), (1.1 * tolerance, 1)] {
+            let slave = Slave::new(ID);
+            slave.ok(slave.set_real("t_hold", t_hold), "fmi2SetReal(t_hold)");
+            slave.initialize(None);
+            let point = t_hold - distance;
+            assert!(t_hold - point > 0.85 * tolerance && t_hold - point < 1.15 * tolerance, "representable edge");
+            slave.ok(slave.step(0.0, point), "fmi2DoStep to just before t_hold");
+            assert_eq!(slave.get_integer("mode"), mode, "t_hold = {t_hold}, point {distance:e} before it");
+            assert_eq!(slave.get_boolean("hold"), mode == 1);
+        }
+    }
+}
+
 #[test]
 fn the_hold_lasts_t_hold_from_the_start_of_the_experiment_in_both_fmus() {
     // An experiment that starts at t = 5: the rider lets go at 5 + t_hold = 8 s, in the controller as in the

@@ -4,7 +4,8 @@ controller's inputs, read the torque and hold (direct feed-through), set them on
 
 References, all independent of the crate's code:
 - the sampled loop: the same sample-and-hold scheme, with the plant integrated by scipy's DOP853 at rtol 1e-12 and
-  the gains designed here with numpy by the paper's recipe; the FMUs must agree to 1e-6;
+  the gains designed here with numpy by the paper's recipe; the FMUs must agree to 1.2e-12 (ten times the 1.2e-13
+  measured);
 - the continuous loop: model.md's reference table (tight integration, exact switch); the FMU loop differs from it
   by O(h), and must stay within 5e-3 m at h = 1 ms.
 """
@@ -130,13 +131,14 @@ def two_fmu_loop(h: float, t_end: float):
 
 
 def test_two_fmu_loop_is_the_sampled_loop():
-    """Exactness: the FMUs implement the sample-and-hold loop, switch and latch included, to 1e-6."""
+    """Exactness: the FMUs implement the sample-and-hold loop, switch and latch included, to 1.2e-12."""
     h, t_end = 0.01, 6.0
     fmus = two_fmu_loop(h, t_end)
     ref = sampled_reference(h, t_end)
     worst = np.max(np.abs(fmus[:, 1:6] - ref[:, 1:6]))
     report(f"two-FMU loop vs independent sampled reference, h = {h}, 0..{t_end} s: max |diff| = {worst:.2e}")
-    assert worst < 1e-6
+    # Measured 1.2e-13 (the README's figure): ten times that.
+    assert worst < 1.2e-12
     switch = np.flatnonzero(fmus[:, 7] == 2)[0]
     assert abs(fmus[switch, 0] - T_HOLD) < 1e-9, "mode 2 from the first point at or after t_hold"
     assert np.all(fmus[:switch, 7] == 1)
@@ -178,3 +180,5 @@ def test_sampling_error_is_first_order_in_h(loop_1ms):
     e_coarse = abs(coarse[-1][1] - X_END)
     report(f"two-FMU loop x(20) error: {e_fine:.2e} m at h = 1 ms, {e_coarse:.2e} m at h = 10 ms")
     assert 5 < e_coarse / e_fine < 20
+    # The README's "about 1.2 mm at 1 ms, 1.2 cm at 10 ms" (measured 1.21e-3 and 1.21e-2 m).
+    assert 1.0e-3 < e_fine < 1.5e-3 and 1.0e-2 < e_coarse < 1.5e-2, (e_fine, e_coarse)

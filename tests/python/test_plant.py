@@ -136,10 +136,14 @@ def test_figure_2_open_loop_step_through_simulate_fmu():
     got = np.array([result[name] for name in STATE])
     error = np.max(np.abs(got - ref.y) / np.maximum(np.abs(ref.y), 1e-300), axis=1)
     worst = float(np.max(np.abs(got - ref.y) / (1e-8 * np.abs(ref.y) + 1e-12)))
+    along = relative_error(got, ref.y)
+    at_end = max(abs(g - r) / abs(r) for g, r in zip(final, ref.y[:, -1]))
     report(f"Figure 2 via simulate_fmu (h = 1e-3) vs DOP853: worst |error|/max(|ref|, 1) along the run "
-           f"{relative_error(got, ref.y):.1e}; relative errors at t = 1 s " + ", ".join(
+           f"{along:.1e}; relative errors at t = 1 s " + ", ".join(
                f"{n} {abs(g - r) / abs(r):.1e}" for n, g, r in zip(STATE, final, ref.y[:, -1])))
     assert worst <= 1.0, f"relative errors per variable {error}"
+    # The README's figures, measured 5.5e-12 along the run and 1.1e-13 at t = 1 s: ten times them.
+    assert along <= 5.5e-11 and at_end <= 1.1e-12, (along, at_end)
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -175,6 +179,9 @@ def test_one_step_of_any_size_meets_the_accuracy_bar():
                                   f"{ratio:.2f} times the bar of {STEP_RTOL} relative + {STEP_ATOL} absolute")
     report(f"one fmi2DoStep, h = 1e-4 .. 1 s, 4 states: worst error {worst[0]:.3f} of the bar "
            f"(1e-9 rel + 1e-12 abs) at s0, T, h = {worst[1]}; worst |error|/max(|ref|, 1e-3) {worst_relative:.1e}")
+    # The bar is the stepper's promise; the README also quotes what is measured (0.052 of it, and 5.4e-11):
+    # ten times those.
+    assert worst[0] <= 0.5 and worst_relative <= 5e-10, (worst, worst_relative)
 
 
 def test_many_steps_follow_the_reference():
@@ -273,6 +280,10 @@ def test_hold_taken_and_released_during_a_run():
 # The linear and small-angle variants
 # --------------------------------------------------------------------------------------------------------------
 
+# Ten times the worst measured agreement of the linear variant with the matrix exponential, in units of the step bar.
+LINEAR_VARIANT_BAR = 1.7e-3
+
+
 @pytest.mark.parametrize("s0, T", [([0.0, 0.0, TILT, 0.0], 1.0), ([1.0, -0.5, -0.2, 0.8], -1.5)])
 def test_linear_variant_is_the_matrix_exponential(s0, T):
     worst = 0.0
@@ -284,7 +295,8 @@ def test_linear_variant_is_the_matrix_exponential(s0, T):
         want = linear_exact(np.array(s0), T, h)
         worst = max(worst, bar_ratio(got, want))
         assert bar_ratio(got, want) <= 1.0, (h, got, want)
-    report(f"linear variant vs expm, s0 = {s0}: worst {worst:.3f} of the step bar")
+    report(f"linear variant vs expm, s0 = {s0}: worst {worst:.1e} of the step bar")
+    assert worst <= LINEAR_VARIANT_BAR, f"{worst} of the step bar; the README quotes a tenth of {LINEAR_VARIANT_BAR}"
 
 
 def test_small_angle_variant_keeps_the_theta_omega_squared_terms():
@@ -354,7 +366,13 @@ def test_non_finite_input_is_refused(running, bad):
 
 def test_refused_input_changes_nothing(running):
     running.fmu.setReal([running.vr["torque"]], [2.0])
+    reals = [v.valueReference for v in running.variables.values() if v.type == "Real"]
+    before = running.fmu.getReal(reals)
     refused(running, lambda: running.fmu.setReal([running.vr["torque"], running.vr["x"]], [3.0, math.nan]), "x")
+    # The call was refused whole: the torque before the bad value was not taken either, and nothing moved
+    # (fmi2GetReal is allowed in the Error state, for exactly this).
+    assert running.get("torque") == 2.0
+    assert running.fmu.getReal(reals) == before
     running.fmu.reset()
 
 

@@ -53,12 +53,12 @@ def at(rows, t, h):
 @pytest.mark.parametrize("h", STEPS)
 def test_reference_figures_at_every_step(runs, h):
     rows = runs[h]
-    worst = 0.0
+    worst = {1e-6: 0.0, 1e-5: 0.0}
 
     def check(got, want, tol, what):
-        nonlocal worst
-        if tol <= 1e-6:  # the figures model.md gives to 7 digits or more
-            worst = max(worst, abs(got - want))
+        # tol: 1e-6 for the figures model.md gives to 7 decimals or more, 1e-5 for those it gives to 5 (twice
+        # the rounding of its last digit); the README quotes the worst of each.
+        worst[tol] = max(worst[tol], abs(got - want))
         assert abs(got - want) < tol, f"{what}: {got} vs model.md {want} (h = {h})"
 
     for t, want in REFERENCE_ROWS.items():
@@ -74,7 +74,8 @@ def test_reference_figures_at_every_step(runs, h):
     check(rows[-1][1], X_END, 1e-5, "x(20)")
     before = rows[rows[:, 0] < 3.0 - 1e-9]
     assert np.all(before[:, 7] == 1) and np.all(before[:, 6] != X_TARGET)
-    report(f"Segway FMU at h = {h}: max |diff| to model.md's sample rows, x(3), v(3) = {worst:.1e}; "
+    report(f"Segway FMU at h = {h}: max |diff| to model.md's sample rows, x(3), v(3) = {worst[1e-6]:.1e}; "
+           f"to its torque after the switch, x_target and x(20) = {worst[1e-5]:.1e} "
            f"(x(20) = {rows[-1][1]:.7f}, x_target = {rows[-1][6]:.7f})")
 
 
@@ -85,7 +86,8 @@ def test_trajectory_does_not_depend_on_the_step(runs):
         assert fine.shape == coarse.shape
         worst = np.max(np.abs(fine[:, 1:7] - coarse[:, 1:7]))
         report(f"Segway FMU: h = {h} vs h = 0.1 on the 0.1 s grid: max |diff| = {worst:.1e}")
-        assert worst < 1e-8
+        # Measured 5.3e-13 at worst (the README's 5e-13): ten times that.
+        assert worst < 5.3e-12
 
 
 def test_v_ref_and_gains_are_readable_in_initialization_mode():
