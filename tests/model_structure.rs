@@ -86,6 +86,9 @@ fn central_difference(perturbed: &Slave, unknown: &str, known: &str) -> (f64, f6
     (difference, 1e-11 * (1.0 + perturbed.get_real(unknown).abs()) / h)
 }
 
+/// Values set before the check (parameters, inputs, start values), and the derivatives that must be refused there.
+type Scenario<'a> = (&'a [(&'a str, f64)], &'a [NoDerivative]);
+
 /// Where a declared derivative does not exist and the FMU must say so: (unknown, known, words of the message).
 type NoDerivative = (&'static str, &'static str, &'static [&'static str]);
 
@@ -187,7 +190,7 @@ fn the_plants_structure_holds_in_initialization_mode_and_at_communication_points
 fn the_controllers_structure_holds_in_initialization_mode_and_at_communication_points() {
     let md = description("SegwayController");
     let measured = [("x", 1.0), ("v", 2.0), ("theta", 0.1), ("omega", 0.3)];
-    let scenarios: [(&[(&str, f64)], &[NoDerivative]); 5] = [
+    let scenarios: [Scenario; 5] = [
         (&[], &[NO_LIMIT]),
         (&measured, &[NO_LIMIT]),
         // Mode 2 from the start: the torque acts through the stop target, x + stop_factor·v.
@@ -215,7 +218,7 @@ fn the_controllers_structure_holds_in_initialization_mode_and_at_communication_p
 #[test]
 fn the_segways_structure_holds_in_initialization_mode() {
     let md = description("Segway");
-    let scenarios: [(&[(&str, f64)], &[NoDerivative]); 4] = [
+    let scenarios: [Scenario; 4] = [
         (&[], &[NO_LIMIT]),
         (&[("v_gain", 7.0), ("v_slope", 2.5), ("theta_i", 0.2), ("wheel_mass", 4.0)], &[NO_LIMIT]),
         (&[("torque_limit", 1.0)], &[]),
