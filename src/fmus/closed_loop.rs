@@ -17,7 +17,7 @@ use nalgebra::SVector;
 
 use super::controller::{
     check_differentiable, load_controller_params, load_gains, save_controller_params, save_gains,
-    with_controller_parameters, TORQUE_PARAMETERS, V_REF_DEPENDS_ON,
+    with_controller_parameters, GAIN_NAMES, TORQUE_PARAMETERS, V_REF_DEPENDS_ON,
 };
 use super::plant::{load_params, save_params, Plant, PAPER_TILT};
 
@@ -71,9 +71,7 @@ const STATE_OUTPUTS: [u32; 4] = value_references(Segway::VARIABLES, ["x", "v", "
 const TORQUE: u32 = value_reference(Segway::VARIABLES, "torque");
 const X_TARGET: u32 = value_reference(Segway::VARIABLES, "x_target");
 const V_REF: u32 = value_reference(Segway::VARIABLES, "v_ref");
-/// The designed gains, mode 1's then mode 2's.
-const GAINS: [u32; 8] =
-    value_references(Segway::VARIABLES, ["K1_x", "K1_v", "K1_theta", "K1_omega", "K2_x", "K2_v", "K2_theta", "K2_omega"]);
+const GAINS: [u32; 8] = value_references(Segway::VARIABLES, GAIN_NAMES);
 
 impl Segway {
     /// ∂unknown/∂(the parameter named `by`) at the start, where the loop is a function of the parameters alone:
@@ -93,12 +91,11 @@ impl Segway {
             check_differentiable(by, &self.cp, l.torque(), l.mode == Mode::Balance)?;
             Ok(control::torque(l.mode, &gains, &cp, &start, v_ref(&cp), stop_target(&start, &cp)).eps)
         };
-        let gain = GAINS.iter().position(|&g| g == unknown).map(|i| if i < 4 { gains.mode1[i] } else { gains.mode2[i - 4] });
         match unknown {
             TORQUE => torque(),
             V_REF => Ok(v_ref(&cp).eps),
             _ if unknown == STATE_OUTPUTS[2] => Ok(start[2].eps),
-            _ => gain.map(|k| k.eps).ok_or_else(|| {
+            _ => GAINS.iter().position(|&g| g == unknown).map(|i| gains.entry(i).eps).ok_or_else(|| {
                 Fault::error(format!("Segway declares no dependency of value reference {unknown} on '{by}'"))
             }),
         }

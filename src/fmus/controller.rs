@@ -154,11 +154,9 @@ pub(crate) use {canonical_gain, gain, with_controller_parameters};
 const MEASURED_NAMES: [&str; 4] = ["x", "v", "theta", "omega"];
 const MEASURED: [u32; 4] = value_references(Controller::VARIABLES, MEASURED_NAMES);
 const V_REF: u32 = value_reference(Controller::VARIABLES, "v_ref");
-/// The designed gains, mode 1's then mode 2's.
-const GAINS: [u32; 8] = value_references(
-    Controller::VARIABLES,
-    ["K1_x", "K1_v", "K1_theta", "K1_omega", "K2_x", "K2_v", "K2_theta", "K2_omega"],
-);
+/// The designed gains, mode 1's then mode 2's (`Gains::entry` order).
+pub(crate) const GAIN_NAMES: [&str; 8] = ["K1_x", "K1_v", "K1_theta", "K1_omega", "K2_x", "K2_v", "K2_theta", "K2_omega"];
+const GAINS: [u32; 8] = value_references(Controller::VARIABLES, GAIN_NAMES);
 const TORQUE: u32 = value_reference(Controller::VARIABLES, "torque");
 const X_TARGET: u32 = value_reference(Controller::VARIABLES, "x_target");
 
@@ -196,12 +194,11 @@ struct Differentiated {
 impl Differentiated {
     /// The derivative part of the unknown `vr`, if it is one of these.
     fn of(&self, vr: u32) -> Option<f64> {
-        let gain = GAINS.iter().position(|&g| g == vr).map(|i| if i < 4 { self.gains.mode1[i] } else { self.gains.mode2[i - 4] });
         match vr {
             TORQUE => Some(self.torque.eps),
             X_TARGET => Some(self.x_target.eps),
             V_REF => Some(self.v_ref.eps),
-            _ => gain.map(|k| k.eps),
+            _ => GAINS.iter().position(|&g| g == vr).map(|i| self.gains.entry(i).eps),
         }
     }
 }

@@ -236,6 +236,15 @@ pub struct Gains<T = f64> {
 }
 
 impl<T: Real> Gains<T> {
+    /// The `i`-th of [K1 | K2], in the order of the FMUs' K1_x .. K2_omega.
+    pub fn entry(&self, i: usize) -> T {
+        if i < 4 {
+            self.mode1[i]
+        } else {
+            self.mode2[i - 4]
+        }
+    }
+
     /// The same gains as constants of the scalar `U` (derivative parts 0): gains fixed at initialization.
     pub fn constants<U: Real>(&self) -> Gains<U> {
         Gains { mode1: self.mode1.map(|k| U::constant(k.value())), mode2: self.mode2.map(|k| U::constant(k.value())) }
