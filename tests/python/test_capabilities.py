@@ -173,6 +173,49 @@ def test_the_plants_directional_derivatives_match_finite_differences():
     report(f"SegwayPlant directional derivatives vs central differences: worst {worst:.1e} (scaled)")
 
 
+# Partial derivatives with respect to parameters in Initialization Mode, where the parameters are knowns (FMI 2.0,
+# section 2.2.8): once answered fmi2OK with 0, each is now the central difference of the FMU's own values.
+PARAMETER_PARTIALS = [
+    ("Segway", "v_ref", "theta_i"),
+    ("Segway", "theta", "theta_i"),
+    ("Segway", "torque", "rod_length"),
+    ("SegwayController", "v_ref", "theta_i"),
+    ("SegwayController", "K2_x", "rod_mass"),
+    ("SegwayController", "torque", "canon_mode1_2"),
+    ("SegwayPlant", "der(v)", "gravity"),
+    ("SegwayPlant", "der(omega)", "wheel_inertia"),
+]
+
+
+@pytest.mark.parametrize("identifier, unknown, known", PARAMETER_PARTIALS)
+def test_partial_derivatives_by_parameters_in_initialization_mode(identifier, unknown, known):
+    with Slave(identifier) as slave:
+        slave.fmu.setupExperiment(startTime=0.0)
+        slave.fmu.enterInitializationMode()
+        [exact] = slave.fmu.getDirectionalDerivative([slave.vr[unknown]], [slave.vr[known]], [1.0])
+        value = slave.get(known)
+        h = 1e-6 * abs(value)
+        slave.set(**{known: value + h})
+        up = slave.get(unknown)
+        slave.set(**{known: value - h})
+        down = slave.get(unknown)
+        slave.set(**{known: value})
+        difference = (up - down) / (2 * h)
+        # 1e-6 of the derivative, plus the differences' rounding noise (some units in the 11th digit, over h).
+        noise = 1e-11 * (1.0 + abs(up)) / h
+        assert exact != 0.0 and abs(exact - difference) <= 1e-6 * abs(difference) + noise, (exact, difference)
+        slave.fmu.exitInitializationMode()
+
+
+def test_a_derivative_that_does_not_exist_is_refused_with_its_reason():
+    # torque_limit = 0 means no limit: any small positive limit saturates the torque, which jumps there.
+    with Slave("SegwayController") as slave:
+        slave.fmu.setupExperiment(startTime=0.0)
+        slave.fmu.enterInitializationMode()
+        refused(slave, lambda: slave.fmu.getDirectionalDerivative([slave.vr["torque"]], [slave.vr["torque_limit"]],
+                                                                  [1.0]), "torque_limit = 0", "no derivative")
+
+
 def test_the_plants_output_derivatives_match_finite_differences():
     delta = 1e-4
     with Slave("SegwayPlant") as slave:
