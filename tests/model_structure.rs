@@ -229,6 +229,14 @@ fn the_segways_structure_holds_in_initialization_mode() {
         let fresh = || in_initialization("Segway", values);
         check_mode(&slave, None, &fresh, &md, &initialization_mode(&md), missing, &format!("Segway initializing, {values:?}"));
     }
+    // A controller designed for another plant: the gains follow the design_ parameters, the motion the plant's.
+    let designed = || {
+        let slave = in_initialization("Segway", &[("design_rod_mass", 2.5), ("design_rod_length", 1.8)]);
+        slave.ok(slave.set_boolean("design_for_plant", false), "fmi2SetBoolean(design_for_plant)");
+        slave
+    };
+    let what = "Segway initializing, designed for another plant";
+    check_mode(&designed(), None, &designed, &md, &initialization_mode(&md), &[NO_LIMIT], what);
 }
 
 #[test]

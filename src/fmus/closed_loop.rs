@@ -6,7 +6,8 @@ use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, ModelInfo};
 use crate::fmi2::variables::{value_reference, value_references};
 use crate::fmi2::{Causality, Fault, FmiResult, Model, Reader, Variability, Variable, Writer};
 use crate::integrate::Stepper;
-use crate::segway::control::{self, stop_target, torque_jacobian, v_ref};
+use crate::segway::control::{self, stop_target, torque_jacobian, v_ref, CANONICAL_GAIN_NAMES};
+use crate::segway::params::PHYSICAL_PARAMETER_NAMES;
 use crate::segway::real::{seed, Dual64};
 use crate::segway::sensitivity::{held_jacobian, jacobian};
 use crate::segway::{
@@ -17,7 +18,7 @@ use nalgebra::SVector;
 
 use super::controller::{
     check_differentiable, load_controller_params, load_gains, save_controller_params, save_gains,
-    with_controller_parameters, GAIN_NAMES, TORQUE_PARAMETERS, V_REF_DEPENDS_ON,
+    names, with_controller_parameters, GAIN_NAMES, TORQUE_PARAMETERS, V_REF_DEPENDS_ON,
 };
 use super::plant::{load_params, save_params, Plant, PAPER_TILT};
 
@@ -73,7 +74,31 @@ const X_TARGET: u32 = value_reference(Segway::VARIABLES, "x_target");
 const V_REF: u32 = value_reference(Segway::VARIABLES, "v_ref");
 const GAINS: [u32; 8] = value_references(Segway::VARIABLES, GAIN_NAMES);
 
+/// The parameters of the plant the controller is designed for when design_for_plant is false (`Params` field
+/// names with the prefix `design_`).
+const DESIGN_PARAMETER_NAMES: [&str; 8] = [
+    "design_wheel_mass",
+    "design_rod_mass",
+    "design_wheel_radius",
+    "design_wheel_inertia",
+    "design_rod_inertia",
+    "design_rod_length",
+    "design_gravity",
+    "design_torque_ratio",
+];
+/// The gains are designed for the plant's parameters or for the design_ ones, as design_for_plant says.
+const DESIGNED_FROM: [&str; 17] = names(&[&PHYSICAL_PARAMETER_NAMES, &DESIGN_PARAMETER_NAMES, &["design_for_plant"]]);
+const MODE1_GAIN_DEPENDS_ON: [&str; 21] = names(&[&DESIGNED_FROM, &CANONICAL_GAIN_NAMES[0]]);
+const MODE2_GAIN_DEPENDS_ON: [&str; 21] = names(&[&DESIGNED_FROM, &CANONICAL_GAIN_NAMES[1]]);
+/// The torque at the start: the controller's parameters (`TORQUE_PARAMETERS`) and the design_ ones.
+const TORQUE_INITIALLY_DEPENDS_ON: [&str; 30] =
+    names(&[&TORQUE_PARAMETERS, &DESIGN_PARAMETER_NAMES, &["design_for_plant"]]);
+
 impl Segway {
+    /// For `gain!`: see `DESIGNED_FROM`.
+    pub(crate) const MODE1_GAIN_DEPENDS_ON: &'static [&'static str] = &MODE1_GAIN_DEPENDS_ON;
+    pub(crate) const MODE2_GAIN_DEPENDS_ON: &'static [&'static str] = &MODE2_GAIN_DEPENDS_ON;
+
     /// ∂unknown/∂(the parameter named `by`) at the start, where the loop is a function of the parameters alone:
     /// the start [0, 0, θ_i, 0], the gains, v_ref and the first mode's torque of `ClosedLoop::new`, evaluated once
     /// in dual numbers (see `real.rs`).
@@ -84,7 +109,13 @@ impl Segway {
         let cp = self.cp.map(seeded);
         let zero = Dual64::from_re(0.0);
         let start = SVector::<Dual64, 4>::new(zero, zero, cp.theta_i, zero);
-        let gains = design_gains(&self.params.map(seeded).coefficients(), &cp)
+        let design = if self.design_for_plant {
+            self.params.map(seeded)
+        } else {
+            let by_design = by.strip_prefix("design_");
+            self.design.map(|name, value| Dual64::new(value, if by_design == Some(name) { 1.0 } else { 0.0 }))
+        };
+        let gains = design_gains(&design.coefficients(), &cp)
             .map_err(|e| Fault::error(format!("the gains have no derivatives here: {e}")))?;
         let l = &self.closed_loop;
         let torque = || {
@@ -132,7 +163,7 @@ impl Model for Segway {
         // its outputs are functions of time alone. At the start they are functions of the parameters.
         Variable::real("torque", "T: the wheel torque the controller commands now", Causality::Output, |m: &Self| m.closed_loop.torque())
             .unit("N.m")
-            .depends_on(&[]).initial_depends_on(&TORQUE_PARAMETERS),
+            .depends_on(&[]).initial_depends_on(&TORQUE_INITIALLY_DEPENDS_ON),
         Variable::integer("mode", "1 while the rider holds the rod, 2 from t_hold on", Causality::Output,
             |m: &Self| m.closed_loop.mode.index())
             .int_range(1, 2)

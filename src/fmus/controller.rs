@@ -26,8 +26,8 @@ macro_rules! canonical_gain {
     };
 }
 
-/// A row of the table for one designed gain (a calculated parameter): a function of the physical parameters and
-/// its mode's canonical coefficients (`depends_on`), known in Initialization Mode.
+/// A row of the table for one designed gain (a calculated parameter): a function of the parameters the model
+/// designs its gains from and of its mode's canonical coefficients (`depends_on`), known in Initialization Mode.
 macro_rules! gain {
     ($model:ty, $name:literal, $mode:ident, $i:literal, $unit:literal, $depends_on:expr, $description:literal) => {
         Variable::real($name, $description, Causality::CalculatedParameter, |m: &$model| m.gains.$mode[$i])
@@ -52,10 +52,14 @@ pub(crate) const fn names<const N: usize>(parts: &[&[&'static str]]) -> [&'stati
     all
 }
 
-/// What the gains of each mode depend on: the plant's linearisation (every physical parameter) and the mode's
-/// canonical coefficients.
-pub(crate) const MODE1_GAIN_DEPENDS_ON: [&str; 12] = names(&[&PHYSICAL_PARAMETER_NAMES, &CANONICAL_GAIN_NAMES[0]]);
-pub(crate) const MODE2_GAIN_DEPENDS_ON: [&str; 12] = names(&[&PHYSICAL_PARAMETER_NAMES, &CANONICAL_GAIN_NAMES[1]]);
+impl Controller {
+    /// What the gains of each mode depend on (each model that carries the gains says, for `gain!`): the plant's
+    /// linearisation (every physical parameter) and the mode's canonical coefficients.
+    pub(crate) const MODE1_GAIN_DEPENDS_ON: &'static [&'static str] = &MODE1_GAIN_DEPENDS_ON;
+    pub(crate) const MODE2_GAIN_DEPENDS_ON: &'static [&'static str] = &MODE2_GAIN_DEPENDS_ON;
+}
+const MODE1_GAIN_DEPENDS_ON: [&str; 12] = names(&[&PHYSICAL_PARAMETER_NAMES, &CANONICAL_GAIN_NAMES[0]]);
+const MODE2_GAIN_DEPENDS_ON: [&str; 12] = names(&[&PHYSICAL_PARAMETER_NAMES, &CANONICAL_GAIN_NAMES[1]]);
 /// v_ref = v_gain·tanh(v_slope·θ_i).
 pub(crate) const V_REF_DEPENDS_ON: &[&str] = &["theta_i", "v_gain", "v_slope"];
 /// The parameters the commanded torque depends on in Initialization Mode: the gains', v_ref's, θ_i (the mode 1
@@ -138,13 +142,13 @@ macro_rules! with_controller_parameters {
             .min(0.0)
             .start_real(0.0, |m: &mut $model, v| m.cp.torque_limit = v),
         $crate::fmus::controller::gain!($model, "K1_x", mode1, 0, "N", &[], "Mode 1 gain on x (0 by design: no position feedback)"),
-        $crate::fmus::controller::gain!($model, "K1_v", mode1, 1, "N.s", &$crate::fmus::controller::MODE1_GAIN_DEPENDS_ON, "Mode 1 gain on v"),
-        $crate::fmus::controller::gain!($model, "K1_theta", mode1, 2, "N.m/rad", &$crate::fmus::controller::MODE1_GAIN_DEPENDS_ON, "Mode 1 gain on theta"),
-        $crate::fmus::controller::gain!($model, "K1_omega", mode1, 3, "N.m.s/rad", &$crate::fmus::controller::MODE1_GAIN_DEPENDS_ON, "Mode 1 gain on omega"),
-        $crate::fmus::controller::gain!($model, "K2_x", mode2, 0, "N", &$crate::fmus::controller::MODE2_GAIN_DEPENDS_ON, "Mode 2 gain on x"),
-        $crate::fmus::controller::gain!($model, "K2_v", mode2, 1, "N.s", &$crate::fmus::controller::MODE2_GAIN_DEPENDS_ON, "Mode 2 gain on v"),
-        $crate::fmus::controller::gain!($model, "K2_theta", mode2, 2, "N.m/rad", &$crate::fmus::controller::MODE2_GAIN_DEPENDS_ON, "Mode 2 gain on theta"),
-        $crate::fmus::controller::gain!($model, "K2_omega", mode2, 3, "N.m.s/rad", &$crate::fmus::controller::MODE2_GAIN_DEPENDS_ON, "Mode 2 gain on omega"),
+        $crate::fmus::controller::gain!($model, "K1_v", mode1, 1, "N.s", <$model>::MODE1_GAIN_DEPENDS_ON, "Mode 1 gain on v"),
+        $crate::fmus::controller::gain!($model, "K1_theta", mode1, 2, "N.m/rad", <$model>::MODE1_GAIN_DEPENDS_ON, "Mode 1 gain on theta"),
+        $crate::fmus::controller::gain!($model, "K1_omega", mode1, 3, "N.m.s/rad", <$model>::MODE1_GAIN_DEPENDS_ON, "Mode 1 gain on omega"),
+        $crate::fmus::controller::gain!($model, "K2_x", mode2, 0, "N", <$model>::MODE2_GAIN_DEPENDS_ON, "Mode 2 gain on x"),
+        $crate::fmus::controller::gain!($model, "K2_v", mode2, 1, "N.s", <$model>::MODE2_GAIN_DEPENDS_ON, "Mode 2 gain on v"),
+        $crate::fmus::controller::gain!($model, "K2_theta", mode2, 2, "N.m/rad", <$model>::MODE2_GAIN_DEPENDS_ON, "Mode 2 gain on theta"),
+        $crate::fmus::controller::gain!($model, "K2_omega", mode2, 3, "N.m.s/rad", <$model>::MODE2_GAIN_DEPENDS_ON, "Mode 2 gain on omega"),
         $($row),*
     ] };
 }
