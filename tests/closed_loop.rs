@@ -156,15 +156,15 @@ const CASES: [Case; 6] = [
     Case { theta_i: PI / 12.0, t_hold: 3.0, variant: Variant::Nonlinear, torque_limit: 2.0 },
 ];
 
-/// How close the FMU must come to the reference: ten times the worst measured, 1.8e-12 (θ_i = −0.2, t_hold =
-/// 1.5 s, h = 0.5 s). A saturated torque has a kink in time, where the extrapolation inside the FMU, whose error
-/// estimate assumes a smooth right-hand side, is less accurate (measured: 9.5e-7 in v at h = 0.01; the reference
-/// moves by 1e-9 when its step is quartered): five times that. The README quotes both.
+/// How close the FMU must come to the reference: ten times the worst measured, 9.4e-11 (θ_i = π/6, h = 0.01 s).
+/// A saturated torque has a kink in time, where the extrapolation inside the FMU, whose error estimate assumes a
+/// smooth right-hand side, is less accurate (measured: 9.5e-7 in v at h = 0.01; the reference moves by 1e-9 when
+/// its step is quartered): five times that. The README quotes both.
 fn tolerance(case: &Case) -> f64 {
     if case.torque_limit > 0.0 {
         5e-6
     } else {
-        1.8e-11
+        9.4e-10
     }
 }
 

@@ -4,7 +4,7 @@ controller's inputs, read the torque and hold (direct feed-through), set them on
 
 References, all independent of the crate's code:
 - the sampled loop: the same sample-and-hold scheme, with the plant integrated by scipy's DOP853 at rtol 1e-12 and
-  the gains designed here with numpy by the paper's recipe; the FMUs must agree to 1.2e-12 (ten times the 1.2e-13
+  the gains designed here with numpy by the paper's recipe; the FMUs must agree to 8.2e-13 (ten times the 8.2e-14
   measured);
 - the continuous loop: model.md's reference table (tight integration, exact switch); the FMU loop differs from it
   by O(h), and must stay within 5e-3 m at h = 1 ms.
@@ -131,14 +131,14 @@ def two_fmu_loop(h: float, t_end: float):
 
 
 def test_two_fmu_loop_is_the_sampled_loop():
-    """Exactness: the FMUs implement the sample-and-hold loop, switch and latch included, to 1.2e-12."""
+    """Exactness: the FMUs implement the sample-and-hold loop, switch and latch included, to 8.2e-13."""
     h, t_end = 0.01, 6.0
     fmus = two_fmu_loop(h, t_end)
     ref = sampled_reference(h, t_end)
     worst = np.max(np.abs(fmus[:, 1:6] - ref[:, 1:6]))
     report(f"two-FMU loop vs independent sampled reference, h = {h}, 0..{t_end} s: max |diff| = {worst:.2e}")
-    # Measured 1.2e-13 (the README's figure): ten times that.
-    assert worst < 1.2e-12
+    # Measured 8.2e-14 (the README's figure): ten times that.
+    assert worst < 8.2e-13
     switch = np.flatnonzero(fmus[:, 7] == 2)[0]
     assert abs(fmus[switch, 0] - T_HOLD) < 1e-9, "mode 2 from the first point at or after t_hold"
     assert np.all(fmus[:switch, 7] == 1)

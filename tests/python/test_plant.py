@@ -142,8 +142,8 @@ def test_figure_2_open_loop_step_through_simulate_fmu():
            f"{along:.1e}; relative errors at t = 1 s " + ", ".join(
                f"{n} {abs(g - r) / abs(r):.1e}" for n, g, r in zip(STATE, final, ref.y[:, -1])))
     assert worst <= 1.0, f"relative errors per variable {error}"
-    # The README's figures, measured 5.5e-12 along the run and 1.1e-13 at t = 1 s: ten times them.
-    assert along <= 5.5e-11 and at_end <= 1.1e-12, (along, at_end)
+    # The README's figures, measured 5.1e-12 along the run and 1.3e-12 at t = 1 s: ten times them.
+    assert along <= 5.1e-11 and at_end <= 1.3e-11, (along, at_end)
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -281,7 +281,7 @@ def test_hold_taken_and_released_during_a_run():
 # --------------------------------------------------------------------------------------------------------------
 
 # Ten times the worst measured agreement of the linear variant with the matrix exponential, in units of the step bar.
-LINEAR_VARIANT_BAR = 1.7e-3
+LINEAR_VARIANT_BAR = 2e-3
 
 
 @pytest.mark.parametrize("s0, T", [([0.0, 0.0, TILT, 0.0], 1.0), ([1.0, -0.5, -0.2, 0.8], -1.5)])

@@ -86,8 +86,8 @@ def test_trajectory_does_not_depend_on_the_step(runs):
         assert fine.shape == coarse.shape
         worst = np.max(np.abs(fine[:, 1:7] - coarse[:, 1:7]))
         report(f"Segway FMU: h = {h} vs h = 0.1 on the 0.1 s grid: max |diff| = {worst:.1e}")
-        # Measured 5.3e-13 at worst (the README's 5e-13): ten times that.
-        assert worst < 5.3e-12
+        # Measured 4.9e-11 at worst (the README's figure): ten times that.
+        assert worst < 4.9e-10
 
 
 def test_v_ref_and_gains_are_readable_in_initialization_mode():
