@@ -15,8 +15,9 @@ use std::io;
 use std::path::{Path, PathBuf};
 
 use crate::fmi2::logging::{Logger, NoSink};
+use crate::fmi2::model::number_of_states;
 use crate::fmi2::variables::BaseType;
-use crate::fmi2::{Causality, Component, FmiResult, Model, Value, Variable};
+use crate::fmi2::{Causality, Component, FmiResult, Interface, Model, Value, Variable};
 use crate::fmus::{self, closed_loop::Segway, controller::Controller, ModelEntry, Plant};
 use crate::segway::{ClosedLoop, ControllerParams, Dynamics, Params};
 
@@ -204,10 +205,18 @@ fn outputs<M: Model>() -> Vec<(u32, &'static Variable<M>)> {
 }
 
 /// Run `case` for model `M` through the generic layer and sample its outputs at every communication point.
-fn reference<M: Model>(entry: &'static ModelEntry, case: &Case) -> FmiResult<Reference> {
+///
+/// In Co-Simulation the inputs of a point reach the outputs after the step from it; in Model Exchange, where the
+/// importer reads an output at the time it set the inputs for, they reach them at once. So a model whose outputs
+/// follow its inputs directly and that has no states (the controller) has its Model Exchange reference run as
+/// Model Exchange, with its time events; for a model with states both interfaces give the same result (the
+/// states are continuous, the plant's inputs step at points of the grid), which the Co-Simulation run gives
+/// exactly.
+fn reference<M: Model>(entry: &'static ModelEntry, case: &Case, interface: Interface) -> FmiResult<Reference> {
+    let interface = if number_of_states::<M>() == 0 { interface } else { Interface::CoSimulation };
     let logger = Logger::new(Box::new(NoSink), format!("{} cross-check reference", M::INFO.identifier), false);
     let mut instance: Box<dyn Component> =
-        fmus::instantiate(entry.guid(), logger, false, None).expect("a model of this binary");
+        fmus::instantiate(entry.guid(), interface, logger, false, None).expect("a model of this binary");
     let table: &'static [Variable<M>] = M::VARIABLES;
     let inputs: Vec<(u32, &Variable<M>)> = case
         .inputs
@@ -261,24 +270,43 @@ fn reference<M: Model>(entry: &'static ModelEntry, case: &Case) -> FmiResult<Ref
     };
     let events = case.inputs.as_ref().map_or_else(Vec::new, |s| s.events(&booleans));
     let grid = options.grid(&events);
-    rows.push(sample(&mut instance, grid[0])?);
-    for pair in grid.windows(2) {
-        apply(&mut instance, pair[0])?;
-        instance.do_step(pair[0], pair[1] - pair[0])?;
-        rows.push(sample(&mut instance, pair[1])?);
+    match interface {
+        Interface::CoSimulation => {
+            rows.push(sample(&mut instance, grid[0])?);
+            for pair in grid.windows(2) {
+                apply(&mut instance, pair[0])?;
+                instance.do_step(pair[0], pair[1] - pair[0])?;
+                rows.push(sample(&mut instance, pair[1])?);
+            }
+        }
+        Interface::ModelExchange => {
+            let mut next_event = instance.new_discrete_states()?.next_time_event;
+            instance.enter_continuous_time_mode()?;
+            rows.push(sample(&mut instance, grid[0])?);
+            for &t in &grid[1..] {
+                instance.set_time(t)?;
+                apply(&mut instance, t)?;
+                if next_event.is_some_and(|e| (e - t).abs() <= 1e-9 * t.abs().max(1.0)) {
+                    instance.enter_event_mode()?;
+                    next_event = instance.new_discrete_states()?.next_time_event;
+                    instance.enter_continuous_time_mode()?;
+                }
+                rows.push(sample(&mut instance, t)?);
+            }
+        }
     }
     let mut names = vec!["time"];
     names.extend(outputs.iter().map(|(_, v)| v.name));
     Ok(Reference { names, rows })
 }
 
-/// The reference result of `case`, whichever model it is for.
-pub fn reference_of(case: &Case) -> FmiResult<Reference> {
+/// The reference result of `case` in `interface`, whichever model it is for.
+pub fn reference_of(case: &Case, interface: Interface) -> FmiResult<Reference> {
     let entry = fmus::entry(case.identifier).expect("a model of this binary");
     match case.identifier {
-        "SegwayPlant" => reference::<Plant>(entry, case),
-        "SegwayController" => reference::<Controller>(entry, case),
-        _ => reference::<Segway>(entry, case),
+        "SegwayPlant" => reference::<Plant>(entry, case, interface),
+        "SegwayController" => reference::<Controller>(entry, case, interface),
+        _ => reference::<Segway>(entry, case, interface),
     }
 }
 
@@ -293,18 +321,25 @@ pub fn fmu_folder(root: &Path, interface: &str, identifier: &str) -> PathBuf {
 pub fn write(root: &Path, fmu_dir: &Path) -> io::Result<Vec<PathBuf>> {
     let mut written = Vec::new();
     for case in cases() {
-        let reference = reference_of(&case).map_err(|f| io::Error::other(format!("{}: {}", case.identifier, f.message)))?;
-        let folder = fmu_folder(root, "cs", case.identifier);
-        fs::create_dir_all(&folder)?;
-        let name = case.identifier;
-        fs::copy(fmu_dir.join(format!("{name}.fmu")), folder.join(format!("{name}.fmu")))?;
-        fs::write(folder.join(format!("{name}_ref.csv")), reference.csv())?;
-        fs::write(folder.join(format!("{name}_ref.opt")), case.options.opt())?;
-        if let Some(inputs) = &case.inputs {
-            fs::write(folder.join(format!("{name}_in.csv")), inputs.csv())?;
+        // One FMU serves both interfaces, with the same inputs and options.
+        for (interface, how, kind) in [
+            ("cs", "Co-Simulation", Interface::CoSimulation),
+            ("me", "Model Exchange (the importer's solver integrates it)", Interface::ModelExchange),
+        ] {
+            let reference = reference_of(&case, kind)
+                .map_err(|f| io::Error::other(format!("{} ({how}): {}", case.identifier, f.message)))?;
+            let folder = fmu_folder(root, interface, case.identifier);
+            fs::create_dir_all(&folder)?;
+            let name = case.identifier;
+            fs::copy(fmu_dir.join(format!("{name}.fmu")), folder.join(format!("{name}.fmu")))?;
+            fs::write(folder.join(format!("{name}_ref.csv")), reference.csv())?;
+            fs::write(folder.join(format!("{name}_ref.opt")), case.options.opt())?;
+            if let Some(inputs) = &case.inputs {
+                fs::write(folder.join(format!("{name}_in.csv")), inputs.csv())?;
+            }
+            fs::write(folder.join("ReadMe.txt"), format!("{} Interface: {how}.\n", case.readme))?;
+            written.push(folder);
         }
-        fs::write(folder.join("ReadMe.txt"), format!("{}\n", case.readme))?;
-        written.push(folder);
     }
     Ok(written)
 }

@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use zip::write::SimpleFileOptions;
 use zip::{CompressionMethod, DateTime, ZipWriter};
 
+use crate::fmi2::model::state_rows;
 use crate::fmi2::{Model, Value};
 use crate::fmus::ModelEntry;
 
@@ -79,6 +80,21 @@ pub fn documentation<M: Model>() -> String {
         yes_no(caps.provides_directional_derivative),
         yes_no(caps.can_interpolate_inputs),
         caps.max_output_derivative_order,
+    ));
+    let states: Vec<String> = state_rows::<M>().map(|v| format!("<code>{}</code>", v.name)).collect();
+    html.push_str(&format!(
+        "\n<h2>FMI 2.0 Model Exchange</h2>\n<ul>\n\
+         <li>the same binary and description, <code>fmuType = fmi2ModelExchange</code> at <code>fmi2Instantiate</code></li>\n\
+         <li>continuous states: {}</li>\n\
+         <li>event indicators: {}</li>\n\
+         <li>FMU state get, set and serialization, directional derivatives: as in Co-Simulation ({}, {}, {}); an FMU \
+         state records its interface and restores only into an instance of the same one</li>\n\
+         <li><code>fmi2CompletedIntegratorStep</code> not needed</li>\n</ul>\n",
+        if states.is_empty() { "none".to_string() } else { states.join(", ") },
+        M::EVENT_INDICATORS,
+        yes_no(caps.can_get_and_set_fmu_state),
+        yes_no(caps.can_serialize_fmu_state),
+        yes_no(caps.provides_directional_derivative),
     ));
     html
 }

@@ -18,6 +18,8 @@ use segway_fmu::package::archive_bytes;
 const SSD: &str = "http://ssp-standard.org/SSP1/SystemStructureDescription";
 const SSC: &str = "http://ssp-standard.org/SSP1/SystemStructureCommon";
 const SSV: &str = "http://ssp-standard.org/SSP1/SystemStructureParameterValues";
+/// The namespace of OMSimulator's vendor annotations, as OMSimulator writes it.
+const OMS: &str = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd";
 
 /// The scenario the system file is parametrized for.
 #[derive(Clone, Copy, Debug)]
@@ -161,10 +163,37 @@ fn write_system(w: &mut Writer<Vec<u8>>, scenario: &Scenario) -> io::Result<()> 
                 }
                 Ok(())
             })?;
+            write_tool_annotations(w)?;
             Ok(())
         })?;
         let stop = scenario.stop_time.to_string();
         w.create_element("ssd:DefaultExperiment").with_attributes([("startTime", "0"), ("stopTime", &stop)]).write_empty()?;
+        Ok(())
+    })?;
+    Ok(())
+}
+
+/// The communication step the system is meant to run at (1 ms: the two-FMU loop's drift from the continuous one is
+/// then about a millimetre), for the tools that take it from the file.
+pub const STEP_SIZE: f64 = 1e-3;
+
+/// Vendor annotations (SSP 1.0 allows `ssc:Annotation` for exactly this; SSP 1.0 itself has no field for the kind
+/// of a system). OMSimulator, the reference SSP tool, takes a system's kind only from its own annotation, and
+/// without one refuses the file: here a weakly coupled co-simulation system (`oms:FixedStepMaster`, its fixed-step
+/// master algorithm "oms-ma") at [`STEP_SIZE`].
+fn write_tool_annotations(w: &mut Writer<Vec<u8>>) -> io::Result<()> {
+    let step = STEP_SIZE.to_string();
+    w.create_element("ssd:Annotations").write_inner_content(|w| {
+        w.create_element("ssc:Annotation").with_attribute(("type", "org.openmodelica")).write_inner_content(|w| {
+            w.create_element("oms:Annotations").with_attribute(("xmlns:oms", OMS)).write_inner_content(|w| {
+                w.create_element("oms:SimulationInformation").write_inner_content(|w| {
+                    let master = [("description", "oms-ma"), ("stepSize", step.as_str()), ("relativeTolerance", "1e-06")];
+                    w.create_element("oms:FixedStepMaster").with_attributes(master).write_empty().map(drop)
+                })?;
+                Ok(())
+            })?;
+            Ok(())
+        })?;
         Ok(())
     })?;
     Ok(())

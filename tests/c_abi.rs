@@ -55,13 +55,12 @@ fn instantiate_refuses_bad_arguments_and_says_why() {
     let guid = guid(PLANT);
     let unknown = c"{00000000-0000-0000-0000-000000000000}";
     let not_utf8 = c"{\xff\xfe}";
-    let cases: [(&str, *const c_char, fmi2Type, *const c_char, &[&str]); 7] = [
+    let cases: [(&str, *const c_char, fmi2Type, *const c_char, &[&str]); 6] = [
         ("NULL instance name", null(), fmi2CoSimulation, guid.as_ptr(), &["instanceName is NULL"]),
         ("empty instance name", c"".as_ptr(), fmi2CoSimulation, guid.as_ptr(), &["instanceName is empty"]),
         ("unknown GUID", c"a".as_ptr(), fmi2CoSimulation, unknown.as_ptr(), &[unknown.to_str().unwrap(), PLANT]),
         ("NULL GUID", c"a".as_ptr(), fmi2CoSimulation, null(), &["fmuGUID is NULL"]),
         ("GUID that is not UTF-8", c"a".as_ptr(), fmi2CoSimulation, not_utf8.as_ptr(), &["fmuGUID", "UTF-8"]),
-        ("Model Exchange", c"a".as_ptr(), fmi2ModelExchange, guid.as_ptr(), &["Model Exchange", "Co-Simulation only"]),
         ("an fmuType that does not exist", c"a".as_ptr(), 7, guid.as_ptr(), &["fmuType = 7"]),
     ];
     for (case, name, fmu_type, guid, needles) in cases {

@@ -185,7 +185,14 @@ fn check_structure(identifier: &str, xml: &str) {
 
     let cs = root.child("CoSimulation").unwrap_or_else(|| panic!("{}", ctx("a CoSimulation element")));
     assert_eq!(cs.required("modelIdentifier"), identifier);
-    assert!(root.child("ModelExchange").is_none(), "{}", ctx("co-simulation only"));
+    // Both interfaces from one description, under one identifier; the events a Model Exchange master needs.
+    let me = root.child("ModelExchange").unwrap_or_else(|| panic!("{}", ctx("a ModelExchange element")));
+    assert_eq!(me.required("modelIdentifier"), identifier);
+    for flag in ["canGetAndSetFMUstate", "canSerializeFMUstate", "providesDirectionalDerivative"] {
+        assert_eq!(me.attr(flag), cs.attr(flag), "{}", ctx(&format!("{flag} is the same in both interfaces")));
+    }
+    let indicators: usize = root.required("numberOfEventIndicators").parse().unwrap();
+    assert!(indicators <= 4, "{}", ctx("a few event indicators"));
     let experiment = root.child("DefaultExperiment").unwrap_or_else(|| panic!("{}", ctx("a DefaultExperiment")));
     let step: f64 = experiment.required("stepSize").parse().unwrap();
     assert!(step > 0.0);

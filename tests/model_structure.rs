@@ -154,6 +154,10 @@ fn in_initialization(identifier: &'static str, values: &[(&str, f64)]) -> Slave 
 
 const NO_LIMIT: NoDerivative = ("torque", "torque_limit", &["torque_limit = 0", "no derivative"]);
 const RELEASED_AT_START: NoDerivative = ("torque", "t_hold", &["t_hold = 0", "no derivative", "mode 2"]);
+// The Segway's accelerations at the start go through its torque: the same two points have no derivative.
+const NO_LIMIT_DER_V: NoDerivative = ("der(v)", "torque_limit", &["torque_limit = 0", "no derivative"]);
+const RELEASED_AT_START_DER_V: NoDerivative = ("der(v)", "t_hold", &["t_hold = 0", "no derivative", "mode 2"]);
+const RELEASED_AT_START_DER_OMEGA: NoDerivative = ("der(omega)", "t_hold", &["t_hold = 0", "no derivative", "mode 2"]);
 
 #[test]
 fn the_plants_structure_holds_in_initialization_mode_and_at_communication_points() {
@@ -219,10 +223,10 @@ fn the_controllers_structure_holds_in_initialization_mode_and_at_communication_p
 fn the_segways_structure_holds_in_initialization_mode() {
     let md = description("Segway");
     let scenarios: [Scenario; 4] = [
-        (&[], &[NO_LIMIT]),
-        (&[("v_gain", 7.0), ("v_slope", 2.5), ("theta_i", 0.2), ("wheel_mass", 4.0)], &[NO_LIMIT]),
+        (&[], &[NO_LIMIT, NO_LIMIT_DER_V]),
+        (&[("v_gain", 7.0), ("v_slope", 2.5), ("theta_i", 0.2), ("wheel_mass", 4.0)], &[NO_LIMIT, NO_LIMIT_DER_V]),
         (&[("torque_limit", 1.0)], &[]),
-        (&[("t_hold", 0.0), ("torque_limit", 50.0)], &[RELEASED_AT_START]),
+        (&[("t_hold", 0.0), ("torque_limit", 50.0)], &[RELEASED_AT_START, RELEASED_AT_START_DER_V, RELEASED_AT_START_DER_OMEGA]),
     ];
     for (values, missing) in scenarios {
         let slave = in_initialization("Segway", values);
@@ -236,17 +240,17 @@ fn the_segways_structure_holds_in_initialization_mode() {
         slave
     };
     let what = "Segway initializing, designed for another plant";
-    check_mode(&designed(), None, &designed, &md, &initialization_mode(&md), &[NO_LIMIT], what);
+    check_mode(&designed(), None, &designed, &md, &initialization_mode(&md), &[NO_LIMIT, NO_LIMIT_DER_V], what);
 }
 
 #[test]
-fn the_segway_has_no_known_at_a_communication_point() {
-    // No input and no continuous-time state: its outputs depend on nothing a master sets, and a directional
-    // derivative by anything is refused, naming why.
+fn the_segways_knowns_at_a_communication_point_are_its_states() {
+    // No input; its continuous-time states x, v, theta, omega are the knowns (their partials against central
+    // differences through fmi2SetContinuousStates: tests/model_exchange.rs). A parameter is not a known there.
     let md = description("Segway");
     let mode = communication_point(&md);
-    assert!(mode.knowns.is_empty());
-    assert!(mode.unknowns.iter().all(|(_, deps)| deps.is_empty()));
+    let names: Vec<&str> = mode.knowns.iter().map(|&k| md.model_variables.variables[k].name.as_str()).collect();
+    assert_eq!(names, ["x", "v", "theta", "omega"]);
     let slave = Slave::initialized("Segway");
     slave.ok(slave.step(0.0, 0.5), "fmi2DoStep");
     let (status, _) = directional(&slave, "torque", "theta_i");

@@ -89,11 +89,27 @@ fn render<M: Model>(guid: &str) -> Vec<u8> {
             ("description", info.description),
             ("generationTool", generation_tool),
             ("variableNamingConvention", "flat"),
-            ("numberOfEventIndicators", "0"),
+            ("numberOfEventIndicators", &M::EVENT_INDICATORS.to_string()),
         ],
     );
     let flag = |b: bool| if b { "true" } else { "false" };
     let max_order = caps.max_output_derivative_order.to_string();
+    // The same binary serves both interfaces under the same identifier; the state capabilities are the same.
+    xml.empty(
+        "ModelExchange",
+        &[
+            ("modelIdentifier", info.identifier),
+            ("needsExecutionTool", "false"),
+            // The models keep nothing to complete between integrator steps (fmi2CompletedIntegratorStep only
+            // records the time).
+            ("completedIntegratorStepNotNeeded", "true"),
+            ("canBeInstantiatedOnlyOncePerProcess", "false"),
+            ("canNotUseMemoryManagementFunctions", "true"),
+            ("canGetAndSetFMUstate", flag(caps.can_get_and_set_fmu_state)),
+            ("canSerializeFMUstate", flag(caps.can_serialize_fmu_state)),
+            ("providesDirectionalDerivative", flag(caps.provides_directional_derivative)),
+        ],
+    );
     xml.empty(
         "CoSimulation",
         &[

@@ -22,7 +22,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use super::instance::Component;
 use super::logging::{LogSink, Logger};
-use super::state::Function;
+use super::state::{Function, Interface};
 use super::status::{Fault, FmiResult, Status};
 
 pub type fmi2Component = *mut c_void;
@@ -279,12 +279,11 @@ pub unsafe extern "C" fn fmi2Instantiate(
             Some(_) => return Err("instanceName is empty".into()),
             None => return Err("instanceName is NULL".into()),
         };
-        if fmuType != fmi2CoSimulation {
-            return Err(match fmuType {
-                fmi2ModelExchange => "Model Exchange was requested, but this FMU supports Co-Simulation only".into(),
-                other => format!("fmuType = {other} is neither fmi2ModelExchange nor fmi2CoSimulation"),
-            });
-        }
+        let interface = match fmuType {
+            fmi2ModelExchange => Interface::ModelExchange,
+            fmi2CoSimulation => Interface::CoSimulation,
+            other => return Err(format!("fmuType = {other} is neither fmi2ModelExchange nor fmi2CoSimulation")),
+        };
         let guid = text(fmuGUID, "fmuGUID").map_err(|f| f.message)?;
         let resources = if fmuResourceLocation.is_null() {
             None
@@ -293,7 +292,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
             Some(CStr::from_ptr(fmuResourceLocation).to_string_lossy().into_owned())
         };
         let logger = Logger::new(sink(), name, to_bool(loggingOn));
-        let instance = crate::fmus::instantiate(guid, logger, to_bool(loggingOn), resources).ok_or_else(|| {
+        let instance = crate::fmus::instantiate(guid, interface, logger, to_bool(loggingOn), resources).ok_or_else(|| {
             format!("fmuGUID {guid} is not the GUID of any FMU this binary implements ({})", crate::fmus::known())
         })?;
         Ok(Box::into_raw(Box::new(instance)) as fmi2Component)
@@ -708,5 +707,117 @@ pub unsafe extern "C" fn fmi2GetStringStatus(
     guard(c, Function::GetStringStatus, |i| {
         value.as_mut().ok_or_else(|| Fault::error("the value argument is NULL"))?;
         i.get_string_status(s)
+    })
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// Model Exchange
+// ------------------------------------------------------------------------------------------------------------
+
+/// `fmi2EventInfo`, laid out as the standard's header declares it.
+#[repr(C)]
+pub struct fmi2EventInfo {
+    pub newDiscreteStatesNeeded: fmi2Boolean,
+    pub terminateSimulation: fmi2Boolean,
+    pub nominalsOfContinuousStatesChanged: fmi2Boolean,
+    pub valuesOfContinuousStatesChanged: fmi2Boolean,
+    pub nextEventTimeDefined: fmi2Boolean,
+    pub nextEventTime: fmi2Real,
+}
+
+/// SAFETY: `c` as for every export.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2EnterEventMode(c: fmi2Component) -> fmi2Status {
+    guard(c, Function::EnterEventMode, |i| i.enter_event_mode())
+}
+
+/// SAFETY: `eventInfo` must be NULL or point to an `fmi2EventInfo`.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2NewDiscreteStates(c: fmi2Component, eventInfo: *mut fmi2EventInfo) -> fmi2Status {
+    guard(c, Function::NewDiscreteStates, |i| {
+        let info = eventInfo.as_mut().ok_or_else(|| Fault::error("the eventInfo argument is NULL"))?;
+        let update = i.new_discrete_states()?;
+        // One update brings these models' discrete states to their fixed point: no second iteration is needed.
+        *info = fmi2EventInfo {
+            newDiscreteStatesNeeded: 0,
+            terminateSimulation: 0,
+            nominalsOfContinuousStatesChanged: 0,
+            valuesOfContinuousStatesChanged: update.states_changed as fmi2Boolean,
+            nextEventTimeDefined: update.next_time_event.is_some() as fmi2Boolean,
+            nextEventTime: update.next_time_event.unwrap_or(0.0),
+        };
+        Ok(())
+    })
+}
+
+/// SAFETY: `c` as for every export.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2EnterContinuousTimeMode(c: fmi2Component) -> fmi2Status {
+    guard(c, Function::EnterContinuousTimeMode, |i| i.enter_continuous_time_mode())
+}
+
+/// SAFETY: the two output pointers must be NULL or point to an `fmi2Boolean` each.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2CompletedIntegratorStep(
+    c: fmi2Component,
+    noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
+    enterEventMode: *mut fmi2Boolean,
+    terminateSimulation: *mut fmi2Boolean,
+) -> fmi2Status {
+    // No state is kept for a roll-back, so whether the master may still roll back changes nothing.
+    let _ = noSetFMUStatePriorToCurrentPoint;
+    guard(c, Function::CompletedIntegratorStep, |i| {
+        let enter = enterEventMode.as_mut().ok_or_else(|| Fault::error("the enterEventMode argument is NULL"))?;
+        let terminate =
+            terminateSimulation.as_mut().ok_or_else(|| Fault::error("the terminateSimulation argument is NULL"))?;
+        let (event, stop) = i.completed_integrator_step()?;
+        (*enter, *terminate) = (event as fmi2Boolean, stop as fmi2Boolean);
+        Ok(())
+    })
+}
+
+/// SAFETY: `c` as for every export.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetTime(c: fmi2Component, time: fmi2Real) -> fmi2Status {
+    guard(c, Function::SetTime, |i| i.set_time(time))
+}
+
+/// SAFETY: `x` must be NULL or point to `nx` values.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetContinuousStates(c: fmi2Component, x: *const fmi2Real, nx: usize) -> fmi2Status {
+    guard(c, Function::SetContinuousStates, |i| i.set_continuous_states(input(x, nx, "x")?))
+}
+
+/// SAFETY: `derivatives` must be NULL or point to `nx` writable values.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetDerivatives(c: fmi2Component, derivatives: *mut fmi2Real, nx: usize) -> fmi2Status {
+    guard(c, Function::GetDerivatives, |i| i.get_derivatives(output(derivatives, nx, "derivatives")?))
+}
+
+/// SAFETY: `eventIndicators` must be NULL or point to `ni` writable values.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetEventIndicators(
+    c: fmi2Component,
+    eventIndicators: *mut fmi2Real,
+    ni: usize,
+) -> fmi2Status {
+    guard(c, Function::GetEventIndicators, |i| i.get_event_indicators(output(eventIndicators, ni, "eventIndicators")?))
+}
+
+/// SAFETY: `x` must be NULL or point to `nx` writable values.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetContinuousStates(c: fmi2Component, x: *mut fmi2Real, nx: usize) -> fmi2Status {
+    guard(c, Function::GetContinuousStates, |i| i.get_continuous_states(output(x, nx, "x")?))
+}
+
+/// SAFETY: `x_nominal` must be NULL or point to `nx` writable values.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetNominalsOfContinuousStates(
+    c: fmi2Component,
+    x_nominal: *mut fmi2Real,
+    nx: usize,
+) -> fmi2Status {
+    guard(c, Function::GetNominalsOfContinuousStates, |i| {
+        i.get_nominals_of_continuous_states(output(x_nominal, nx, "x_nominal")?)
     })
 }

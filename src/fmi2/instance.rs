@@ -5,9 +5,9 @@
 use std::any::Any;
 
 use super::logging::{LogCategory, Logger};
-use super::model::{unsupported, Context, InputPolynomial, Model};
+use super::model::{self, number_of_states, unsupported, Context, EventUpdate, InputPolynomial, Model};
 use super::serialize::{self, Reader, Writer};
-use super::state::{Function, State};
+use super::state::{Function, Interface, State};
 use super::status::{Fault, FmiResult, Status};
 use super::variables::{BaseType, Causality, Value, Variability, Variable};
 
@@ -27,6 +27,8 @@ fn time_tolerance(t: f64) -> f64 {
 #[derive(Clone)]
 struct Snapshot<M> {
     model: M,
+    /// The interface the instance was made for: a state restores only into an instance of the same one.
+    interface: Interface,
     state: State,
     time: f64,
     last_successful_time: f64,
@@ -45,6 +47,7 @@ struct Snapshot<M> {
 impl<M: Model> Snapshot<M> {
     /// The serialized snapshot: the instance's fields, then the model's.
     fn save(&self, out: &mut Writer) -> FmiResult {
+        out.bool(self.interface == Interface::ModelExchange);
         out.u32(self.state as u32);
         out.f64s(&[self.time, self.last_successful_time, self.start_time]);
         out.option_f64(self.stop_time);
@@ -64,8 +67,10 @@ impl<M: Model> Snapshot<M> {
     }
 
     fn load(input: &mut Reader) -> FmiResult<Self> {
+        let interface = if input.bool()? { Interface::ModelExchange } else { Interface::CoSimulation };
         let bits = input.u32()?;
         let state = State::from_bits(bits)
+            .filter(|s| s.belongs_to(interface))
             .ok_or_else(|| Fault::error(format!("the serialized FMU state has no valid instance state ({bits})")))?;
         let [time, last_successful_time, start_time] = input.f64s()?;
         let stop_time = input.option_f64()?;
@@ -87,6 +92,7 @@ impl<M: Model> Snapshot<M> {
         model.load(input)?;
         Ok(Snapshot {
             model,
+            interface,
             state,
             time,
             last_successful_time,
@@ -112,13 +118,24 @@ pub struct Instance<M: Model> {
 /// The FMI calls of an instance, whatever its model: what the C exports see.
 pub trait Component: Send {
     fn identifier(&self) -> &'static str;
+    fn interface(&self) -> Interface;
     fn state(&self) -> State;
     fn logger(&self) -> &Logger;
     fn resource_location(&self) -> Option<&str>;
 
     /// Refuse `f` unless the standard allows it in the current state.
     fn begin(&mut self, f: Function) -> FmiResult {
-        if f.is_allowed_in(self.state()) {
+        if !f.belongs_to(self.interface()) {
+            let other = match self.interface() {
+                Interface::CoSimulation => Interface::ModelExchange,
+                Interface::ModelExchange => Interface::CoSimulation,
+            };
+            Err(Fault::error(format!(
+                "a {} function, and this instance was made for {} (fmuType of fmi2Instantiate)",
+                other.name(),
+                self.interface().name()
+            )))
+        } else if f.is_allowed_in(self.state()) {
             Ok(())
         } else if f.is_never_allowed() {
             Err(Fault::error(
@@ -171,18 +188,38 @@ pub trait Component: Send {
     fn get_integer_status(&mut self, kind: i32) -> FmiResult<i32>;
     fn get_boolean_status(&mut self, kind: i32) -> FmiResult<bool>;
     fn get_string_status(&mut self, kind: i32) -> FmiResult;
+
+    // Model Exchange
+    fn enter_event_mode(&mut self) -> FmiResult;
+    fn new_discrete_states(&mut self) -> FmiResult<EventUpdate>;
+    fn enter_continuous_time_mode(&mut self) -> FmiResult;
+    /// Returns (enterEventMode, terminateSimulation).
+    fn completed_integrator_step(&mut self) -> FmiResult<(bool, bool)>;
+    fn set_time(&mut self, time: f64) -> FmiResult;
+    fn set_continuous_states(&mut self, x: &[f64]) -> FmiResult;
+    fn get_continuous_states(&mut self, x: &mut [f64]) -> FmiResult;
+    fn get_derivatives(&mut self, dx: &mut [f64]) -> FmiResult;
+    fn get_event_indicators(&mut self, z: &mut [f64]) -> FmiResult;
+    fn get_nominals_of_continuous_states(&mut self, nominals: &mut [f64]) -> FmiResult;
 }
 
 impl<M: Model> Instance<M> {
     /// `guid` is the model's GUID (the registry works it out once); serialized states carry it.
-    pub fn new(logger: Logger, logging_on: bool, resource_location: Option<String>, guid: &'static str) -> Self {
-        Instance { logger, logging_on, resource_location, guid, now: Self::fresh() }
+    pub fn new(
+        interface: Interface,
+        logger: Logger,
+        logging_on: bool,
+        resource_location: Option<String>,
+        guid: &'static str,
+    ) -> Self {
+        Instance { logger, logging_on, resource_location, guid, now: Self::fresh(interface) }
     }
 
     /// The instance as `fmi2Instantiate` leaves it, and `fmi2Reset` again.
-    fn fresh() -> Snapshot<M> {
+    fn fresh(interface: Interface) -> Snapshot<M> {
         Snapshot {
             model: Self::model_with_start_values(),
+            interface,
             state: State::Instantiated,
             time: 0.0,
             last_successful_time: 0.0,
@@ -233,6 +270,20 @@ impl<M: Model> Instance<M> {
             Ok(())
         } else {
             Err(unsupported(what, M::INFO.identifier))
+        }
+    }
+
+    /// Refuse an FMU state of the other interface: its instance state and the time it stands at mean something
+    /// else there.
+    fn same_interface(&self, snapshot: &Snapshot<M>) -> FmiResult {
+        if snapshot.interface == self.now.interface {
+            Ok(())
+        } else {
+            Err(Fault::error(format!(
+                "the FMU state was taken from a {} instance and this one is {}",
+                snapshot.interface.name(),
+                self.now.interface.name()
+            )))
         }
     }
 
@@ -289,6 +340,46 @@ impl<M: Model> Instance<M> {
         ))
     }
 
+    /// `fmi2SetInteger`/`fmi2SetBoolean` in Continuous-Time Mode, where the standard's table has no discrete input
+    /// set at all: fmpy's CVode sets every input at every evaluation, also past an input's step while it closes in
+    /// on it, and sets it again in the Event Mode that follows. So a value equal to the one in force is taken (it
+    /// changes nothing), and one that would change a discrete input is ignored with fmi2Warning: discrete inputs
+    /// are frozen in Continuous-Time Mode and change only in Event Mode.
+    fn unchanged_discrete(
+        &self,
+        vr: &[u32],
+        values: &[i32],
+        ty: BaseType,
+        same: impl Fn(&Value<M>, &M, i32) -> bool,
+    ) -> FmiResult {
+        Self::check_lengths(vr, values.len())?;
+        for (&r, &v) in vr.iter().zip(values) {
+            let var = self.variable(r, ty)?;
+            if var.causality != Causality::Input {
+                // Parameters are not set in Continuous-Time Mode at all.
+                var.check_settable(self.now.state, M::VARIABLES).map_err(Fault::error)?;
+            }
+            if !same(&var.value, &self.now.model, v) {
+                return Err(Fault::warning(format!(
+                    "the new value of '{}' is ignored: a discrete input is frozen in Continuous-Time Mode and \
+                     changes only when set in Event Mode (fmi2EnterEventMode)",
+                    var.name
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// The length `nx` of a state vector must be the model's number of continuous states.
+    fn check_states(nx: usize) -> FmiResult {
+        let n = number_of_states::<M>();
+        if nx == n {
+            Ok(())
+        } else {
+            Err(Fault::error(format!("nx = {nx} but {} has {n} continuous states", M::INFO.identifier)))
+        }
+    }
+
     fn check_lengths(vr: &[u32], n: usize) -> FmiResult {
         if vr.len() == n {
             Ok(())
@@ -315,7 +406,7 @@ impl<M: Model> Instance<M> {
         Self::check_lengths(vr, values.len())?;
         for (&r, &value) in vr.iter().zip(values) {
             let var = self.variable(r, ty)?;
-            var.check_settable(self.now.state).map_err(Fault::error)?;
+            var.check_settable(self.now.state, M::VARIABLES).map_err(Fault::error)?;
             check(var, value).map_err(|why| Fault::error(format!("variable '{}': {why}", var.name)))?;
         }
         // Every reference is known now; handing the rows out again costs no allocation on this hot path.
@@ -432,6 +523,10 @@ impl<M: Model> Component for Instance<M> {
         M::INFO.identifier
     }
 
+    fn interface(&self) -> Interface {
+        self.now.interface
+    }
+
     fn state(&self) -> State {
         self.now.state
     }
@@ -506,7 +601,11 @@ impl<M: Model> Component for Instance<M> {
         let mut model = self.now.model.clone();
         model.exit_initialization(&self.context())?;
         self.now.model = model;
-        self.now.state = State::StepComplete;
+        // Model Exchange goes on in Event Mode, where the master runs the first event iteration.
+        self.now.state = match self.now.interface {
+            Interface::CoSimulation => State::StepComplete,
+            Interface::ModelExchange => State::EventMode,
+        };
         self.now.dirty = true;
         Ok(())
     }
@@ -520,7 +619,7 @@ impl<M: Model> Component for Instance<M> {
     fn reset(&mut self) -> FmiResult {
         self.trace(|| "fmi2Reset()".into());
         self.logger.reset(self.logging_on);
-        self.now = Self::fresh();
+        self.now = Self::fresh(self.now.interface);
         Ok(())
     }
 
@@ -567,7 +666,7 @@ impl<M: Model> Component for Instance<M> {
             && vr.iter().zip(values).all(|(&r, v)| {
                 v.is_finite()
                     && table.get(r as usize).is_some_and(|var| {
-                        matches!(var.value, Value::Real { .. }) && var.check_settable(state).is_ok()
+                        matches!(var.value, Value::Real { .. }) && var.check_settable(state, M::VARIABLES).is_ok()
                     })
             });
         if !all_good {
@@ -593,6 +692,12 @@ impl<M: Model> Component for Instance<M> {
 
     fn set_integer(&mut self, vr: &[u32], values: &[i32]) -> FmiResult {
         self.trace(|| format!("fmi2SetInteger(vr = {vr:?}, values = {values:?})"));
+        if self.now.state == State::ContinuousTimeMode {
+            return self.unchanged_discrete(vr, values, BaseType::Integer, |value, model, v| match value {
+                Value::Integer { get, .. } | Value::Enumeration { get, .. } => get(model) == v,
+                _ => false,
+            });
+        }
         let vars = self.check_all(vr, values, BaseType::Integer, |var, v: i32| {
             let (lo, hi) = match var.value {
                 Value::Integer { min, max, .. } => (min.unwrap_or(i32::MIN), max.unwrap_or(i32::MAX)),
@@ -622,6 +727,12 @@ impl<M: Model> Component for Instance<M> {
 
     fn set_boolean(&mut self, vr: &[u32], values: &[i32]) -> FmiResult {
         self.trace(|| format!("fmi2SetBoolean(vr = {vr:?}, values = {values:?})"));
+        if self.now.state == State::ContinuousTimeMode {
+            return self.unchanged_discrete(vr, values, BaseType::Boolean, |value, model, v| match value {
+                Value::Boolean { get, .. } => get(model) == (v != 0),
+                _ => false,
+            });
+        }
         let vars = self.check_all(vr, values, BaseType::Boolean, |_, _: i32| Ok(()))?;
         for (var, &value) in vars.zip(values) {
             if let Value::Boolean { set: Some(set), .. } = var.value {
@@ -644,7 +755,9 @@ impl<M: Model> Component for Instance<M> {
 
     fn set_fmu_state(&mut self, state: &(dyn Any + Send)) -> FmiResult {
         Self::require(M::INFO.capabilities.can_get_and_set_fmu_state, "fmi2SetFMUstate")?;
-        self.now = self.snapshot(state)?.clone();
+        let snapshot = self.snapshot(state)?;
+        self.same_interface(snapshot)?;
+        self.now = snapshot.clone();
         Ok(())
     }
 
@@ -660,6 +773,7 @@ impl<M: Model> Component for Instance<M> {
         let mut payload = Reader::new(serialize::open(bytes, M::INFO.identifier, self.guid)?);
         let snapshot = Snapshot::<M>::load(&mut payload)?;
         payload.finish()?;
+        self.same_interface(&snapshot)?;
         Ok(Box::new(snapshot))
     }
 
@@ -885,6 +999,90 @@ impl<M: Model> Component for Instance<M> {
 
     fn get_string_status(&mut self, kind: i32) -> FmiResult {
         Err(unavailable_status(kind, "fmi2String"))
+    }
+
+    fn enter_event_mode(&mut self) -> FmiResult {
+        self.trace(|| "fmi2EnterEventMode()".into());
+        self.now.state = State::EventMode;
+        Ok(())
+    }
+
+    fn new_discrete_states(&mut self) -> FmiResult<EventUpdate> {
+        self.trace(|| format!("fmi2NewDiscreteStates() at t = {}", self.now.time));
+        let mut model = self.now.model.clone();
+        let update = model.update_discrete_states(&self.context())?;
+        self.now.model = model;
+        self.now.dirty = true;
+        Ok(update)
+    }
+
+    fn enter_continuous_time_mode(&mut self) -> FmiResult {
+        self.trace(|| "fmi2EnterContinuousTimeMode()".into());
+        self.now.state = State::ContinuousTimeMode;
+        Ok(())
+    }
+
+    fn completed_integrator_step(&mut self) -> FmiResult<(bool, bool)> {
+        // No step events and no reason to stop: the models' events are time events and zero crossings.
+        self.now.last_successful_time = self.now.time;
+        Ok((false, false))
+    }
+
+    fn set_time(&mut self, time: f64) -> FmiResult {
+        if !time.is_finite() {
+            return Err(Fault::error(format!("time = {time} is not a finite number")));
+        }
+        if time < self.now.start_time - time_tolerance(self.now.start_time) {
+            return Err(Fault::error(format!("time = {time} lies before the start time {}", self.now.start_time)));
+        }
+        self.now.time = time;
+        self.now.dirty = true;
+        Ok(())
+    }
+
+    fn set_continuous_states(&mut self, x: &[f64]) -> FmiResult {
+        Self::check_states(x.len())?;
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            let name = model::state_rows::<M>().nth(i).map_or("?", |v| v.name);
+            return Err(Fault::error(format!("state {i} ('{name}') = {} is not a finite number", x[i])));
+        }
+        self.now.model.set_continuous_states(x);
+        self.now.dirty = true;
+        Ok(())
+    }
+
+    fn get_continuous_states(&mut self, x: &mut [f64]) -> FmiResult {
+        Self::check_states(x.len())?;
+        self.now.model.continuous_states(x);
+        Ok(())
+    }
+
+    fn get_derivatives(&mut self, dx: &mut [f64]) -> FmiResult {
+        Self::check_states(dx.len())?;
+        self.refresh();
+        self.now.model.derivatives(&self.context(), dx);
+        Ok(())
+    }
+
+    fn get_event_indicators(&mut self, z: &mut [f64]) -> FmiResult {
+        if z.len() != M::EVENT_INDICATORS {
+            return Err(Fault::error(format!(
+                "ni = {} but {} has {} event indicators (numberOfEventIndicators)",
+                z.len(),
+                M::INFO.identifier,
+                M::EVENT_INDICATORS
+            )));
+        }
+        self.refresh();
+        self.now.model.event_indicators(&self.context(), z);
+        Ok(())
+    }
+
+    fn get_nominals_of_continuous_states(&mut self, nominals: &mut [f64]) -> FmiResult {
+        Self::check_states(nominals.len())?;
+        // The states are of order one in SI units (metres, metres per second, radians): no scaling helps.
+        nominals.fill(1.0);
+        Ok(())
     }
 }
 

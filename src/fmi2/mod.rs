@@ -17,7 +17,8 @@ pub mod variables;
 
 pub use instance::{Component, Instance};
 pub use logging::{LogCategory, LogSink, Logger};
-pub use model::{Capabilities, Context, DefaultExperiment, EnumerationType, InputPolynomial, Model, ModelInfo};
+pub use model::{Capabilities, Context, DefaultExperiment, EnumerationType, EventUpdate, InputPolynomial, Model, ModelInfo};
+pub use state::Interface;
 pub use serialize::{Reader, Writer};
 pub use status::{Fault, FmiResult, Status};
 pub use variables::{Causality, Initial, Value, Variability, Variable};

@@ -3,7 +3,7 @@
 use super::logging::Logger;
 use super::serialize::{Reader, Writer};
 use super::status::{Fault, FmiResult};
-use super::variables::Variable;
+use super::variables::{Value, Variable};
 
 /// A named enumeration type of the description's `TypeDefinitions`: items are numbered from 1 in order.
 pub struct EnumerationType {
@@ -38,6 +38,16 @@ impl Capabilities {
         can_serialize_fmu_state: true,
         provides_directional_derivative: true,
     };
+}
+
+/// What the event iteration of Model Exchange tells the master after one update of the discrete states
+/// (`fmi2NewDiscreteStates`): whether the continuous states changed, and when the next time event is.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EventUpdate {
+    /// The update changed the continuous states (a state reset): `valuesOfContinuousStatesChanged`.
+    pub states_changed: bool,
+    /// The time of the next time event, if the model has one ahead: `nextEventTime`.
+    pub next_time_event: Option<f64>,
 }
 
 /// The identity of a model: everything of its description that is not a variable.
@@ -183,6 +193,63 @@ pub trait Model: Clone + Send + 'static {
     fn output_derivative(&self, _ctx: &Context, _vr: u32, _order: u32) -> FmiResult<f64> {
         Err(unsupported("fmi2GetRealOutputDerivatives", Self::INFO.identifier))
     }
+
+    // Model Exchange. The continuous-time states are the variables the table's derivative rows name, in the order
+    // of those rows; the right-hand side is the same function the model's Co-Simulation step integrates.
+
+    /// The number of event indicators (`numberOfEventIndicators`): the zero crossings where the model has a kink
+    /// or an event, so that a solver steps onto them instead of across.
+    const EVENT_INDICATORS: usize = 0;
+
+    /// The continuous-time states, in the order of the derivative rows. The default reads them through the table.
+    fn continuous_states(&self, out: &mut [f64]) {
+        for (x, state) in out.iter_mut().zip(state_rows::<Self>()) {
+            if let Value::Real { get, .. } = state.value {
+                *x = get(self);
+            }
+        }
+    }
+
+    /// Set the continuous-time states, in the order of the derivative rows. The default writes them through the
+    /// table's setters; a model whose states have none (calculated outputs) overrides it.
+    fn set_continuous_states(&mut self, x: &[f64]) {
+        for (&value, state) in x.iter().zip(state_rows::<Self>()) {
+            if let Value::Real { set: Some(set), .. } = state.value {
+                set(self, value);
+            }
+        }
+    }
+
+    /// The state derivatives at the current time, states and inputs. The default reads the derivative rows.
+    fn derivatives(&self, _ctx: &Context, out: &mut [f64]) {
+        let rows = Self::VARIABLES.iter().filter(|v| v.derivative_of.is_some());
+        for (dx, row) in out.iter_mut().zip(rows) {
+            if let Value::Real { get, .. } = row.value {
+                *dx = get(self);
+            }
+        }
+    }
+
+    /// The event indicators now ([`Model::EVENT_INDICATORS`] of them): an event where one changes sign.
+    fn event_indicators(&self, _ctx: &Context, _out: &mut [f64]) {}
+
+    /// Event Mode at time `ctx.time`: update the discrete states (a time event due now, a zero crossing of an
+    /// indicator, a discrete input the master set in Event Mode) and say what changed and when the next time
+    /// event is. Called once per `fmi2NewDiscreteStates`; the layer asks again only if the master does.
+    fn update_discrete_states(&mut self, _ctx: &Context) -> FmiResult<EventUpdate> {
+        Ok(EventUpdate::default())
+    }
+}
+
+/// The continuous-time states of `M`: the rows its derivative rows name, in the order of the derivative rows.
+pub fn state_rows<M: Model>() -> impl Iterator<Item = &'static Variable<M>> {
+    let table: &'static [Variable<M>] = M::VARIABLES;
+    table.iter().filter_map(move |d| d.derivative_of.and_then(|name| table.iter().find(|v| v.name == name)))
+}
+
+/// The number of continuous-time states of `M`.
+pub fn number_of_states<M: Model>() -> usize {
+    M::VARIABLES.iter().filter(|v| v.derivative_of.is_some()).count()
 }
 
 /// The error for a capability this model does not have, with the reason logged.

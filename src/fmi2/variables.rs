@@ -298,8 +298,8 @@ impl<M> Variable<M> {
     /// Whether the standard lets a master set this variable in `state` (FMI 2.0, section 4.2.4 and the table of
     /// section 2.2.7): `Err` says why not.
     #[inline]
-    pub fn check_settable(&self, state: State) -> Result<(), String> {
-        if self.settable_in(state) {
+    pub fn check_settable(&self, state: State, table: &[Variable<M>]) -> Result<(), String> {
+        if self.settable_in(state, table) {
             Ok(())
         } else {
             Err(self.not_settable(state))
@@ -307,7 +307,7 @@ impl<M> Variable<M> {
     }
 
     #[inline]
-    fn settable_in(&self, state: State) -> bool {
+    fn settable_in(&self, state: State, table: &[Variable<M>]) -> bool {
         let writable_now = match state {
             State::Instantiated => {
                 self.variability != Variability::Constant
@@ -318,9 +318,15 @@ impl<M> Variable<M> {
                 self.variability != Variability::Constant
                     && (self.causality == Causality::Input || self.initial == Some(Initial::Exact))
             }
-            State::StepComplete => {
+            // Co-Simulation between steps, and Model Exchange's Event Mode (condition 4 of its table).
+            State::StepComplete | State::EventMode => {
                 self.causality == Causality::Input
                     || (self.causality == Causality::Parameter && self.variability == Variability::Tunable)
+            }
+            // Model Exchange's Continuous-Time Mode (condition 5): continuous-time inputs and states.
+            State::ContinuousTimeMode => {
+                (self.causality == Causality::Input && self.variability == Variability::Continuous)
+                    || self.is_state(table)
             }
             _ => false,
         };

@@ -2,11 +2,12 @@
 //! that want the paper's scenario without wiring two FMUs. Inside it the controller acts continuously and the mode
 //! switch happens exactly at `t_hold`, so the result does not depend on the communication step.
 
-use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, ModelInfo};
+use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, EventUpdate, ModelInfo};
 use crate::fmi2::variables::{value_reference, value_references};
 use crate::fmi2::{Causality, Fault, FmiResult, Model, Reader, Variability, Variable, Writer};
 use crate::integrate::Stepper;
-use crate::segway::control::{self, stop_target, torque_jacobian, v_ref, CANONICAL_GAIN_NAMES};
+use crate::segway::control::{self, limit_indicators, stop_target, torque_jacobian, v_ref, CANONICAL_GAIN_NAMES};
+use crate::segway::dynamics::{derivative, held_derivative};
 use crate::segway::params::PHYSICAL_PARAMETER_NAMES;
 use crate::segway::real::{seed, Dual64};
 use crate::segway::sensitivity::{held_jacobian, jacobian};
@@ -53,22 +54,39 @@ impl Segway {
         self.closed_loop.s[i]
     }
 
+    /// The stop target: latched at the release; before it, the one a release now would give.
+    fn x_target(&self) -> f64 {
+        let l = &self.closed_loop;
+        match l.mode {
+            Mode::Hold => stop_target(&l.s, &l.cp),
+            Mode::Balance => l.x_target,
+        }
+    }
+
+    /// ∂(ṡ)/∂s of the closed loop now: the plant's Jacobian with the controller's torque gradient fed back.
+    fn closed_loop_jacobian(&self) -> nalgebra::Matrix4<f64> {
+        let l = &self.closed_loop;
+        let gradient = torque_jacobian(l.mode, &l.gains, &l.cp, &l.s, l.v_ref, l.x_target);
+        let (a, b) = match l.mode {
+            Mode::Hold => held_jacobian(&l.coefficients, l.dynamics, &l.s, l.torque()),
+            Mode::Balance => jacobian(&l.coefficients, l.dynamics, &l.s, l.torque()),
+        };
+        a + b * gradient
+    }
+
     /// ṡ, s̈ and the torque's gradient of the closed loop now: s̈ = (∂f/∂s + ∂f/∂T·∂T/∂s)·ṡ, the hold's
     /// equations in mode 1 (the law is linear in s, and the stop target is fixed within a mode's equations).
     fn rates(&self) -> (State, State, nalgebra::RowVector4<f64>) {
         let l = &self.closed_loop;
-        let torque = l.torque();
         let gradient = torque_jacobian(l.mode, &l.gains, &l.cp, &l.s, l.v_ref, l.x_target);
-        let (a, b) = match l.mode {
-            Mode::Hold => held_jacobian(&l.coefficients, l.dynamics, &l.s, torque),
-            Mode::Balance => jacobian(&l.coefficients, l.dynamics, &l.s, torque),
-        };
         let first = l.derivative();
-        (first, (a + b * gradient) * first, gradient)
+        (first, self.closed_loop_jacobian() * first, gradient)
     }
 }
 
+const STATE_NAMES: &[&str] = &["x", "v", "theta", "omega"];
 const STATE_OUTPUTS: [u32; 4] = value_references(Segway::VARIABLES, ["x", "v", "theta", "omega"]);
+const RATE: [u32; 4] = value_references(Segway::VARIABLES, ["der(x)", "der(v)", "der(theta)", "der(omega)"]);
 const TORQUE: u32 = value_reference(Segway::VARIABLES, "torque");
 const X_TARGET: u32 = value_reference(Segway::VARIABLES, "x_target");
 const V_REF: u32 = value_reference(Segway::VARIABLES, "v_ref");
@@ -93,6 +111,9 @@ const MODE2_GAIN_DEPENDS_ON: [&str; 21] = names(&[&DESIGNED_FROM, &CANONICAL_GAI
 /// The torque at the start: the controller's parameters (`TORQUE_PARAMETERS`) and the design_ ones.
 const TORQUE_INITIALLY_DEPENDS_ON: [&str; 30] =
     names(&[&TORQUE_PARAMETERS, &DESIGN_PARAMETER_NAMES, &["design_for_plant"]]);
+/// The accelerations at the start: the torque's parameters and the plant's own (with its `dynamics`). The
+/// velocities der(x) = v and der(theta) = omega start at 0 whatever the parameters.
+const RATE_INITIALLY_DEPENDS_ON: [&str; 31] = names(&[&TORQUE_INITIALLY_DEPENDS_ON, &["dynamics"]]);
 
 impl Segway {
     /// For `gain!`: see `DESIGNED_FROM`.
@@ -122,6 +143,22 @@ impl Segway {
             check_differentiable(by, &self.cp, l.torque(), l.mode == Mode::Balance)?;
             Ok(control::torque(l.mode, &gains, &cp, &start, v_ref(&cp), stop_target(&start, &cp)).eps)
         };
+        let rate = |i: usize| -> FmiResult<f64> {
+            let torque = control::torque(l.mode, &gains, &cp, &start, v_ref(&cp), stop_target(&start, &cp));
+            // der(v) goes through the torque; der(omega) too once the rod is free (held, it is 0 whatever).
+            if i == 1 || (i == 3 && l.mode == Mode::Balance) {
+                check_differentiable(by, &self.cp, l.torque(), l.mode == Mode::Balance)?;
+            }
+            let plant = self.params.map(seeded).coefficients();
+            let rate = match l.mode {
+                Mode::Hold => held_derivative(&plant, self.dynamics, &start, torque),
+                Mode::Balance => derivative(&plant, self.dynamics, &start, torque),
+            };
+            Ok(rate[i].eps)
+        };
+        if let Some(i) = RATE.iter().position(|&r| r == unknown) {
+            return rate(i);
+        }
         match unknown {
             TORQUE => torque(),
             V_REF => Ok(v_ref(&cp).eps),
@@ -152,18 +189,19 @@ impl Model for Segway {
         Variable::enumeration("dynamics", "Which form of the equations of motion to integrate", Causality::Parameter,
             "Dynamics", |m: &Self| m.dynamics.index())
             .start_int(1, |m: &mut Self, i| m.dynamics = Dynamics::from_index(i).unwrap_or_default()),
-        Variable::real("x", "Wheel position; x(0) = 0", Causality::Output, |m: &Self| m.state(0)).unit("m").depends_on(&[]).initial_depends_on(&[]),
-        Variable::real("v", "Wheel velocity; v(0) = 0", Causality::Output, |m: &Self| m.state(1)).unit("m/s").depends_on(&[]).initial_depends_on(&[]),
+        // The state: at a communication point (and in Model Exchange) each output is its own continuous-time state.
+        Variable::real("x", "Wheel position; x(0) = 0", Causality::Output, |m: &Self| m.state(0)).unit("m").depends_on(&["x"]).initial_depends_on(&[]),
+        Variable::real("v", "Wheel velocity; v(0) = 0", Causality::Output, |m: &Self| m.state(1)).unit("m/s").depends_on(&["v"]).initial_depends_on(&[]),
         Variable::real("theta", "Rod tilt from the vertical, positive toward +x; theta(0) = theta_i", Causality::Output,
             |m: &Self| m.state(2))
             .unit("rad")
-            .depends_on(&[]).initial_depends_on(&["theta_i"]),
-        Variable::real("omega", "Rod tilt rate; omega(0) = 0", Causality::Output, |m: &Self| m.state(3)).unit("rad/s").depends_on(&[]).initial_depends_on(&[]),
-        // The Segway has no input and no continuous-time state: at a communication point nothing is a known, and
-        // its outputs are functions of time alone. At the start they are functions of the parameters.
+            .depends_on(&["theta"]).initial_depends_on(&["theta_i"]),
+        Variable::real("omega", "Rod tilt rate; omega(0) = 0", Causality::Output, |m: &Self| m.state(3)).unit("rad/s").depends_on(&["omega"]).initial_depends_on(&[]),
+        // At a communication point (and in Model Exchange) the knowns are the four states; at the start, where the
+        // state is [0, 0, theta_i, 0], the outputs are functions of the parameters.
         Variable::real("torque", "T: the wheel torque the controller commands now", Causality::Output, |m: &Self| m.closed_loop.torque())
             .unit("N.m")
-            .depends_on(&[]).initial_depends_on(&TORQUE_INITIALLY_DEPENDS_ON),
+            .depends_on(STATE_NAMES).initial_depends_on(&TORQUE_INITIALLY_DEPENDS_ON),
         Variable::integer("mode", "1 while the rider holds the rod, 2 from t_hold on", Causality::Output,
             |m: &Self| m.closed_loop.mode.index())
             .int_range(1, 2)
@@ -176,9 +214,33 @@ impl Model for Segway {
             .unit("m/s")
             .depends_on(&[]).initial_depends_on(V_REF_DEPENDS_ON),
         Variable::real("x_target", "The stop position: latched at t_hold as x + stop_factor*v; before it, the value it would take now",
-            Causality::Output, |m: &Self| m.closed_loop.x_target)
+            Causality::Output, |m: &Self| m.x_target())
             .unit("m")
-            .depends_on(&[]).initial_depends_on(&[]),
+            .depends_on(&["x", "v"]).initial_depends_on(&[]),
+        // The state derivatives of the closed loop: the right-hand side both interfaces integrate.
+        Variable::real("der(x)", "Time derivative of x: v", Causality::Local, |m: &Self| m.closed_loop.derivative()[0])
+            .unit("m/s")
+            .derivative_of("x")
+            .depends_on(&["v"])
+            .initial_depends_on(&[]),
+        Variable::real("der(v)", "Time derivative of v: the wheel's acceleration under the controller's torque", Causality::Local,
+            |m: &Self| m.closed_loop.derivative()[1])
+            .unit("m/s2")
+            .derivative_of("v")
+            .depends_on(STATE_NAMES)
+            .initial_depends_on(&RATE_INITIALLY_DEPENDS_ON),
+        Variable::real("der(theta)", "Time derivative of theta: omega (0 while the rider holds the rod)", Causality::Local,
+            |m: &Self| m.closed_loop.derivative()[2])
+            .unit("rad/s")
+            .derivative_of("theta")
+            .depends_on(&["omega"])
+            .initial_depends_on(&[]),
+        Variable::real("der(omega)", "Time derivative of omega: the rod's angular acceleration (0 while held)", Causality::Local,
+            |m: &Self| m.closed_loop.derivative()[3])
+            .unit("rad/s2")
+            .derivative_of("omega")
+            .depends_on(STATE_NAMES)
+            .initial_depends_on(&RATE_INITIALLY_DEPENDS_ON),
         Variable::boolean("design_for_plant",
             "True: the gains are designed for the plant's own parameters; false: for the design_ parameters",
             Causality::Parameter, |m: &Self| m.design_for_plant)
@@ -283,14 +345,6 @@ impl Model for Segway {
     }
 
     /// Only asked in Initialization Mode: at a communication point the Segway has no known to differentiate by.
-    fn partial_derivative(&self, _ctx: &Context, unknown: u32, known: u32) -> FmiResult<f64> {
-        let by = Self::VARIABLES[known as usize].name;
-        if self.initialized {
-            return Err(Fault::error(format!("Segway has no known at a communication point ('{by}' is a parameter)")));
-        }
-        self.initial_partial(unknown, by)
-    }
-
     /// The time derivatives of the outputs along the closed loop.
     fn output_derivative(&self, _ctx: &Context, vr: u32, order: u32) -> FmiResult<f64> {
         let (first, second, gradient) = self.rates();
@@ -301,6 +355,65 @@ impl Model for Segway {
             X_TARGET if self.closed_loop.mode == Mode::Hold => rate[0] + self.cp.stop_factor * rate[1],
             _ => STATE_OUTPUTS.iter().position(|&r| r == vr).map_or(0.0, |i| rate[i]),
         })
+    }
+
+    /// ∂unknown/∂known: in Initialization Mode with respect to the parameters ([`Segway::initial_partial`]); at a
+    /// communication point and in Model Exchange with respect to the four states, the knowns there.
+    fn partial_derivative(&self, _ctx: &Context, unknown: u32, known: u32) -> FmiResult<f64> {
+        if !self.initialized {
+            return self.initial_partial(unknown, Self::VARIABLES[known as usize].name);
+        }
+        let j = STATE_OUTPUTS.iter().position(|&r| r == known).ok_or_else(|| {
+            Fault::error(format!("Segway declares no dependency of value reference {unknown} on value reference {known}"))
+        })?;
+        let l = &self.closed_loop;
+        if let Some(i) = RATE.iter().position(|&r| r == unknown) {
+            return Ok(self.closed_loop_jacobian()[(i, j)]);
+        }
+        if let Some(i) = STATE_OUTPUTS.iter().position(|&r| r == unknown) {
+            return Ok(if i == j { 1.0 } else { 0.0 });
+        }
+        match unknown {
+            TORQUE => Ok(torque_jacobian(l.mode, &l.gains, &l.cp, &l.s, l.v_ref, l.x_target)[j]),
+            // Before the release the target follows x + stop_factor·v; latched, it is fixed.
+            X_TARGET => Ok(match (l.mode, j) {
+                (Mode::Hold, 0) => 1.0,
+                (Mode::Hold, 1) => l.cp.stop_factor,
+                _ => 0.0,
+            }),
+            _ => Err(Fault::error(format!("value reference {unknown} is not an unknown of Segway with respect to a state"))),
+        }
+    }
+
+    const EVENT_INDICATORS: usize = 2;
+
+    fn set_continuous_states(&mut self, x: &[f64]) {
+        self.closed_loop.s = State::from_column_slice(x);
+    }
+
+    fn derivatives(&self, _ctx: &Context, out: &mut [f64]) {
+        out.copy_from_slice(self.closed_loop.derivative().as_slice());
+    }
+
+    /// The torque limit's kinks, as in the controller.
+    fn event_indicators(&self, _ctx: &Context, out: &mut [f64]) {
+        let l = &self.closed_loop;
+        out.copy_from_slice(&limit_indicators(l.mode, &l.gains, &l.cp, &l.s, l.v_ref, l.x_target));
+    }
+
+    /// Model Exchange's event iteration: the release is the time event at t_hold (from the start), where the stop
+    /// target latches from the state there.
+    fn update_discrete_states(&mut self, ctx: &Context) -> FmiResult<EventUpdate> {
+        let l = &mut self.closed_loop;
+        l.t = ctx.time - ctx.start_time;
+        if l.release_if_due() {
+            ctx.logger.event(&format!(
+                "released the rod at t = {} (t_hold = {} s): mode 2, stop target x_target = {} m",
+                ctx.time, l.cp.t_hold, l.x_target
+            ));
+        }
+        let next_time_event = (l.mode == Mode::Hold).then_some(ctx.start_time + l.cp.t_hold);
+        Ok(EventUpdate { states_changed: false, next_time_event })
     }
 
     fn do_step(&mut self, ctx: &Context, t: f64, h: f64) -> FmiResult {

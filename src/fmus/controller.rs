@@ -1,7 +1,7 @@
 //! The SegwayController FMU: the paper's two-mode state feedback (model.md, "The two-mode controller"), sampling
 //! the plant state a master gives it and answering with the wheel torque, with direct feed-through.
 
-use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, ModelInfo};
+use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, EventUpdate, ModelInfo};
 use crate::fmi2::variables::{value_reference, value_references};
 use crate::fmi2::{Causality, Fault, FmiResult, Model, Reader, Variable, Writer};
 use crate::segway::control::{self, stop_target, v_ref, CANONICAL_GAIN_NAMES};
@@ -429,9 +429,35 @@ impl Model for Controller {
             )));
         }
         // The master's clock is the controller's: a step starts where the last ended.
+        self.arrive_at(ctx, t);
+        self.elapsed = t + h - ctx.start_time;
+        Ok(())
+    }
+
+    const EVENT_INDICATORS: usize = 2;
+
+    /// The torque limit's kinks: the unsaturated law reaching +limit and −limit.
+    fn event_indicators(&self, _ctx: &Context, out: &mut [f64]) {
+        let law = control::limit_indicators(self.mode(), &self.gains, &self.cp, &self.measured, v_ref(&self.cp), self.x_target);
+        out.copy_from_slice(&law);
+    }
+
+    /// Model Exchange's event iteration: the release is the time event at t_hold (from the start), where the stop
+    /// target latches from the inputs the master set for that event, as at a communication point in
+    /// Co-Simulation.
+    fn update_discrete_states(&mut self, ctx: &Context) -> FmiResult<EventUpdate> {
+        self.arrive_at(ctx, ctx.time);
+        let next_time_event = self.latched_target.is_none().then_some(ctx.start_time + self.cp.t_hold);
+        Ok(EventUpdate { states_changed: false, next_time_event })
+    }
+}
+
+impl Controller {
+    /// The controller at the point `t` (a communication point, or an event): from t_hold on it releases the rod,
+    /// latching the stop target from the inputs, which are the plant's state at `t`.
+    fn arrive_at(&mut self, ctx: &Context, t: f64) {
         self.elapsed = t - ctx.start_time;
         if self.mode() == Mode::Balance && self.latched_target.is_none() {
-            // The release: the inputs are the plant state at this communication point.
             let target = stop_target(&self.measured, &self.cp);
             self.latched_target = Some(target);
             ctx.logger.event(&format!(
@@ -439,8 +465,6 @@ impl Model for Controller {
                 self.measured[0], self.measured[1]
             ));
         }
-        self.elapsed = t + h - ctx.start_time;
-        Ok(())
     }
 }
 

@@ -5,13 +5,16 @@ use crate::fmi2::description::{guid, model_description};
 use crate::fmi2::logging::Logger;
 use std::sync::OnceLock;
 
-use crate::fmi2::{Component, Instance, Model};
+use crate::fmi2::{Component, Instance, Interface, Model};
 
 pub mod closed_loop;
 pub mod controller;
 pub mod plant;
 
 pub use plant::Plant;
+
+/// A new instance of one model: (interface, logger, loggingOn, resource location, GUID).
+type Instantiate = fn(Interface, Logger, bool, Option<String>, &'static str) -> Box<dyn Component>;
 
 /// What the packager and `fmi2Instantiate` need to know of one model.
 pub struct ModelEntry {
@@ -25,7 +28,7 @@ pub struct ModelEntry {
     pub description: fn() -> String,
     /// The documentation page's body: the model's text and the table of its variables.
     pub documentation: fn() -> String,
-    instantiate: fn(Logger, bool, Option<String>, &'static str) -> Box<dyn Component>,
+    instantiate: Instantiate,
 }
 
 impl ModelEntry {
@@ -36,8 +39,8 @@ impl ModelEntry {
             make_guid: guid::<M>,
             description: model_description::<M>,
             documentation: crate::package::documentation::<M>,
-            instantiate: |logger, logging_on, resources, guid| {
-                Box::new(Instance::<M>::new(logger, logging_on, resources, guid))
+            instantiate: |interface, logger, logging_on, resources, guid| {
+                Box::new(Instance::<M>::new(interface, logger, logging_on, resources, guid))
             },
         }
     }
@@ -55,7 +58,13 @@ static ENTRIES: [ModelEntry; 3] =
 pub static MODELS: &[ModelEntry] = &ENTRIES;
 
 /// A new instance of the model whose GUID is `guid`, or `None` if no model has that GUID.
-pub fn instantiate(guid: &str, logger: Logger, logging_on: bool, resources: Option<String>) -> Option<Box<dyn Component>> {
+pub fn instantiate(
+    guid: &str,
+    interface: Interface,
+    logger: Logger,
+    logging_on: bool,
+    resources: Option<String>,
+) -> Option<Box<dyn Component>> {
     let entry = MODELS.iter().find(|m| m.guid() == guid)?;
     // No model reads resources, so a location that names no folder is only worth a word in the log.
     let resources_at = match resources.as_deref().map(crate::fmi2::uri::file_uri_to_path) {
@@ -63,8 +72,8 @@ pub fn instantiate(guid: &str, logger: Logger, logging_on: bool, resources: Opti
         Some(Ok(folder)) => format!("resources in {}", folder.display()),
         Some(Err(why)) => format!("the resource location names no folder here ({why}); no model reads resources"),
     };
-    logger.event(&format!("instantiated {} (GUID {guid}); {resources_at}", entry.identifier));
-    Some((entry.instantiate)(logger, logging_on, resources, entry.guid()))
+    logger.event(&format!("instantiated {} for {} (GUID {guid}); {resources_at}", entry.identifier, interface.name()));
+    Some((entry.instantiate)(interface, logger, logging_on, resources, entry.guid()))
 }
 
 /// The models and GUIDs this binary knows, for the message that refuses an unknown GUID.

@@ -1,6 +1,6 @@
 //! The SegwayPlant FMU: the wheel and rod of model.md, driven by a torque, with the rider's hold.
 
-use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, EnumerationType, ModelInfo};
+use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, EnumerationType, EventUpdate, ModelInfo};
 use crate::fmi2::variables::{value_reference, value_references};
 use crate::fmi2::{Causality, Fault, FmiResult, Initial, Model, Reader, Variable, Writer};
 use crate::integrate::Stepper;
@@ -247,6 +247,36 @@ impl Model for Plant {
         self.stepper = stepper_for(ctx.tolerance);
         self.stop_the_held_rod(ctx, || "at the end of initialization".into());
         Ok(())
+    }
+
+    const EVENT_INDICATORS: usize = 2;
+
+    /// The right-hand side the Co-Simulation step integrates, evaluated once.
+    fn derivatives(&self, _ctx: &Context, out: &mut [f64]) {
+        out.copy_from_slice(self.rate().as_slice());
+    }
+
+    /// The rod passing the horizontal, forward (θ = π/2) and backward (θ = −π/2): the event the plant logs.
+    fn event_indicators(&self, _ctx: &Context, out: &mut [f64]) {
+        let half_turn = std::f64::consts::FRAC_PI_2;
+        out.copy_from_slice(&[self.state[2] - half_turn, self.state[2] + half_turn]);
+    }
+
+    /// Model Exchange's event iteration: a hold the master set in Event Mode stops the rod (a state reset), and the
+    /// rod passing the horizontal is said once in the log, as in Co-Simulation.
+    fn update_discrete_states(&mut self, ctx: &Context) -> FmiResult<EventUpdate> {
+        let omega = self.state[3];
+        self.stop_the_held_rod(ctx, || format!("at the event at t = {}", ctx.time));
+        // The solver locates the crossing to its own tolerance: count θ within 1e-9 of ±π/2 as there.
+        let half_turn = std::f64::consts::FRAC_PI_2;
+        if !self.turned_over && self.state[2].abs() >= half_turn * (1.0 - 1e-9) {
+            ctx.logger.event(&format!(
+                "the rod passed the horizontal (|theta| = pi/2) at t = {:.9} s; the equations stay valid and the plant keeps integrating them",
+                ctx.time
+            ));
+            self.turned_over = true;
+        }
+        Ok(EventUpdate { states_changed: self.state[3] != omega, next_time_event: None })
     }
 
     fn do_step(&mut self, ctx: &Context, t: f64, h: f64) -> FmiResult {

@@ -341,6 +341,25 @@ pub fn torque<T: Real>(
     }
 }
 
+/// Where the torque limit's kinks are, as two functions that cross zero there: the unsaturated law less the limit
+/// (zero as the torque reaches +limit) and plus the limit (zero at −limit). Without a limit nothing crosses: both
+/// are 1.
+pub fn limit_indicators(
+    mode: Mode,
+    gains: &Gains,
+    cp: &ControllerParams,
+    s: &State,
+    v_ref: f64,
+    x_target: f64,
+) -> [f64; 2] {
+    if cp.torque_limit > 0.0 {
+        let (torque, _) = linear_law(mode, gains, cp, s, v_ref, x_target);
+        [torque - cp.torque_limit, torque + cp.torque_limit]
+    } else {
+        [1.0, 1.0]
+    }
+}
+
 /// ∂torque/∂s at `s`: the law's gain row, zero where the torque is saturated. The references (v_ref, x_target)
 /// are held constant.
 pub fn torque_jacobian(

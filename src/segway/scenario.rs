@@ -172,6 +172,20 @@ impl ClosedLoop {
         memo.rate(&self.coefficients, self.dynamics, mode == Mode::Hold, s).at(torque)
     }
 
+    /// Release the rod if the loop is in mode 1 at (or, within the tolerance for a master's clock, just before)
+    /// t_hold: mode 2, with the stop target latched from the state now. Returns whether it released. (Model
+    /// Exchange calls it at the time event; [`ClosedLoop::advance`] switches inside its step.)
+    pub fn release_if_due(&mut self) -> bool {
+        let t_hold = self.cp.t_hold;
+        if self.mode == Mode::Hold && self.t >= t_hold - SWITCH_TIME_TOLERANCE * t_hold.max(1.0) {
+            self.mode = Mode::Balance;
+            self.x_target = stop_target(&self.s, &self.cp);
+            true
+        } else {
+            false
+        }
+    }
+
     /// Integrates the continuous closed loop over `h` (≥ 0), splitting the step at t_hold to switch modes there.
     /// Returns the right-hand-side calls made. On error the loop is unchanged.
     pub fn advance(&mut self, h: f64, stepper: &Stepper) -> Result<u32, ScenarioError> {

@@ -279,6 +279,9 @@ impl Slave {
                 assert_eq!(slave.step(0.0, -1.0), ERROR);
             }
             State::Fatal => panic!("no legal call sequence leads to the Fatal state"),
+            State::EventMode | State::ContinuousTimeMode => {
+                panic!("{state:?} is a Model Exchange state; this is a Co-Simulation instance (tests/model_exchange.rs)")
+            }
         }
         slave.log.take();
         slave

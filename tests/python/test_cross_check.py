@@ -17,6 +17,9 @@ pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
 ROOT = FMU_DIR / "cross-check"
 MODELS = {"SegwayPlant", "SegwayController", "Segway"}
+# fmpy's CVode at RelTol = 1e-8 against the references, ten times what was measured (the controller has no
+# states: its outputs are its inputs' law, exact).
+ME_BAR = {"SegwayPlant": 5e-6, "SegwayController": 1e-12, "Segway": 5e-6}
 
 
 @pytest.fixture(scope="module")
@@ -26,11 +29,11 @@ def imported():
     return import_all(ROOT)
 
 
-def test_every_fmu_has_its_folder_with_the_packed_fmu():
+def test_every_fmu_has_its_folders_with_the_packed_fmu():
     folders = model_folders(ROOT)
-    assert {f.name for f in folders} == MODELS
+    assert sorted((f.parts[-5], f.name) for f in folders) == sorted((i, m) for i in ("cs", "me") for m in MODELS)
     for folder in folders:
-        assert folder.parts[-6:-1] == ("2.0", "cs", "linux64", "segway-fmu", folder.parts[-2])
+        assert folder.parts[-6:-1] == ("2.0", folder.parts[-5], "linux64", "segway-fmu", folder.parts[-2])
         assert (folder / f"{folder.name}.fmu").read_bytes() == fmu_path(folder.name).read_bytes()
         assert (folder / "ReadMe.txt").read_text().strip()
         # A model with inputs ships them; the closed loop has none.
@@ -46,30 +49,37 @@ def test_fmpy_reproduces_every_reference(imported):
 def test_the_tree_validates_under_fmpys_cross_check_rules(imported):
     fmu_count, result_count, problems = validate_repo(str(ROOT))
     assert problems == []
-    assert (fmu_count, result_count) == (3, 3)
+    assert (fmu_count, result_count) == (6, 6)
 
 
 def test_fmpy_results_equal_the_references(imported):
     for out, _ in imported:
-        model = out.name
-        (folder,) = [f for f in model_folders(ROOT) if f.name == model]
+        model, interface = out.name, out.parts[-7]
+        (folder,) = [f for f in model_folders(ROOT) if f.name == model and f.parts[-5] == interface]
         reference = read_csv(str(folder / f"{model}_ref.csv"))
         result = read_csv(str(out / f"{model}_out.csv"))
+        if interface == "me":
+            # fmpy records an event's time twice (before and after it): compare the row after.
+            result = result[np.searchsorted(result["time"], reference["time"], side="right") - 1]
         assert np.array_equal(result["time"], reference["time"]), f"{model}: the time grids differ"
         worst = 0.0
         for name in reference.dtype.names[1:]:
             ref, res = reference[name], result[name]
             scale = np.maximum(np.abs(ref), 1.0)
             worst = max(worst, float(np.max(np.abs(res - ref) / scale)))
-        report(f"cross-check {model} (CS): fmpy's result against the exporter's reference, worst "
+        report(f"cross-check {model} ({interface.upper()}): fmpy's result against the exporter's reference, worst "
                f"|difference|/max(|ref|, 1) = {worst:.1e} over {reference.size} rows")
-        # The reference applies the inputs as fmpy reads them (interpolated with fmpy's weights) and runs the
-        # same code in-process, so through fmpy and the C ABI the FMU gives the same bits.
-        assert worst == 0.0, model
+        if interface == "cs":
+            # The reference applies the inputs as fmpy reads them (interpolated with fmpy's weights) and runs the
+            # same code in-process, so through fmpy and the C ABI the FMU gives the same bits.
+            assert worst == 0.0, model
+        else:
+            # fmpy's CVode at RelTol = 1e-8 integrates the same right-hand side.
+            assert worst <= ME_BAR[model], model
 
 
 def test_the_references_are_the_papers_scenario():
-    folders = {f.name: f for f in model_folders(ROOT)}
+    folders = {f.name: f for f in model_folders(ROOT) if f.parts[-5] == "cs"}
     segway = read_csv(str(folders["Segway"] / "Segway_ref.csv"))
     at = lambda t: segway[np.argmin(np.abs(segway["time"] - t))]
     # model.md's reference table (tight-tolerance integration, exact switch).

@@ -77,3 +77,19 @@ def test_simulate_ssp_brings_the_segway_to_rest_at_its_target(ssd, ssp_path):
     held = result[(result["time"] > 0) & (result["time"] < T_HOLD - 0.015)]
     released = result[result["time"] > T_HOLD + 0.005]
     assert held["Plant.hold"].all() and not released["Plant.hold"].any()
+
+
+def test_the_system_carries_the_annotation_omsimulator_takes_its_kind_from(ssd, ssp_path):
+    """OMSimulator reads a system's kind only from its vendor annotation (org.openmodelica) on the system: here a
+    weakly coupled co-simulation with its fixed-step master at 1 ms. The file still validates against the SSP 1.0
+    schemas (the `ssd` fixture reads it with validation), whose ssc:Annotation takes any content."""
+    import xml.etree.ElementTree as ET
+    root = ET.fromstring(zipfile.ZipFile(ssp_path).read("SystemStructure.ssd"))
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+          "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+          "oms": "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"}
+    (annotation,) = root.findall("ssd:System/ssd:Annotations/ssc:Annotation", ns)
+    assert annotation.get("type") == "org.openmodelica"
+    (master,) = annotation.findall("oms:Annotations/oms:SimulationInformation/oms:FixedStepMaster", ns)
+    assert master.get("description") == "oms-ma" and float(master.get("stepSize")) == 1e-3
+    assert ssd.system.name == "Segway"

@@ -1,0 +1,507 @@
+//! FMI 2.0 Model Exchange through the C ABI: the call-sequence matrix of every function in every state of every
+//! model against the standard's table (section 3.2.3, copied below as it is printed), the functions of the other
+//! interface refused, bad arguments refused with a message, the event iteration of each model, and FMU states
+//! that carry their interface.
+#![allow(clippy::missing_safety_doc)]
+
+mod common;
+
+use std::ffi::CString;
+use std::ptr::{null, null_mut};
+
+use common::*;
+use segway_fmu::fmi2::exports::*;
+use segway_fmu::fmi2::state::State;
+use segway_fmu::fmus::MODELS;
+
+/// The Model Exchange states in the column order of the standard's table.
+const STATES: [State; 6] = [
+    State::Instantiated,
+    State::InitializationMode,
+    State::EventMode,
+    State::ContinuousTimeMode,
+    State::Terminated,
+    State::Error,
+];
+
+/// The standard's table (FMI 2.0.4, section 3.2.3), columns as in `STATES`. `x`: allowed; a digit: allowed under
+/// the condition of that number, which the arguments below meet (1, 3, 4, 5: a variable that may be set there, or
+/// none; 2: an output; 7: always, values for debugging only); `.`: not allowed. Condition 8 (fmi2SetTime in Event
+/// Mode) holds only for a pure discrete-time FMU, which none of these is.
+const TABLE: &str = "
+    fmi2SetDebugLogging                x x x x x x
+    fmi2SetupExperiment                x . . . . .
+    fmi2EnterInitializationMode        x . . . . .
+    fmi2ExitInitializationMode         . x . . . .
+    fmi2Terminate                      . . x x . .
+    fmi2Reset                          x x x x x x
+    fmi2GetReal                        . 2 x x x 7
+    fmi2GetInteger                     . 2 x x x 7
+    fmi2GetBoolean                     . 2 x x x 7
+    fmi2GetString                      . 2 x x x 7
+    fmi2SetReal                        1 3 4 5 . .
+    fmi2SetInteger                     1 3 4 . . .
+    fmi2SetBoolean                     1 3 4 . . .
+    fmi2SetString                      1 3 4 . . .
+    fmi2GetFMUstate                    x x x x x 7
+    fmi2SetFMUstate                    x x x x x x
+    fmi2FreeFMUstate                   x x x x x x
+    fmi2SerializedFMUstateSize         x x x x x x
+    fmi2SerializeFMUstate              x x x x x x
+    fmi2DeSerializeFMUstate            x x x x x x
+    fmi2GetDirectionalDerivative       . x x x x 7
+    fmi2EnterEventMode                 . . x x . .
+    fmi2NewDiscreteStates              . . x . . .
+    fmi2EnterContinuousTimeMode        . . x . . .
+    fmi2CompletedIntegratorStep        . . . x . .
+    fmi2SetTime                        . . . x . .
+    fmi2SetContinuousStates            . . . x . .
+    fmi2GetEventIndicators             . x x x x 7
+    fmi2GetContinuousStates            . x x x x 7
+    fmi2GetDerivatives                 . x x x x 7
+    fmi2GetNominalsOfContinuousStates  x x x x x 7
+";
+
+/// The Co-Simulation functions, which a Model Exchange instance refuses in every state.
+const CO_SIMULATION_ONLY: [&str; 9] = [
+    "fmi2SetRealInputDerivatives",
+    "fmi2GetRealOutputDerivatives",
+    "fmi2DoStep",
+    "fmi2CancelStep",
+    "fmi2GetStatus",
+    "fmi2GetRealStatus",
+    "fmi2GetIntegerStatus",
+    "fmi2GetBooleanStatus",
+    "fmi2GetStringStatus",
+];
+
+/// Where these FMUs accept more than the table, on purpose: fmpy's CVode sets every input, discrete ones too, at
+/// every evaluation in Continuous-Time Mode, so a discrete input set to the value it has is taken there (one that
+/// would change it is refused: `a_discrete_input_changes_only_in_event_mode`).
+const LENIENT: [(&str, State); 2] =
+    [("fmi2SetInteger", State::ContinuousTimeMode), ("fmi2SetBoolean", State::ContinuousTimeMode)];
+
+fn allowed(function: &str, state: State) -> bool {
+    if LENIENT.contains(&(function, state)) {
+        return true;
+    }
+    let row = TABLE
+        .lines()
+        .map(str::split_whitespace)
+        .find_map(|mut cells| (cells.next() == Some(function)).then(|| cells.collect::<Vec<_>>()))
+        .unwrap_or_else(|| panic!("{function} is not in the table"));
+    row[STATES.iter().position(|&s| s == state).expect("a state of the table")] != "."
+}
+
+fn functions() -> Vec<&'static str> {
+    TABLE.lines().filter_map(|l| l.split_whitespace().next()).collect()
+}
+
+/// A Model Exchange instance of `identifier`, freed when dropped.
+fn model(identifier: &'static str) -> Slave {
+    let log = Log::new();
+    let name = CString::new(identifier).unwrap();
+    // SAFETY: valid strings and callbacks; `log` is boxed, so its address outlives the instance.
+    let c = unsafe {
+        instantiate_raw(&log, name.as_ptr(), fmi2ModelExchange, guid(identifier).as_ptr(), RESOURCES.as_ptr(), false)
+    };
+    assert!(!c.is_null(), "fmi2Instantiate({identifier}, ME) returned NULL: {:#?}", log.messages());
+    Slave::adopt(identifier, c, log)
+}
+
+/// The number of continuous states and event indicators of `identifier`, from its description.
+fn sizes(identifier: &str) -> (usize, usize) {
+    let description = description(identifier);
+    let states = description.model_structure.derivatives.unknowns.len();
+    (states, description.number_of_event_indicators.unwrap_or(0) as usize)
+}
+
+/// A Model Exchange instance of `identifier` in `state` by the shortest legal path, its log emptied.
+fn in_state(identifier: &'static str, state: State) -> Slave {
+    let me = model(identifier);
+    unsafe {
+        match state {
+            State::Instantiated => {}
+            State::InitializationMode => {
+                me.ok(me.setup_experiment(None, 0.0, None), "fmi2SetupExperiment");
+                me.enter_initialization();
+            }
+            State::EventMode | State::ContinuousTimeMode | State::Terminated => {
+                me.initialize(None);
+                let mut info = event_info();
+                me.ok(fmi2NewDiscreteStates(me.c, &mut info), "fmi2NewDiscreteStates");
+                if state == State::ContinuousTimeMode {
+                    me.ok(fmi2EnterContinuousTimeMode(me.c), "fmi2EnterContinuousTimeMode");
+                }
+                if state == State::Terminated {
+                    me.ok(fmi2Terminate(me.c), "fmi2Terminate");
+                }
+            }
+            State::Error => {
+                me.initialize(None);
+                assert_eq!(fmi2SetTime(me.c, 1.0), ERROR, "fmi2SetTime is not allowed in Event Mode");
+            }
+            _ => panic!("{state:?} is not a Model Exchange state"),
+        }
+    }
+    me.log.take();
+    me
+}
+
+fn event_info() -> fmi2EventInfo {
+    fmi2EventInfo {
+        newDiscreteStatesNeeded: 0,
+        terminateSimulation: 0,
+        nominalsOfContinuousStatesChanged: 0,
+        valuesOfContinuousStatesChanged: 0,
+        nextEventTimeDefined: 0,
+        nextEventTime: 0.0,
+    }
+}
+
+/// The FMU state of a fresh Model Exchange instance of the same model, serialized.
+fn donor_bytes(identifier: &'static str) -> Vec<u8> {
+    let donor = model(identifier);
+    unsafe {
+        let mut state = null_mut();
+        donor.ok(fmi2GetFMUstate(donor.c, &mut state), "fmi2GetFMUstate");
+        let mut size = 0;
+        donor.ok(fmi2SerializedFMUstateSize(donor.c, state, &mut size), "size");
+        let mut bytes = vec![0u8; size];
+        donor.ok(fmi2SerializeFMUstate(donor.c, state, bytes.as_mut_ptr() as *mut fmi2Byte, size), "serialize");
+        fmi2FreeFMUstate(donor.c, &mut state);
+        bytes
+    }
+}
+
+/// Call `function` on `me` with valid arguments: the first Real output, the model's own vector sizes, no variables
+/// of the other types, FMU states of instances of the same model and interface.
+unsafe fn call(me: &Slave, function: &str) -> fmi2Status {
+    let c = me.c;
+    let (nx, nz) = sizes(me.identifier);
+    let output = first_real_output(me);
+    let mut vector = vec![0.0; nx.max(nz).max(1)];
+    let states = vec![0.1; nx];
+    match function {
+        "fmi2SetDebugLogging" => fmi2SetDebugLogging(c, 1, 0, null()),
+        "fmi2SetupExperiment" => fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0),
+        "fmi2EnterInitializationMode" => fmi2EnterInitializationMode(c),
+        "fmi2ExitInitializationMode" => fmi2ExitInitializationMode(c),
+        "fmi2Terminate" => fmi2Terminate(c),
+        "fmi2Reset" => fmi2Reset(c),
+        "fmi2GetReal" => fmi2GetReal(c, &output, 1, &mut 0.0),
+        "fmi2GetInteger" => fmi2GetInteger(c, null(), 0, null_mut()),
+        "fmi2GetBoolean" => fmi2GetBoolean(c, null(), 0, null_mut()),
+        "fmi2GetString" => fmi2GetString(c, null(), 0, null_mut()),
+        "fmi2SetReal" => fmi2SetReal(c, null(), 0, null()),
+        "fmi2SetInteger" => fmi2SetInteger(c, null(), 0, null()),
+        "fmi2SetBoolean" => fmi2SetBoolean(c, null(), 0, null()),
+        "fmi2SetString" => fmi2SetString(c, null(), 0, null()),
+        "fmi2GetFMUstate" => {
+            let mut state = null_mut();
+            let status = fmi2GetFMUstate(c, &mut state);
+            fmi2FreeFMUstate(c, &mut state);
+            status
+        }
+        "fmi2SetFMUstate" | "fmi2FreeFMUstate" | "fmi2SerializedFMUstateSize" | "fmi2SerializeFMUstate" => {
+            let donor = model(me.identifier);
+            let mut state = null_mut();
+            donor.ok(fmi2GetFMUstate(donor.c, &mut state), "fmi2GetFMUstate of a donor");
+            let mut size = 0;
+            let status = match function {
+                "fmi2SetFMUstate" => fmi2SetFMUstate(c, state),
+                "fmi2FreeFMUstate" => return fmi2FreeFMUstate(c, &mut state),
+                "fmi2SerializedFMUstateSize" => fmi2SerializedFMUstateSize(c, state, &mut size),
+                _ => {
+                    donor.ok(fmi2SerializedFMUstateSize(donor.c, state, &mut size), "size");
+                    let mut bytes = vec![0u8; size];
+                    fmi2SerializeFMUstate(c, state, bytes.as_mut_ptr() as *mut fmi2Byte, size)
+                }
+            };
+            fmi2FreeFMUstate(donor.c, &mut state);
+            status
+        }
+        "fmi2DeSerializeFMUstate" => {
+            let bytes = donor_bytes(me.identifier);
+            let mut copy = null_mut();
+            let status = fmi2DeSerializeFMUstate(c, bytes.as_ptr() as *const fmi2Byte, bytes.len(), &mut copy);
+            fmi2FreeFMUstate(c, &mut copy);
+            status
+        }
+        "fmi2GetDirectionalDerivative" => fmi2GetDirectionalDerivative(c, null(), 0, null(), 0, null(), null_mut()),
+        "fmi2EnterEventMode" => fmi2EnterEventMode(c),
+        "fmi2NewDiscreteStates" => fmi2NewDiscreteStates(c, &mut event_info()),
+        "fmi2EnterContinuousTimeMode" => fmi2EnterContinuousTimeMode(c),
+        "fmi2CompletedIntegratorStep" => fmi2CompletedIntegratorStep(c, 1, &mut 0, &mut 0),
+        "fmi2SetTime" => fmi2SetTime(c, 0.5),
+        "fmi2SetContinuousStates" => fmi2SetContinuousStates(c, states.as_ptr(), nx),
+        "fmi2GetEventIndicators" => fmi2GetEventIndicators(c, vector.as_mut_ptr(), nz),
+        "fmi2GetContinuousStates" => fmi2GetContinuousStates(c, vector.as_mut_ptr(), nx),
+        "fmi2GetDerivatives" => fmi2GetDerivatives(c, vector.as_mut_ptr(), nx),
+        "fmi2GetNominalsOfContinuousStates" => fmi2GetNominalsOfContinuousStates(c, vector.as_mut_ptr(), nx),
+        "fmi2SetRealInputDerivatives" => fmi2SetRealInputDerivatives(c, null(), 0, null(), null()),
+        "fmi2GetRealOutputDerivatives" => fmi2GetRealOutputDerivatives(c, &output, 1, &1, &mut 0.0),
+        "fmi2DoStep" => fmi2DoStep(c, 0.0, 1e-3, 0),
+        "fmi2CancelStep" => fmi2CancelStep(c),
+        "fmi2GetStatus" => fmi2GetStatus(c, DO_STEP_STATUS, &mut 0),
+        "fmi2GetRealStatus" => fmi2GetRealStatus(c, LAST_SUCCESSFUL_TIME, &mut 0.0),
+        "fmi2GetIntegerStatus" => fmi2GetIntegerStatus(c, DO_STEP_STATUS, &mut 0),
+        "fmi2GetBooleanStatus" => fmi2GetBooleanStatus(c, TERMINATED, &mut 0),
+        "fmi2GetStringStatus" => fmi2GetStringStatus(c, PENDING_STATUS, &mut null()),
+        other => panic!("no call for {other}"),
+    }
+}
+
+fn first_real_output(me: &Slave) -> fmi2ValueReference {
+    let description = description(me.identifier);
+    let output = description
+        .model_variables
+        .variables
+        .iter()
+        .find(|v| matches!(v.causality, fmi::fmi2::schema::Causality::Output) && me.is_real(&v.name))
+        .expect("a Real output");
+    output.value_reference
+}
+
+#[test]
+fn every_function_in_every_state_answers_as_the_standard_says() {
+    let mut checked = 0;
+    for model in MODELS {
+        for state in STATES {
+            for function in functions().into_iter().chain(CO_SIMULATION_ONLY) {
+                let me = in_state(model.identifier, state);
+                let status = unsafe { call(&me, function) };
+                let what = format!("{} (ME) {function} in {state:?}", model.identifier);
+                if CO_SIMULATION_ONLY.contains(&function) {
+                    me.refused(status, ERROR, &[function, "Co-Simulation function", "Model Exchange"]);
+                } else if allowed(function, state) {
+                    assert_eq!(status_name(status), "fmi2OK", "{what}: {:#?}", me.log.messages());
+                } else {
+                    let message = me.refused(status, ERROR, &[function]);
+                    assert!(message.text.contains(state.name()), "{what}: the refusal does not name the state: {}", message.text);
+                }
+                checked += 1;
+            }
+        }
+    }
+    assert_eq!(checked, MODELS.len() * STATES.len() * (functions().len() + CO_SIMULATION_ONLY.len()));
+}
+
+#[test]
+fn a_co_simulation_instance_refuses_the_model_exchange_functions() {
+    for model in MODELS {
+        let cs = Slave::initialized(model.identifier);
+        for function in ["fmi2EnterEventMode", "fmi2GetDerivatives", "fmi2SetTime", "fmi2GetEventIndicators"] {
+            let status = unsafe { call(&cs, function) };
+            cs.refused(status, ERROR, &[function, "Model Exchange function", "Co-Simulation"]);
+            unsafe { fmi2Reset(cs.c) };
+            cs.initialize(None);
+        }
+    }
+}
+
+#[test]
+fn bad_vectors_and_times_are_refused_with_a_message() {
+    for model in MODELS {
+        let (nx, nz) = sizes(model.identifier);
+        let fresh = || in_state(model.identifier, State::ContinuousTimeMode);
+        unsafe {
+            let me = fresh();
+            me.refused(fmi2GetDerivatives(me.c, null_mut(), nx + 1), ERROR, &["derivatives is NULL"]);
+            let me = fresh();
+            let mut buffer = vec![0.0; nx + 2];
+            me.refused(fmi2GetDerivatives(me.c, buffer.as_mut_ptr(), nx + 1), ERROR, &["nx = ", "continuous states"]);
+            let me = fresh();
+            let mut z = vec![0.0; nz + 2];
+            me.refused(fmi2GetEventIndicators(me.c, z.as_mut_ptr(), nz + 1), ERROR, &["ni = ", "event indicators"]);
+            let me = fresh();
+            me.refused(fmi2SetTime(me.c, f64::NAN), ERROR, &["time = NaN"]);
+            let me = fresh();
+            me.refused(fmi2SetTime(me.c, -1.0), ERROR, &["before the start time"]);
+            let me = fresh();
+            me.refused(fmi2NewDiscreteStates(me.c, null_mut()), ERROR, &["fmi2NewDiscreteStates"]);
+            if nx > 0 {
+                let me = fresh();
+                let mut x = vec![0.0; nx];
+                x[nx - 1] = f64::INFINITY;
+                me.refused(fmi2SetContinuousStates(me.c, x.as_ptr(), nx), ERROR, &["is not a finite number"]);
+                let me = fresh();
+                me.refused(fmi2SetContinuousStates(me.c, null(), nx), ERROR, &["x is NULL"]);
+            }
+            let me = fresh();
+            me.refused(fmi2CompletedIntegratorStep(me.c, 1, null_mut(), &mut 0), ERROR, &["enterEventMode"]);
+        }
+    }
+}
+
+/// The event iteration at the start: the time event each model announces.
+#[test]
+fn the_release_is_announced_as_a_time_event_and_switches_the_mode_there() {
+    for identifier in ["SegwayController", "Segway"] {
+        let me = model(identifier);
+        me.initialize(None);
+        unsafe {
+            let mut info = event_info();
+            me.ok(fmi2NewDiscreteStates(me.c, &mut info), "fmi2NewDiscreteStates");
+            assert_eq!((info.nextEventTimeDefined, info.nextEventTime), (1, 3.0), "{identifier}");
+            assert_eq!(info.newDiscreteStatesNeeded, 0);
+            me.ok(fmi2EnterContinuousTimeMode(me.c), "fmi2EnterContinuousTimeMode");
+            me.ok(fmi2SetTime(me.c, 2.5), "fmi2SetTime");
+            // Before the event is handled the mode stays 1 whatever the time: discrete states change at events.
+            me.ok(fmi2SetTime(me.c, 3.0), "fmi2SetTime");
+            assert_eq!(me.get_integer("mode"), 1, "{identifier}");
+            me.ok(fmi2EnterEventMode(me.c), "fmi2EnterEventMode");
+            let mut info = event_info();
+            me.ok(fmi2NewDiscreteStates(me.c, &mut info), "fmi2NewDiscreteStates");
+            assert_eq!(info.nextEventTimeDefined, 0, "{identifier}: no event after the release");
+            assert_eq!(me.get_integer("mode"), 2, "{identifier}");
+            assert!(!me.get_boolean("hold"));
+        }
+    }
+}
+
+#[test]
+fn the_plants_hold_set_in_event_mode_resets_omega() {
+    let me = model("SegwayPlant");
+    me.initialize(None);
+    unsafe {
+        let mut info = event_info();
+        me.ok(fmi2NewDiscreteStates(me.c, &mut info), "fmi2NewDiscreteStates");
+        me.ok(fmi2EnterContinuousTimeMode(me.c), "fmi2EnterContinuousTimeMode");
+        let x = [0.0, 1.0, 0.2, 0.7];
+        me.ok(fmi2SetContinuousStates(me.c, x.as_ptr(), 4), "fmi2SetContinuousStates");
+        me.ok(fmi2EnterEventMode(me.c), "fmi2EnterEventMode");
+        me.ok(me.set_boolean("hold", true), "fmi2SetBoolean(hold)");
+        let mut info = event_info();
+        me.ok(fmi2NewDiscreteStates(me.c, &mut info), "fmi2NewDiscreteStates");
+        assert_eq!(info.valuesOfContinuousStatesChanged, 1, "the held rod stops: a state reset");
+        let mut got = [0.0; 4];
+        me.ok(fmi2GetContinuousStates(me.c, got.as_mut_ptr(), 4), "fmi2GetContinuousStates");
+        assert_eq!(got, [0.0, 1.0, 0.2, 0.0]);
+        let mut dx = [0.0; 4];
+        me.ok(fmi2GetDerivatives(me.c, dx.as_mut_ptr(), 4), "fmi2GetDerivatives");
+        assert_eq!((dx[0], dx[2], dx[3]), (1.0, 0.0, 0.0), "held: theta and omega stand still");
+    }
+}
+
+#[test]
+fn a_discrete_input_changes_only_in_event_mode() {
+    let me = in_state("SegwayPlant", State::ContinuousTimeMode);
+    me.ok(me.set_boolean("hold", false), "setting hold to the value it has");
+    assert_eq!(me.set_boolean("hold", true), WARNING, "a change in Continuous-Time Mode is ignored, with a warning");
+    assert!(!me.get_boolean("hold"), "hold is frozen until Event Mode");
+    let me = in_state("SegwayPlant", State::ContinuousTimeMode);
+    me.refused(me.set_integer("dynamics", 1), ERROR, &["dynamics", "cannot be set"]);
+}
+
+#[test]
+fn fmu_states_carry_their_interface() {
+    for model in MODELS {
+        let me_bytes = donor_bytes(model.identifier);
+        let cs = Slave::new(model.identifier);
+        unsafe {
+            let mut state = null_mut();
+            let status = fmi2DeSerializeFMUstate(cs.c, me_bytes.as_ptr() as *const fmi2Byte, me_bytes.len(), &mut state);
+            cs.refused(status, ERROR, &["Model Exchange", "Co-Simulation"]);
+            let me = model_instance(model.identifier);
+            let mut cs_state = null_mut();
+            let donor = Slave::new(model.identifier);
+            donor.ok(fmi2GetFMUstate(donor.c, &mut cs_state), "fmi2GetFMUstate");
+            me.refused(fmi2SetFMUstate(me.c, cs_state), ERROR, &["Co-Simulation", "Model Exchange"]);
+            fmi2FreeFMUstate(donor.c, &mut cs_state);
+        }
+    }
+}
+
+fn model_instance(identifier: &'static str) -> Slave {
+    model(identifier)
+}
+
+/// A serialized state of the Segway in Continuous-Time Mode before the release, restored in another instance,
+/// goes on through the release exactly as the original.
+#[test]
+fn a_restored_state_continues_bit_for_bit_across_the_release() {
+    unsafe fn run_from(me: &Slave, x: &mut [f64; 4], t: &mut f64, until: f64) {
+        // Explicit Euler at 1 ms with the time event at 3 s: the master's loop, enough to compare two runs.
+        let h = 1e-3;
+        while *t < until - 1e-12 {
+            let mut dx = [0.0; 4];
+            me.ok(fmi2GetDerivatives(me.c, dx.as_mut_ptr(), 4), "fmi2GetDerivatives");
+            for i in 0..4 {
+                x[i] += h * dx[i];
+            }
+            *t += h;
+            me.ok(fmi2SetTime(me.c, *t), "fmi2SetTime");
+            me.ok(fmi2SetContinuousStates(me.c, x.as_ptr(), 4), "fmi2SetContinuousStates");
+            if (*t - 3.0).abs() < 1e-9 {
+                me.ok(fmi2EnterEventMode(me.c), "fmi2EnterEventMode");
+                me.ok(fmi2NewDiscreteStates(me.c, &mut event_info()), "fmi2NewDiscreteStates");
+                me.ok(fmi2EnterContinuousTimeMode(me.c), "fmi2EnterContinuousTimeMode");
+            }
+        }
+    }
+    unsafe {
+        let original = in_state("Segway", State::ContinuousTimeMode);
+        let (mut x, mut t) = ([0.0; 4], 0.0);
+        original.ok(fmi2GetContinuousStates(original.c, x.as_mut_ptr(), 4), "fmi2GetContinuousStates");
+        run_from(&original, &mut x, &mut t, 2.5);
+        let mut state = null_mut();
+        original.ok(fmi2GetFMUstate(original.c, &mut state), "fmi2GetFMUstate");
+        let mut size = 0;
+        original.ok(fmi2SerializedFMUstateSize(original.c, state, &mut size), "size");
+        let mut bytes = vec![0u8; size];
+        original.ok(fmi2SerializeFMUstate(original.c, state, bytes.as_mut_ptr() as *mut fmi2Byte, size), "serialize");
+        fmi2FreeFMUstate(original.c, &mut state);
+        let copy = model("Segway");
+        let mut restored = null_mut();
+        copy.ok(fmi2DeSerializeFMUstate(copy.c, bytes.as_ptr() as *const fmi2Byte, size, &mut restored), "deserialize");
+        copy.ok(fmi2SetFMUstate(copy.c, restored), "fmi2SetFMUstate");
+        fmi2FreeFMUstate(copy.c, &mut restored);
+        let (mut y, mut u) = (x, t);
+        run_from(&original, &mut x, &mut t, 5.0);
+        run_from(&copy, &mut y, &mut u, 5.0);
+        assert_eq!(x.map(f64::to_bits), y.map(f64::to_bits));
+        assert_eq!(copy.get_integer("mode"), 2);
+        assert_eq!(copy.get_real("x_target").to_bits(), original.get_real("x_target").to_bits());
+    }
+}
+
+/// The Segway's partial derivatives with respect to its states (the knowns in Continuous-Time Mode) against
+/// central differences through fmi2SetContinuousStates, before and after the release.
+#[test]
+fn the_segways_state_partials_are_the_central_differences() {
+    let names = ["x", "v", "theta", "omega"];
+    let unknowns = ["der(x)", "der(v)", "der(theta)", "der(omega)", "torque", "x_target"];
+    for release in [false, true] {
+        let me = in_state("Segway", State::ContinuousTimeMode);
+        let x = [1.0, 1.5, 0.2, -0.3];
+        unsafe {
+            if release {
+                me.ok(fmi2SetTime(me.c, 3.0), "fmi2SetTime");
+                me.ok(fmi2EnterEventMode(me.c), "fmi2EnterEventMode");
+                me.ok(fmi2NewDiscreteStates(me.c, &mut event_info()), "fmi2NewDiscreteStates");
+                me.ok(fmi2EnterContinuousTimeMode(me.c), "fmi2EnterContinuousTimeMode");
+            }
+            me.ok(fmi2SetContinuousStates(me.c, x.as_ptr(), 4), "fmi2SetContinuousStates");
+            let read = |name: &str| me.get_real(name);
+            for unknown in unknowns {
+                for (j, known) in names.iter().enumerate() {
+                    let (u, k, seed) = (me.vr(unknown), me.vr(known), 1.0);
+                    let mut got = f64::NAN;
+                    me.ok(fmi2GetDirectionalDerivative(me.c, &u, 1, &k, 1, &seed, &mut got), "derivative");
+                    let h = 1e-6;
+                    let mut moved = x;
+                    moved[j] = x[j] + h;
+                    me.ok(fmi2SetContinuousStates(me.c, moved.as_ptr(), 4), "plus");
+                    let up = read(unknown);
+                    moved[j] = x[j] - h;
+                    me.ok(fmi2SetContinuousStates(me.c, moved.as_ptr(), 4), "minus");
+                    let down = read(unknown);
+                    me.ok(fmi2SetContinuousStates(me.c, x.as_ptr(), 4), "back");
+                    let fd = (up - down) / (2.0 * h);
+                    assert!((got - fd).abs() <= 1e-6 * fd.abs().max(1.0), "{unknown}/{known} (released {release}): {got} vs {fd}");
+                }
+            }
+        }
+    }
+}

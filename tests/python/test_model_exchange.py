@@ -1,0 +1,233 @@
+"""The FMUs as Model Exchange FMUs, driven by solvers no one here wrote: fmpy's CVode and Euler through
+fmpy.simulate_fmu, and scipy's DOP853 calling fmi2GetDerivatives through fmpy's FMU2Model, against the independent
+references of the other test files (the paper's pair of equations in scipy, model.md's table) and against the
+Co-Simulation FMUs."""
+
+from __future__ import annotations
+
+from ctypes import c_double
+
+import numpy as np
+import pytest
+from fmpy import simulate_fmu
+from fmpy.fmi2 import FMU2Model
+from scipy.integrate import solve_ivp
+
+from conftest import fmu_path, model_description, report, unzipped
+from test_plant import TILT, reference
+
+STATE = ("x", "v", "theta", "omega")
+T_HOLD = 3.0
+# model.md, "Reference figures" and its sample rows: (t, x, v, theta, omega, torque).
+SAMPLE_ROWS = [
+    (1.0, 1.734048839, 2.338117454, 0.2617993878, 0.0, 0.2770693405),
+    (3.1, 6.839444977, 3.310935914, 0.2323499306, -0.4818299568, 1.294796391),
+    (5.0, 12.16770279, 1.55896555, -0.1674409318, 0.0507843499, -0.4190516173),
+    (10.0, 14.12609553, 0.07188075899, -0.004823444599, 0.001741277369, -0.01071871554),
+]
+
+
+def model(identifier: str, name: str) -> FMU2Model:
+    """An instantiated Model Exchange instance of a packed FMU."""
+    description = model_description(identifier)
+    fmu = FMU2Model(guid=description.guid, unzipDirectory=unzipped(identifier), instanceName=name,
+                    modelIdentifier=description.modelExchange.modelIdentifier)
+    fmu.instantiate()
+    return fmu
+
+
+def vrs(identifier: str, *names: str) -> list[int]:
+    by_name = {v.name: v.valueReference for v in model_description(identifier).modelVariables}
+    return [by_name[n] for n in names]
+
+
+def test_every_fmu_offers_both_interfaces_under_one_identifier():
+    for identifier, states, indicators in (("SegwayPlant", 4, 2), ("SegwayController", 0, 2), ("Segway", 4, 2)):
+        description = model_description(identifier)  # fmpy validates it against the FMI 2.0 schema
+        assert description.modelExchange.modelIdentifier == description.coSimulation.modelIdentifier == identifier
+        assert len(description.derivatives) == states
+        assert description.numberOfEventIndicators == indicators
+
+
+def segway_cs_reference(times):
+    """The Co-Simulation Segway (exact switch; 1e-12 against an independent integration, tests/closed_loop.rs)."""
+    result = simulate_fmu(str(fmu_path("Segway")), fmi_type="CoSimulation", stop_time=20.0, output_interval=0.01,
+                          output=list(STATE) + ["torque"])
+    index = [int(round(t / 0.01)) for t in times]
+    return result[index]
+
+
+def test_segway_under_cvode_reproduces_the_reference_table():
+    result = simulate_fmu(str(fmu_path("Segway")), fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-10,
+                          stop_time=20.0, output_interval=0.01, output=list(STATE) + ["torque", "x_target", "mode"])
+    at = lambda t: result[np.argmin(np.abs(result["time"] - t))]
+    worst = 0.0
+    for t, *values in SAMPLE_ROWS:
+        row = at(t)
+        for name, want in zip(STATE + ("torque",), values):
+            worst = max(worst, abs(row[name] - want) / max(abs(want), 1.0))
+    for t, name, want in ((T_HOLD, "x", 6.544749), (T_HOLD, "v", 2.416747), (20.0, "x", 14.27733),
+                          (20.0, "x_target", 14.27834)):
+        worst = max(worst, abs(at(t)[name] - want) / max(abs(want), 1.0))
+    assert at(20.0)["mode"] == 2
+    # Against the Co-Simulation FMU at every output point after the release.
+    times = [t for t in np.arange(3.1, 20.0, 0.1)]
+    cs = segway_cs_reference(times)
+    # fmpy records the event at t_hold twice (before and after): the row of a time is its last.
+    me = result[[int(np.searchsorted(result["time"], t + 1e-9)) - 1 for t in times]]
+    gap = max(float(np.max(np.abs(me[n] - cs[n]))) for n in STATE)
+    report(f"Segway as ME under fmpy's CVode (rtol 1e-10): model.md's table within {worst:.1e} relative (its "
+           f"values have 7 to 10 digits); {gap:.1e} from the CS FMU over 3.1-20 s")
+    assert worst <= 1e-5  # model.md's digits
+    assert gap <= 5e-8
+
+
+def test_segway_under_euler_converges_at_first_order():
+    errors = []
+    for h in (2e-3, 1e-3):
+        # fmpy's Euler takes one step per output interval, whatever step_size says.
+        result = simulate_fmu(str(fmu_path("Segway")), fmi_type="ModelExchange", solver="Euler", step_size=h,
+                              stop_time=6.0, output_interval=h, output=list(STATE))
+        cs = segway_cs_reference([6.0])[0]
+        errors.append(max(abs(result[-1][n] - cs[n]) for n in STATE))
+    ratio = errors[0] / errors[1]
+    report(f"Segway as ME under fmpy's Euler: error at t = 6 s {errors[0]:.2e} (h = 2 ms), {errors[1]:.2e} "
+           f"(h = 1 ms): ratio {ratio:.3f} (first order: 2)")
+    assert 1.8 <= ratio <= 2.2
+
+
+def set_states(fmu: FMU2Model, s) -> None:
+    fmu.setContinuousStates((c_double * len(s))(*s), len(s))
+
+
+def derivatives(fmu: FMU2Model, n: int) -> list[float]:
+    dx = (c_double * n)()
+    fmu.getDerivatives(dx, n)
+    return list(dx)
+
+
+def event_iteration(fmu: FMU2Model):
+    """fmi2NewDiscreteStates until the FMU needs no more; returns (states changed, next time event or None)."""
+    changed = False
+    while True:
+        needed, terminate, _, values_changed, time_defined, next_time = fmu.newDiscreteStates()
+        assert not terminate
+        changed |= values_changed
+        if not needed:
+            return changed, (next_time if time_defined else None)
+
+
+@pytest.mark.parametrize("s0,torque,t_end", [
+    ((0.0, 0.0, TILT, 0.0), 1.0, 1.0),             # the paper's Figure 2
+    ((0.3, -1.2, 0.05, 0.4), -0.7, 2.0),
+    ((1.0, 2.0, 1.2, 3.0), 0.5, 0.8),              # near the horizontal, turning fast
+])
+def test_plant_under_scipy_dop853_follows_the_paper_pair(s0, torque, t_end):
+    plant = model("SegwayPlant", "plant")
+    try:
+        plant.setupExperiment(startTime=0.0)
+        plant.enterInitializationMode()
+        plant.setReal(vrs("SegwayPlant", *STATE), list(s0))
+        plant.setReal(vrs("SegwayPlant", "torque"), [torque])
+        plant.exitInitializationMode()
+        assert event_iteration(plant) == (False, None)
+        plant.enterContinuousTimeMode()
+
+        def rhs(t, s):
+            plant.setTime(t)
+            set_states(plant, s)
+            return derivatives(plant, 4)
+
+        sol = solve_ivp(rhs, (0.0, t_end), list(s0), method="DOP853", rtol=1e-12, atol=1e-12)
+        assert sol.success, sol.message
+    finally:
+        plant.terminate()
+        plant.freeInstance()
+    want = reference(s0, torque, t_end).y[:, -1]
+    worst = float(np.max(np.abs(sol.y[:, -1] - want) / np.maximum(np.abs(want), 1.0)))
+    report(f"SegwayPlant as ME under scipy DOP853 from {s0}, T = {torque}: {worst:.1e} from the paper pair at "
+           f"t = {t_end}")
+    assert worst <= 1e-8
+
+
+def test_plant_and_controller_in_one_solver_have_no_sampling_error():
+    """The two FMUs as Model Exchange in one loop written here: scipy's DOP853 integrates the plant, the
+    controller's torque is evaluated at every derivative evaluation (direct feed-through), the release is the
+    controller's time event, and the controller's hold reaches the plant in Event Mode."""
+    plant, controller = model("SegwayPlant", "plant"), model("SegwayController", "controller")
+    measured = vrs("SegwayController", *STATE)
+    torque_in, hold_in = vrs("SegwayPlant", "torque"), vrs("SegwayPlant", "hold")
+    torque_out, hold_out = vrs("SegwayController", "torque"), vrs("SegwayController", "hold")
+    times = np.arange(0.0, 20.0 + 1e-9, 0.5)
+    try:
+        for fmu in (plant, controller):
+            fmu.setupExperiment(startTime=0.0)
+            fmu.enterInitializationMode()
+        s = [0.0, 0.0, TILT, 0.0]
+        controller.setReal(measured, s)
+        plant.setBoolean(hold_in, controller.getBoolean(hold_out))
+        plant.setReal(torque_in, controller.getReal(torque_out))
+        for fmu in (plant, controller):
+            fmu.exitInitializationMode()
+        _, release = event_iteration(controller)
+        plant.setBoolean(hold_in, controller.getBoolean(hold_out))
+        event_iteration(plant)
+        assert release == T_HOLD
+
+        def rhs(t, x):
+            for fmu in (plant, controller):
+                fmu.setTime(t)
+            set_states(plant, x)
+            controller.setReal(measured, list(x))
+            plant.setReal(torque_in, controller.getReal(torque_out))
+            return derivatives(plant, 4)
+
+        rows = []
+        for start, end in ((0.0, release), (release, 20.0)):
+            for fmu in (plant, controller):
+                fmu.enterContinuousTimeMode()
+            inside = times[(times >= start) & (times <= end)]
+            sol = solve_ivp(rhs, (start, end), s, method="DOP853", rtol=1e-12, atol=1e-12, t_eval=inside)
+            assert sol.success, sol.message
+            rows += [(t, *sol.y[:, k]) for k, t in enumerate(sol.t) if not rows or t > rows[-1][0]]
+            s = list(sol.y[:, -1])
+            # The time event: both in Event Mode at the release, the controller latches its target from the
+            # state there and lets go, and the plant is told.
+            for fmu in (plant, controller):
+                fmu.setTime(end)
+            set_states(plant, s)
+            controller.setReal(measured, s)
+            for fmu in (plant, controller):
+                fmu.enterEventMode()
+            _, release = event_iteration(controller)
+            plant.setBoolean(hold_in, controller.getBoolean(hold_out))
+            assert event_iteration(plant) == (False, None)
+        assert release is None and controller.getInteger(vrs("SegwayController", "mode")) == [2]
+    finally:
+        for fmu in (plant, controller):
+            fmu.terminate()
+            fmu.freeInstance()
+    me = np.array(rows)
+    cs = segway_cs_reference(me[:, 0])
+    worst = max(float(np.max(np.abs(me[:, 1 + i] - cs[name]))) for i, name in enumerate(STATE))
+    # The same two FMUs in Co-Simulation at h = 10 ms: the controller samples, the torque is held.
+    drift = cs_loop_drift(0.01)
+    report(f"SegwayPlant + SegwayController as ME in one DOP853 loop: {worst:.1e} from the continuous closed loop "
+           f"over 20 s (the CS loop at h = 10 ms: {drift:.1e} in x(20))")
+    # The issue's bar is 1e-6; held at ten times what is measured (1.5e-9), so that a loss shows.
+    assert worst <= 1.5e-8
+
+
+def cs_loop_drift(h: float) -> float:
+    """|x(20)| of the two Co-Simulation FMUs wired by a fixed-step loop, less the continuous x(20)."""
+    from conftest import Slave
+    with Slave("SegwayPlant") as plant, Slave("SegwayController") as controller:
+        plant.initialize()
+        controller.initialize()
+        for _ in range(int(round(20.0 / h))):
+            controller.set(**dict(zip(STATE, plant.get(*STATE))))
+            plant.set(torque=controller.get("torque"), hold=controller.get("hold"))
+            controller.step(h)
+            plant.step(h)
+        x = plant.get("x")
+    return abs(x - float(segway_cs_reference([20.0])[0]["x"]))
