@@ -18,43 +18,6 @@ fn identifiers() -> Vec<&'static str> {
     MODELS.iter().map(|m| m.identifier).collect()
 }
 
-/// The FMU state of `slave`, serialized (size query, then into a buffer of exactly that size).
-fn serialized(slave: &Slave) -> Vec<u8> {
-    let mut state: fmi2FMUstate = null_mut();
-    slave.ok(unsafe { fmi2GetFMUstate(slave.c, &mut state) }, "fmi2GetFMUstate");
-    let mut size = 0;
-    slave.ok(unsafe { fmi2SerializedFMUstateSize(slave.c, state, &mut size) }, "fmi2SerializedFMUstateSize");
-    let mut bytes = vec![0u8; size];
-    let status = unsafe { fmi2SerializeFMUstate(slave.c, state, bytes.as_mut_ptr() as *mut fmi2Byte, size) };
-    slave.ok(status, "fmi2SerializeFMUstate");
-    slave.ok(unsafe { fmi2FreeFMUstate(slave.c, &mut state) }, "fmi2FreeFMUstate");
-    bytes
-}
-
-/// `fmi2DeSerializeFMUstate` then `fmi2SetFMUstate` on `slave`; the status of the first call that failed.
-fn restore(slave: &Slave, bytes: &[u8]) -> fmi2Status {
-    let mut state: fmi2FMUstate = null_mut();
-    let status =
-        unsafe { fmi2DeSerializeFMUstate(slave.c, bytes.as_ptr() as *const fmi2Byte, bytes.len(), &mut state) };
-    if status != OK {
-        return status;
-    }
-    let status = unsafe { fmi2SetFMUstate(slave.c, state) };
-    slave.ok(unsafe { fmi2FreeFMUstate(slave.c, &mut state) }, "fmi2FreeFMUstate");
-    status
-}
-
-/// The Real values after each of `n` steps of `h` from `t`, bit for bit.
-fn trajectory(slave: &Slave, mut t: f64, h: f64, n: usize) -> Vec<Vec<u64>> {
-    (0..n)
-        .map(|_| {
-            slave.ok(slave.step(t, h), &format!("fmi2DoStep({t}, {h})"));
-            t += h;
-            slave.real_values()
-        })
-        .collect()
-}
-
 /// An initialized instance that has taken five steps of 10 ms.
 fn stepped(identifier: &'static str) -> Slave {
     let slave = Slave::initialized(identifier);

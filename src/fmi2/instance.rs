@@ -6,7 +6,7 @@ use std::any::Any;
 
 use super::logging::{LogCategory, Logger};
 use super::model::{self, number_of_states, unsupported, Context, EventUpdate, InputPolynomial, Model};
-use super::serialize::{self, Reader, Writer};
+use super::serialize::{self, refused, Reader, Writer};
 use super::state::{Function, Interface, State};
 use super::status::{Fault, FmiResult, Status};
 use super::variables::{BaseType, Causality, Value, Variability, Variable};
@@ -30,6 +30,10 @@ struct Snapshot<M> {
     /// The interface the instance was made for: a state restores only into an instance of the same one.
     interface: Interface,
     state: State,
+    /// Whether `fmi2ExitInitializationMode` succeeded since the instance was made or reset: the model's
+    /// parameters are then checked and what derives from them fixed. The state tells it but in `Error`, which
+    /// an instance can reach before or after.
+    initialized: bool,
     time: f64,
     last_successful_time: f64,
     start_time: f64,
@@ -44,11 +48,31 @@ struct Snapshot<M> {
     input_polynomials: Vec<InputPolynomial>,
 }
 
+/// The names of the fields of the input polynomials in a serialized state.
+const POLYNOMIALS: &str = "input_polynomials";
+const POLYNOMIAL_INPUT: &str = "input_polynomials.vr";
+const POLYNOMIAL_FROM: &str = "input_polynomials.from";
+const POLYNOMIAL_VALUE: &str = "input_polynomials.value";
+const POLYNOMIAL_DERIVATIVES: &str = "input_polynomials.derivatives";
+const POLYNOMIAL_ORDER: &str = "input_polynomials.order";
+const POLYNOMIAL_DERIVATIVE: &str = "input_polynomials.derivative";
+
 impl<M: Model> Snapshot<M> {
+    fn context<'a>(&'a self, logger: &'a Logger) -> Context<'a> {
+        Context {
+            tolerance: self.tolerance,
+            start_time: self.start_time,
+            time: self.time,
+            logger,
+            input_polynomials: &self.input_polynomials,
+        }
+    }
+
     /// The serialized snapshot: the instance's fields, then the model's.
     fn save(&self, out: &mut Writer) -> FmiResult {
         out.bool(self.interface == Interface::ModelExchange);
         out.u32(self.state as u32);
+        out.bool(self.initialized);
         out.f64s(&[self.time, self.last_successful_time, self.start_time]);
         out.option_f64(self.stop_time);
         out.option_f64(self.tolerance);
@@ -66,34 +90,46 @@ impl<M: Model> Snapshot<M> {
         self.model.save(out)
     }
 
-    fn load(input: &mut Reader) -> FmiResult<Self> {
-        let interface = if input.bool()? { Interface::ModelExchange } else { Interface::CoSimulation };
-        let bits = input.u32()?;
-        let state = State::from_bits(bits)
-            .filter(|s| s.belongs_to(interface))
-            .ok_or_else(|| Fault::error(format!("the serialized FMU state has no valid instance state ({bits})")))?;
-        let [time, last_successful_time, start_time] = input.f64s()?;
-        let stop_time = input.option_f64()?;
-        let tolerance = input.option_f64()?;
-        let dirty = input.bool()?;
-        let count = input.u32()?;
+    /// Read a snapshot back; it is checked with [`Snapshot::validate`] before it is used.
+    fn load(input: &mut Reader, logger: &Logger) -> FmiResult<Self> {
+        let interface = if input.bool("interface")? { Interface::ModelExchange } else { Interface::CoSimulation };
+        let bits = input.u32("state")?;
+        let state = State::from_bits(bits).filter(|s| s.belongs_to(interface)).ok_or_else(|| {
+            refused("state", format_args!("holds {bits}, which is no state an FMU state can be taken in"))
+        })?;
+        let initialized = input.bool("initialized")?;
+        let [time, last_successful_time, start_time] = input.f64s(["time", "last_successful_time", "start_time"])?;
+        let stop_time = input.option_f64("stop_time")?;
+        let tolerance = input.option_f64("tolerance")?;
+        let dirty = input.bool("dirty")?;
+        let count = input.u32(POLYNOMIALS)?;
+        let inputs = M::VARIABLES.iter().filter(|v| Instance::<M>::derivative_input(v).is_ok()).count();
+        if count as usize > inputs {
+            return Err(refused(
+                POLYNOMIALS,
+                format_args!("counts {count} entries, more than the {inputs} continuous-time Real inputs"),
+            ));
+        }
         let mut input_polynomials = Vec::new();
         for _ in 0..count {
             // Read one by one: a count that the bytes cannot back ends in an error, not in a huge allocation.
-            let vr = input.u32()?;
-            let [from, value] = input.f64s()?;
+            let vr = input.u32(POLYNOMIAL_INPUT)?;
+            let [from, value] = input.f64s([POLYNOMIAL_FROM, POLYNOMIAL_VALUE])?;
             let mut derivatives = Vec::new();
-            for _ in 0..input.u32()? {
-                derivatives.push((input.u32()?, input.f64()?));
+            let n = input.u32(POLYNOMIAL_DERIVATIVES)?;
+            if n as usize > input.remaining() / 12 {
+                return Err(refused(POLYNOMIAL_DERIVATIVES, format_args!("counts {n}, more than the bytes left hold")));
+            }
+            for _ in 0..n {
+                derivatives.push((input.u32(POLYNOMIAL_ORDER)?, input.f64(POLYNOMIAL_DERIVATIVE)?));
             }
             input_polynomials.push(InputPolynomial { vr, from, value, derivatives });
         }
-        let mut model = M::new();
-        model.load(input)?;
-        Ok(Snapshot {
-            model,
+        let mut snapshot = Snapshot {
+            model: M::new(),
             interface,
             state,
+            initialized,
             time,
             last_successful_time,
             start_time,
@@ -101,7 +137,133 @@ impl<M: Model> Snapshot<M> {
             tolerance,
             dirty,
             input_polynomials,
-        })
+        };
+        // The instance's fields first: what the model reads and derives depends on them (whether it was
+        // initialized, the tolerance, the time).
+        snapshot.validate_instance()?;
+        let mut model = M::new();
+        model.load(input, &snapshot.context(logger), initialized)?;
+        snapshot.model = model;
+        Ok(snapshot)
+    }
+
+    /// Check a snapshot from outside as a whole: the instance's fields, every Real variable that `fmi2SetReal`
+    /// keeps finite, then the model's own checks ([`Model::validate`]).
+    fn validate(&self, logger: &Logger) -> FmiResult {
+        self.validate_instance()?;
+        for var in M::VARIABLES {
+            if let Value::Real { get, set: Some(_), .. } = var.value {
+                finite(get(&self.model)).map_err(|why| refused(var.name, why))?;
+            }
+        }
+        self.model.validate(&self.context(logger), self.initialized)
+    }
+
+    /// The instance's fields, as the calls that set them would have left them.
+    fn validate_instance(&self) -> FmiResult {
+        let (state, initialized) = (self.state, self.initialized);
+        let expected = match state {
+            State::Instantiated | State::InitializationMode => Some(false),
+            State::Error => None,
+            _ => Some(true),
+        };
+        if expected.is_some_and(|e| e != initialized) {
+            return Err(refused(
+                "initialized",
+                format_args!("is {initialized} in state {}, where it is {}", state.name(), !initialized),
+            ));
+        }
+        if let Some((field, why)) = experiment_error(self.start_time, self.stop_time) {
+            return Err(refused(field, why));
+        }
+        let (time, start) = (self.time, self.start_time);
+        finite(time).map_err(|why| refused("time", why))?;
+        // Before initialization the time is 0 until fmi2EnterInitializationMode sets it to the start time (an
+        // error may come in either); from then on it runs from the start time to the stop time, if there is one.
+        let before_initialization = match state {
+            State::Instantiated => Some(time == 0.0),
+            State::InitializationMode => Some(time == start),
+            State::Error if !initialized => Some(time == 0.0 || time == start),
+            _ => None,
+        };
+        match before_initialization {
+            Some(false) => {
+                return Err(refused(
+                    "time",
+                    format_args!("= {time} in state {} before initialization, where it is 0 or the start time {start}", state.name()),
+                ))
+            }
+            Some(true) => {}
+            None if time < start => {
+                return Err(refused("time", format_args!("= {time} is before the start time {start}")));
+            }
+            None => {
+                if let Some(stop) = self.stop_time.filter(|&stop| time > stop + time_tolerance(stop)) {
+                    return Err(refused("time", format_args!("= {time} is past the stop time {stop}")));
+                }
+            }
+        }
+        // Every step that succeeds moves both; one that fails moves neither.
+        if self.last_successful_time.to_bits() != time.to_bits() {
+            return Err(refused(
+                "last_successful_time",
+                format_args!("= {} is not the time {time}, which the last successful step reached", self.last_successful_time),
+            ));
+        }
+        if let Some(tol) = self.tolerance.filter(|tol| !(tol.is_finite() && *tol > 0.0)) {
+            // fmi2SetupExperiment keeps only a tolerance that can be one.
+            return Err(refused("tolerance", format_args!("= {tol} is not a positive finite number")));
+        }
+        for (i, p) in self.input_polynomials.iter().enumerate() {
+            let var = Instance::<M>::variable_of(p.vr, BaseType::Real)
+                .and_then(|var| Instance::<M>::derivative_input(var).map(|()| var))
+                .map_err(|fault| refused(POLYNOMIAL_INPUT, fault.message))?;
+            if self.input_polynomials[..i].iter().any(|e| e.vr == p.vr) {
+                return Err(refused(POLYNOMIAL_INPUT, format_args!("names '{}' twice", var.name)));
+            }
+            // Given at a communication point the instance has been at: not after its time, not before the start
+            // once initialization began (before it, at the time 0 of Instantiated).
+            let from = p.from;
+            if !(from <= time && (from >= start || from == 0.0 && time == 0.0)) {
+                return Err(refused(
+                    POLYNOMIAL_FROM,
+                    format_args!("of '{}' = {from} is no communication point between the start {start} and the time {time}", var.name),
+                ));
+            }
+            finite(p.value).map_err(|why| refused(POLYNOMIAL_VALUE, format_args!("of '{}' {why}", var.name)))?;
+            let mut previous = 0;
+            for &(order, d) in &p.derivatives {
+                if order <= previous {
+                    return Err(refused(
+                        POLYNOMIAL_ORDER,
+                        format_args!("{order} of '{}' follows order {previous}: the orders are 1, 2, 3, … ascending, each once", var.name),
+                    ));
+                }
+                previous = order;
+                finite(d).map_err(|why| refused(POLYNOMIAL_DERIVATIVE, format_args!("{order} of '{}' {why}", var.name)))?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Why a real is refused where only finite ones are allowed (`fmi2SetReal`, input derivatives, FMU states).
+fn finite(value: f64) -> Result<(), String> {
+    if value.is_finite() {
+        Ok(())
+    } else {
+        Err(format!("= {value} is not a finite number"))
+    }
+}
+
+/// The argument of `fmi2SetupExperiment` that is refused, and why; the same for a restored FMU state.
+fn experiment_error(start: f64, stop: Option<f64>) -> Option<(&'static str, String)> {
+    match stop {
+        _ if !start.is_finite() => Some(("start_time", format!("startTime = {start} must be finite"))),
+        Some(stop) if !(stop.is_finite() && stop >= start) => {
+            Some(("stop_time", format!("stopTime = {stop} must be finite and not before startTime = {start}")))
+        }
+        _ => None,
     }
 }
 
@@ -221,6 +383,7 @@ impl<M: Model> Instance<M> {
             model: Self::model_with_start_values(),
             interface,
             state: State::Instantiated,
+            initialized: false,
             time: 0.0,
             last_successful_time: 0.0,
             start_time: 0.0,
@@ -245,6 +408,22 @@ impl<M: Model> Instance<M> {
         model
     }
 
+    /// The fields of the payload of `frame`, a serialized FMU state of this model with `guid`, each at its offset
+    /// in `frame`, as deserializing reads them (nothing is checked beyond the frame): what a tool that edits a
+    /// state sees, and how the tests alter real states field by field.
+    pub fn payload_fields(frame: &[u8], guid: &str) -> FmiResult<Vec<serialize::Field>> {
+        let payload = serialize::open(frame, M::INFO.identifier, guid)?;
+        let header = frame.len() - 4 - payload.len();
+        let logger = Logger::new(Box::new(super::logging::NoSink), String::new(), false);
+        let mut input = Reader::new(payload);
+        Snapshot::<M>::load(&mut input, &logger)?;
+        let mut fields = input.finish()?;
+        for field in &mut fields {
+            field.offset += header;
+        }
+        Ok(fields)
+    }
+
     /// The model, as the instance holds it (read-only: tests and benchmarks look at it).
     pub fn model(&self) -> &M {
         &self.now.model
@@ -255,13 +434,7 @@ impl<M: Model> Instance<M> {
     }
 
     fn context(&self) -> Context<'_> {
-        Context {
-            tolerance: self.now.tolerance,
-            start_time: self.now.start_time,
-            time: self.now.time,
-            logger: &self.logger,
-            input_polynomials: &self.now.input_polynomials,
-        }
+        self.now.context(&self.logger)
     }
 
     /// Refuse a call whose capability the model does not declare.
@@ -313,6 +486,11 @@ impl<M: Model> Instance<M> {
     /// and set; the messages are made out of line, only when the reference is wrong.
     #[inline]
     fn variable(&self, vr: u32, expected: BaseType) -> FmiResult<&'static Variable<M>> {
+        Self::variable_of(vr, expected)
+    }
+
+    /// The variable `vr` of the table, which must be of type `expected`.
+    fn variable_of(vr: u32, expected: BaseType) -> FmiResult<&'static Variable<M>> {
         let table: &'static [Variable<M>] = M::VARIABLES;
         match table.get(vr as usize) {
             Some(var) if var.base_type() == expected => Ok(var),
@@ -377,6 +555,18 @@ impl<M: Model> Instance<M> {
             Ok(())
         } else {
             Err(Fault::error(format!("nx = {nx} but {} has {n} continuous states", M::INFO.identifier)))
+        }
+    }
+
+    /// Refuse a variable that has no input derivatives to set: only continuous-time Real inputs have.
+    fn derivative_input(var: &Variable<M>) -> FmiResult {
+        if var.base_type() == BaseType::Real && var.causality == Causality::Input && var.variability == Variability::Continuous {
+            Ok(())
+        } else {
+            Err(Fault::error(format!(
+                "'{}' is not a continuous-time Real input: only those have derivatives to set",
+                var.name
+            )))
         }
     }
 
@@ -557,13 +747,8 @@ impl<M: Model> Component for Instance<M> {
 
     fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> FmiResult {
         self.trace(|| format!("fmi2SetupExperiment(tolerance = {tolerance:?}, start = {start}, stop = {stop:?})"));
-        if !start.is_finite() {
-            return Err(Fault::error(format!("startTime = {start} must be finite")));
-        }
-        if let Some(stop) = stop {
-            if !(stop.is_finite() && stop >= start) {
-                return Err(Fault::error(format!("stopTime = {stop} must be finite and not before startTime = {start}")));
-            }
+        if let Some((_, why)) = experiment_error(start, stop) {
+            return Err(Fault::error(why));
         }
         self.now.start_time = start;
         self.now.stop_time = stop;
@@ -606,6 +791,7 @@ impl<M: Model> Component for Instance<M> {
             Interface::CoSimulation => State::StepComplete,
             Interface::ModelExchange => State::EventMode,
         };
+        self.now.initialized = true;
         self.now.dirty = true;
         Ok(())
     }
@@ -757,6 +943,7 @@ impl<M: Model> Component for Instance<M> {
         Self::require(M::INFO.capabilities.can_get_and_set_fmu_state, "fmi2SetFMUstate")?;
         let snapshot = self.snapshot(state)?;
         self.same_interface(snapshot)?;
+        snapshot.validate(&self.logger)?;
         self.now = snapshot.clone();
         Ok(())
     }
@@ -771,9 +958,10 @@ impl<M: Model> Component for Instance<M> {
     fn deserialize_fmu_state(&mut self, bytes: &[u8]) -> FmiResult<Box<dyn Any + Send>> {
         Self::require(M::INFO.capabilities.can_serialize_fmu_state, "deserializing an FMU state")?;
         let mut payload = Reader::new(serialize::open(bytes, M::INFO.identifier, self.guid)?);
-        let snapshot = Snapshot::<M>::load(&mut payload)?;
+        let snapshot = Snapshot::<M>::load(&mut payload, &self.logger)?;
         payload.finish()?;
         self.same_interface(&snapshot)?;
+        snapshot.validate(&self.logger)?;
         Ok(Box::new(snapshot))
     }
 
@@ -857,20 +1045,13 @@ impl<M: Model> Component for Instance<M> {
         Self::check_lengths(vr, values.len())?;
         for ((&r, &o), &value) in vr.iter().zip(order).zip(values) {
             let var = self.variable(r, BaseType::Real)?;
-            if var.causality != Causality::Input || var.variability != Variability::Continuous {
-                return Err(Fault::error(format!(
-                    "'{}' (value reference {r}) is not a continuous-time Real input: only those have derivatives to set",
-                    var.name
-                )));
-            }
+            Self::derivative_input(var)?;
             // FMI 2.0, 4.2.1: "1 means the first derivative, 0 is not allowed"; no highest order is declared, so
             // every order from 1 up is taken.
             if o < 1 {
                 return Err(Fault::error(format!("order {o} for '{}': the orders are 1, 2, 3, …", var.name)));
             }
-            if !value.is_finite() {
-                return Err(Fault::error(format!("derivative {o} of '{}' = {value} is not a finite number", var.name)));
-            }
+            finite(value).map_err(|why| Fault::error(format!("derivative {o} of '{}' {why}", var.name)))?;
         }
         let time = self.now.time;
         for ((&r, &o), &value) in vr.iter().zip(order).zip(values) {
@@ -933,9 +1114,12 @@ impl<M: Model> Component for Instance<M> {
         if !t.is_finite() || (t - now).abs() > time_tolerance(now) {
             return Err(Fault::error(format!("communication point t = {t} is not the instance's time {now}")));
         }
-        if t + h == t {
-            // The model would integrate over h while the clock stood still: refuse rather than drift.
-            return Err(Fault::error(format!("communication step size h = {h} is too small to advance the time t = {t}")));
+        if t + h == t || t + h <= now {
+            // The model would integrate over h while the clock stood still, or ran back behind the instance's time
+            // (a point before it by more than h): refuse rather than drift.
+            return Err(Fault::error(format!(
+                "communication step size h = {h} is too small to advance the time t = {t} past the instance's time {now}"
+            )));
         }
         if let Some(stop) = self.now.stop_time {
             if t + h > stop + time_tolerance(stop) {

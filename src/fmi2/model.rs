@@ -170,14 +170,28 @@ pub trait Model: Clone + Send + 'static {
     // refuse, so that a model declares and implements a capability together.
 
     /// Write everything of the model that a copy needs to continue exactly as this one would: every field that
-    /// changes after instantiation, reals as they are (FMU state serialization, `can_serialize_fmu_state`).
+    /// changes after instantiation and that cannot be derived again from the others, reals as they are (FMU state
+    /// serialization, `can_serialize_fmu_state`).
     fn save(&self, _out: &mut Writer) -> FmiResult {
         Err(unsupported("serializing the FMU state", Self::INFO.identifier))
     }
 
-    /// Read back, into a model fresh from [`Model::new`], exactly what [`Model::save`] wrote.
-    fn load(&mut self, _input: &mut Reader) -> FmiResult {
+    /// Read back, into a model fresh from [`Model::new`], exactly what [`Model::save`] wrote, naming each field as
+    /// the variable it holds where it holds one, and derive the rest as the model would have: with `initialized`,
+    /// as [`Model::exit_initialization`] derived it from the parameters with `ctx`. The bytes come from outside:
+    /// what is read is checked afterwards by [`Model::validate`], so a derivation from impossible values must only
+    /// not panic.
+    fn load(&mut self, _input: &mut Reader, _ctx: &Context, _initialized: bool) -> FmiResult {
         Err(unsupported("deserializing the FMU state", Self::INFO.identifier))
+    }
+
+    /// Check a restored FMU state (deserialized, or handed to `fmi2SetFMUstate`) as a whole, beyond what the
+    /// generic layer checks (the instance's fields, and every Real variable with a setter finite, as
+    /// `fmi2SetReal` keeps it): whatever is not a variable, and, with `initialized` (`fmi2ExitInitializationMode` succeeded), the
+    /// parameters through the same checks that exit makes. A field the model cannot have produced is an
+    /// `fmi2Error` naming it ([`super::serialize::refused`]).
+    fn validate(&self, _ctx: &Context, _initialized: bool) -> FmiResult {
+        Err(unsupported("restoring an FMU state", Self::INFO.identifier))
     }
 
     /// ∂unknown/∂known at the current point (`fmi2GetDirectionalDerivative`, `provides_directional_derivative`).

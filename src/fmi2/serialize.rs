@@ -18,6 +18,13 @@
 //! model's interface), of an inconsistent length, or whose checksum does not match, are refused with a message
 //! that says which; a payload is only read after all of that passed, and must be consumed exactly.
 //!
+//! A frame that passes is still input from outside: a tool that edits a state recomputes the checksum. So the
+//! payload holds only what the model cannot derive (what is derived from parameters — coefficients, gains,
+//! references, the stepper — is derived again on reading, by the same functions, so it is the same to the bit
+//! and cannot disagree), and what it holds is checked as a whole before the state is used (the instance's
+//! `Snapshot::validate` and the model's [`super::Model::validate`]): a field the model cannot have produced is an
+//! `fmi2Error` naming it.
+//!
 //! Why CRC-32 (IEEE 802.3, the polynomial of zlib, PNG and zip): it detects every error burst up to 32 bits and
 //! every 1-, 2- and 3-bit error in frames far longer than ours, which is what a checksum against truncated or
 //! damaged files must do; a hash such as FNV-1a promises no such thing. It is written out here (a 256-entry table
@@ -30,7 +37,7 @@ const MAGIC: [u8; 8] = *b"SEGWAYFS";
 
 /// The layout of the frame and of every snapshot in it. Bump it whenever the instance's or any model's
 /// `save`/`load` changes: states of another version are refused, never misread.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 
 /// Magic, version, two empty strings, the payload length and the checksum.
 const SMALLEST_FRAME: usize = 8 + 4 + 4 + 4 + 8 + 4;
@@ -83,65 +90,109 @@ impl Writer {
     }
 }
 
-/// Reads back what a [`Writer`] wrote; every read past the end, and every value that cannot have been written
-/// (a boolean that is neither 0 nor 1), is an `fmi2Error`.
+/// What a field of a serialized payload is, for [`Field`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FieldKind {
+    Real,
+    Boolean,
+    /// A 32-bit word: a count, a value reference, a state or an enumeration.
+    Word,
+}
+
+/// One field of a payload as a [`Reader`] read it: its name (a variable's name where the field holds one), where
+/// it starts in the bytes the reader was given, and its kind. Tests alter serialized states field by field with it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Field {
+    pub name: String,
+    pub offset: usize,
+    pub kind: FieldKind,
+}
+
+/// Reads back what a [`Writer`] wrote. Every read names its field: a read past the end, and every value that
+/// cannot have been written (a boolean that is neither 0 nor 1, an absent value that is not 0), is an `fmi2Error`
+/// naming it; the reader keeps the list of the fields it read ([`Reader::fields`]).
 pub struct Reader<'a> {
     bytes: &'a [u8],
+    /// How many bytes were read so far.
+    at: usize,
+    fields: Vec<Field>,
 }
 
 fn malformed(what: &str) -> Fault {
     Fault::error(format!("the serialized FMU state is malformed: {what}"))
 }
 
+/// The error for a restored FMU state whose field `name` holds something the model cannot have produced.
+pub fn refused(name: &str, why: impl std::fmt::Display) -> Fault {
+    Fault::error(format!("the FMU state is refused: its field '{name}' {why}"))
+}
+
 impl<'a> Reader<'a> {
     pub fn new(bytes: &'a [u8]) -> Self {
-        Reader { bytes }
+        Reader { bytes, at: 0, fields: Vec::new() }
     }
 
-    fn take<const N: usize>(&mut self) -> FmiResult<[u8; N]> {
-        let (head, rest) = self
-            .bytes
-            .split_first_chunk::<N>()
-            .ok_or_else(|| malformed(&format!("{N} more bytes expected, {} left", self.bytes.len())))?;
+    fn take<const N: usize>(&mut self, name: &str) -> FmiResult<[u8; N]> {
+        let (head, rest) = self.bytes.split_first_chunk::<N>().ok_or_else(|| {
+            malformed(&format!("field '{name}': {N} more bytes expected, {} left", self.bytes.len()))
+        })?;
         self.bytes = rest;
+        self.at += N;
         Ok(*head)
     }
 
-    pub fn f64(&mut self) -> FmiResult<f64> {
-        Ok(f64::from_bits(u64::from_le_bytes(self.take()?)))
+    fn record(&mut self, name: &str, kind: FieldKind, size: usize) {
+        self.fields.push(Field { name: name.to_string(), offset: self.at - size, kind });
     }
 
-    pub fn f64s<const N: usize>(&mut self) -> FmiResult<[f64; N]> {
+    pub fn f64(&mut self, name: &str) -> FmiResult<f64> {
+        let x = f64::from_bits(u64::from_le_bytes(self.take(name)?));
+        self.record(name, FieldKind::Real, 8);
+        Ok(x)
+    }
+
+    /// `N` reals, named in order.
+    pub fn f64s<const N: usize>(&mut self, names: [&str; N]) -> FmiResult<[f64; N]> {
         let mut xs = [0.0; N];
-        for x in &mut xs {
-            *x = self.f64()?;
+        for (x, name) in xs.iter_mut().zip(names) {
+            *x = self.f64(name)?;
         }
         Ok(xs)
     }
 
-    pub fn i32(&mut self) -> FmiResult<i32> {
-        Ok(i32::from_le_bytes(self.take()?))
+    pub fn i32(&mut self, name: &str) -> FmiResult<i32> {
+        let x = i32::from_le_bytes(self.take(name)?);
+        self.record(name, FieldKind::Word, 4);
+        Ok(x)
     }
 
-    pub fn u32(&mut self) -> FmiResult<u32> {
-        Ok(u32::from_le_bytes(self.take()?))
+    pub fn u32(&mut self, name: &str) -> FmiResult<u32> {
+        let x = u32::from_le_bytes(self.take(name)?);
+        self.record(name, FieldKind::Word, 4);
+        Ok(x)
     }
 
-    pub fn u64(&mut self) -> FmiResult<u64> {
-        Ok(u64::from_le_bytes(self.take()?))
+    fn u64(&mut self, name: &str) -> FmiResult<u64> {
+        Ok(u64::from_le_bytes(self.take(name)?))
     }
 
-    pub fn bool(&mut self) -> FmiResult<bool> {
-        match self.take::<1>()? {
-            [0] => Ok(false),
-            [1] => Ok(true),
-            [b] => Err(malformed(&format!("{b} is not a boolean"))),
+    pub fn bool(&mut self, name: &str) -> FmiResult<bool> {
+        let value = match self.take::<1>(name)? {
+            [0] => false,
+            [1] => true,
+            [b] => return Err(refused(name, format_args!("holds {b}, which is not a boolean"))),
+        };
+        self.record(name, FieldKind::Boolean, 1);
+        Ok(value)
+    }
+
+    /// A value that may be absent: a presence flag, then the value, which an absent one writes as 0.
+    pub fn option_f64(&mut self, name: &str) -> FmiResult<Option<f64>> {
+        let present = self.bool(name)?;
+        let x = self.f64(name)?;
+        if !present && x.to_bits() != 0 {
+            return Err(refused(name, format_args!("is absent but holds {x} where an absent value holds 0")));
         }
-    }
-
-    pub fn option_f64(&mut self) -> FmiResult<Option<f64>> {
-        let present = self.bool()?;
-        let x = self.f64()?;
         Ok(present.then_some(x))
     }
 
@@ -151,18 +202,24 @@ impl<'a> Reader<'a> {
         }
         let (head, rest) = self.bytes.split_at(n);
         self.bytes = rest;
+        self.at += n;
         Ok(head)
     }
 
-    fn text(&mut self) -> FmiResult<&'a str> {
-        let n = self.u32()? as usize;
-        std::str::from_utf8(self.bytes(n)?).map_err(|_| malformed("a name is not UTF-8"))
+    fn text(&mut self, name: &str) -> FmiResult<&'a str> {
+        let n = u32::from_le_bytes(self.take(name)?) as usize;
+        std::str::from_utf8(self.bytes(n)?).map_err(|_| malformed(&format!("the {name} is not UTF-8")))
+    }
+
+    /// How many bytes are left to read.
+    pub fn remaining(&self) -> usize {
+        self.bytes.len()
     }
 
     /// The end of the payload: bytes left over mean it was written by something else.
-    pub fn finish(self) -> FmiResult {
+    pub fn finish(self) -> FmiResult<Vec<Field>> {
         match self.bytes.len() {
-            0 => Ok(()),
+            0 => Ok(self.fields),
             n => Err(malformed(&format!("{n} bytes left over after the last field"))),
         }
     }
@@ -212,19 +269,19 @@ pub fn open<'a>(bytes: &'a [u8], identifier: &str, guid: &str) -> FmiResult<&'a 
         )));
     }
     let mut r = Reader::new(bytes);
-    if r.take::<8>()? != MAGIC {
+    if r.take::<8>("magic")? != MAGIC {
         return Err(Fault::error("these bytes are not a serialized FMU state of this FMU (no SEGWAYFS mark)"));
     }
-    let version = r.u32()?;
+    let version = u32::from_le_bytes(r.take("format version")?);
     if version != FORMAT_VERSION {
         return Err(Fault::error(format!(
             "the serialized FMU state has format version {version}; this FMU reads version {FORMAT_VERSION} only"
         )));
     }
     let truncated = |_| Fault::error(format!("the serialized FMU state is truncated ({} bytes)", bytes.len()));
-    let their_identifier = r.text().map_err(truncated)?;
-    let their_guid = r.text().map_err(truncated)?;
-    let payload_length = r.u64().map_err(truncated)?;
+    let their_identifier = r.text("model identifier").map_err(truncated)?;
+    let their_guid = r.text("model GUID").map_err(truncated)?;
+    let payload_length = r.u64("payload length").map_err(truncated)?;
     let header = bytes.len() - r.bytes.len();
     let expected = (header as u64).saturating_add(payload_length).saturating_add(4);
     if expected != bytes.len() as u64 {
@@ -275,20 +332,31 @@ mod tests {
         w.option_f64(Some(2.5));
         let bytes = w.into_bytes();
         let mut r = Reader::new(&bytes);
-        let back: [f64; 5] = r.f64s().unwrap();
+        let back = r.f64s(["a", "b", "c", "d", "e"]).unwrap();
         assert_eq!(back.map(f64::to_bits), reals.map(f64::to_bits));
-        assert_eq!((r.i32().unwrap(), r.u32().unwrap(), r.u64().unwrap()), (-7, u32::MAX, 1 << 40));
-        assert!(r.bool().unwrap());
-        assert_eq!((r.option_f64().unwrap(), r.option_f64().unwrap()), (None, Some(2.5)));
-        r.finish().unwrap();
+        assert_eq!((r.i32("i").unwrap(), r.u32("u").unwrap(), r.u64("n").unwrap()), (-7, u32::MAX, 1 << 40));
+        assert!(r.bool("flag").unwrap());
+        assert_eq!((r.option_f64("none").unwrap(), r.option_f64("some").unwrap()), (None, Some(2.5)));
+        let fields = r.finish().unwrap();
+        // Every named field where it was written (the u64, a length, is not a field of a payload).
+        let at = |name: &str| fields.iter().find(|f| f.name == name).map(|f| (f.offset, f.kind));
+        assert_eq!((at("a"), at("e"), at("i"), at("u")), (Some((0, FieldKind::Real)), Some((32, FieldKind::Real)),
+            Some((40, FieldKind::Word)), Some((44, FieldKind::Word))));
+        assert_eq!((at("flag"), at("n")), (Some((56, FieldKind::Boolean)), None));
+        assert_eq!(fields.iter().filter(|f| f.name == "some").map(|f| f.offset).collect::<Vec<_>>(), [66, 67]);
     }
 
     #[test]
-    fn reading_past_the_end_or_leaving_bytes_is_refused() {
+    fn reading_past_the_end_or_leaving_bytes_or_impossible_values_is_refused() {
         let mut r = Reader::new(&[1, 2, 3]);
-        assert!(r.f64().unwrap_err().message.contains("8 more bytes expected, 3 left"));
-        assert!(Reader::new(&[2]).bool().unwrap_err().message.contains("2 is not a boolean"));
+        assert!(r.f64("x").unwrap_err().message.contains("field 'x': 8 more bytes expected, 3 left"));
+        assert!(Reader::new(&[2]).bool("hold").unwrap_err().message.contains("'hold' holds 2, which is not a boolean"));
         assert!(Reader::new(&[0]).finish().unwrap_err().message.contains("1 bytes left over"));
+        let mut absent_but_set = Writer::default();
+        absent_but_set.bool(false);
+        absent_but_set.f64(1.0);
+        let message = Reader::new(&absent_but_set.into_bytes()).option_f64("stop_time").unwrap_err().message;
+        assert!(message.contains("'stop_time' is absent but holds 1"), "{message}");
     }
 
     fn refusal(bytes: &[u8]) -> String {

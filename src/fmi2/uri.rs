@@ -21,8 +21,9 @@ pub fn file_uri_to_path(uri: &str) -> Result<PathBuf, String> {
         None => rest.trim_start_matches('/'),
     };
     let decoded = percent_decode(path).ok_or_else(|| format!("'{uri}' has a bad percent escape or is not UTF-8"))?;
-    // "C:/x" is a Windows drive path; anything else is absolute from the root.
-    let is_drive = decoded.len() >= 2 && decoded.as_bytes()[1] == b':' && decoded.as_bytes()[0].is_ascii_alphabetic();
+    // "C:/x" is a Windows drive path; anything else is absolute from the root. A drive's colon is written as it is
+    // (RFC 8089, appendix E.2), so an escaped one ("/c%3A/x", a folder named "c:" under the root) names no drive.
+    let is_drive = path.len() >= 2 && path.as_bytes()[1] == b':' && path.as_bytes()[0].is_ascii_alphabetic();
     let text = if is_drive { decoded } else { format!("/{decoded}") };
     let trimmed = if text.len() > 1 { text.trim_end_matches('/') } else { &text };
     Ok(PathBuf::from(trimmed))
@@ -52,9 +53,12 @@ pub fn path_to_file_uri(path: &Path) -> String {
     if !text.starts_with('/') {
         uri.push('/');
     }
+    // Only a drive's colon stays as it is: in a path from the root, "/c:/x", it would read back as the drive C:.
+    let is_drive = !text.starts_with('/');
     for byte in text.bytes() {
         match byte {
-            b'A'..=b'Z' | b'a'..=b'z' | b'0'..=b'9' | b'-' | b'.' | b'_' | b'~' | b'/' | b':' => uri.push(byte as char),
+            b'A'..=b'Z' | b'a'..=b'z' | b'0'..=b'9' | b'-' | b'.' | b'_' | b'~' | b'/' => uri.push(byte as char),
+            b':' if is_drive => uri.push(':'),
             _ => uri.push_str(&format!("%{byte:02X}")),
         }
     }
@@ -103,5 +107,12 @@ mod tests {
         let uri = path_to_file_uri(folder);
         assert_eq!(uri, "file:///models/a%20b/r%C3%A9sources");
         assert_eq!(file_uri_to_path(&uri).as_deref(), Ok(folder));
+        // A folder named like a drive under the root is no drive (found by the `uri` fuzz target: "//e:/x" came
+        // back as the drive E:), and a drive stays one.
+        for folder in ["/c:/resources", "//e://localhost/x", "/a:b/c", "C:/My Models/resources"] {
+            let uri = path_to_file_uri(Path::new(folder));
+            assert_eq!(file_uri_to_path(&uri).as_deref(), Ok(Path::new(folder)), "{folder} -> {uri}");
+        }
+        assert_eq!(file_uri_to_path("file:///c%3A/x").as_deref(), Ok(Path::new("/c:/x")));
     }
 }

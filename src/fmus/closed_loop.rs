@@ -4,6 +4,7 @@
 
 use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, EventUpdate, ModelInfo};
 use crate::fmi2::variables::{value_reference, value_references};
+use crate::fmi2::serialize::refused;
 use crate::fmi2::{Causality, Fault, FmiResult, Model, Reader, Variability, Variable, Writer};
 use crate::integrate::Stepper;
 use crate::segway::control::{self, limit_indicators, stop_target, torque_jacobian, v_ref, CANONICAL_GAIN_NAMES};
@@ -12,16 +13,18 @@ use crate::segway::params::PHYSICAL_PARAMETER_NAMES;
 use crate::segway::real::{seed, Dual64};
 use crate::segway::sensitivity::{held_jacobian, jacobian};
 use crate::segway::{
-    design_gains, ClosedLoop, Coefficients, ControllerParams, Dynamics, Gains, Mode, Params, RateMemo, ScenarioError,
+    design_gains, ClosedLoop, ControllerParams, Dynamics, Gains, Mode, Params, RateMemo, ScenarioError,
     State,
 };
 use nalgebra::SVector;
 
 use super::controller::{
-    check_differentiable, load_controller_params, load_gains, save_controller_params, save_gains,
+    check_differentiable, load_controller_params, save_controller_params,
     names, with_controller_parameters, GAIN_NAMES, TORQUE_PARAMETERS, V_REF_DEPENDS_ON,
 };
+use crate::segway::scenario::switch_reached;
 use super::plant::{load_params, save_params, Plant, PAPER_TILT};
+use super::refused_parameters;
 
 #[derive(Clone, Debug)]
 pub struct Segway {
@@ -272,48 +275,73 @@ impl Model for Segway {
         out.bool(self.design_for_plant);
         save_params(out, &self.design);
         out.i32(self.dynamics.index());
-        save_gains(out, &self.gains);
-        out.bool(self.initialized);
-        // The loop, field by field: what is derived from its parameters is kept as it is, not recomputed.
-        let l = &self.closed_loop;
-        save_params(out, &l.params);
-        let c = &l.coefficients;
-        out.f64s(&[c.k1, c.k2, c.k3, c.k4, c.k5, c.k6, c.torque_ratio]);
-        out.i32(l.dynamics.index());
-        save_controller_params(out, &l.cp);
-        save_gains(out, &l.gains);
-        out.i32(l.mode.index());
-        out.f64s(&[l.v_ref, l.x_target, l.t]);
-        out.f64s(l.s.as_slice());
+        // Once initialized, the loop's own course; all else of it derives from the parameters (see `load`), and
+        // before initialization all of it does.
+        if self.initialized {
+            let l = &self.closed_loop;
+            out.i32(l.mode.index());
+            out.f64s(&[l.x_target, l.t]);
+            out.f64s(l.s.as_slice());
+        }
         Ok(())
     }
 
-    fn load(&mut self, input: &mut Reader) -> FmiResult {
-        let dynamics = |index: i32| {
-            Dynamics::from_index(index)
-                .ok_or_else(|| Fault::error(format!("the serialized FMU state has no valid dynamics ({index})")))
-        };
-        self.params = load_params(input)?;
+    fn load(&mut self, input: &mut Reader, _ctx: &Context, initialized: bool) -> FmiResult {
+        self.params = load_params(input, "")?;
         self.cp = load_controller_params(input)?;
-        self.design_for_plant = input.bool()?;
-        self.design = load_params(input)?;
-        self.dynamics = dynamics(input.i32()?)?;
-        self.gains = load_gains(input)?;
-        self.initialized = input.bool()?;
-        let params = load_params(input)?;
-        let [k1, k2, k3, k4, k5, k6, torque_ratio] = input.f64s()?;
-        let loop_dynamics = dynamics(input.i32()?)?;
-        let cp = load_controller_params(input)?;
-        let gains = load_gains(input)?;
-        let index = input.i32()?;
-        let mode = Mode::from_index(index)
-            .ok_or_else(|| Fault::error(format!("the serialized FMU state has no valid mode ({index})")))?;
-        let [v_ref, x_target, t] = input.f64s()?;
-        let s = State::from(input.f64s::<4>()?);
-        let coefficients = Coefficients { k1, k2, k3, k4, k5, k6, torque_ratio };
-        self.closed_loop = ClosedLoop { params, coefficients, dynamics: loop_dynamics, cp, gains, v_ref, mode, x_target, s, t };
+        self.design_for_plant = input.bool("design_for_plant")?;
+        self.design = load_params(input, "design_")?;
+        let index = input.i32("dynamics")?;
+        self.dynamics = Dynamics::from_index(index)
+            .ok_or_else(|| refused("dynamics", format_args!("holds {index}, which is no item of Dynamics")))?;
+        self.initialized = initialized;
+        if !initialized {
+            self.calculate();
+            return Ok(());
+        }
+        let index = input.i32("mode")?;
+        let mode = Mode::from_index(index).ok_or_else(|| refused("mode", format_args!("holds {index}, which is neither 1 nor 2")))?;
+        let [x_target, t] = input.f64s(["x_target", "elapsed"])?;
+        let s = State::from(input.f64s(["x", "v", "theta", "omega"])?);
+        // The loop as exit_initialization built it (impossible parameters are refused by `validate`), on its course.
+        let start = self.start().unwrap_or(self.closed_loop);
+        self.closed_loop = ClosedLoop { mode, x_target, t, s, ..start };
+        self.gains = self.closed_loop.gains;
         self.memo.clear();
         Ok(())
+    }
+
+    fn validate(&self, _ctx: &Context, initialized: bool) -> FmiResult {
+        if !initialized {
+            return Ok(());
+        }
+        self.start().map_err(refused_parameters)?;
+        let l = &self.closed_loop;
+        for (name, value) in [("x_target", l.x_target), ("elapsed", l.t), ("x", l.s[0]), ("v", l.s[1]), ("theta", l.s[2]), ("omega", l.s[3])] {
+            if !value.is_finite() {
+                return Err(refused(name, format_args!("= {value} is not a finite number")));
+            }
+        }
+        let t_hold = self.cp.t_hold;
+        match l.mode {
+            _ if l.t < 0.0 => Err(refused("elapsed", format_args!("= {} is before the start", l.t))),
+            Mode::Hold if l.t >= t_hold => {
+                Err(refused("mode", format_args!("is 1 (hold) {} s after the start, past t_hold = {t_hold} s", l.t)))
+            }
+            Mode::Balance if !switch_reached(t_hold, l.t) => {
+                Err(refused("mode", format_args!("is 2 (balance) {} s after the start, before t_hold = {t_hold} s", l.t)))
+            }
+            // While the rider holds the rod it stays at theta_i, still, and the target follows x + stop_factor·v.
+            Mode::Hold if l.s[2] != self.cp.theta_i || l.s[3] != 0.0 => Err(refused(
+                if l.s[3] != 0.0 { "omega" } else { "theta" },
+                format_args!("is not where the rider holds the rod (theta = theta_i = {}, omega = 0)", self.cp.theta_i),
+            )),
+            Mode::Hold if l.x_target != stop_target(&l.s, &self.cp) => Err(refused(
+                "x_target",
+                format_args!("= {} is not x + stop_factor*v = {} while the rider holds the rod", l.x_target, stop_target(&l.s, &self.cp)),
+            )),
+            _ => Ok(()),
+        }
     }
 
     fn exit_initialization(&mut self, _ctx: &Context) -> FmiResult {

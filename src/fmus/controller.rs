@@ -3,14 +3,16 @@
 
 use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, EventUpdate, ModelInfo};
 use crate::fmi2::variables::{value_reference, value_references};
+use crate::fmi2::serialize::refused;
 use crate::fmi2::{Causality, Fault, FmiResult, Model, Reader, Variable, Writer};
 use crate::segway::control::{self, stop_target, v_ref, CANONICAL_GAIN_NAMES};
 use crate::segway::params::PHYSICAL_PARAMETER_NAMES;
 use crate::segway::real::{seed, Dual64, Real};
-use crate::segway::{design_gains, ControllerParams, Gains, Mode, Params, State};
+use crate::segway::{design_gains, ControllerParams, Gains, Mode, Params, ScenarioError, State};
 use nalgebra::SVector;
 
 use super::plant::{load_params, save_params, PAPER_TILT};
+use super::refused_parameters;
 
 /// How close to `t_hold` a communication point counts as reaching it: masters accumulate their clock by float
 /// addition, so 3000 steps of 1 ms may end at 2.9999999999996.
@@ -172,19 +174,11 @@ pub(crate) fn save_controller_params(out: &mut Writer, cp: &ControllerParams) {
 }
 
 pub(crate) fn load_controller_params(input: &mut Reader) -> FmiResult<ControllerParams> {
-    let [theta_i, t_hold, v_gain, v_slope, stop_factor, torque_limit] = input.f64s()?;
-    let (canon_mode1, canon_mode2) = (input.f64s()?, input.f64s()?);
+    let [theta_i, t_hold, v_gain, v_slope, stop_factor, torque_limit] =
+        input.f64s(["theta_i", "t_hold", "v_gain", "v_slope", "stop_factor", "torque_limit"])?;
+    let canon_mode1 = input.f64s(["canon_mode1_1", "canon_mode1_2", "canon_mode1_3", "canon_mode1_4"])?;
+    let canon_mode2 = input.f64s(["canon_mode2_1", "canon_mode2_2", "canon_mode2_3", "canon_mode2_4"])?;
     Ok(ControllerParams { theta_i, t_hold, v_gain, v_slope, stop_factor, canon_mode1, canon_mode2, torque_limit })
-}
-
-pub(crate) fn save_gains(out: &mut Writer, gains: &Gains) {
-    out.f64s(gains.mode1.as_slice());
-    out.f64s(gains.mode2.as_slice());
-}
-
-pub(crate) fn load_gains(input: &mut Reader) -> FmiResult<Gains> {
-    let (mode1, mode2): ([f64; 4], [f64; 4]) = (input.f64s()?, input.f64s()?);
-    Ok(Gains { mode1: mode1.into(), mode2: mode2.into() })
 }
 
 /// The controller's Real unknowns with their derivatives along one seed ([`Controller::differentiated`]).
@@ -263,6 +257,13 @@ impl Controller {
         let v_ref = v_ref(&cp);
         let (x_target, torque) = self.law(self.mode(), &gains, &cp, &measured, v_ref);
         Ok(Differentiated { torque, x_target, v_ref, gains })
+    }
+
+    /// The checks of `fmi2ExitInitializationMode` (the parameters, then the design) and the gains they give.
+    fn designed_gains(&self) -> Result<Gains, ScenarioError> {
+        self.params.validate()?;
+        self.cp.validate()?;
+        Ok(design_gains(&self.params.coefficients(), &self.cp)?)
     }
 
     fn set_gains_from_parameters(&mut self) {
@@ -353,27 +354,49 @@ impl Model for Controller {
     }
 
     fn save(&self, out: &mut Writer) -> FmiResult {
+        // The gains, the clock and the outputs are derived again on loading (see `load`).
         save_params(out, &self.params);
         save_controller_params(out, &self.cp);
         out.f64s(self.measured.as_slice());
-        save_gains(out, &self.gains);
-        out.bool(self.gains_fixed);
-        out.f64(self.elapsed);
         out.option_f64(self.latched_target);
-        out.f64s(&[self.torque, self.x_target]);
         Ok(())
     }
 
-    fn load(&mut self, input: &mut Reader) -> FmiResult {
-        self.params = load_params(input)?;
+    fn load(&mut self, input: &mut Reader, ctx: &Context, initialized: bool) -> FmiResult {
+        self.params = load_params(input, "")?;
         self.cp = load_controller_params(input)?;
-        self.measured = State::from(input.f64s::<4>()?);
-        self.gains = load_gains(input)?;
+        self.measured = State::from(input.f64s(["x", "v", "theta", "omega"])?);
+        self.latched_target = input.option_f64("latched_target")?;
+        // The gains as exit_initialization designed them (impossible parameters are refused by `validate`);
+        // before it they follow the parameters at every `calculate`. The clock is the instance's from the first
+        // step on, and 0 before it, when the instance's time is the start time.
+        self.gains_fixed = initialized;
+        if initialized {
+            let nan = nalgebra::RowVector4::repeat(f64::NAN);
+            self.gains = self.designed_gains().unwrap_or(Gains { mode1: nan, mode2: nan });
+            self.elapsed = ctx.time - ctx.start_time;
+        }
         self.v_ref = v_ref(&self.cp);
-        self.gains_fixed = input.bool()?;
-        self.elapsed = input.f64()?;
-        self.latched_target = input.option_f64()?;
-        [self.torque, self.x_target] = input.f64s()?;
+        self.calculate();
+        Ok(())
+    }
+
+    fn validate(&self, _ctx: &Context, initialized: bool) -> FmiResult {
+        if initialized {
+            self.designed_gains().map_err(refused_parameters)?;
+        }
+        if let Some(target) = self.latched_target {
+            if !target.is_finite() {
+                return Err(refused("latched_target", format_args!("= {target} is not a finite number")));
+            }
+            // The target is latched in the first step from t_hold on.
+            if !initialized || self.elapsed < self.cp.t_hold - switch_tolerance(self.cp.t_hold) {
+                return Err(refused(
+                    "latched_target",
+                    format_args!("is set {} s after the start, before the release at t_hold = {} s", self.elapsed, self.cp.t_hold),
+                ));
+            }
+        }
         Ok(())
     }
 
@@ -401,9 +424,7 @@ impl Model for Controller {
     }
 
     fn exit_initialization(&mut self, _ctx: &Context) -> FmiResult {
-        self.params.validate().map_err(|e| Fault::error(e.to_string()))?;
-        self.cp.validate().map_err(|e| Fault::error(e.to_string()))?;
-        self.gains = design_gains(&self.params.coefficients(), &self.cp).map_err(|e| Fault::error(e.to_string()))?;
+        self.gains = self.designed_gains().map_err(|e| Fault::error(e.to_string()))?;
         self.v_ref = v_ref(&self.cp);
         self.gains_fixed = true;
         self.calculate();

@@ -5,7 +5,11 @@ use crate::fmi2::description::{guid, model_description};
 use crate::fmi2::logging::Logger;
 use std::sync::OnceLock;
 
-use crate::fmi2::{Component, Instance, Interface, Model};
+use crate::fmi2::serialize::{refused, Field};
+use crate::fmi2::Fault;
+use crate::segway::ScenarioError;
+use crate::fmi2::variables::BaseType;
+use crate::fmi2::{Causality, Component, FmiResult, Instance, Interface, Model};
 
 pub mod closed_loop;
 pub mod controller;
@@ -29,6 +33,9 @@ pub struct ModelEntry {
     /// The documentation page's body: the model's text and the table of its variables.
     pub documentation: fn() -> String,
     instantiate: Instantiate,
+    payload_fields: fn(&[u8], &str) -> FmiResult<Vec<Field>>,
+    /// The value references of the Real outputs, for masters and fuzzers that read every one of them.
+    pub real_outputs: fn() -> Vec<u32>,
 }
 
 impl ModelEntry {
@@ -42,7 +49,18 @@ impl ModelEntry {
             instantiate: |interface, logger, logging_on, resources, guid| {
                 Box::new(Instance::<M>::new(interface, logger, logging_on, resources, guid))
             },
+            payload_fields: Instance::<M>::payload_fields,
+            real_outputs: || {
+                let outputs = M::VARIABLES.iter().enumerate().filter(|(_, v)| v.causality == Causality::Output);
+                outputs.filter(|(_, v)| v.base_type() == BaseType::Real).map(|(vr, _)| vr as u32).collect()
+            },
         }
+    }
+
+    /// The fields of a serialized FMU state of this model, each at its offset in `frame` (see
+    /// [`Instance::payload_fields`]).
+    pub fn payload_fields(&'static self, frame: &[u8]) -> FmiResult<Vec<Field>> {
+        (self.payload_fields)(frame, self.guid())
     }
 
     /// The model's GUID, as its description states it.
@@ -83,6 +101,18 @@ pub fn known() -> String {
 
 pub fn entry(identifier: &str) -> Option<&'static ModelEntry> {
     MODELS.iter().find(|m| m.identifier == identifier)
+}
+
+/// A restored FMU state whose parameters fail the checks of `fmi2ExitInitializationMode` (the same functions),
+/// naming the parameter.
+pub(crate) fn refused_parameters(e: ScenarioError) -> Fault {
+    match e {
+        ScenarioError::Params(p) => refused(p.name, format_args!("= {} is not allowed: {}", p.value, p.reason)),
+        ScenarioError::DesignParams(p) => {
+            refused(&format!("design_{}", p.name), format_args!("= {} is not allowed: {}", p.value, p.reason))
+        }
+        other => refused("parameters", format_args!("give no controller: {other}")),
+    }
 }
 
 /// A variable table that starts with the eight physical parameters of the Segway, for every model that carries

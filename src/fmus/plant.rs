@@ -2,6 +2,7 @@
 
 use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, EnumerationType, EventUpdate, ModelInfo};
 use crate::fmi2::variables::{value_reference, value_references};
+use crate::fmi2::serialize::refused;
 use crate::fmi2::{Causality, Fault, FmiResult, Initial, Model, Reader, Variable, Writer};
 use crate::integrate::Stepper;
 use crate::segway::real::{seed, Dual64, Real};
@@ -9,7 +10,7 @@ use crate::segway::sensitivity::{held_jacobian, jacobian};
 use crate::segway::{derivative, held_derivative, Coefficients, Dynamics, Params, RateMemo, State};
 use nalgebra::SVector;
 
-use super::with_physical_parameters;
+use super::{refused_parameters, with_physical_parameters};
 
 /// The paper's initial tilt, π/12.
 pub const PAPER_TILT: f64 = std::f64::consts::PI / 12.0;
@@ -211,11 +212,9 @@ impl Model for Plant {
     }
 
     fn save(&self, out: &mut Writer) -> FmiResult {
+        // The coefficients and the stepper are derived again on loading (see `load`).
         save_params(out, &self.params);
         out.i32(self.dynamics.index());
-        let c = &self.coefficients;
-        out.f64s(&[c.k1, c.k2, c.k3, c.k4, c.k5, c.k6, c.torque_ratio]);
-        out.f64(self.stepper.tolerance());
         out.f64s(self.state.as_slice());
         out.f64(self.torque);
         out.bool(self.hold);
@@ -223,20 +222,27 @@ impl Model for Plant {
         Ok(())
     }
 
-    fn load(&mut self, input: &mut Reader) -> FmiResult {
-        self.params = load_params(input)?;
-        let index = input.i32()?;
+    fn load(&mut self, input: &mut Reader, ctx: &Context, initialized: bool) -> FmiResult {
+        self.params = load_params(input, "")?;
+        let index = input.i32("dynamics")?;
         self.dynamics = Dynamics::from_index(index)
-            .ok_or_else(|| Fault::error(format!("the serialized FMU state has no valid dynamics ({index})")))?;
-        let [k1, k2, k3, k4, k5, k6, torque_ratio] = input.f64s()?;
-        self.coefficients = Coefficients { k1, k2, k3, k4, k5, k6, torque_ratio };
+            .ok_or_else(|| refused("dynamics", format_args!("holds {index}, which is no item of Dynamics")))?;
+        self.state = State::from(input.f64s(["x", "v", "theta", "omega"])?);
+        self.torque = input.f64("torque")?;
+        self.hold = input.bool("hold")?;
+        self.turned_over = input.bool("turned_over")?;
+        // What exit_initialization derived, derived again the same way (before it, both are unused: exit derives
+        // them anew).
+        self.coefficients = self.params.coefficients();
         self.memo.clear();
-        // The stepper is a pure function of its tolerance (clamping an already clamped value changes nothing).
-        self.stepper = Stepper::with_tolerance(input.f64()?);
-        self.state = State::from(input.f64s::<4>()?);
-        self.torque = input.f64()?;
-        self.hold = input.bool()?;
-        self.turned_over = input.bool()?;
+        self.stepper = if initialized { stepper_for(ctx.tolerance) } else { Stepper::default() };
+        Ok(())
+    }
+
+    fn validate(&self, _ctx: &Context, initialized: bool) -> FmiResult {
+        if initialized {
+            self.params.validate().map_err(|e| refused_parameters(e.into()))?;
+        }
         Ok(())
     }
 
@@ -378,8 +384,12 @@ pub(crate) fn save_params(out: &mut Writer, p: &Params) {
     ]);
 }
 
-pub(crate) fn load_params(input: &mut Reader) -> FmiResult<Params> {
+/// The physical parameters of a serialized FMU state, each named as its variable: `prefix` and the field's name.
+pub(crate) fn load_params(input: &mut Reader, prefix: &str) -> FmiResult<Params> {
+    const NAMES: [&str; 8] =
+        ["wheel_mass", "rod_mass", "wheel_radius", "wheel_inertia", "rod_inertia", "rod_length", "gravity", "torque_ratio"];
+    let names = NAMES.map(|name| format!("{prefix}{name}"));
     let [wheel_mass, rod_mass, wheel_radius, wheel_inertia, rod_inertia, rod_length, gravity, torque_ratio] =
-        input.f64s()?;
+        input.f64s(names.each_ref().map(String::as_str))?;
     Ok(Params { wheel_mass, rod_mass, wheel_radius, wheel_inertia, rod_inertia, rod_length, gravity, torque_ratio })
 }

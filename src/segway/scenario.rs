@@ -65,6 +65,11 @@ impl From<DesignError> for ScenarioError {
 /// float addition (2.9999999999999996).
 const SWITCH_TIME_TOLERANCE: f64 = 1e-12;
 
+/// Whether `t` (time since the start of the scenario) has reached the switch at `t_hold`, within the tolerance.
+pub fn switch_reached(t_hold: f64, t: f64) -> bool {
+    t >= t_hold - SWITCH_TIME_TOLERANCE * t_hold.max(1.0)
+}
+
 /// The closed loop: plant, controller and the switch between the modes.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ClosedLoop {
@@ -204,7 +209,7 @@ impl ClosedLoop {
         let mut evaluations = 0;
         if next.mode == Mode::Hold {
             let t_hold = next.cp.t_hold;
-            let reaches_switch = t_end >= t_hold - SWITCH_TIME_TOLERANCE * t_hold.max(1.0);
+            let reaches_switch = switch_reached(t_hold, t_end);
             let hold_until = if reaches_switch { t_hold } else { t_end };
             evaluations += next.integrate(hold_until - next.t, stepper, memo)?;
             next.x_target = stop_target(&next.s, &next.cp);

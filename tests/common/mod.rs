@@ -15,162 +15,16 @@
 #![allow(dead_code)] // each test binary uses its own part of these helpers
 #![allow(clippy::missing_safety_doc)]
 
-use std::ffi::{c_char, CStr, CString};
 use std::ptr::{null, null_mut};
 use std::str::FromStr;
-use std::sync::Mutex;
 
 use fmi::fmi2::schema::{Fmi2ModelDescription, ScalarVariableElement};
 use segway_fmu::fmi2::exports::*;
 use segway_fmu::fmi2::state::State;
-use segway_fmu::fmi2::Status;
 
-pub const OK: fmi2Status = Status::Ok as fmi2Status;
-pub const WARNING: fmi2Status = Status::Warning as fmi2Status;
-pub const DISCARD: fmi2Status = Status::Discard as fmi2Status;
-pub const ERROR: fmi2Status = Status::Error as fmi2Status;
-pub const FATAL: fmi2Status = Status::Fatal as fmi2Status;
-
-/// `fmi2StatusKind` values, from the standard's header.
-pub const DO_STEP_STATUS: fmi2StatusKind = 0;
-pub const PENDING_STATUS: fmi2StatusKind = 1;
-pub const LAST_SUCCESSFUL_TIME: fmi2StatusKind = 2;
-pub const TERMINATED: fmi2StatusKind = 3;
-
-/// The name of a status code, for assertion messages.
-pub fn status_name(status: fmi2Status) -> &'static str {
-    match status {
-        OK => "fmi2OK",
-        WARNING => "fmi2Warning",
-        DISCARD => "fmi2Discard",
-        ERROR => "fmi2Error",
-        FATAL => "fmi2Fatal",
-        5 => "fmi2Pending",
-        _ => "not an fmi2Status",
-    }
-}
-
-/// One call of the logger callback, as the master received it.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Message {
-    pub instance: String,
-    pub status: fmi2Status,
-    pub category: String,
-    /// The printf format the FMU passed; the message itself arrives as its one argument.
-    pub format: String,
-    pub text: String,
-}
-
-/// The messages the logger received for one instance, and the statuses its `stepFinished` callback received.
-#[derive(Default, Debug)]
-pub struct Log {
-    messages: Mutex<Vec<Message>>,
-    steps_finished: Mutex<Vec<fmi2Status>>,
-}
-
-// The logger is C-variadic (`..., fmi2String message, ...)`) and stable Rust cannot define a variadic function.
-// Every FMU of this crate calls it as `logger(env, name, status, category, "%s", text)`, so the callback below
-// takes exactly those six arguments and is cast to the variadic pointer type. That is sound where a variadic
-// call passes its pointer arguments where a non-variadic callee looks for them: x86-64 System V (six integer
-// registers; `%al` only counts vector registers and is ignored by a non-variadic callee), Windows x64, and
-// AAPCS64 on Linux. It is not on Apple's arm64, which passes variadic arguments on the stack.
-#[cfg(all(target_vendor = "apple", target_arch = "aarch64"))]
-compile_error!("the test logger relies on variadic and fixed pointer arguments being passed alike");
-
-/// The one message argument as text: NULL and bytes that are not UTF-8 are shown, never a panic (a panic
-/// here would abort: it cannot unwind through the FMU's C frame).
-unsafe fn lossy(p: *const c_char) -> String {
-    if p.is_null() {
-        "<NULL>".to_string()
-    } else {
-        CStr::from_ptr(p).to_string_lossy().into_owned()
-    }
-}
-
-unsafe extern "C" fn record(
-    environment: fmi2ComponentEnvironment,
-    instance_name: fmi2String,
-    status: fmi2Status,
-    category: fmi2String,
-    format: fmi2String,
-    message: fmi2String,
-) {
-    let Some(log) = (environment as *const Log).as_ref() else { return };
-    let message = Message {
-        instance: lossy(instance_name),
-        status,
-        category: lossy(category),
-        format: lossy(format),
-        text: lossy(message),
-    };
-    if let Ok(mut messages) = log.messages.lock() {
-        messages.push(message);
-    }
-}
-
-unsafe extern "C" fn record_step_finished(environment: fmi2ComponentEnvironment, status: fmi2Status) {
-    if let Some(log) = (environment as *const Log).as_ref() {
-        if let Ok(mut statuses) = log.steps_finished.lock() {
-            statuses.push(status);
-        }
-    }
-}
-
-/// [`record`] as the variadic `fmi2CallbackLogger` (see the comment above `record` for why this is sound).
-pub fn logger() -> fmi2CallbackLogger {
-    segway_fmu::fmi2::exports::as_variadic_logger(record)
-}
-
-impl Log {
-    pub fn new() -> Box<Log> {
-        Box::default()
-    }
-
-    /// Callbacks whose logger and `stepFinished` record into this log. The memory callbacks are NULL: these FMUs
-    /// declare `canNotUseMemoryManagementFunctions`.
-    pub fn callbacks(&self) -> fmi2CallbackFunctions {
-        fmi2CallbackFunctions {
-            logger: Some(logger()),
-            allocateMemory: None,
-            freeMemory: None,
-            stepFinished: Some(record_step_finished),
-            componentEnvironment: self as *const Log as fmi2ComponentEnvironment,
-        }
-    }
-
-    /// The statuses `stepFinished` received so far, and forget them.
-    pub fn take_steps_finished(&self) -> Vec<fmi2Status> {
-        std::mem::take(&mut *self.steps_finished.lock().unwrap())
-    }
-
-    pub fn messages(&self) -> Vec<Message> {
-        self.messages.lock().unwrap().clone()
-    }
-
-    /// The messages so far, and forget them.
-    pub fn take(&self) -> Vec<Message> {
-        std::mem::take(&mut *self.messages.lock().unwrap())
-    }
-
-    /// Assert that a message with `status` whose text contains every one of `needles` arrived, and forget
-    /// the messages. Returns that message.
-    pub fn expect(&self, status: fmi2Status, needles: &[&str]) -> Message {
-        let messages = self.take();
-        messages
-            .iter()
-            .find(|m| m.status == status && needles.iter().all(|n| m.text.contains(n)))
-            .cloned()
-            .unwrap_or_else(|| {
-                panic!("no {} message containing {needles:?}; the log has {messages:#?}", status_name(status))
-            })
-    }
-}
-
-/// The GUID of the model `identifier`, as a C string.
-pub fn guid(identifier: &str) -> CString {
-    let entry = segway_fmu::fmus::entry(identifier).unwrap_or_else(|| panic!("no model {identifier}"));
-    CString::new(entry.guid()).unwrap()
-}
+#[path = "../harness/guest.rs"]
+mod guest;
+pub use guest::*;
 
 /// The generated description of `identifier`, parsed by the `fmi` crate.
 pub fn description(identifier: &str) -> Fmi2ModelDescription {
@@ -178,29 +32,18 @@ pub fn description(identifier: &str) -> Fmi2ModelDescription {
     Fmi2ModelDescription::from_str(&(entry.description)()).expect("the generated description parses")
 }
 
-/// `fmi2Instantiate` with raw arguments (any of them may be NULL), the callbacks built from `log`, Co-Simulation
-/// and `visible = false`.
-pub unsafe fn instantiate_raw(
-    log: &Log,
-    name: *const c_char,
-    fmu_type: fmi2Type,
-    guid: *const c_char,
-    resources: *const c_char,
-    logging_on: bool,
-) -> fmi2Component {
-    let callbacks = log.callbacks();
-    fmi2Instantiate(name, fmu_type, guid, resources, &callbacks, 0, logging_on as fmi2Boolean)
+/// One instance of a model, freed when dropped: a [`Guest`] (whose fields `c`, `log` and `identifier` it shows)
+/// with the model's description, for get and set by name.
+pub struct Slave {
+    guest: Guest,
+    description: Fmi2ModelDescription,
 }
 
-/// A resource location the tests pass where the location does not matter.
-pub const RESOURCES: &CStr = c"file:///nonexistent/resources";
-
-/// One instance of a model, freed when dropped.
-pub struct Slave {
-    pub c: fmi2Component,
-    pub log: Box<Log>,
-    pub identifier: &'static str,
-    description: Fmi2ModelDescription,
+impl std::ops::Deref for Slave {
+    type Target = Guest;
+    fn deref(&self) -> &Guest {
+        &self.guest
+    }
 }
 
 impl Slave {
@@ -210,19 +53,12 @@ impl Slave {
     }
 
     pub fn with_logging(identifier: &'static str, logging_on: bool) -> Slave {
-        let log = Log::new();
-        let name = CString::new(identifier).unwrap();
-        // SAFETY: valid strings and callbacks; `log` is boxed, so its address outlives the instance.
-        let c = unsafe {
-            instantiate_raw(&log, name.as_ptr(), fmi2CoSimulation, guid(identifier).as_ptr(), RESOURCES.as_ptr(), logging_on)
-        };
-        assert!(!c.is_null(), "fmi2Instantiate({identifier}) returned NULL: {:#?}", log.messages());
-        Slave::adopt(identifier, c, log)
+        Slave { guest: Guest::with_logging(identifier, logging_on), description: description(identifier) }
     }
 
     /// Take ownership of an instance made with [`instantiate_raw`] and `log`.
     pub fn adopt(identifier: &'static str, c: fmi2Component, log: Box<Log>) -> Slave {
-        Slave { c, log, identifier, description: description(identifier) }
+        Slave { guest: Guest { c, log, identifier }, description: description(identifier) }
     }
 
     /// An instance initialized with the default experiment (start 0, no stop time, no tolerance).
@@ -426,13 +262,6 @@ pub fn discarding(identifier: &'static str) -> Option<(Slave, f64, f64)> {
     Some((slave, t, h))
 }
 
-impl Drop for Slave {
-    fn drop(&mut self) {
-        // SAFETY: `c` came from fmi2Instantiate and is freed once.
-        unsafe { fmi2FreeInstance(self.c) }
-    }
-}
-
 /// An exported function that takes an instance, called with harmless arguments.
 pub struct Call {
     pub name: &'static str,
@@ -531,4 +360,41 @@ pub fn open_loop_reference_from(start: [f64; 4], torque_at: impl Fn(f64) -> f64,
 /// Whether `got` agrees with `want` to `rtol` relative plus `atol` absolute in every component.
 pub fn close(got: &[f64], want: &[f64], rtol: f64, atol: f64) -> bool {
     got.len() == want.len() && got.iter().zip(want).all(|(g, w)| (g - w).abs() <= atol + rtol * w.abs())
+}
+
+/// The FMU state of `slave`, serialized (size query, then into a buffer of exactly that size).
+pub fn serialized(slave: &Slave) -> Vec<u8> {
+    let mut state: fmi2FMUstate = null_mut();
+    slave.ok(unsafe { fmi2GetFMUstate(slave.c, &mut state) }, "fmi2GetFMUstate");
+    let mut size = 0;
+    slave.ok(unsafe { fmi2SerializedFMUstateSize(slave.c, state, &mut size) }, "fmi2SerializedFMUstateSize");
+    let mut bytes = vec![0u8; size];
+    let status = unsafe { fmi2SerializeFMUstate(slave.c, state, bytes.as_mut_ptr() as *mut fmi2Byte, size) };
+    slave.ok(status, "fmi2SerializeFMUstate");
+    slave.ok(unsafe { fmi2FreeFMUstate(slave.c, &mut state) }, "fmi2FreeFMUstate");
+    bytes
+}
+
+/// `fmi2DeSerializeFMUstate` then `fmi2SetFMUstate` on `slave`; the status of the first call that failed.
+pub fn restore(slave: &Slave, bytes: &[u8]) -> fmi2Status {
+    let mut state: fmi2FMUstate = null_mut();
+    let status =
+        unsafe { fmi2DeSerializeFMUstate(slave.c, bytes.as_ptr() as *const fmi2Byte, bytes.len(), &mut state) };
+    if status != OK {
+        return status;
+    }
+    let status = unsafe { fmi2SetFMUstate(slave.c, state) };
+    slave.ok(unsafe { fmi2FreeFMUstate(slave.c, &mut state) }, "fmi2FreeFMUstate");
+    status
+}
+
+/// The Real values after each of `n` steps of `h` from `t`, bit for bit.
+pub fn trajectory(slave: &Slave, mut t: f64, h: f64, n: usize) -> Vec<Vec<u64>> {
+    (0..n)
+        .map(|_| {
+            slave.ok(slave.step(t, h), &format!("fmi2DoStep({t}, {h})"));
+            t += h;
+            slave.real_values()
+        })
+        .collect()
 }

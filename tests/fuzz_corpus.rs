@@ -1,0 +1,123 @@
+//! The corpus replay of the coverage-guided fuzz targets: every input committed under fuzz/corpus/<target>/ goes
+//! through the same harness function the libFuzzer target calls (tests/harness), here on stable Rust and without
+//! libFuzzer, so that what the fuzzing campaigns found interesting is re-checked by every test run. The seeds of
+//! the state deserializer (`seed-*`: real serialized states of every model in every phase) are written afresh by
+//! scripts/fuzz.sh before each campaign; as this build makes them, they must be accepted.
+//!
+//! `cargo test --release --test fuzz_corpus -- --ignored` writes the seeds again (scripts/fuzz.sh --seeds).
+#![allow(clippy::missing_safety_doc)]
+
+mod common;
+mod harness;
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use common::*;
+use segway_fmu::fmi2::state::State;
+use segway_fmu::fmus::MODELS;
+
+fn corpus(target: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus").join(target)
+}
+
+/// Every input of the target's corpus, with its file name.
+fn inputs(target: &str) -> Vec<(String, Vec<u8>)> {
+    let mut files: Vec<_> = fs::read_dir(corpus(target))
+        .unwrap_or_else(|e| panic!("fuzz/corpus/{target}: {e}"))
+        .map(|entry| entry.unwrap().path())
+        .collect();
+    files.sort();
+    files.iter().map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), fs::read(p).unwrap())).collect()
+}
+
+fn replay(target: &str, harness: fn(&[u8])) -> usize {
+    let inputs = inputs(target);
+    for (name, data) in &inputs {
+        // The harness panics on a finding; name the input that found it.
+        if let Err(panic) = std::panic::catch_unwind(|| harness(data)) {
+            panic!("fuzz/corpus/{target}/{name}: {:?}", panic.downcast_ref::<String>());
+        }
+    }
+    println!("replayed {} inputs of fuzz/corpus/{target}", inputs.len());
+    inputs.len()
+}
+
+#[test]
+fn the_deserializer_corpus_replays() {
+    assert!(replay("deserialize", harness::deserialize) >= seed_states().len());
+}
+
+/// The seeds scripts/fuzz.sh writes before each campaign (a change of a model's description changes its GUID, so
+/// the committed ones may be of an older build, which the harness then refuses like any other state).
+#[test]
+fn the_seeds_of_the_deserializer_are_accepted() {
+    for (name, head, frame) in seed_states() {
+        let guest = harness::guest::Guest::new(MODELS[(head & !harness::RESEAL) as usize % MODELS.len()].identifier);
+        let accepted = unsafe { harness::restore_and_step(&guest, &frame) };
+        assert_eq!(accepted, Ok(true), "{name}: {:#?}", guest.log.messages());
+    }
+}
+
+#[test]
+fn the_uri_corpus_replays() {
+    assert!(replay("uri", harness::uri) >= SEED_URIS.len());
+}
+
+#[test]
+fn the_call_sequence_corpus_replays() {
+    assert!(replay("calls", harness::calls) >= MODELS.len());
+}
+
+/// What real masters send as the resource location, and what they should not.
+const SEED_URIS: [&str; 9] = [
+    "file:///models/plant/resources",
+    "file:////models/plant/resources",
+    "file:///models/plant/resources/",
+    "file://localhost/models/plant/resources",
+    "file:/models/plant/resources",
+    "file:///C:/My%20Models/plant%E2%82%AC/resources",
+    "http://example.org/resources",
+    "file://server/share/resources",
+    "file:///a%2",
+];
+
+/// Real serialized states: every model in every phase a state can be taken in.
+fn seed_states() -> Vec<(String, u8, Vec<u8>)> {
+    let mut out = Vec::new();
+    for (m, entry) in MODELS.iter().enumerate() {
+        let id = entry.identifier;
+        for state in [State::Instantiated, State::InitializationMode, State::StepComplete, State::StepFailed, State::Terminated, State::Error] {
+            if state == State::StepFailed && discarding(id).is_none() {
+                continue; // the controller never computes a step only in part
+            }
+            let slave = Slave::in_state(id, state);
+            if state == State::StepComplete {
+                slave.step_to(0.0, 3.2, 0.1);
+            }
+            out.push((format!("seed-{id}-{}", state.name()), harness::RESEAL | m as u8, serialized(&slave)));
+        }
+    }
+    out
+}
+
+#[test]
+#[ignore = "writes the seed corpus: run by scripts/fuzz.sh --seeds"]
+fn write_seeds() {
+    for (name, head, frame) in seed_states() {
+        let mut data = vec![head];
+        data.extend_from_slice(&frame);
+        fs::write(corpus("deserialize").join(name), data).unwrap();
+    }
+    for (i, uri) in SEED_URIS.iter().enumerate() {
+        fs::write(corpus("uri").join(format!("seed-{i}")), uri).unwrap();
+    }
+    // For the call sequences (see harness::calls::decode): per model, initialize, step, keep a state, alter one of
+    // its fields and restore it, restore the kept state, step on.
+    for m in 0..MODELS.len() as u8 {
+        let step = [200, 0, 0, 20];
+        let alter = [114, 0, 5, 3, 0, 0, 0, 0, 0, 0, 0, 0];
+        let sequence = [&[m, 0][..], &step, &[94], &alter, &[100, 0], &step].concat();
+        fs::write(corpus("calls").join(format!("seed-{}", MODELS[m as usize].identifier)), sequence).unwrap();
+    }
+}

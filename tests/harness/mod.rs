@@ -1,0 +1,123 @@
+//! The fuzz harnesses: one function per parser that takes bytes from outside, each taking the bytes of one fuzz
+//! input and panicking on a finding. The libFuzzer targets in fuzz/fuzz_targets/ call them (coverage-guided, with
+//! AddressSanitizer: `bash scripts/fuzz.sh`), and tests/fuzz_corpus.rs replays the committed corpus fuzz/corpus/
+//! through the same functions on stable Rust, as part of the test command. They need nothing but the crate.
+//!
+//! - [`deserialize`]: serialized FMU states through `fmi2DeSerializeFMUstate`, `fmi2SetFMUstate` and a step;
+//! - [`uri`]: the resource-location URI (`fmi2::uri`, and `fmi2Instantiate`, which reads it);
+//! - [`calls`]: a call sequence decoded from the bytes ([`calls::decode`]) through the C exports, checked as the
+//!   proptest fuzzer (tests/fuzz.rs) checks its own sequences.
+#![allow(dead_code)] // each user takes its own part
+#![allow(clippy::missing_safety_doc)]
+
+pub mod calls;
+pub mod guest;
+
+use std::ffi::CString;
+use std::path::Path;
+
+use guest::*;
+use segway_fmu::fmi2::exports::*;
+use segway_fmu::fmi2::serialize::crc32;
+use segway_fmu::fmi2::uri::{file_uri_to_path, path_to_file_uri};
+use segway_fmu::fmus::MODELS;
+
+/// Byte 0 of a [`deserialize`] input: the model is its low bits modulo the number of models; with this bit the
+/// harness makes the checksum right again, as a tool that edits states does, so that the fuzzer reaches what the
+/// payload holds.
+pub const RESEAL: u8 = 0x80;
+
+/// A serialized FMU state: byte 0 picks the model and whether to reseal ([`RESEAL`]), the rest is the frame.
+/// Refused bytes must say why; accepted ones go through [`restore_and_step`].
+pub fn deserialize(data: &[u8]) {
+    let Some((&head, frame)) = data.split_first() else { return };
+    let guest = Guest::new(MODELS[(head & !RESEAL) as usize % MODELS.len()].identifier);
+    let mut frame = frame.to_vec();
+    if head & RESEAL != 0 {
+        reseal(&mut frame);
+    }
+    if let Err(finding) = unsafe { restore_and_step(&guest, &frame) } {
+        panic!("{}: {finding}", guest.identifier);
+    }
+}
+
+/// The step [`restore_and_step`] takes: short, because altered parameters can make the loop as stiff as they
+/// like, and the stepper then takes as many substeps as that needs (a master with those parameters would wait as
+/// long), which would slow the fuzzer down to a crawl without finding more.
+const STEP: f64 = 1e-4;
+
+/// Write the CRC-32 of everything before the last four bytes into them.
+pub fn reseal(frame: &mut [u8]) {
+    if let Some(body) = frame.len().checked_sub(4) {
+        let checksum = crc32(&frame[..body]);
+        frame[body..].copy_from_slice(&checksum.to_le_bytes());
+    }
+}
+
+/// Deserialize `bytes` on `guest` and restore them; if the restored instance can step (StepComplete), take one
+/// step from where it is and read every Real output. A refusal (fmi2Error) must come with a message, which
+/// errors always do; the finding is an accepted state that answers fmi2OK with a non-finite output. Returns
+/// whether the state was accepted.
+pub unsafe fn restore_and_step(guest: &Guest, bytes: &[u8]) -> Result<bool, String> {
+    guest.log.take();
+    let (status, mut state) = guest.deserialize(bytes);
+    let status = match status {
+        OK => {
+            let status = fmi2SetFMUstate(guest.c, state);
+            fmi2FreeFMUstate(guest.c, &mut state);
+            status
+        }
+        status => status,
+    };
+    if status == FATAL {
+        return Err(format!("fmi2Fatal (a panic inside the FMU): {:#?}", guest.log.messages()));
+    }
+    if status != OK {
+        return if status != ERROR || guest.said(status) { Ok(false) } else { Err(format!("{} without a message", status_name(status))) };
+    }
+    let mut t = f64::NAN;
+    if fmi2GetRealStatus(guest.c, LAST_SUCCESSFUL_TIME, &mut t) != OK || fmi2DoStep(guest.c, t, STEP, 0) != OK {
+        return Ok(true);
+    }
+    let outputs = (segway_fmu::fmus::entry(guest.identifier).expect("a model").real_outputs)();
+    let mut values = vec![0.0; outputs.len()];
+    if fmi2GetReal(guest.c, outputs.as_ptr(), outputs.len(), values.as_mut_ptr()) == OK {
+        if let Some((vr, v)) = outputs.iter().zip(&values).find(|(_, v)| !v.is_finite()) {
+            return Err(format!("an accepted state stepped to the non-finite output {v} (value reference {vr}) with fmi2OK"));
+        }
+    }
+    Ok(true)
+}
+
+/// A resource location: what `fmi2::uri` makes of the text (a folder must come back from its own URI; a refusal
+/// must say why), then `fmi2Instantiate` with it, which must instantiate whatever the location (no model reads
+/// resources; the location is only logged).
+pub fn uri(data: &[u8]) {
+    let Ok(text) = std::str::from_utf8(data) else { return };
+    match file_uri_to_path(text) {
+        Ok(folder) => {
+            let again = path_to_file_uri(&folder);
+            let back = file_uri_to_path(&again).unwrap_or_else(|why| panic!("{text:?} -> {folder:?} -> {again:?}: {why}"));
+            // Windows separators become '/' on the way back: the same folder there, another one here.
+            if !folder.to_string_lossy().contains('\\') {
+                assert_eq!(back.as_path(), Path::new(&folder), "{text:?} -> {folder:?} -> {again:?}");
+            }
+        }
+        Err(why) => assert!(!why.is_empty(), "{text:?} refused without a reason"),
+    }
+    let Ok(location) = CString::new(text) else { return };
+    let log = Log::new();
+    let entry = &MODELS[data.len() % MODELS.len()];
+    let (name, guid) = (CString::new(entry.identifier).unwrap(), CString::new(entry.guid()).unwrap());
+    let c = unsafe { instantiate_raw(&log, name.as_ptr(), fmi2CoSimulation, guid.as_ptr(), location.as_ptr(), true) };
+    assert!(!c.is_null(), "fmi2Instantiate refused the resource location {text:?}: {:#?}", log.messages());
+    unsafe { fmi2FreeInstance(c) };
+}
+
+/// A call sequence: the bytes decoded by [`calls::decode`], run by [`calls::check_sequence`].
+pub fn calls(data: &[u8]) {
+    let (model, ops) = calls::decode(data);
+    if let Err(finding) = calls::check_sequence(model, &ops) {
+        panic!("{finding}");
+    }
+}
