@@ -25,7 +25,11 @@ pub fn file_uri_to_path(uri: &str) -> Result<PathBuf, String> {
     // (RFC 8089, appendix E.2), so an escaped one ("/c%3A/x", a folder named "c:" under the root) names no drive.
     let is_drive = path.len() >= 2 && path.as_bytes()[1] == b':' && path.as_bytes()[0].is_ascii_alphabetic();
     let text = if is_drive { decoded } else { format!("/{decoded}") };
-    let trimmed = if text.len() > 1 { text.trim_end_matches('/') } else { &text };
+    // A trailing slash names the same folder; the root stays the root ("file:/%2F" is "//": the root too).
+    let trimmed = match text.trim_end_matches('/') {
+        "" => "/",
+        folder => folder,
+    };
     Ok(PathBuf::from(trimmed))
 }
 
@@ -114,5 +118,9 @@ mod tests {
             assert_eq!(file_uri_to_path(&uri).as_deref(), Ok(Path::new(folder)), "{folder} -> {uri}");
         }
         assert_eq!(file_uri_to_path("file:///c%3A/x").as_deref(), Ok(Path::new("/c:/x")));
+        // The root, however many slashes name it (found by the fuzz target: "file:/%2f" named no folder at all).
+        for uri in ["file:///", "file:/%2f", "file:////", "file:/"] {
+            assert_eq!(file_uri_to_path(uri).as_deref(), Ok(Path::new("/")), "{uri}");
+        }
     }
 }
