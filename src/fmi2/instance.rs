@@ -1219,7 +1219,9 @@ impl<M: Model> Component for Instance<M> {
         if time < self.now.start_time - time_tolerance(self.now.start_time) {
             return Err(Fault::error(format!("time = {time} lies before the start time {}", self.now.start_time)));
         }
+        // In Model Exchange the master's solver moves the clock; the instance has got there.
         self.now.time = time;
+        self.now.last_successful_time = time;
         self.now.dirty = true;
         Ok(())
     }

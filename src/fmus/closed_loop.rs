@@ -416,7 +416,12 @@ impl Model for Segway {
     const EVENT_INDICATORS: usize = 2;
 
     fn set_continuous_states(&mut self, x: &[f64]) {
-        self.closed_loop.s = State::from_column_slice(x);
+        let l = &mut self.closed_loop;
+        l.s = State::from_column_slice(x);
+        // Until the release the target is the one a release now would give, as the Co-Simulation step keeps it.
+        if l.mode == Mode::Hold {
+            l.x_target = stop_target(&l.s, &l.cp);
+        }
     }
 
     fn derivatives(&self, _ctx: &Context, out: &mut [f64]) {
