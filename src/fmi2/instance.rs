@@ -1207,8 +1207,8 @@ impl<M: Model> Component for Instance<M> {
     }
 
     fn completed_integrator_step(&mut self) -> FmiResult<(bool, bool)> {
-        // No step events and no reason to stop: the models' events are time events and zero crossings.
-        self.now.last_successful_time = self.now.time;
+        // No step events and no reason to stop: the models' events are time events and zero crossings (the
+        // time reached is already recorded by fmi2SetTime).
         Ok((false, false))
     }
 

@@ -57,15 +57,6 @@ impl Segway {
         self.closed_loop.s[i]
     }
 
-    /// The stop target: latched at the release; before it, the one a release now would give.
-    fn x_target(&self) -> f64 {
-        let l = &self.closed_loop;
-        match l.mode {
-            Mode::Hold => stop_target(&l.s, &l.cp),
-            Mode::Balance => l.x_target,
-        }
-    }
-
     /// ∂(ṡ)/∂s of the closed loop now: the plant's Jacobian with the controller's torque gradient fed back.
     fn closed_loop_jacobian(&self) -> nalgebra::Matrix4<f64> {
         let l = &self.closed_loop;
@@ -217,7 +208,7 @@ impl Model for Segway {
             .unit("m/s")
             .depends_on(&[]).initial_depends_on(V_REF_DEPENDS_ON),
         Variable::real("x_target", "The stop position: latched at t_hold as x + stop_factor*v; before it, the value it would take now",
-            Causality::Output, |m: &Self| m.x_target())
+            Causality::Output, |m: &Self| m.closed_loop.x_target)
             .unit("m")
             .depends_on(&["x", "v"]).initial_depends_on(&[]),
         // The state derivatives of the closed loop: the right-hand side both interfaces integrate.
@@ -416,12 +407,7 @@ impl Model for Segway {
     const EVENT_INDICATORS: usize = 2;
 
     fn set_continuous_states(&mut self, x: &[f64]) {
-        let l = &mut self.closed_loop;
-        l.s = State::from_column_slice(x);
-        // Until the release the target is the one a release now would give, as the Co-Simulation step keeps it.
-        if l.mode == Mode::Hold {
-            l.x_target = stop_target(&l.s, &l.cp);
-        }
+        self.closed_loop.set_state(State::from_column_slice(x));
     }
 
     fn derivatives(&self, _ctx: &Context, out: &mut [f64]) {

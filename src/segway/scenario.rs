@@ -177,6 +177,15 @@ impl ClosedLoop {
         memo.rate(&self.coefficients, self.dynamics, mode == Mode::Hold, s).at(torque)
     }
 
+    /// Put the plant in state `s` (a Model Exchange solver's state), keeping what follows from it as
+    /// [`ClosedLoop::advance`] keeps it: until the release the stop target is the one a release now would give.
+    pub fn set_state(&mut self, s: State) {
+        self.s = s;
+        if self.mode == Mode::Hold {
+            self.x_target = stop_target(&self.s, &self.cp);
+        }
+    }
+
     /// Release the rod if the loop is in mode 1 at (or, within the tolerance for a master's clock, just before)
     /// t_hold: mode 2, with the stop target latched from the state now. Returns whether it released. (Model
     /// Exchange calls it at the time event; [`ClosedLoop::advance`] switches inside its step.)
