@@ -8,7 +8,7 @@
 
 mod common;
 
-use std::ptr::{null, null_mut};
+use std::ptr::null_mut;
 
 use common::*;
 use fmi::fmi2::schema::{Causality, Initial, ScalarVariable, ScalarVariableElement, Variability};
@@ -89,99 +89,9 @@ fn answer_when_allowed(identifier: &str, function: &str) -> fmi2Status {
     }
 }
 
-/// Call `function` on `slave` with valid arguments: the first Real output, no variables of the other types,
-/// FMU states and serialized bytes taken from instances of the same model.
+/// Call `function` on `slave` with valid arguments (FMU states from fresh instances of the same model).
 unsafe fn call(slave: &Slave, function: &str) -> fmi2Status {
-    let c = slave.c;
-    let output = first_output(slave);
-    match function {
-        "fmi2SetDebugLogging" => fmi2SetDebugLogging(c, 1, 0, null()),
-        "fmi2SetupExperiment" => fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0),
-        "fmi2EnterInitializationMode" => fmi2EnterInitializationMode(c),
-        "fmi2ExitInitializationMode" => fmi2ExitInitializationMode(c),
-        "fmi2Terminate" => fmi2Terminate(c),
-        "fmi2Reset" => fmi2Reset(c),
-        "fmi2GetReal" => fmi2GetReal(c, &output, 1, &mut 0.0),
-        "fmi2GetInteger" => fmi2GetInteger(c, null(), 0, null_mut()),
-        "fmi2GetBoolean" => fmi2GetBoolean(c, null(), 0, null_mut()),
-        "fmi2GetString" => fmi2GetString(c, null(), 0, null_mut()),
-        "fmi2SetReal" => fmi2SetReal(c, null(), 0, null()),
-        "fmi2SetInteger" => fmi2SetInteger(c, null(), 0, null()),
-        "fmi2SetBoolean" => fmi2SetBoolean(c, null(), 0, null()),
-        "fmi2SetString" => fmi2SetString(c, null(), 0, null()),
-        "fmi2GetFMUstate" => {
-            let mut state = null_mut();
-            let status = fmi2GetFMUstate(c, &mut state);
-            fmi2FreeFMUstate(c, &mut state);
-            status
-        }
-        "fmi2SetFMUstate" => {
-            let donor = Slave::new(slave.identifier);
-            let mut state = null_mut();
-            donor.ok(fmi2GetFMUstate(donor.c, &mut state), "fmi2GetFMUstate of a donor");
-            let status = fmi2SetFMUstate(c, state);
-            fmi2FreeFMUstate(donor.c, &mut state);
-            status
-        }
-        "fmi2FreeFMUstate" => {
-            let donor = Slave::new(slave.identifier);
-            let mut state = null_mut();
-            donor.ok(fmi2GetFMUstate(donor.c, &mut state), "fmi2GetFMUstate of a donor");
-            fmi2FreeFMUstate(c, &mut state)
-        }
-        "fmi2SerializedFMUstateSize" | "fmi2SerializeFMUstate" => {
-            let donor = Slave::new(slave.identifier);
-            let mut state = null_mut();
-            donor.ok(fmi2GetFMUstate(donor.c, &mut state), "fmi2GetFMUstate of a donor");
-            let mut size = 0;
-            let status = if function == "fmi2SerializedFMUstateSize" {
-                fmi2SerializedFMUstateSize(c, state, &mut size)
-            } else {
-                donor.ok(fmi2SerializedFMUstateSize(donor.c, state, &mut size), "size");
-                let mut bytes = vec![0u8; size];
-                fmi2SerializeFMUstate(c, state, bytes.as_mut_ptr() as *mut fmi2Byte, size)
-            };
-            fmi2FreeFMUstate(donor.c, &mut state);
-            status
-        }
-        "fmi2DeSerializeFMUstate" => {
-            let donor = Slave::new(slave.identifier);
-            let mut state = null_mut();
-            donor.ok(fmi2GetFMUstate(donor.c, &mut state), "fmi2GetFMUstate of a donor");
-            let mut size = 0;
-            donor.ok(fmi2SerializedFMUstateSize(donor.c, state, &mut size), "size");
-            let mut bytes = vec![0u8; size];
-            donor.ok(fmi2SerializeFMUstate(donor.c, state, bytes.as_mut_ptr() as *mut fmi2Byte, size), "serialize");
-            fmi2FreeFMUstate(donor.c, &mut state);
-            let mut copy = null_mut();
-            let status = fmi2DeSerializeFMUstate(c, bytes.as_ptr() as *const fmi2Byte, size, &mut copy);
-            fmi2FreeFMUstate(c, &mut copy);
-            status
-        }
-        "fmi2GetDirectionalDerivative" => fmi2GetDirectionalDerivative(c, null(), 0, null(), 0, null(), null_mut()),
-        "fmi2SetRealInputDerivatives" => fmi2SetRealInputDerivatives(c, null(), 0, null(), null()),
-        "fmi2GetRealOutputDerivatives" => fmi2GetRealOutputDerivatives(c, &output, 1, &1, &mut 0.0),
-        // Every instance here is at t = 0 (the failed step of StepFailed left it there).
-        "fmi2DoStep" => fmi2DoStep(c, 0.0, 1e-3, 0),
-        "fmi2CancelStep" => fmi2CancelStep(c),
-        "fmi2GetStatus" => fmi2GetStatus(c, DO_STEP_STATUS, &mut 0),
-        "fmi2GetRealStatus" => fmi2GetRealStatus(c, LAST_SUCCESSFUL_TIME, &mut 0.0),
-        "fmi2GetIntegerStatus" => fmi2GetIntegerStatus(c, DO_STEP_STATUS, &mut 0),
-        "fmi2GetBooleanStatus" => fmi2GetBooleanStatus(c, TERMINATED, &mut 0),
-        "fmi2GetStringStatus" => fmi2GetStringStatus(c, PENDING_STATUS, &mut null()),
-        other => panic!("no call for {other}"),
-    }
-}
-
-fn first_output(slave: &Slave) -> fmi2ValueReference {
-    let description = description(slave.identifier);
-    let output = description
-        .model_variables
-        .variables
-        .iter()
-        .find(|v| matches!(v.causality, fmi::fmi2::schema::Causality::Output) && slave.is_real(&v.name))
-        .expect("a Real output");
-    output.value_reference
+    call_with_valid_arguments(slave, function, &|| Slave::new(slave.identifier))
 }
 
 fn functions() -> Vec<&'static str> {

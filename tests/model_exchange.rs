@@ -128,7 +128,7 @@ fn in_state(identifier: &'static str, state: State) -> Slave {
             }
             State::EventMode | State::ContinuousTimeMode | State::Terminated => {
                 me.initialize(None);
-                let mut info = event_info();
+                let mut info = no_event_info();
                 me.ok(fmi2NewDiscreteStates(me.c, &mut info), "fmi2NewDiscreteStates");
                 if state == State::ContinuousTimeMode {
                     me.ok(fmi2EnterContinuousTimeMode(me.c), "fmi2EnterContinuousTimeMode");
@@ -148,119 +148,11 @@ fn in_state(identifier: &'static str, state: State) -> Slave {
     me
 }
 
-fn event_info() -> fmi2EventInfo {
-    fmi2EventInfo {
-        newDiscreteStatesNeeded: 0,
-        terminateSimulation: 0,
-        nominalsOfContinuousStatesChanged: 0,
-        valuesOfContinuousStatesChanged: 0,
-        nextEventTimeDefined: 0,
-        nextEventTime: 0.0,
-    }
-}
 
-/// The FMU state of a fresh Model Exchange instance of the same model, serialized.
-fn donor_bytes(identifier: &'static str) -> Vec<u8> {
-    let donor = model(identifier);
-    unsafe {
-        let mut state = null_mut();
-        donor.ok(fmi2GetFMUstate(donor.c, &mut state), "fmi2GetFMUstate");
-        let mut size = 0;
-        donor.ok(fmi2SerializedFMUstateSize(donor.c, state, &mut size), "size");
-        let mut bytes = vec![0u8; size];
-        donor.ok(fmi2SerializeFMUstate(donor.c, state, bytes.as_mut_ptr() as *mut fmi2Byte, size), "serialize");
-        fmi2FreeFMUstate(donor.c, &mut state);
-        bytes
-    }
-}
 
-/// Call `function` on `me` with valid arguments: the first Real output, the model's own vector sizes, no variables
-/// of the other types, FMU states of instances of the same model and interface.
+/// Call `function` on `me` with valid arguments (FMU states from fresh Model Exchange instances of the same model).
 unsafe fn call(me: &Slave, function: &str) -> fmi2Status {
-    let c = me.c;
-    let (nx, nz) = sizes(me.identifier);
-    let output = first_real_output(me);
-    let mut vector = vec![0.0; nx.max(nz).max(1)];
-    let states = vec![0.1; nx];
-    match function {
-        "fmi2SetDebugLogging" => fmi2SetDebugLogging(c, 1, 0, null()),
-        "fmi2SetupExperiment" => fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0),
-        "fmi2EnterInitializationMode" => fmi2EnterInitializationMode(c),
-        "fmi2ExitInitializationMode" => fmi2ExitInitializationMode(c),
-        "fmi2Terminate" => fmi2Terminate(c),
-        "fmi2Reset" => fmi2Reset(c),
-        "fmi2GetReal" => fmi2GetReal(c, &output, 1, &mut 0.0),
-        "fmi2GetInteger" => fmi2GetInteger(c, null(), 0, null_mut()),
-        "fmi2GetBoolean" => fmi2GetBoolean(c, null(), 0, null_mut()),
-        "fmi2GetString" => fmi2GetString(c, null(), 0, null_mut()),
-        "fmi2SetReal" => fmi2SetReal(c, null(), 0, null()),
-        "fmi2SetInteger" => fmi2SetInteger(c, null(), 0, null()),
-        "fmi2SetBoolean" => fmi2SetBoolean(c, null(), 0, null()),
-        "fmi2SetString" => fmi2SetString(c, null(), 0, null()),
-        "fmi2GetFMUstate" => {
-            let mut state = null_mut();
-            let status = fmi2GetFMUstate(c, &mut state);
-            fmi2FreeFMUstate(c, &mut state);
-            status
-        }
-        "fmi2SetFMUstate" | "fmi2FreeFMUstate" | "fmi2SerializedFMUstateSize" | "fmi2SerializeFMUstate" => {
-            let donor = model(me.identifier);
-            let mut state = null_mut();
-            donor.ok(fmi2GetFMUstate(donor.c, &mut state), "fmi2GetFMUstate of a donor");
-            let mut size = 0;
-            let status = match function {
-                "fmi2SetFMUstate" => fmi2SetFMUstate(c, state),
-                "fmi2FreeFMUstate" => return fmi2FreeFMUstate(c, &mut state),
-                "fmi2SerializedFMUstateSize" => fmi2SerializedFMUstateSize(c, state, &mut size),
-                _ => {
-                    donor.ok(fmi2SerializedFMUstateSize(donor.c, state, &mut size), "size");
-                    let mut bytes = vec![0u8; size];
-                    fmi2SerializeFMUstate(c, state, bytes.as_mut_ptr() as *mut fmi2Byte, size)
-                }
-            };
-            fmi2FreeFMUstate(donor.c, &mut state);
-            status
-        }
-        "fmi2DeSerializeFMUstate" => {
-            let bytes = donor_bytes(me.identifier);
-            let mut copy = null_mut();
-            let status = fmi2DeSerializeFMUstate(c, bytes.as_ptr() as *const fmi2Byte, bytes.len(), &mut copy);
-            fmi2FreeFMUstate(c, &mut copy);
-            status
-        }
-        "fmi2GetDirectionalDerivative" => fmi2GetDirectionalDerivative(c, null(), 0, null(), 0, null(), null_mut()),
-        "fmi2EnterEventMode" => fmi2EnterEventMode(c),
-        "fmi2NewDiscreteStates" => fmi2NewDiscreteStates(c, &mut event_info()),
-        "fmi2EnterContinuousTimeMode" => fmi2EnterContinuousTimeMode(c),
-        "fmi2CompletedIntegratorStep" => fmi2CompletedIntegratorStep(c, 1, &mut 0, &mut 0),
-        "fmi2SetTime" => fmi2SetTime(c, 0.5),
-        "fmi2SetContinuousStates" => fmi2SetContinuousStates(c, states.as_ptr(), nx),
-        "fmi2GetEventIndicators" => fmi2GetEventIndicators(c, vector.as_mut_ptr(), nz),
-        "fmi2GetContinuousStates" => fmi2GetContinuousStates(c, vector.as_mut_ptr(), nx),
-        "fmi2GetDerivatives" => fmi2GetDerivatives(c, vector.as_mut_ptr(), nx),
-        "fmi2GetNominalsOfContinuousStates" => fmi2GetNominalsOfContinuousStates(c, vector.as_mut_ptr(), nx),
-        "fmi2SetRealInputDerivatives" => fmi2SetRealInputDerivatives(c, null(), 0, null(), null()),
-        "fmi2GetRealOutputDerivatives" => fmi2GetRealOutputDerivatives(c, &output, 1, &1, &mut 0.0),
-        "fmi2DoStep" => fmi2DoStep(c, 0.0, 1e-3, 0),
-        "fmi2CancelStep" => fmi2CancelStep(c),
-        "fmi2GetStatus" => fmi2GetStatus(c, DO_STEP_STATUS, &mut 0),
-        "fmi2GetRealStatus" => fmi2GetRealStatus(c, LAST_SUCCESSFUL_TIME, &mut 0.0),
-        "fmi2GetIntegerStatus" => fmi2GetIntegerStatus(c, DO_STEP_STATUS, &mut 0),
-        "fmi2GetBooleanStatus" => fmi2GetBooleanStatus(c, TERMINATED, &mut 0),
-        "fmi2GetStringStatus" => fmi2GetStringStatus(c, PENDING_STATUS, &mut null()),
-        other => panic!("no call for {other}"),
-    }
-}
-
-fn first_real_output(me: &Slave) -> fmi2ValueReference {
-    let description = description(me.identifier);
-    let output = description
-        .model_variables
-        .variables
-        .iter()
-        .find(|v| matches!(v.causality, fmi::fmi2::schema::Causality::Output) && me.is_real(&v.name))
-        .expect("a Real output");
-    output.value_reference
+    call_with_valid_arguments(me, function, &|| model(me.identifier))
 }
 
 #[test]
@@ -341,7 +233,7 @@ fn the_release_is_announced_as_a_time_event_and_switches_the_mode_there() {
         let me = model(identifier);
         me.initialize(None);
         unsafe {
-            let mut info = event_info();
+            let mut info = no_event_info();
             me.ok(fmi2NewDiscreteStates(me.c, &mut info), "fmi2NewDiscreteStates");
             assert_eq!((info.nextEventTimeDefined, info.nextEventTime), (1, 3.0), "{identifier}");
             assert_eq!(info.newDiscreteStatesNeeded, 0);
@@ -351,7 +243,7 @@ fn the_release_is_announced_as_a_time_event_and_switches_the_mode_there() {
             me.ok(fmi2SetTime(me.c, 3.0), "fmi2SetTime");
             assert_eq!(me.get_integer("mode"), 1, "{identifier}");
             me.ok(fmi2EnterEventMode(me.c), "fmi2EnterEventMode");
-            let mut info = event_info();
+            let mut info = no_event_info();
             me.ok(fmi2NewDiscreteStates(me.c, &mut info), "fmi2NewDiscreteStates");
             assert_eq!(info.nextEventTimeDefined, 0, "{identifier}: no event after the release");
             assert_eq!(me.get_integer("mode"), 2, "{identifier}");
@@ -365,14 +257,14 @@ fn the_plants_hold_set_in_event_mode_resets_omega() {
     let me = model("SegwayPlant");
     me.initialize(None);
     unsafe {
-        let mut info = event_info();
+        let mut info = no_event_info();
         me.ok(fmi2NewDiscreteStates(me.c, &mut info), "fmi2NewDiscreteStates");
         me.ok(fmi2EnterContinuousTimeMode(me.c), "fmi2EnterContinuousTimeMode");
         let x = [0.0, 1.0, 0.2, 0.7];
         me.ok(fmi2SetContinuousStates(me.c, x.as_ptr(), 4), "fmi2SetContinuousStates");
         me.ok(fmi2EnterEventMode(me.c), "fmi2EnterEventMode");
         me.ok(me.set_boolean("hold", true), "fmi2SetBoolean(hold)");
-        let mut info = event_info();
+        let mut info = no_event_info();
         me.ok(fmi2NewDiscreteStates(me.c, &mut info), "fmi2NewDiscreteStates");
         assert_eq!(info.valuesOfContinuousStatesChanged, 1, "the held rod stops: a state reset");
         let mut got = [0.0; 4];
@@ -396,25 +288,21 @@ fn a_discrete_input_changes_only_in_event_mode() {
 
 #[test]
 fn fmu_states_carry_their_interface() {
-    for model in MODELS {
-        let me_bytes = donor_bytes(model.identifier);
-        let cs = Slave::new(model.identifier);
+    for entry in MODELS {
+        let me_bytes = serialized_state(&model(entry.identifier));
+        let cs = Slave::new(entry.identifier);
         unsafe {
             let mut state = null_mut();
             let status = fmi2DeSerializeFMUstate(cs.c, me_bytes.as_ptr() as *const fmi2Byte, me_bytes.len(), &mut state);
             cs.refused(status, ERROR, &["Model Exchange", "Co-Simulation"]);
-            let me = model_instance(model.identifier);
+            let me = model(entry.identifier);
             let mut cs_state = null_mut();
-            let donor = Slave::new(model.identifier);
+            let donor = Slave::new(entry.identifier);
             donor.ok(fmi2GetFMUstate(donor.c, &mut cs_state), "fmi2GetFMUstate");
             me.refused(fmi2SetFMUstate(me.c, cs_state), ERROR, &["Co-Simulation", "Model Exchange"]);
             fmi2FreeFMUstate(donor.c, &mut cs_state);
         }
     }
-}
-
-fn model_instance(identifier: &'static str) -> Slave {
-    model(identifier)
 }
 
 /// A serialized state of the Segway in Continuous-Time Mode before the release, restored in another instance,
@@ -435,7 +323,7 @@ fn a_restored_state_continues_bit_for_bit_across_the_release() {
             me.ok(fmi2SetContinuousStates(me.c, x.as_ptr(), 4), "fmi2SetContinuousStates");
             if (*t - 3.0).abs() < 1e-9 {
                 me.ok(fmi2EnterEventMode(me.c), "fmi2EnterEventMode");
-                me.ok(fmi2NewDiscreteStates(me.c, &mut event_info()), "fmi2NewDiscreteStates");
+                me.ok(fmi2NewDiscreteStates(me.c, &mut no_event_info()), "fmi2NewDiscreteStates");
                 me.ok(fmi2EnterContinuousTimeMode(me.c), "fmi2EnterContinuousTimeMode");
             }
         }
@@ -479,7 +367,7 @@ fn the_segways_state_partials_are_the_central_differences() {
             if release {
                 me.ok(fmi2SetTime(me.c, 3.0), "fmi2SetTime");
                 me.ok(fmi2EnterEventMode(me.c), "fmi2EnterEventMode");
-                me.ok(fmi2NewDiscreteStates(me.c, &mut event_info()), "fmi2NewDiscreteStates");
+                me.ok(fmi2NewDiscreteStates(me.c, &mut no_event_info()), "fmi2NewDiscreteStates");
                 me.ok(fmi2EnterContinuousTimeMode(me.c), "fmi2EnterContinuousTimeMode");
             }
             me.ok(fmi2SetContinuousStates(me.c, x.as_ptr(), 4), "fmi2SetContinuousStates");

@@ -398,3 +398,124 @@ pub fn trajectory(slave: &Slave, mut t: f64, h: f64, n: usize) -> Vec<Vec<u64>> 
         })
         .collect()
 }
+
+/// Call `function` (any of the FMI 2.0 functions that take an instance) on `me` with valid arguments: the first
+/// Real output, the model's own state and indicator counts, no variables of the other types, FMU states and
+/// serialized bytes taken from `donor()`, a fresh instance of the same model and interface. The rows of both
+/// call-sequence matrices (tests/call_matrix.rs for Co-Simulation, tests/model_exchange.rs for Model Exchange).
+pub unsafe fn call_with_valid_arguments(me: &Slave, function: &str, donor: &dyn Fn() -> Slave) -> fmi2Status {
+    let c = me.c;
+    let description = description(me.identifier);
+    let nx = description.model_structure.derivatives.unknowns.len();
+    let nz = description.number_of_event_indicators.unwrap_or(0) as usize;
+    let output = first_real_output(me);
+    let mut vector = vec![0.0; nx.max(nz).max(1)];
+    let states = vec![0.1; nx];
+    match function {
+        "fmi2SetDebugLogging" => fmi2SetDebugLogging(c, 1, 0, null()),
+        "fmi2SetupExperiment" => fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0),
+        "fmi2EnterInitializationMode" => fmi2EnterInitializationMode(c),
+        "fmi2ExitInitializationMode" => fmi2ExitInitializationMode(c),
+        "fmi2Terminate" => fmi2Terminate(c),
+        "fmi2Reset" => fmi2Reset(c),
+        "fmi2GetReal" => fmi2GetReal(c, &output, 1, &mut 0.0),
+        "fmi2GetInteger" => fmi2GetInteger(c, null(), 0, null_mut()),
+        "fmi2GetBoolean" => fmi2GetBoolean(c, null(), 0, null_mut()),
+        "fmi2GetString" => fmi2GetString(c, null(), 0, null_mut()),
+        "fmi2SetReal" => fmi2SetReal(c, null(), 0, null()),
+        "fmi2SetInteger" => fmi2SetInteger(c, null(), 0, null()),
+        "fmi2SetBoolean" => fmi2SetBoolean(c, null(), 0, null()),
+        "fmi2SetString" => fmi2SetString(c, null(), 0, null()),
+        "fmi2GetFMUstate" => {
+            let mut state = null_mut();
+            let status = fmi2GetFMUstate(c, &mut state);
+            fmi2FreeFMUstate(c, &mut state);
+            status
+        }
+        "fmi2SetFMUstate" | "fmi2FreeFMUstate" | "fmi2SerializedFMUstateSize" | "fmi2SerializeFMUstate" => {
+            let donor = donor();
+            let mut state = null_mut();
+            donor.ok(fmi2GetFMUstate(donor.c, &mut state), "fmi2GetFMUstate of a donor");
+            let mut size = 0;
+            let status = match function {
+                "fmi2SetFMUstate" => fmi2SetFMUstate(c, state),
+                "fmi2FreeFMUstate" => return fmi2FreeFMUstate(c, &mut state),
+                "fmi2SerializedFMUstateSize" => fmi2SerializedFMUstateSize(c, state, &mut size),
+                _ => {
+                    donor.ok(fmi2SerializedFMUstateSize(donor.c, state, &mut size), "size");
+                    let mut bytes = vec![0u8; size];
+                    fmi2SerializeFMUstate(c, state, bytes.as_mut_ptr() as *mut fmi2Byte, size)
+                }
+            };
+            fmi2FreeFMUstate(donor.c, &mut state);
+            status
+        }
+        "fmi2DeSerializeFMUstate" => {
+            let bytes = serialized_state(&donor());
+            let mut copy = null_mut();
+            let status = fmi2DeSerializeFMUstate(c, bytes.as_ptr() as *const fmi2Byte, bytes.len(), &mut copy);
+            fmi2FreeFMUstate(c, &mut copy);
+            status
+        }
+        "fmi2GetDirectionalDerivative" => fmi2GetDirectionalDerivative(c, null(), 0, null(), 0, null(), null_mut()),
+        "fmi2EnterEventMode" => fmi2EnterEventMode(c),
+        "fmi2NewDiscreteStates" => fmi2NewDiscreteStates(c, &mut no_event_info()),
+        "fmi2EnterContinuousTimeMode" => fmi2EnterContinuousTimeMode(c),
+        "fmi2CompletedIntegratorStep" => fmi2CompletedIntegratorStep(c, 1, &mut 0, &mut 0),
+        "fmi2SetTime" => fmi2SetTime(c, 0.5),
+        "fmi2SetContinuousStates" => fmi2SetContinuousStates(c, states.as_ptr(), nx),
+        "fmi2GetEventIndicators" => fmi2GetEventIndicators(c, vector.as_mut_ptr(), nz),
+        "fmi2GetContinuousStates" => fmi2GetContinuousStates(c, vector.as_mut_ptr(), nx),
+        "fmi2GetDerivatives" => fmi2GetDerivatives(c, vector.as_mut_ptr(), nx),
+        "fmi2GetNominalsOfContinuousStates" => fmi2GetNominalsOfContinuousStates(c, vector.as_mut_ptr(), nx),
+        "fmi2SetRealInputDerivatives" => fmi2SetRealInputDerivatives(c, null(), 0, null(), null()),
+        "fmi2GetRealOutputDerivatives" => fmi2GetRealOutputDerivatives(c, &output, 1, &1, &mut 0.0),
+        "fmi2DoStep" => fmi2DoStep(c, 0.0, 1e-3, 0),
+        "fmi2CancelStep" => fmi2CancelStep(c),
+        "fmi2GetStatus" => fmi2GetStatus(c, DO_STEP_STATUS, &mut 0),
+        "fmi2GetRealStatus" => fmi2GetRealStatus(c, LAST_SUCCESSFUL_TIME, &mut 0.0),
+        "fmi2GetIntegerStatus" => fmi2GetIntegerStatus(c, DO_STEP_STATUS, &mut 0),
+        "fmi2GetBooleanStatus" => fmi2GetBooleanStatus(c, TERMINATED, &mut 0),
+        "fmi2GetStringStatus" => fmi2GetStringStatus(c, PENDING_STATUS, &mut null()),
+        other => panic!("no call for {other}"),
+    }
+}
+
+/// The value reference of the model's first Real output.
+pub fn first_real_output(me: &Slave) -> fmi2ValueReference {
+    let description = description(me.identifier);
+    let output = description
+        .model_variables
+        .variables
+        .iter()
+        .find(|v| matches!(v.causality, fmi::fmi2::schema::Causality::Output) && me.is_real(&v.name))
+        .expect("a Real output");
+    output.value_reference
+}
+
+/// The FMU state of `slave` now, serialized.
+pub fn serialized_state(slave: &Slave) -> Vec<u8> {
+    // SAFETY: a live instance, and buffers of the sizes the calls are given.
+    unsafe {
+        let mut state = null_mut();
+        slave.ok(fmi2GetFMUstate(slave.c, &mut state), "fmi2GetFMUstate");
+        let mut size = 0;
+        slave.ok(fmi2SerializedFMUstateSize(slave.c, state, &mut size), "fmi2SerializedFMUstateSize");
+        let mut bytes = vec![0u8; size];
+        slave.ok(fmi2SerializeFMUstate(slave.c, state, bytes.as_mut_ptr() as *mut fmi2Byte, size), "fmi2SerializeFMUstate");
+        fmi2FreeFMUstate(slave.c, &mut state);
+        bytes
+    }
+}
+
+/// An `fmi2EventInfo` with every flag false, for `fmi2NewDiscreteStates` to fill.
+pub fn no_event_info() -> fmi2EventInfo {
+    fmi2EventInfo {
+        newDiscreteStatesNeeded: 0,
+        terminateSimulation: 0,
+        nominalsOfContinuousStatesChanged: 0,
+        valuesOfContinuousStatesChanged: 0,
+        nextEventTimeDefined: 0,
+        nextEventTime: 0.0,
+    }
+}
