@@ -58,23 +58,23 @@ impl Segway {
     }
 
     /// ∂(ṡ)/∂s of the closed loop now: the plant's Jacobian with the controller's torque gradient fed back.
-    fn closed_loop_jacobian(&self) -> nalgebra::Matrix4<f64> {
+    /// Also the torque's gradient ∂T/∂s it feeds back.
+    fn closed_loop_jacobian(&self) -> (nalgebra::Matrix4<f64>, nalgebra::RowVector4<f64>) {
         let l = &self.closed_loop;
         let gradient = torque_jacobian(l.mode, &l.gains, &l.cp, &l.s, l.v_ref, l.x_target);
         let (a, b) = match l.mode {
             Mode::Hold => held_jacobian(&l.coefficients, l.dynamics, &l.s, l.torque()),
             Mode::Balance => jacobian(&l.coefficients, l.dynamics, &l.s, l.torque()),
         };
-        a + b * gradient
+        (a + b * gradient, gradient)
     }
 
     /// ṡ, s̈ and the torque's gradient of the closed loop now: s̈ = (∂f/∂s + ∂f/∂T·∂T/∂s)·ṡ, the hold's
     /// equations in mode 1 (the law is linear in s, and the stop target is fixed within a mode's equations).
     fn rates(&self) -> (State, State, nalgebra::RowVector4<f64>) {
-        let l = &self.closed_loop;
-        let gradient = torque_jacobian(l.mode, &l.gains, &l.cp, &l.s, l.v_ref, l.x_target);
-        let first = l.derivative();
-        (first, self.closed_loop_jacobian() * first, gradient)
+        let first = self.closed_loop.derivative();
+        let (jacobian, gradient) = self.closed_loop_jacobian();
+        (first, jacobian * first, gradient)
     }
 }
 
@@ -387,7 +387,7 @@ impl Model for Segway {
         })?;
         let l = &self.closed_loop;
         if let Some(i) = RATE.iter().position(|&r| r == unknown) {
-            return Ok(self.closed_loop_jacobian()[(i, j)]);
+            return Ok(self.closed_loop_jacobian().0[(i, j)]);
         }
         if let Some(i) = STATE_OUTPUTS.iter().position(|&r| r == unknown) {
             return Ok(if i == j { 1.0 } else { 0.0 });

@@ -459,7 +459,7 @@ impl Model for Controller {
 
     /// The torque limit's kinks: the unsaturated law reaching +limit and −limit.
     fn event_indicators(&self, _ctx: &Context, out: &mut [f64]) {
-        let law = control::limit_indicators(self.mode(), &self.gains, &self.cp, &self.measured, v_ref(&self.cp), self.x_target);
+        let law = control::limit_indicators(self.mode(), &self.gains, &self.cp, &self.measured, self.v_ref, self.x_target);
         out.copy_from_slice(&law);
     }
 
