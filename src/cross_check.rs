@@ -18,7 +18,7 @@ use crate::fmi2::logging::{Logger, NoSink};
 use crate::fmi2::model::number_of_states;
 use crate::fmi2::variables::BaseType;
 use crate::fmi2::{Causality, Component, FmiResult, Interface, Model, Value, Variable};
-use crate::fmus::{self, closed_loop::Segway, controller::Controller, ModelEntry, Plant};
+use crate::fmus::{self, closed_loop::Segway, controller::Controller, Plant};
 use crate::segway::{ClosedLoop, ControllerParams, Dynamics, Params};
 
 /// The tool name of the cross-check tree, and its version.
@@ -212,11 +212,14 @@ fn outputs<M: Model>() -> Vec<(u32, &'static Variable<M>)> {
 /// Model Exchange, with its time events; for a model with states both interfaces give the same result (the
 /// states are continuous, the plant's inputs step at points of the grid), which the Co-Simulation run gives
 /// exactly.
-fn reference<M: Model>(entry: &'static ModelEntry, case: &Case, interface: Interface) -> FmiResult<Reference> {
+///
+/// The registry hands it out per model ([`crate::fmus::ModelEntry::cross_check_reference`]).
+pub fn reference<M: Model>(case: &Case, interface: Interface) -> FmiResult<Reference> {
     let interface = if number_of_states::<M>() == 0 { interface } else { Interface::CoSimulation };
     let logger = Logger::new(Box::new(NoSink), format!("{} cross-check reference", M::INFO.identifier), false);
+    let guid = fmus::entry(M::INFO.identifier).expect("a model of this binary").guid();
     let mut instance: Box<dyn Component> =
-        fmus::instantiate(entry.guid(), interface, logger, false, None).expect("a model of this binary");
+        fmus::instantiate(guid, interface, logger, false, None).expect("a model of this binary");
     let table: &'static [Variable<M>] = M::VARIABLES;
     let inputs: Vec<(u32, &Variable<M>)> = case
         .inputs
@@ -303,11 +306,7 @@ fn reference<M: Model>(entry: &'static ModelEntry, case: &Case, interface: Inter
 /// The reference result of `case` in `interface`, whichever model it is for.
 pub fn reference_of(case: &Case, interface: Interface) -> FmiResult<Reference> {
     let entry = fmus::entry(case.identifier).expect("a model of this binary");
-    match case.identifier {
-        "SegwayPlant" => reference::<Plant>(entry, case, interface),
-        "SegwayController" => reference::<Controller>(entry, case, interface),
-        _ => reference::<Segway>(entry, case, interface),
-    }
+    (entry.cross_check_reference)(case, interface)
 }
 
 /// The folder of one FMU in the cross-check tree under `root`: `fmus/2.0/<interface>/linux64/segway-fmu/<version>/

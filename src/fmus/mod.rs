@@ -32,6 +32,8 @@ pub struct ModelEntry {
     pub description: fn() -> String,
     /// The documentation page's body: the model's text and the table of its variables.
     pub documentation: fn() -> String,
+    /// The exporter's reference result of a cross-check case of this model.
+    pub cross_check_reference: fn(&crate::cross_check::Case, Interface) -> FmiResult<crate::cross_check::Reference>,
     instantiate: Instantiate,
     payload_fields: fn(&[u8], &str) -> FmiResult<Vec<Field>>,
     /// The value references of the Real outputs, for masters and fuzzers that read every one of them.
@@ -46,6 +48,7 @@ impl ModelEntry {
             make_guid: guid::<M>,
             description: model_description::<M>,
             documentation: crate::package::documentation::<M>,
+            cross_check_reference: crate::cross_check::reference::<M>,
             instantiate: |interface, logger, logging_on, resources, guid| {
                 Box::new(Instance::<M>::new(interface, logger, logging_on, resources, guid))
             },
