@@ -393,16 +393,6 @@ fn directional_derivatives_of_what_is_not_an_unknown_or_by_what_is_not_a_known_a
 // Output derivatives and input interpolation
 // ------------------------------------------------------------------------------------------------------------
 
-fn output_derivatives(slave: &Slave, order: i32) -> Vec<f64> {
-    let vr: Vec<_> = STATE.iter().map(|n| slave.vr(n)).collect();
-    let orders = vec![order; vr.len()];
-    let mut values = vec![f64::NAN; vr.len()];
-    let status =
-        unsafe { fmi2GetRealOutputDerivatives(slave.c, vr.as_ptr(), vr.len(), orders.as_ptr(), values.as_mut_ptr()) };
-    slave.ok(status, &format!("fmi2GetRealOutputDerivatives(order {order})"));
-    values
-}
-
 fn set_torque_derivatives(slave: &Slave, slope: f64, curvature: f64) {
     let vr = [slave.vr("torque"); 2];
     let status = unsafe { fmi2SetRealInputDerivatives(slave.c, vr.as_ptr(), 2, [1, 2].as_ptr(), [slope, curvature].as_ptr()) };
@@ -419,7 +409,7 @@ fn output_derivatives_of_order_one_are_the_state_derivatives() {
         slave.step_to(0.0, 0.3, 0.1);
         let (status, rates) = slave.get_reals(&RATES);
         slave.ok(status, "fmi2GetReal(der(...))");
-        assert_eq!(output_derivatives(&slave, 1), rates, "hold {hold}");
+        assert_eq!(slave.output_derivatives(&STATE, 1), rates, "hold {hold}");
         if hold {
             assert_eq!((rates[2], rates[3]), (0.0, 0.0), "a held rod does not turn");
         }
@@ -443,8 +433,8 @@ fn output_derivatives_of_order_two_match_differences_of_order_one() {
             let mut second = Vec::new();
             for _ in 0..3 {
                 set_torque_derivatives(&slave, slope, 0.0);
-                first.push(output_derivatives(&slave, 1));
-                second.push(output_derivatives(&slave, 2));
+                first.push(slave.output_derivatives(&STATE, 1));
+                second.push(slave.output_derivatives(&STATE, 2));
                 slave.ok(slave.step(t, delta), "fmi2DoStep(δ)");
                 t += delta;
             }

@@ -32,16 +32,6 @@ fn state_of(slave: &Slave) -> Vec<f64> {
     STATE.iter().map(|n| slave.get_real(n)).collect()
 }
 
-fn output_derivatives(slave: &Slave, names: &[&str], order: i32) -> Vec<f64> {
-    let vr: Vec<_> = names.iter().map(|n| slave.vr(n)).collect();
-    let orders = vec![order; vr.len()];
-    let mut values = vec![f64::NAN; vr.len()];
-    let status =
-        unsafe { fmi2GetRealOutputDerivatives(slave.c, vr.as_ptr(), vr.len(), orders.as_ptr(), values.as_mut_ptr()) };
-    slave.ok(status, &format!("fmi2GetRealOutputDerivatives(order {order})"));
-    values
-}
-
 /// The plant's accuracy bar per step (README): 1e-9 relative plus 1e-12 absolute per component.
 fn within_bar(got: &[f64], want: &[f64; 4]) -> bool {
     close(got, want, 1e-9, 1e-12)
@@ -133,8 +123,8 @@ fn an_input_reads_back_as_set_and_its_polynomial_stays_in_force_until_set_again(
     let mut t = 0.2;
     let (mut first, mut second) = (Vec::new(), Vec::new());
     for _ in 0..3 {
-        first.push(output_derivatives(&slave, &STATE, 1));
-        second.push(output_derivatives(&slave, &STATE, 2));
+        first.push(slave.output_derivatives(&STATE, 1));
+        second.push(slave.output_derivatives(&STATE, 2));
         slave.ok(slave.step(t, delta), "fmi2DoStep(δ)");
         t += delta;
     }
@@ -173,10 +163,10 @@ fn the_controllers_output_derivatives_after_a_step_follow_its_inputs_polynomials
         })
         .collect();
     let want: f64 = (0..4).map(|j| gradient[j] * (rate[j] + h * acceleration[j])).sum();
-    let got = output_derivatives(&slave, &["torque"], 1)[0];
+    let got = slave.output_derivatives(&["torque"], 1)[0];
     assert!(want.abs() > 0.1 && (got - want).abs() < 1e-12 * want.abs(), "torque' = {got}, expected {want}");
     let want: f64 = (0..4).map(|j| gradient[j] * acceleration[j]).sum();
-    let got = output_derivatives(&slave, &["torque"], 2)[0];
+    let got = slave.output_derivatives(&["torque"], 2)[0];
     assert!((got - want).abs() < 1e-12 * want.abs().max(1.0), "torque'' = {got}, expected {want}");
 }
 

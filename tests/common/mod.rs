@@ -220,6 +220,17 @@ impl Slave {
         t
     }
 
+    /// `fmi2GetRealOutputDerivatives` of the named outputs, all of order `order`; panics unless fmi2OK.
+    pub fn output_derivatives(&self, names: &[&str], order: i32) -> Vec<f64> {
+        let vr: Vec<_> = names.iter().map(|n| self.vr(n)).collect();
+        let orders = vec![order; vr.len()];
+        let mut values = vec![f64::NAN; vr.len()];
+        let status =
+            unsafe { fmi2GetRealOutputDerivatives(self.c, vr.as_ptr(), vr.len(), orders.as_ptr(), values.as_mut_ptr()) };
+        self.ok(status, &format!("fmi2GetRealOutputDerivatives(order {order})"));
+        values
+    }
+
     pub fn last_successful_time(&self) -> f64 {
         let mut time = f64::NAN;
         self.ok(unsafe { fmi2GetRealStatus(self.c, LAST_SUCCESSFUL_TIME, &mut time) }, "fmi2GetRealStatus");
