@@ -58,13 +58,7 @@ const TABLE: &str = "
 ";
 
 fn allowed(function: &str, state: State) -> bool {
-    let row = TABLE
-        .lines()
-        .map(str::split_whitespace)
-        .find_map(|mut cells| (cells.next() == Some(function)).then(|| cells.collect::<Vec<_>>()))
-        .unwrap_or_else(|| panic!("{function} is not in the table"));
-    let column = STATES.iter().position(|&s| s == state).expect("a state of the table");
-    row[column] != "."
+    table_allows(TABLE, &STATES, function, state)
 }
 
 /// The states of `STATES` an instance of `identifier` can reach: the controller integrates nothing, so no step
@@ -95,7 +89,7 @@ unsafe fn call(slave: &Slave, function: &str) -> fmi2Status {
 }
 
 fn functions() -> Vec<&'static str> {
-    TABLE.lines().filter_map(|l| l.split_whitespace().next()).collect()
+    table_functions(TABLE)
 }
 
 #[test]

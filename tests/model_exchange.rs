@@ -85,16 +85,11 @@ fn allowed(function: &str, state: State) -> bool {
     if LENIENT.contains(&(function, state)) {
         return true;
     }
-    let row = TABLE
-        .lines()
-        .map(str::split_whitespace)
-        .find_map(|mut cells| (cells.next() == Some(function)).then(|| cells.collect::<Vec<_>>()))
-        .unwrap_or_else(|| panic!("{function} is not in the table"));
-    row[STATES.iter().position(|&s| s == state).expect("a state of the table")] != "."
+    table_allows(TABLE, &STATES, function, state)
 }
 
 fn functions() -> Vec<&'static str> {
-    TABLE.lines().filter_map(|l| l.split_whitespace().next()).collect()
+    table_functions(TABLE)
 }
 
 /// A Model Exchange instance of `identifier`, freed when dropped.

@@ -530,3 +530,19 @@ pub fn no_event_info() -> fmi2EventInfo {
         nextEventTime: 0.0,
     }
 }
+
+/// Whether the standard's table `table` (a row per function: its name, then a cell per state of `states`, `.` for
+/// not allowed) allows `function` in `state`.
+pub fn table_allows(table: &str, states: &[State], function: &str, state: State) -> bool {
+    let row = table
+        .lines()
+        .map(str::split_whitespace)
+        .find_map(|mut cells| (cells.next() == Some(function)).then(|| cells.collect::<Vec<_>>()))
+        .unwrap_or_else(|| panic!("{function} is not in the table"));
+    row[states.iter().position(|&s| s == state).expect("a state of the table")] != "."
+}
+
+/// The functions of such a table, in its order.
+pub fn table_functions(table: &'static str) -> Vec<&'static str> {
+    table.lines().filter_map(|l| l.split_whitespace().next()).collect()
+}
