@@ -54,8 +54,15 @@ pub const LOOSEST_TOLERANCE: f64 = 1e-3;
 const ABSOLUTE_PER_RELATIVE: f64 = 1e-3;
 /// The default relative tolerance (see [`Stepper::default`]).
 pub const DEFAULT_TOLERANCE: f64 = 1e-12;
-/// Macro-step attempts per `advance` before giving up (then the result is NaN, for the caller to detect).
-const MAX_ATTEMPTS: u32 = 100_000;
+/// Macro-step attempts per second of `advance`'s step (and at least this many for shorter steps) before giving
+/// up (then the result is NaN and [`Advance::gave_up`] says why). The promise's scenarios take at most 166
+/// attempts for a step of 2 s (the falling rod spinning, at the default tolerance), so this leaves a margin of
+/// twelve; a system that needs more is too stiff for an explicit method, and crawling on would only make the
+/// master wait (seconds for a step of 0.1 ms on a loop with extreme gains) before a result it should not trust.
+const ATTEMPTS_PER_SECOND: f64 = 1_000.0;
+/// And at most this many for any step, however long (the spinning rod needs about 83 a second, so a single step
+/// of two minutes still fits): the work of one call stays bounded, at about 0.4 s.
+const MAX_ATTEMPTS: f64 = 10_000.0;
 /// The smallest macro step, as a fraction of the communication step, before giving up.
 const MIN_STEP_FRACTION: f64 = 1e-12;
 
@@ -80,6 +87,35 @@ pub struct Advance<const N: usize> {
     pub y: SVector<f64, N>,
     /// Right-hand-side calls made.
     pub evaluations: u32,
+    /// Why the stepper stopped before the end of the step, when it did (then `y` is NaN).
+    pub gave_up: Option<GaveUp>,
+}
+
+/// Why [`Stepper::advance`] stopped before the end of its step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum GaveUp {
+    /// The error control wanted more macro steps than the step's budget allows (the system is too stiff here).
+    TooManySubsteps { t: f64, substeps: u32, last_substep: f64 },
+    /// The error control shrank the macro step below [`MIN_STEP_FRACTION`] of the step (a singularity).
+    SubstepTooSmall { t: f64, last_substep: f64 },
+}
+
+impl std::fmt::Display for GaveUp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            GaveUp::TooManySubsteps { t, substeps, last_substep } => write!(
+                f,
+                "the stepper gave up at t = {t} after {substeps} substeps (the last {last_substep:e} s long): the \
+                 system is too stiff here for its error control (shorter communication steps or milder \
+                 parameters help)"
+            ),
+            GaveUp::SubstepTooSmall { t, last_substep } => write!(
+                f,
+                "the stepper gave up at t = {t}: its error control asked for a substep of {last_substep:e} s, \
+                 which means the solution is singular there or the system too stiff for its error control"
+            ),
+        }
+    }
 }
 
 impl Default for Stepper {
@@ -176,6 +212,7 @@ impl Stepper {
             return Advance {
                 y: *y0,
                 evaluations: 0,
+                gave_up: None,
             };
         }
         let mut y = *y0;
@@ -185,6 +222,8 @@ impl Stepper {
         let mut step = h;
         let mut target = self.initial_target;
         let mut attempts = 0;
+        let max_attempts = (ATTEMPTS_PER_SECOND * h.max(1.0)).min(MAX_ATTEMPTS) as u32;
+        let mut gave_up = None;
         loop {
             if !is_finite(&y) {
                 break;
@@ -203,7 +242,13 @@ impl Stepper {
             attempts += 1;
             // A step this small relative to h means the solution is singular here (or the problem is
             // pathologically stiff): give up rather than crawl.
-            if attempts > MAX_ATTEMPTS || step < h * MIN_STEP_FRACTION {
+            if attempts > max_attempts || step < h * MIN_STEP_FRACTION {
+                let t = t0 + done;
+                gave_up = Some(if attempts > max_attempts {
+                    GaveUp::TooManySubsteps { t, substeps: attempts - 1, last_substep: step }
+                } else {
+                    GaveUp::SubstepTooSmall { t, last_substep: step }
+                });
                 y = SVector::repeat(f64::NAN);
                 break;
             }
@@ -240,7 +285,11 @@ impl Stepper {
                 }
             }
         }
-        Advance { y, evaluations }
+        Advance {
+            y,
+            evaluations,
+            gave_up,
+        }
     }
 
     /// One extrapolation step of length `step` from `(t, y)` with `slope = f(t, y)`, aiming to converge at
@@ -515,6 +564,24 @@ mod tests {
             "{:?}",
             out.y
         );
+    }
+
+    #[test]
+    fn a_stiff_system_is_given_up_within_the_budget() {
+        // y' = −1e9·y over 0.1 ms: stability alone asks an explicit method for ~1e5 substeps.
+        let out = Stepper::default().advance(|_, y: &SVector<f64, 1>| y * -1e9, 0.0, &SVector::from([1.0]), 1e-4);
+        assert!(out.y[0].is_nan());
+        match out.gave_up {
+            Some(GaveUp::TooManySubsteps { substeps, .. }) => assert_eq!(substeps as f64, ATTEMPTS_PER_SECOND),
+            other => panic!("{other:?}"),
+        }
+        assert!(out.gave_up.unwrap().to_string().contains("too stiff"));
+        // The budget bounds the work: at most the deepest column (82 calls) per attempt.
+        assert!(out.evaluations as f64 <= ATTEMPTS_PER_SECOND * (cost(MAX_COLUMNS - 1) + 5.0), "{}", out.evaluations);
+        // A mild system over the same step is not given up.
+        let mild = Stepper::default().advance(|_, y: &SVector<f64, 1>| y * -1e3, 0.0, &SVector::from([1.0]), 1e-4);
+        assert_eq!(mild.gave_up, None);
+        assert!((mild.y[0] - (-0.1f64).exp()).abs() < 1e-13);
     }
 
     #[test]

@@ -286,7 +286,7 @@ fn a_step_computed_in_part_is_discarded_and_one_computed_not_at_all_is_an_error(
     // "Returns the end time of the last successfully completed communication step."
     // The plant upright at rest with v = 1e308: x = 1e308·t, which overflows at t* = f64::MAX/1e308.
     let (slave, t, h) = discarding(PLANT).unwrap();
-    let message = slave.refused(slave.step(t, h), DISCARD, &["fmi2DoStep", "non-finite", "computed until"]);
+    let message = slave.refused(slave.step(t, h), DISCARD, &["fmi2DoStep", "singular", "computed until"]);
     let reached = slave.last_successful_time();
     let overflow = f64::MAX / 1e308;
     println!("SegwayPlant, v = 1e308: discarded at t = {reached} (x overflows at {overflow}): {}", message.text);

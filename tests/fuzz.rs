@@ -1,4 +1,5 @@
-//! A fuzzer of the C ABI in process (proptest): random call sequences with random arguments, for every model:
+//! A fuzzer of the C ABI in process (proptest): random call sequences with random arguments, for every model, as
+//! Co-Simulation and as Model Exchange instances (the calls of both interfaces on each):
 //! non-finite and negative reals, unknown value references, NULL arrays with and without a length, NULL out
 //! pointers, random bytes as serialized states (serialized states with one byte changed, and with one field of the
 //! payload altered and the checksum made right again, as a tool that edits states does), strings that are
@@ -84,6 +85,24 @@ fn op() -> impl Strategy<Value = Op> {
         24 => (prop_oneof![6 => Just(0.0), 1 => real()], prop_oneof![4 => 1e-4..0.5f64, 1 => real()]).prop_map(|(d, h)| Op::DoStep(d, h)),
         1 => Just(Op::CancelStep),
         2 => (0..5u8, -1..5i32, any::<bool>()).prop_map(|(f, k, null)| Op::Status(f, k, null)),
+        // Model Exchange: on a Co-Simulation instance each is refused naming it.
+        1 => Just(Op::EnterEventMode),
+        2 => any::<bool>().prop_map(Op::NewDiscreteStates),
+        2 => Just(Op::EnterContinuousTimeMode),
+        1 => (any::<bool>(), any::<bool>()).prop_map(|(p, null)| Op::CompletedIntegratorStep(p, null)),
+        2 => prop_oneof![4 => 0.0..0.1f64, 1 => real()].prop_map(Op::SetTime),
+        2 => array(real()).prop_map(Op::SetContinuousStates),
+        3 => (vector(), prop_oneof![1 => Just(None), 4 => (0..6usize).prop_map(Some)]).prop_map(|(v, n)| Op::GetVector(v, n)),
+        12 => prop_oneof![6 => 1e-4..0.05f64, 1 => real()].prop_map(Op::Integrate),
+    ]
+}
+
+fn vector() -> impl Strategy<Value = Vector> {
+    prop_oneof![
+        Just(Vector::ContinuousStates),
+        Just(Vector::Derivatives),
+        Just(Vector::EventIndicators),
+        Just(Vector::Nominals)
     ]
 }
 
@@ -91,8 +110,10 @@ fn op() -> impl Strategy<Value = Op> {
 fn random_call_sequences_never_crash_and_always_answer_a_standard_status() {
     let cases = std::env::var("SEGWAY_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(1500);
     let mut runner = TestRunner::new(Config { cases, failure_persistence: None, ..Config::default() });
-    let strategy = (0..MODELS.len(), prop::collection::vec(op(), 1..40));
-    runner.run(&strategy, |(model, ops)| check_sequence(model, &ops).map_err(TestCaseError::fail)).unwrap();
+    let strategy = (0..MODELS.len(), any::<bool>(), prop::collection::vec(op(), 1..40));
+    runner
+        .run(&strategy, |(model, model_exchange, ops)| check_sequence(model, model_exchange, &ops).map_err(TestCaseError::fail))
+        .unwrap();
     println!(
         "fuzzed {} call sequences ({} calls, {} steps taken, {} states restored, {} altered states refused and {} \
          accepted) over {} models without a crash, an escaped panic, a non-standard status or an accepted altered \

@@ -53,7 +53,7 @@ fn the_deserializer_corpus_replays() {
 #[test]
 fn the_seeds_of_the_deserializer_are_accepted() {
     for (name, head, frame) in seed_states() {
-        let guest = harness::guest::Guest::new(MODELS[(head & !harness::RESEAL) as usize % MODELS.len()].identifier);
+        let guest = harness::guest_for(head);
         let accepted = unsafe { harness::restore_and_step(&guest, &frame) };
         assert_eq!(accepted, Ok(true), "{name}: {:#?}", guest.log.messages());
     }
@@ -97,6 +97,19 @@ fn seed_states() -> Vec<(String, u8, Vec<u8>)> {
             }
             out.push((format!("seed-{id}-{}", state.name()), harness::RESEAL | m as u8, serialized(&slave)));
         }
+        let sizes = ((entry.continuous_states)(), entry.event_indicators);
+        for state in [State::Instantiated, State::InitializationMode, State::EventMode, State::ContinuousTimeMode, State::Terminated, State::Error] {
+            let me = Slave::model_exchange_in_state(id, state);
+            if state == State::ContinuousTimeMode {
+                // Past the release at t_hold = 3 s, by Euler steps of 10 ms, events handled.
+                for k in 0..320 {
+                    let status = unsafe { harness::calls::integrate(me.c, sizes, k as f64 * 0.01, 0.01) };
+                    assert_eq!(status, Ok(OK), "{id} (ME) at step {k}: {:#?}", me.log.messages());
+                }
+            }
+            let head = harness::RESEAL | harness::MODEL_EXCHANGE | m as u8;
+            out.push((format!("seed-{id}-me-{}", state.name()), head, serialized(&me)));
+        }
     }
     out
 }
@@ -114,10 +127,15 @@ fn write_seeds() {
     }
     // For the call sequences (see harness::calls::decode): per model, initialize, step, keep a state, alter one of
     // its fields and restore it, restore the kept state, step on.
+    // The same as Model Exchange (byte 0 past the models), with Euler steps of about 50 ms.
     for m in 0..MODELS.len() as u8 {
-        let step = [200, 0, 0, 20];
         let alter = [114, 0, 5, 3, 0, 0, 0, 0, 0, 0, 0, 0];
+        let identifier = MODELS[m as usize].identifier;
+        let step = [200, 0, 0, 20];
         let sequence = [&[m, 0][..], &step, &[94], &alter, &[100, 0], &step].concat();
-        fs::write(corpus("calls").join(format!("seed-{}", MODELS[m as usize].identifier)), sequence).unwrap();
+        fs::write(corpus("calls").join(format!("seed-{identifier}")), sequence).unwrap();
+        let euler = [255, 200, 0, 255];
+        let sequence = [&[m + MODELS.len() as u8, 0][..], &euler, &euler, &[94], &alter, &[100, 0], &euler].concat();
+        fs::write(corpus("calls").join(format!("seed-{identifier}-me")), sequence).unwrap();
     }
 }

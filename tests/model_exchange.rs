@@ -6,7 +6,6 @@
 
 mod common;
 
-use std::ffi::CString;
 use std::ptr::{null, null_mut};
 
 use common::*;
@@ -92,16 +91,8 @@ fn functions() -> Vec<&'static str> {
     table_functions(TABLE)
 }
 
-/// A Model Exchange instance of `identifier`, freed when dropped.
 fn model(identifier: &'static str) -> Slave {
-    let log = Log::new();
-    let name = CString::new(identifier).unwrap();
-    // SAFETY: valid strings and callbacks; `log` is boxed, so its address outlives the instance.
-    let c = unsafe {
-        instantiate_raw(&log, name.as_ptr(), fmi2ModelExchange, guid(identifier).as_ptr(), RESOURCES.as_ptr(), false)
-    };
-    assert!(!c.is_null(), "fmi2Instantiate({identifier}, ME) returned NULL: {:#?}", log.messages());
-    Slave::adopt(identifier, c, log)
+    Slave::model_exchange(identifier)
 }
 
 /// The number of continuous states and event indicators of `identifier`, from its description.
@@ -111,36 +102,8 @@ fn sizes(identifier: &str) -> (usize, usize) {
     (states, description.number_of_event_indicators.unwrap_or(0) as usize)
 }
 
-/// A Model Exchange instance of `identifier` in `state` by the shortest legal path, its log emptied.
 fn in_state(identifier: &'static str, state: State) -> Slave {
-    let me = model(identifier);
-    unsafe {
-        match state {
-            State::Instantiated => {}
-            State::InitializationMode => {
-                me.ok(me.setup_experiment(None, 0.0, None), "fmi2SetupExperiment");
-                me.enter_initialization();
-            }
-            State::EventMode | State::ContinuousTimeMode | State::Terminated => {
-                me.initialize(None);
-                let mut info = no_event_info();
-                me.ok(fmi2NewDiscreteStates(me.c, &mut info), "fmi2NewDiscreteStates");
-                if state == State::ContinuousTimeMode {
-                    me.ok(fmi2EnterContinuousTimeMode(me.c), "fmi2EnterContinuousTimeMode");
-                }
-                if state == State::Terminated {
-                    me.ok(fmi2Terminate(me.c), "fmi2Terminate");
-                }
-            }
-            State::Error => {
-                me.initialize(None);
-                assert_eq!(fmi2SetTime(me.c, 1.0), ERROR, "fmi2SetTime is not allowed in Event Mode");
-            }
-            _ => panic!("{state:?} is not a Model Exchange state"),
-        }
-    }
-    me.log.take();
-    me
+    Slave::model_exchange_in_state(identifier, state)
 }
 
 
@@ -218,6 +181,31 @@ fn bad_vectors_and_times_are_refused_with_a_message() {
             let me = fresh();
             me.refused(fmi2CompletedIntegratorStep(me.c, 1, null_mut(), &mut 0), ERROR, &["enterEventMode"]);
         }
+    }
+}
+
+/// FMI 2.0, 2.1.3: fmi2Discard in Model Exchange when "a function is outside of its domain", for the solver to
+/// retry with a smaller step: states the model cannot evaluate (the rod spinning at 1e200 rad/s, whose ω² term
+/// overflows) give derivatives that are not finite, which are not handed out as fmi2OK. (The plant: the closed
+/// loop starts in the hold, where the rider's hands make ω irrelevant.)
+#[test]
+fn derivatives_that_are_not_finite_are_discarded_and_the_instance_goes_on() {
+    {
+        let me = in_state("SegwayPlant", State::ContinuousTimeMode);
+        let (mut dx, mut z) = ([0.0; 4], vec![0.0; sizes("SegwayPlant").1]);
+        unsafe {
+            me.ok(fmi2SetDebugLogging(me.c, 1, 0, null()), "fmi2SetDebugLogging");
+            let mut x = [0.0; 4];
+            me.ok(fmi2GetContinuousStates(me.c, x.as_mut_ptr(), 4), "fmi2GetContinuousStates");
+            let spinning = [x[0], x[1], x[2], 1e200];
+            me.ok(fmi2SetContinuousStates(me.c, spinning.as_ptr(), 4), "fmi2SetContinuousStates");
+            me.refused(fmi2GetDerivatives(me.c, dx.as_mut_ptr(), 4), DISCARD, &["fmi2GetDerivatives", "derivative of state", "outside what the model can evaluate"]);
+            // The solver retries from the states it had: the instance answers as before.
+            me.ok(fmi2SetContinuousStates(me.c, x.as_ptr(), 4), "fmi2SetContinuousStates");
+            me.ok(fmi2GetDerivatives(me.c, dx.as_mut_ptr(), 4), "fmi2GetDerivatives after the discard");
+            me.ok(fmi2GetEventIndicators(me.c, z.as_mut_ptr(), z.len()), "fmi2GetEventIndicators after the discard");
+        }
+        assert!(dx.iter().chain(&z).all(|v| v.is_finite()), "{dx:?} {z:?}");
     }
 }
 

@@ -20,7 +20,7 @@ use std::any::Any;
 use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-use super::instance::Component;
+use super::instance::{admit, Component};
 use super::logging::{LogSink, Logger};
 use super::state::{Function, Interface};
 use super::status::{Fault, FmiResult, Status};
@@ -145,18 +145,22 @@ unsafe fn component<'a>(c: fmi2Component) -> Option<&'a mut Box<dyn Component>> 
 }
 
 /// Run `body` for the instance behind `c` as FMI function `f`: the one path every export takes.
+#[inline(always)]
 fn guard(c: fmi2Component, f: Function, body: impl FnOnce(&mut dyn Component) -> FmiResult) -> fmi2Status {
     run(c, f, body) as fmi2Status
 }
 
-/// [`guard`], with the status as a [`Status`].
+/// [`guard`], with the status as a [`Status`]. Inlined into each export, so that the state check is against the
+/// export's own constant mask.
+#[inline(always)]
 fn run(c: fmi2Component, f: Function, body: impl FnOnce(&mut dyn Component) -> FmiResult) -> Status {
     // SAFETY: see `component`.
     let Some(instance) = (unsafe { component(c) }) else {
         return Status::Error;
     };
     let outcome = catch_unwind(AssertUnwindSafe(|| {
-        instance.begin(f)?;
+        let (interface, state) = instance.mode();
+        admit(f, interface, state)?;
         body(instance.as_mut())
     }));
     let fault = match outcome {

@@ -275,6 +275,53 @@ pub struct Instance<M: Model> {
     /// The model's GUID, which serialized states carry.
     guid: &'static str,
     now: Snapshot<M>,
+    /// Per state (indexed by [`state_index`]), the Real variables `fmi2SetReal` may set then, as bits of their value
+    /// references (the first 128): what `Variable::check_settable` answers, worked out once at instantiation so that
+    /// the usual set call checks a value with one bit test (the rule stays the variable's own; see `set_real`).
+    settable_reals: [u128; STATES],
+}
+
+/// The number of [`State`]s, for per-state tables.
+const STATES: usize = 9;
+
+/// The position of `state` in per-state tables.
+#[inline]
+fn state_index(state: State) -> usize {
+    (state as u32).trailing_zeros() as usize
+}
+
+/// Refuse `f` unless an instance of `interface` has it and the standard allows it in `state`. Inlined into every
+/// export, where `f` is a constant and its mask with it; the refusal is made out of line.
+#[inline(always)]
+pub fn admit(f: Function, interface: Interface, state: State) -> FmiResult {
+    if f.belongs_to(interface) && f.is_allowed_in(state) {
+        Ok(())
+    } else {
+        Err(refusal(f, interface, state))
+    }
+}
+
+#[cold]
+#[inline(never)]
+fn refusal(f: Function, interface: Interface, state: State) -> Fault {
+    if !f.belongs_to(interface) {
+        let other = match interface {
+            Interface::CoSimulation => Interface::ModelExchange,
+            Interface::ModelExchange => Interface::CoSimulation,
+        };
+        Fault::error(format!(
+            "a {} function, and this instance was made for {} (fmuType of fmi2Instantiate)",
+            other.name(),
+            interface.name()
+        ))
+    } else if f.is_never_allowed() {
+        Fault::error(
+            "only allowed while an asynchronous step is in progress, and these FMUs never run one \
+             (canRunAsynchronuously = false)",
+        )
+    } else {
+        Fault::error(format!("not allowed in state {}", state.name()))
+    }
 }
 
 /// The FMI calls of an instance, whatever its model: what the C exports see.
@@ -282,32 +329,12 @@ pub trait Component: Send {
     fn identifier(&self) -> &'static str;
     fn interface(&self) -> Interface;
     fn state(&self) -> State;
+    /// Both at once: the guard's one question before every call.
+    fn mode(&self) -> (Interface, State) {
+        (self.interface(), self.state())
+    }
     fn logger(&self) -> &Logger;
     fn resource_location(&self) -> Option<&str>;
-
-    /// Refuse `f` unless the standard allows it in the current state.
-    fn begin(&mut self, f: Function) -> FmiResult {
-        if !f.belongs_to(self.interface()) {
-            let other = match self.interface() {
-                Interface::CoSimulation => Interface::ModelExchange,
-                Interface::ModelExchange => Interface::CoSimulation,
-            };
-            Err(Fault::error(format!(
-                "a {} function, and this instance was made for {} (fmuType of fmi2Instantiate)",
-                other.name(),
-                self.interface().name()
-            )))
-        } else if f.is_allowed_in(self.state()) {
-            Ok(())
-        } else if f.is_never_allowed() {
-            Err(Fault::error(
-                "only allowed while an asynchronous step is in progress, and these FMUs never run one \
-                 (canRunAsynchronuously = false)",
-            ))
-        } else {
-            Err(Fault::error(format!("not allowed in state {}", self.state().name())))
-        }
-    }
 
     /// Log a failed call and move to the state the standard prescribes for its status; returns that status.
     fn fail(&mut self, f: Function, fault: &Fault) -> Status;
@@ -374,7 +401,21 @@ impl<M: Model> Instance<M> {
         resource_location: Option<String>,
         guid: &'static str,
     ) -> Self {
-        Instance { logger, logging_on, resource_location, guid, now: Self::fresh(interface) }
+        Instance { logger, logging_on, resource_location, guid, now: Self::fresh(interface), settable_reals: Self::settable_reals() }
+    }
+
+    /// See [`Instance::settable_reals`].
+    fn settable_reals() -> [u128; STATES] {
+        let mut masks = [0; STATES];
+        for state in State::RESTORABLE.into_iter().chain([State::Fatal]) {
+            let rows = M::VARIABLES.iter().enumerate().take(128);
+            for (vr, var) in rows.filter(|(_, v)| matches!(v.value, Value::Real { .. })) {
+                if var.check_settable(state, M::VARIABLES).is_ok() {
+                    masks[state_index(state)] |= 1 << vr;
+                }
+            }
+        }
+        masks
     }
 
     /// The instance as `fmi2Instantiate` leaves it, and `fmi2Reset` again.
@@ -721,6 +762,10 @@ impl<M: Model> Component for Instance<M> {
         self.now.state
     }
 
+    fn mode(&self) -> (Interface, State) {
+        (self.now.interface, self.now.state)
+    }
+
     fn logger(&self) -> &Logger {
         &self.logger
     }
@@ -847,14 +892,9 @@ impl<M: Model> Component for Instance<M> {
         // The usual call sets inputs that may be set, to finite values: check that in one tight pass (the same
         // checks as `check_all`'s), and let `check_all` find and name the problem only when there is one.
         let table: &'static [Variable<M>] = M::VARIABLES;
-        let state = self.now.state;
+        let settable = self.settable_reals[state_index(self.now.state)];
         let all_good = vr.len() == values.len()
-            && vr.iter().zip(values).all(|(&r, v)| {
-                v.is_finite()
-                    && table.get(r as usize).is_some_and(|var| {
-                        matches!(var.value, Value::Real { .. }) && var.check_settable(state, M::VARIABLES).is_ok()
-                    })
-            });
+            && vr.iter().zip(values).all(|(&r, v)| v.is_finite() && r < 128 && settable >> r & 1 != 0);
         if !all_good {
             let _ = self.check_all(vr, values, BaseType::Real, |_, v: f64| {
                 if v.is_finite() {
@@ -1247,6 +1287,16 @@ impl<M: Model> Component for Instance<M> {
         Self::check_states(dx.len())?;
         self.refresh();
         self.now.model.derivatives(&self.context(), dx);
+        // FMI 2.0, 2.1.3: fmi2Discard in Model Exchange asks the solver for a smaller step, as when "a function is
+        // outside of its domain"; a solver fed an infinite derivative would only carry it into the states.
+        if let Some(i) = dx.iter().position(|v| !v.is_finite()) {
+            let name = model::state_rows::<M>().nth(i).map_or("?", |v| v.name);
+            return Err(Fault::discard(format!(
+                "the derivative of state {i} ('{name}') is {} at t = {}: the states are outside what the model can \
+                 evaluate",
+                dx[i], self.now.time
+            )));
+        }
         Ok(())
     }
 
@@ -1261,6 +1311,12 @@ impl<M: Model> Component for Instance<M> {
         }
         self.refresh();
         self.now.model.event_indicators(&self.context(), z);
+        if let Some(i) = z.iter().position(|v| !v.is_finite()) {
+            return Err(Fault::discard(format!(
+                "event indicator {i} is {} at t = {}: the states are outside what the model can evaluate",
+                z[i], self.now.time
+            )));
+        }
         Ok(())
     }
 

@@ -439,7 +439,7 @@ impl Model for Segway {
         let before = self.closed_loop.mode;
         // `advance` leaves the loop unchanged when it fails, which is what fmi2Discard promises.
         self.closed_loop.advance_with(h, &Stepper::default(), &mut self.memo).map_err(|e| match e {
-            ScenarioError::NonFinite { .. } => {
+            ScenarioError::NonFinite { .. } | ScenarioError::StepperGaveUp(_) => {
                 Fault::discard(format!("{e} (communication point t = {t}, h = {h})"))
             }
             other => Fault::error(other.to_string()),

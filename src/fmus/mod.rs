@@ -38,6 +38,9 @@ pub struct ModelEntry {
     payload_fields: fn(&[u8], &str) -> FmiResult<Vec<Field>>,
     /// The value references of the Real outputs, for masters and fuzzers that read every one of them.
     pub real_outputs: fn() -> Vec<u32>,
+    /// The Model Exchange sizes: continuous states (`nx`) and event indicators (`ni`).
+    pub continuous_states: fn() -> usize,
+    pub event_indicators: usize,
 }
 
 impl ModelEntry {
@@ -57,6 +60,8 @@ impl ModelEntry {
                 let outputs = M::VARIABLES.iter().enumerate().filter(|(_, v)| v.causality == Causality::Output);
                 outputs.filter(|(_, v)| v.base_type() == BaseType::Real).map(|(vr, _)| vr as u32).collect()
             },
+            continuous_states: crate::fmi2::model::number_of_states::<M>,
+            event_indicators: M::EVENT_INDICATORS,
         }
     }
 

@@ -329,7 +329,11 @@ impl Plant {
     ) -> FmiResult {
         // A local copy: the compiler keeps it out of the model, which the stepper's state may alias.
         let mut memo = self.memo;
-        let next = self.stepper.advance(|time, s| rhs(time, s, &mut memo), t, &self.state, h).y;
+        let out = self.stepper.advance(|time, s| rhs(time, s, &mut memo), t, &self.state, h);
+        if let Some(reason) = out.gave_up {
+            return Err(Fault::discard(format!("{reason} (in the step from t = {t} by h = {h})")));
+        }
+        let next = out.y;
         if !next.iter().all(|x| x.is_finite()) {
             return Err(Fault::discard(format!(
                 "the state became non-finite in the step from t = {t} by h = {h}"

@@ -4,7 +4,7 @@
 
 use std::fmt;
 
-use crate::integrate::Stepper;
+use crate::integrate::{GaveUp, Stepper};
 
 use super::control::{
     self, design_gains, stop_target, v_ref, ControllerParams, DesignError, Gains, Mode,
@@ -24,6 +24,8 @@ pub enum ScenarioError {
     NonFinite {
         t: f64,
     },
+    /// The stepper gave up inside the step (see [`GaveUp`]); the loop was left as it was before the step.
+    StepperGaveUp(GaveUp),
     /// The step is negative or not finite.
     InvalidStep {
         h: f64,
@@ -39,6 +41,7 @@ impl fmt::Display for ScenarioError {
             ScenarioError::NonFinite { t } => {
                 write!(f, "the state became non-finite in the step from t = {t}")
             }
+            ScenarioError::StepperGaveUp(reason) => reason.fmt(f),
             ScenarioError::InvalidStep { h } => write!(
                 f,
                 "step size {h} is not allowed: it must be >= 0 and finite"
@@ -250,6 +253,9 @@ impl ClosedLoop {
             &self.s,
             h,
         );
+        if let Some(reason) = out.gave_up {
+            return Err(ScenarioError::StepperGaveUp(reason));
+        }
         if !out.y.iter().all(|v| v.is_finite()) {
             return Err(ScenarioError::NonFinite { t: self.t });
         }

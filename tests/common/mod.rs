@@ -56,9 +56,46 @@ impl Slave {
         Slave { guest: Guest::with_logging(identifier, logging_on), description: description(identifier) }
     }
 
-    /// Take ownership of an instance made with [`instantiate_raw`] and `log`.
+    /// Take ownership of a Co-Simulation instance made with [`instantiate_raw`] and `log`.
     pub fn adopt(identifier: &'static str, c: fmi2Component, log: Box<Log>) -> Slave {
-        Slave { guest: Guest { c, log, identifier }, description: description(identifier) }
+        Slave { guest: Guest { c, log, identifier, fmu_type: fmi2CoSimulation }, description: description(identifier) }
+    }
+
+    /// A Model Exchange instance of `identifier`, with logging off.
+    pub fn model_exchange(identifier: &'static str) -> Slave {
+        Slave { guest: Guest::instantiate(identifier, fmi2ModelExchange, false), description: description(identifier) }
+    }
+
+    /// A Model Exchange instance of `identifier` in `state` by the shortest legal path, its log emptied.
+    pub fn model_exchange_in_state(identifier: &'static str, state: State) -> Slave {
+        let me = Slave::model_exchange(identifier);
+        unsafe {
+            match state {
+                State::Instantiated => {}
+                State::InitializationMode => {
+                    me.ok(me.setup_experiment(None, 0.0, None), "fmi2SetupExperiment");
+                    me.enter_initialization();
+                }
+                State::EventMode | State::ContinuousTimeMode | State::Terminated => {
+                    me.initialize(None);
+                    let mut info = no_event_info();
+                    me.ok(fmi2NewDiscreteStates(me.c, &mut info), "fmi2NewDiscreteStates");
+                    if state == State::ContinuousTimeMode {
+                        me.ok(fmi2EnterContinuousTimeMode(me.c), "fmi2EnterContinuousTimeMode");
+                    }
+                    if state == State::Terminated {
+                        me.ok(fmi2Terminate(me.c), "fmi2Terminate");
+                    }
+                }
+                State::Error => {
+                    me.initialize(None);
+                    assert_eq!(fmi2SetTime(me.c, 1.0), ERROR, "fmi2SetTime is not allowed in Event Mode");
+                }
+                _ => panic!("{state:?} is not a Model Exchange state"),
+            }
+        }
+        me.log.take();
+        me
     }
 
     /// An instance initialized with the default experiment (start 0, no stop time, no tolerance).
@@ -516,18 +553,6 @@ pub fn serialized_state(slave: &Slave) -> Vec<u8> {
         slave.ok(fmi2SerializeFMUstate(slave.c, state, bytes.as_mut_ptr() as *mut fmi2Byte, size), "fmi2SerializeFMUstate");
         fmi2FreeFMUstate(slave.c, &mut state);
         bytes
-    }
-}
-
-/// An `fmi2EventInfo` with every flag false, for `fmi2NewDiscreteStates` to fill.
-pub fn no_event_info() -> fmi2EventInfo {
-    fmi2EventInfo {
-        newDiscreteStatesNeeded: 0,
-        terminateSimulation: 0,
-        nominalsOfContinuousStatesChanged: 0,
-        valuesOfContinuousStatesChanged: 0,
-        nextEventTimeDefined: 0,
-        nextEventTime: 0.0,
     }
 }
 

@@ -102,6 +102,30 @@ pub enum Op {
     DoStep(f64, f64),
     CancelStep,
     Status(u8, i32, bool),
+    // Model Exchange (on a Co-Simulation instance each is an error naming it, as CS calls are on ME instances).
+    EnterEventMode,
+    /// fmi2NewDiscreteStates, with a NULL event info for `true`.
+    NewDiscreteStates(bool),
+    EnterContinuousTimeMode,
+    /// fmi2CompletedIntegratorStep(noSetFMUStatePriorToCurrentPoint, NULL out pointers for `true`).
+    CompletedIntegratorStep(bool, bool),
+    /// fmi2SetTime at the instance's time plus the drift.
+    SetTime(f64),
+    SetContinuousStates(Option<Vec<f64>>),
+    /// One of the four vector getters ([`Vector`]) with a buffer of the given length (NULL with the model's
+    /// length for `None`).
+    GetVector(Vector, Option<usize>),
+    /// One explicit Euler step of `h` as a master's solver takes it ([`integrate`]), events handled.
+    Integrate(f64),
+}
+
+/// The Model Exchange getters of a vector.
+#[derive(Clone, Copy, Debug)]
+pub enum Vector {
+    ContinuousStates,
+    Derivatives,
+    EventIndicators,
+    Nominals,
 }
 
 /// The pointer and length of an optional array: NULL with a length of 3 for `None`.
@@ -123,6 +147,8 @@ fn split<A: Clone, B: Clone>(pairs: &Option<Vec<(A, B)>>) -> (Option<Vec<A>>, Op
 /// had when each was taken, which a restore brings back).
 pub struct Run {
     guest: Guest,
+    /// The model's `nx` and `ni`.
+    sizes: (usize, usize),
     states: Vec<(fmi2FMUstate, f64)>,
     /// The instance's time as a master would track it.
     time: f64,
@@ -145,6 +171,10 @@ impl Run {
                     if status == OK {
                         status = next(c);
                     }
+                }
+                if status == OK && self.guest.fmu_type == fmi2ModelExchange {
+                    // Model Exchange goes on through the event iteration into Continuous-Time Mode.
+                    status = event_iteration(c);
                 }
                 if status == OK {
                     self.time = 0.0;
@@ -327,6 +357,66 @@ impl Run {
                 (3, true) => fmi2GetBooleanStatus(c, *kind, null_mut()),
                 (_, true) => fmi2GetStringStatus(c, *kind, null_mut()),
             },
+            Op::EnterEventMode => fmi2EnterEventMode(c),
+            Op::NewDiscreteStates(null_info) => {
+                let mut info = no_event_info();
+                fmi2NewDiscreteStates(c, if *null_info { null_mut() } else { &mut info })
+            }
+            Op::EnterContinuousTimeMode => fmi2EnterContinuousTimeMode(c),
+            Op::CompletedIntegratorStep(no_prior, null_out) => {
+                let (mut event, mut terminate) = (0, 0);
+                if *null_out {
+                    fmi2CompletedIntegratorStep(c, *no_prior as fmi2Boolean, null_mut(), null_mut())
+                } else {
+                    fmi2CompletedIntegratorStep(c, *no_prior as fmi2Boolean, &mut event, &mut terminate)
+                }
+            }
+            Op::SetTime(drift) => {
+                let t = self.time + drift;
+                let status = fmi2SetTime(c, t);
+                if status == OK {
+                    self.time = t;
+                }
+                status
+            }
+            Op::SetContinuousStates(x) => {
+                let (p, n) = raw(x);
+                fmi2SetContinuousStates(c, p, n)
+            }
+            Op::GetVector(which, length) => {
+                let n = length.unwrap_or(match which {
+                    Vector::EventIndicators => self.sizes.1,
+                    _ => self.sizes.0,
+                });
+                let mut out = vec![0.0; n];
+                let p = if length.is_some() { out.as_mut_ptr() } else { null_mut() };
+                let status = match which {
+                    Vector::ContinuousStates => fmi2GetContinuousStates(c, p, n),
+                    Vector::Derivatives => fmi2GetDerivatives(c, p, n),
+                    Vector::EventIndicators => fmi2GetEventIndicators(c, p, n),
+                    Vector::Nominals => fmi2GetNominalsOfContinuousStates(c, p, n),
+                };
+                if status == OK && length.is_some() {
+                    if let Some(v) = out.iter().find(|v| !v.is_finite()) {
+                        self.findings.push(format!("{which:?} answered fmi2OK with the non-finite {v}"));
+                    }
+                }
+                status
+            }
+            Op::Integrate(h) => {
+                match integrate(c, self.sizes, self.time, *h) {
+                    Ok(status) => {
+                        if status == OK {
+                            self.time += h;
+                        }
+                        status
+                    }
+                    Err(finding) => {
+                        self.findings.push(finding);
+                        ERROR
+                    }
+                }
+            }
         }
     }
 
@@ -349,15 +439,79 @@ impl Drop for Run {
     }
 }
 
-pub fn check_sequence(model: usize, ops: &[Op]) -> Result<(), String> {
-    let identifier = MODELS[model].identifier;
-    let mut run = Run { guest: Guest::new(identifier), states: Vec::new(), time: 0.0, logging_changed: false, findings: Vec::new() };
+/// fmi2NewDiscreteStates until the model asks for no more (at most ten rounds), then fmi2EnterContinuousTimeMode.
+pub unsafe fn event_iteration(c: fmi2Component) -> fmi2Status {
+    for _ in 0..10 {
+        let mut info = no_event_info();
+        let status = fmi2NewDiscreteStates(c, &mut info);
+        if status != OK {
+            return status;
+        }
+        if info.newDiscreteStatesNeeded == 0 {
+            break;
+        }
+    }
+    fmi2EnterContinuousTimeMode(c)
+}
+
+/// One explicit Euler step of `h` from `t` as a master's solver takes it in Continuous-Time Mode: read the states
+/// and their derivatives, set the time and the advanced states, read the event indicators, complete the
+/// integrator step, and handle the event it asks for. The first status that is not fmi2OK; a finding when a
+/// derivative or an indicator answered with fmi2OK is not finite.
+pub unsafe fn integrate(c: fmi2Component, (nx, ni): (usize, usize), t: f64, h: f64) -> Result<fmi2Status, String> {
+    let (mut x, mut dx, mut z) = (vec![0.0; nx], vec![0.0; nx], vec![0.0; ni]);
+    let non_finite = |what: &str, v: &[f64]| {
+        if v.iter().all(|v| v.is_finite()) { Ok(()) } else { Err(format!("{what} answered fmi2OK with {v:?}")) }
+    };
+    let mut status = fmi2GetContinuousStates(c, x.as_mut_ptr(), nx);
+    if status == OK {
+        status = fmi2GetDerivatives(c, dx.as_mut_ptr(), nx);
+    }
+    if status == OK {
+        non_finite("fmi2GetDerivatives", &dx)?;
+        status = fmi2SetTime(c, t + h);
+    }
+    if status == OK {
+        let next: Vec<f64> = x.iter().zip(&dx).map(|(x, dx)| x + h * dx).collect();
+        status = fmi2SetContinuousStates(c, next.as_ptr(), nx);
+    }
+    if status == OK {
+        status = fmi2GetEventIndicators(c, z.as_mut_ptr(), ni);
+    }
+    let (mut event, mut terminate) = (0, 0);
+    if status == OK {
+        non_finite("fmi2GetEventIndicators", &z)?;
+        status = fmi2CompletedIntegratorStep(c, 1, &mut event, &mut terminate);
+    }
+    if status == OK && event != 0 {
+        status = fmi2EnterEventMode(c);
+        if status == OK {
+            status = event_iteration(c);
+        }
+    }
+    Ok(status)
+}
+
+/// Run `ops` on one instance of model `model`, for Model Exchange when `model_exchange`.
+pub fn check_sequence(model: usize, model_exchange: bool, ops: &[Op]) -> Result<(), String> {
+    let entry = &MODELS[model];
+    let identifier = entry.identifier;
+    let fmu_type = if model_exchange { fmi2ModelExchange } else { fmi2CoSimulation };
+    let mut run = Run {
+        guest: Guest::instantiate(identifier, fmu_type, false),
+        sizes: ((entry.continuous_states)(), entry.event_indicators),
+        states: Vec::new(),
+        time: 0.0,
+        logging_changed: false,
+        findings: Vec::new(),
+    };
+    let identifier = if model_exchange { format!("{identifier} (ME)") } else { identifier.to_string() };
     for (i, op) in ops.iter().enumerate() {
         run.guest.log.take();
         let status = unsafe { run.apply(op) };
         CALLS.fetch_add(1, Ordering::Relaxed);
         match (op, status) {
-            (Op::DoStep(..), OK | DISCARD) => STEPS.fetch_add(1, Ordering::Relaxed),
+            (Op::DoStep(..) | Op::Integrate(_), OK | DISCARD) => STEPS.fetch_add(1, Ordering::Relaxed),
             (Op::SetFmuState(_), OK) => RESTORES.fetch_add(1, Ordering::Relaxed),
             _ => 0,
         };
@@ -480,19 +634,42 @@ impl Bytes<'_> {
                 Op::DoStep(drift, h)
             }
             248..=249 => Op::CancelStep,
-            _ => Op::Status(self.below(5) as u8, self.below(6) as i32 - 1, self.bool()),
+            250 => Op::Status(self.below(5) as u8, self.below(6) as i32 - 1, self.bool()),
+            _ => self.model_exchange_op(),
+        }
+    }
+
+    /// A Model Exchange call: one byte picks which, Euler steps most.
+    fn model_exchange_op(&mut self) -> Op {
+        match self.u8() {
+            0..=15 => Op::EnterEventMode,
+            16..=35 => Op::NewDiscreteStates(self.u8() < 16),
+            36..=55 => Op::EnterContinuousTimeMode,
+            56..=71 => Op::CompletedIntegratorStep(self.bool(), self.u8() < 16),
+            72..=87 => Op::SetTime(if self.u8() < 128 { self.u8() as f64 / 255.0 * 0.1 } else { self.real() }),
+            88..=103 => Op::SetContinuousStates(self.array(|b| b.real())),
+            104..=135 => {
+                let which = [Vector::ContinuousStates, Vector::Derivatives, Vector::EventIndicators, Vector::Nominals];
+                let length = match self.u8() {
+                    0..=31 => None,
+                    n => Some(n as usize % 6),
+                };
+                Op::GetVector(which[self.below(4)], length)
+            }
+            _ => Op::Integrate(if self.u8() < 216 { 1e-4 + self.u8() as f64 / 255.0 * 0.05 } else { self.real() }),
         }
     }
 }
 
 /// A call sequence from the bytes of a fuzz input: byte 0 picks the model, then each call takes the bytes it needs
 /// (at most 64 calls: longer inputs are cut there).
-pub fn decode(data: &[u8]) -> (usize, Vec<Op>) {
+pub fn decode(data: &[u8]) -> (usize, bool, Vec<Op>) {
     let mut bytes = Bytes(data);
-    let model = bytes.below(MODELS.len());
+    let pick = bytes.below(2 * MODELS.len());
+    let (model, model_exchange) = (pick % MODELS.len(), pick >= MODELS.len());
     let mut ops = Vec::new();
     while !bytes.0.is_empty() && ops.len() < 64 {
         ops.push(bytes.op());
     }
-    (model, ops)
+    (model, model_exchange, ops)
 }

@@ -177,28 +177,47 @@ pub unsafe fn instantiate_raw(
 pub const RESOURCES: &CStr = c"file:///nonexistent/resources";
 
 
+/// An `fmi2EventInfo` with every flag false, for `fmi2NewDiscreteStates` to fill.
+pub fn no_event_info() -> fmi2EventInfo {
+    fmi2EventInfo {
+        newDiscreteStatesNeeded: 0,
+        terminateSimulation: 0,
+        nominalsOfContinuousStatesChanged: 0,
+        valuesOfContinuousStatesChanged: 0,
+        nextEventTimeDefined: 0,
+        nextEventTime: 0.0,
+    }
+}
+
 /// One instance of a model, instantiated with the model's GUID and its own log, freed when dropped.
 pub struct Guest {
     pub c: fmi2Component,
     pub log: Box<Log>,
     pub identifier: &'static str,
+    /// `fmi2CoSimulation` or `fmi2ModelExchange`.
+    pub fmu_type: fmi2Type,
 }
 
 impl Guest {
-    /// An instance of `identifier` named after it, with logging off (errors are still reported).
+    /// A Co-Simulation instance of `identifier` named after it, with logging off (errors are still reported).
     pub fn new(identifier: &'static str) -> Guest {
         Guest::with_logging(identifier, false)
     }
 
     pub fn with_logging(identifier: &'static str, logging_on: bool) -> Guest {
+        Guest::instantiate(identifier, fmi2CoSimulation, logging_on)
+    }
+
+    /// An instance of `identifier` for the interface `fmu_type`.
+    pub fn instantiate(identifier: &'static str, fmu_type: fmi2Type, logging_on: bool) -> Guest {
         let log = Log::new();
         let name = CString::new(identifier).unwrap();
         // SAFETY: valid strings and callbacks; `log` is boxed, so its address outlives the instance.
         let c = unsafe {
-            instantiate_raw(&log, name.as_ptr(), fmi2CoSimulation, guid(identifier).as_ptr(), RESOURCES.as_ptr(), logging_on)
+            instantiate_raw(&log, name.as_ptr(), fmu_type, guid(identifier).as_ptr(), RESOURCES.as_ptr(), logging_on)
         };
-        assert!(!c.is_null(), "fmi2Instantiate({identifier}) returned NULL: {:#?}", log.messages());
-        Guest { c, log, identifier }
+        assert!(!c.is_null(), "fmi2Instantiate({identifier}, {fmu_type}) returned NULL: {:#?}", log.messages());
+        Guest { c, log, identifier, fmu_type }
     }
 
     /// Whether a message with `status` and some text arrived since the log was last taken.

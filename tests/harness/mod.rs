@@ -26,12 +26,23 @@ use segway_fmu::fmus::MODELS;
 /// harness makes the checksum right again, as a tool that edits states does, so that the fuzzer reaches what the
 /// payload holds.
 pub const RESEAL: u8 = 0x80;
+/// With this bit of byte 0 the state is restored into a Model Exchange instance.
+pub const MODEL_EXCHANGE: u8 = 0x40;
+/// The bits of byte 0 that pick the model.
+const MODEL_BITS: u8 = !(RESEAL | MODEL_EXCHANGE);
 
-/// A serialized FMU state: byte 0 picks the model and whether to reseal ([`RESEAL`]), the rest is the frame.
+/// The instance a [`deserialize`] input is restored into, from its byte 0.
+pub fn guest_for(head: u8) -> Guest {
+    let identifier = MODELS[(head & MODEL_BITS) as usize % MODELS.len()].identifier;
+    Guest::instantiate(identifier, if head & MODEL_EXCHANGE != 0 { fmi2ModelExchange } else { fmi2CoSimulation }, false)
+}
+
+/// A serialized FMU state: byte 0 picks the model, the interface ([`MODEL_EXCHANGE`]) and whether to reseal
+/// ([`RESEAL`]), the rest is the frame.
 /// Refused bytes must say why; accepted ones go through [`restore_and_step`].
 pub fn deserialize(data: &[u8]) {
     let Some((&head, frame)) = data.split_first() else { return };
-    let guest = Guest::new(MODELS[(head & !RESEAL) as usize % MODELS.len()].identifier);
+    let guest = guest_for(head);
     let mut frame = frame.to_vec();
     if head & RESEAL != 0 {
         reseal(&mut frame);
@@ -54,8 +65,9 @@ pub fn reseal(frame: &mut [u8]) {
     }
 }
 
-/// Deserialize `bytes` on `guest` and restore them; if the restored instance can step (StepComplete), take one
-/// step from where it is and read every Real output. A refusal (fmi2Error) must come with a message, which
+/// Deserialize `bytes` on `guest` and restore them; if the restored instance can step (StepComplete in
+/// Co-Simulation, Continuous-Time Mode in Model Exchange: [`calls::integrate`]), take one step from where it is
+/// and read every Real output. A refusal (fmi2Error) must come with a message, which
 /// errors always do; the finding is an accepted state that answers fmi2OK with a non-finite output. Returns
 /// whether the state was accepted.
 pub unsafe fn restore_and_step(guest: &Guest, bytes: &[u8]) -> Result<bool, String> {
@@ -75,9 +87,20 @@ pub unsafe fn restore_and_step(guest: &Guest, bytes: &[u8]) -> Result<bool, Stri
     if status != OK {
         return if status != ERROR || guest.said(status) { Ok(false) } else { Err(format!("{} without a message", status_name(status))) };
     }
-    let mut t = f64::NAN;
-    if fmi2GetRealStatus(guest.c, LAST_SUCCESSFUL_TIME, &mut t) != OK || fmi2DoStep(guest.c, t, STEP, 0) != OK {
-        return Ok(true);
+    if guest.fmu_type == fmi2ModelExchange {
+        // Model Exchange has no status query for the time: the state's own field tells it.
+        let entry = segway_fmu::fmus::entry(guest.identifier).expect("a model");
+        let fields = entry.payload_fields(bytes).map_err(|e| format!("an accepted state has no layout: {e:?}"))?;
+        let at = fields.iter().find(|f| f.name == "time").expect("a time field").offset;
+        let t = f64::from_le_bytes(bytes[at..at + 8].try_into().unwrap());
+        if calls::integrate(guest.c, ((entry.continuous_states)(), entry.event_indicators), t, STEP)? != OK {
+            return Ok(true);
+        }
+    } else {
+        let mut t = f64::NAN;
+        if fmi2GetRealStatus(guest.c, LAST_SUCCESSFUL_TIME, &mut t) != OK || fmi2DoStep(guest.c, t, STEP, 0) != OK {
+            return Ok(true);
+        }
     }
     let outputs = (segway_fmu::fmus::entry(guest.identifier).expect("a model").real_outputs)();
     let mut values = vec![0.0; outputs.len()];
@@ -116,8 +139,8 @@ pub fn uri(data: &[u8]) {
 
 /// A call sequence: the bytes decoded by [`calls::decode`], run by [`calls::check_sequence`].
 pub fn calls(data: &[u8]) {
-    let (model, ops) = calls::decode(data);
-    if let Err(finding) = calls::check_sequence(model, &ops) {
+    let (model, model_exchange, ops) = calls::decode(data);
+    if let Err(finding) = calls::check_sequence(model, model_exchange, &ops) {
         panic!("{finding}");
     }
 }
