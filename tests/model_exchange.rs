@@ -209,6 +209,26 @@ fn derivatives_that_are_not_finite_are_discarded_and_the_instance_goes_on() {
     }
 }
 
+/// The same for an output, in both interfaces: inputs of f64::MAX with no torque limit overflow the controller's
+/// torque, which fmi2GetReal answers with fmi2Discard (and the value it computed), not fmi2OK.
+#[test]
+fn outputs_that_are_not_finite_are_discarded() {
+    for me in [true, false] {
+        let slave = if me { Slave::model_exchange("SegwayController") } else { Slave::new("SegwayController") };
+        unsafe { slave.ok(fmi2SetDebugLogging(slave.c, 1, 0, null()), "fmi2SetDebugLogging") };
+        slave.ok(slave.set_real("torque_limit", 0.0), "fmi2SetReal(torque_limit)");
+        slave.initialize(None);
+        slave.ok(slave.set_reals(&[("x", f64::MAX), ("v", f64::MAX), ("theta", f64::MAX), ("omega", f64::MAX)]), "fmi2SetReal");
+        let vr = slave.vr("torque");
+        let mut torque = 0.0;
+        let status = unsafe { fmi2GetReal(slave.c, &vr, 1, &mut torque) };
+        slave.refused(status, DISCARD, &["fmi2GetReal", "'torque'", "outside what the model can evaluate"]);
+        assert!(!torque.is_finite(), "the value computed is handed out with the status: {torque}");
+        slave.ok(slave.set_reals(&[("x", 0.0), ("v", 0.0), ("theta", 0.0), ("omega", 0.0)]), "fmi2SetReal");
+        assert!(slave.get_real("torque").is_finite());
+    }
+}
+
 /// The event iteration at the start: the time event each model announces.
 #[test]
 fn the_release_is_announced_as_a_time_event_and_switches_the_mode_there() {

@@ -279,6 +279,10 @@ pub struct Instance<M: Model> {
     /// references (the first 128): what `Variable::check_settable` answers, worked out once at instantiation so that
     /// the usual set call checks a value with one bit test (the rule stays the variable's own; see `set_real`).
     settable_reals: [u128; STATES],
+    /// The Real rows' accessors by value reference (`None` for the rows of other types), copied out of the table
+    /// at instantiation: the hot get and set calls index these rather than match each row's `Value`.
+    real_getters: Box<[Option<fn(&M) -> f64>]>,
+    real_setters: Box<[Option<fn(&mut M, f64)>]>,
 }
 
 /// The number of [`State`]s, for per-state tables.
@@ -401,7 +405,16 @@ impl<M: Model> Instance<M> {
         resource_location: Option<String>,
         guid: &'static str,
     ) -> Self {
-        Instance { logger, logging_on, resource_location, guid, now: Self::fresh(interface), settable_reals: Self::settable_reals() }
+        Instance {
+            logger,
+            logging_on,
+            resource_location,
+            guid,
+            now: Self::fresh(interface),
+            settable_reals: Self::settable_reals(),
+            real_getters: M::VARIABLES.iter().map(|v| if let Value::Real { get, .. } = v.value { Some(get) } else { None }).collect(),
+            real_setters: M::VARIABLES.iter().map(|v| if let Value::Real { set, .. } = v.value { set } else { None }).collect(),
+        }
     }
 
     /// See [`Instance::settable_reals`].
@@ -537,6 +550,16 @@ impl<M: Model> Instance<M> {
             Some(var) if var.base_type() == expected => Ok(var),
             _ => Err(Self::wrong_reference(vr, expected)),
         }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn outside_the_domain(vr: u32, value: f64, time: f64) -> Fault {
+        let name = M::VARIABLES.get(vr as usize).map_or("?", |v| v.name);
+        Fault::discard(format!(
+            "'{name}' (value reference {vr}) is {value} at t = {time}: the states and inputs set are outside what \
+             the model can evaluate"
+        ))
     }
 
     #[cold]
@@ -855,15 +878,29 @@ impl<M: Model> Component for Instance<M> {
     }
 
     fn get_real(&mut self, vr: &[u32], values: &mut [f64]) -> FmiResult {
-        self.read_all(vr, values, BaseType::Real, |value, model| match value {
-            Value::Real { get, .. } => get(model),
-            _ => f64::NAN,
-        })?;
+        // `read_all`'s loop, over the Real accessors (the hot read of every step).
+        Self::check_lengths(vr, values.len())?;
+        self.refresh();
+        for (&r, out) in vr.iter().zip(values.iter_mut()) {
+            match self.real_getters.get(r as usize) {
+                Some(Some(get)) => *out = get(&self.now.model),
+                _ => return Err(Self::wrong_reference(r, BaseType::Real)),
+            }
+        }
         // An input is the master's: one that follows a polynomial reads back as the master set it, not as
         // where the polynomial has taken the model's copy since.
         for p in &self.now.input_polynomials {
             for (_, out) in vr.iter().zip(values.iter_mut()).filter(|(&r, _)| r == p.vr) {
                 *out = p.value;
+            }
+        }
+        // Once the parameters have passed their checks a value that is not finite means that the states or inputs
+        // set are outside what the model can evaluate (gains of 1e300 on an ordinary state): say so, as
+        // fmi2GetDerivatives does (FMI 2.0, 2.1.3: fmi2Discard, "a function is outside of its domain"), rather
+        // than hand it out as fmi2OK. (In Initialization Mode parameters may be passing through invalid values.)
+        if self.now.initialized {
+            if let Some((&r, v)) = vr.iter().zip(values.iter()).find(|(_, v)| !v.is_finite()) {
+                return Err(Self::outside_the_domain(r, *v, self.now.time));
             }
         }
         Ok(())
@@ -891,7 +928,6 @@ impl<M: Model> Component for Instance<M> {
         self.trace(|| format!("fmi2SetReal(vr = {vr:?}, values = {values:?})"));
         // The usual call sets inputs that may be set, to finite values: check that in one tight pass (the same
         // checks as `check_all`'s), and let `check_all` find and name the problem only when there is one.
-        let table: &'static [Variable<M>] = M::VARIABLES;
         let settable = self.settable_reals[state_index(self.now.state)];
         let all_good = vr.len() == values.len()
             && vr.iter().zip(values).all(|(&r, v)| v.is_finite() && r < 128 && settable >> r & 1 != 0);
@@ -905,7 +941,7 @@ impl<M: Model> Component for Instance<M> {
             })?;
         }
         for (&r, &value) in vr.iter().zip(values) {
-            if let Value::Real { set: Some(set), .. } = table[r as usize].value {
+            if let Some(Some(set)) = self.real_setters.get(r as usize) {
                 set(&mut self.now.model, value);
             }
         }
