@@ -33,7 +33,7 @@ use master::VariableType;
 #[command(
     version,
     about = "The Segway FMUs: pack them, and reproduce the paper",
-    long_about = "The Segway FMUs: pack them, and reproduce the paper.\n\nWithout a subcommand: pack every FMU and Segway.ssp into --out, simulate the scenario by loading <out>/Segway.fmu through the FMI C API, write <out>/trajectory.csv and <out>/trajectory.svg, and print the key figures beside the paper's.",
+    long_about = "The Segway FMUs: pack them, and reproduce the paper.\n\nWithout a subcommand: pack every FMU, Segway.ssp and SegwayME.ssp into --out, simulate the scenario by loading <out>/Segway.fmu through the FMI C API, write <out>/trajectory.csv and <out>/trajectory.svg, and print the key figures beside the paper's.",
     args_conflicts_with_subcommands = true
 )]
 struct Cli {
@@ -73,7 +73,8 @@ fn parse_dynamics(name: &str) -> Result<Dynamics, String> {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Pack every FMU into <out>/<identifier>.fmu and the system file into <out>/Segway.ssp.
+    /// Pack every FMU into <out>/<identifier>.fmu and the system files into <out>/Segway.ssp (Co-Simulation) and
+    /// <out>/SegwayME.ssp (Model Exchange).
     Pack {
         /// Output folder.
         #[arg(long, default_value = "target/fmu")]
@@ -103,11 +104,16 @@ fn pack(out: &Path) -> Result<(), String> {
         let path = out.join(format!("{identifier}.fmu"));
         fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))
     };
-    let system = ssp::ssp_bytes(&PAPER_SCENARIO, &read(Plant::INFO.identifier)?, &read(Controller::INFO.identifier)?)
-        .map_err(|e| format!("writing the system file failed: {e}"))?;
-    let ssp_path = out.join("Segway.ssp");
-    fs::write(&ssp_path, system).map_err(|e| format!("{}: {e}", ssp_path.display()))?;
-    for path in written.iter().chain([&ssp_path]) {
+    let (plant, controller) = (read(Plant::INFO.identifier)?, read(Controller::INFO.identifier)?);
+    let mut systems = Vec::new();
+    for coupling in [ssp::Coupling::CoSimulation, ssp::Coupling::ModelExchange] {
+        let system = ssp::ssp_bytes(&PAPER_SCENARIO, coupling, &plant, &controller)
+            .map_err(|e| format!("writing the system file failed: {e}"))?;
+        let path = out.join(coupling.file_name());
+        fs::write(&path, system).map_err(|e| format!("{}: {e}", path.display()))?;
+        systems.push(path);
+    }
+    for path in written.iter().chain(&systems) {
         let size = fs::metadata(path).map(|m| m.len()).unwrap_or(0);
         println!("wrote {} ({} KiB)", path.display(), size.div_ceil(1024));
     }

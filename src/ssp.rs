@@ -21,6 +21,26 @@ const SSV: &str = "http://ssp-standard.org/SSP1/SystemStructureParameterValues";
 /// The namespace of OMSimulator's vendor annotations, as OMSimulator writes it.
 const OMS: &str = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd";
 
+/// How the tools that read the system's kind from the file should couple the two FMUs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Coupling {
+    /// Co-Simulation at the fixed communication step [`STEP_SIZE`] (`Segway.ssp`): what every SSP tool runs.
+    CoSimulation,
+    /// Model Exchange, both FMUs integrated by one variable-step solver (`SegwayME.ssp`): the controller's torque
+    /// is evaluated at every derivative evaluation, so the loop has none of the sampling drift of a fixed step.
+    ModelExchange,
+}
+
+impl Coupling {
+    /// The archive's file name.
+    pub fn file_name(self) -> &'static str {
+        match self {
+            Coupling::CoSimulation => "Segway.ssp",
+            Coupling::ModelExchange => "SegwayME.ssp",
+        }
+    }
+}
+
 /// The scenario the system file is parametrized for.
 #[derive(Clone, Copy, Debug)]
 pub struct Scenario {
@@ -139,7 +159,7 @@ fn write_component(w: &mut Writer<Vec<u8>>, c: &Component) -> io::Result<()> {
     Ok(())
 }
 
-fn write_system(w: &mut Writer<Vec<u8>>, scenario: &Scenario) -> io::Result<()> {
+fn write_system(w: &mut Writer<Vec<u8>>, scenario: &Scenario, coupling: Coupling) -> io::Result<()> {
     let components = components(scenario);
     let generation_tool = concat!("segway-fmu ", env!("CARGO_PKG_VERSION"));
     let root = [
@@ -163,7 +183,7 @@ fn write_system(w: &mut Writer<Vec<u8>>, scenario: &Scenario) -> io::Result<()> 
                 }
                 Ok(())
             })?;
-            write_tool_annotations(w)?;
+            write_tool_annotations(w, coupling)?;
             Ok(())
         })?;
         let stop = scenario.stop_time.to_string();
@@ -179,16 +199,30 @@ pub const STEP_SIZE: f64 = 1e-3;
 
 /// Vendor annotations (SSP 1.0 allows `ssc:Annotation` for exactly this; SSP 1.0 itself has no field for the kind
 /// of a system). OMSimulator, the reference SSP tool, takes a system's kind only from its own annotation, and
-/// without one refuses the file: here a weakly coupled co-simulation system (`oms:FixedStepMaster`, its fixed-step
-/// master algorithm "oms-ma") at [`STEP_SIZE`].
-fn write_tool_annotations(w: &mut Writer<Vec<u8>>) -> io::Result<()> {
+/// without one refuses the file: for [`Coupling::CoSimulation`] a weakly coupled co-simulation system
+/// (`oms:FixedStepMaster`, its fixed-step master algorithm "oms-ma") at [`STEP_SIZE`]; for
+/// [`Coupling::ModelExchange`] a strongly coupled system (`oms:VariableStepSolver`, whose importer takes the FMUs
+/// as Model Exchange), solved by CVODE at a relative tolerance of 1e-8 with substeps of at most [`STEP_SIZE`].
+fn write_tool_annotations(w: &mut Writer<Vec<u8>>, coupling: Coupling) -> io::Result<()> {
     let step = STEP_SIZE.to_string();
     w.create_element("ssd:Annotations").write_inner_content(|w| {
         w.create_element("ssc:Annotation").with_attribute(("type", "org.openmodelica")).write_inner_content(|w| {
             w.create_element("oms:Annotations").with_attribute(("xmlns:oms", OMS)).write_inner_content(|w| {
-                w.create_element("oms:SimulationInformation").write_inner_content(|w| {
-                    let master = [("description", "oms-ma"), ("stepSize", step.as_str()), ("relativeTolerance", "1e-06")];
-                    w.create_element("oms:FixedStepMaster").with_attributes(master).write_empty().map(drop)
+                w.create_element("oms:SimulationInformation").write_inner_content(|w| match coupling {
+                    Coupling::CoSimulation => {
+                        let master = [("description", "oms-ma"), ("stepSize", step.as_str()), ("relativeTolerance", "1e-06")];
+                        w.create_element("oms:FixedStepMaster").with_attributes(master).write_empty().map(drop)
+                    }
+                    Coupling::ModelExchange => {
+                        let solver = [
+                            ("description", "cvode"),
+                            ("relativeTolerance", "1e-08"),
+                            ("minimumStepSize", "1e-12"),
+                            ("maximumStepSize", step.as_str()),
+                            ("initialStepSize", "1e-06"),
+                        ];
+                        w.create_element("oms:VariableStepSolver").with_attributes(solver).write_empty().map(drop)
+                    }
                 })?;
                 Ok(())
             })?;
@@ -200,18 +234,18 @@ fn write_tool_annotations(w: &mut Writer<Vec<u8>>) -> io::Result<()> {
 }
 
 /// `SystemStructure.ssd` for `scenario`. Reals are written in Rust's shortest round-trip form.
-pub fn system_structure(scenario: &Scenario) -> String {
+pub fn system_structure(scenario: &Scenario, coupling: Coupling) -> String {
     let mut w = Writer::new_with_indent(Vec::new(), b' ', 2);
     w.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None))).expect("writing to memory");
-    write_system(&mut w, scenario).expect("writing to memory");
+    write_system(&mut w, scenario, coupling).expect("writing to memory");
     let mut text = String::from_utf8(w.into_inner()).expect("the system structure is UTF-8");
     text.push('\n');
     text
 }
 
 /// The `.ssp` archive: the system structure, then the two FMUs under `resources/`.
-pub fn ssp_bytes(scenario: &Scenario, plant_fmu: &[u8], controller_fmu: &[u8]) -> io::Result<Vec<u8>> {
-    let ssd = system_structure(scenario);
+pub fn ssp_bytes(scenario: &Scenario, coupling: Coupling, plant_fmu: &[u8], controller_fmu: &[u8]) -> io::Result<Vec<u8>> {
+    let ssd = system_structure(scenario, coupling);
     archive_bytes(&[
         ("SystemStructure.ssd".to_string(), ssd.as_bytes(), 0o644),
         (format!("resources/{}.fmu", Plant::INFO.identifier), plant_fmu, 0o644),
@@ -238,7 +272,7 @@ mod tests {
 
     #[test]
     fn scenario_values_are_bound() {
-        let ssd = system_structure(&Scenario { theta_i: 0.5, t_hold: 2.0, stop_time: 20.0 });
+        let ssd = system_structure(&Scenario { theta_i: 0.5, t_hold: 2.0, stop_time: 20.0 }, Coupling::CoSimulation);
         for text in [
             r#"<ssv:Parameter name="Plant.theta">"#,
             r#"<ssv:Parameter name="Controller.theta_i">"#,
@@ -255,7 +289,18 @@ mod tests {
 
     #[test]
     fn archive_is_deterministic() {
-        let a = ssp_bytes(&PAPER, b"plant", b"controller").unwrap();
-        assert_eq!(a, ssp_bytes(&PAPER, b"plant", b"controller").unwrap());
+        let a = ssp_bytes(&PAPER, Coupling::CoSimulation, b"plant", b"controller").unwrap();
+        assert_eq!(a, ssp_bytes(&PAPER, Coupling::CoSimulation, b"plant", b"controller").unwrap());
+    }
+
+    #[test]
+    fn the_two_couplings_differ_only_in_the_annotation() {
+        let (cs, me) = (system_structure(&PAPER, Coupling::CoSimulation), system_structure(&PAPER, Coupling::ModelExchange));
+        assert!(cs.contains(r#"<oms:FixedStepMaster description="oms-ma" stepSize="0.001""#) && !cs.contains("VariableStepSolver"));
+        assert!(me.contains(r#"<oms:VariableStepSolver description="cvode" relativeTolerance="1e-08""#) && !me.contains("FixedStepMaster"));
+        fn without_the_solver(text: &str) -> Vec<&str> {
+            text.lines().filter(|l| !l.contains("oms:FixedStepMaster") && !l.contains("oms:VariableStepSolver")).collect()
+        }
+        assert_eq!(without_the_solver(&cs), without_the_solver(&me));
     }
 }

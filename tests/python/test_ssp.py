@@ -1,5 +1,6 @@
 """target/fmu/Segway.ssp: an SSP 1.0 system of SegwayPlant and SegwayController that fmpy reads (validating the
-SystemStructure.ssd against the SSP 1.0 schema) and simulates with fmpy.ssp.simulate_ssp."""
+SystemStructure.ssd against the SSP 1.0 schema) and simulates with fmpy.ssp.simulate_ssp; and target/fmu/SegwayME.ssp,
+the same system for tools that couple it as Model Exchange (one variable-step solver for both FMUs)."""
 
 from __future__ import annotations
 
@@ -13,14 +14,27 @@ from fmpy.ssp.ssd import read_ssd
 from conftest import FMU_DIR, PACK_HINT, fmu_path, report
 
 SSP = FMU_DIR / "Segway.ssp"
+SSP_ME = FMU_DIR / "SegwayME.ssp"
 T_HOLD = 3.0
+OMS_NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+          "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+          "oms": "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"}
+
+
+def existing(path):
+    if not path.is_file():
+        pytest.fail(f"{path} is missing: {PACK_HINT}", pytrace=False)
+    return path
+
+
+@pytest.fixture(scope="module", params=[SSP, SSP_ME], ids=["Segway.ssp", "SegwayME.ssp"])
+def either_path(request):
+    return existing(request.param)
 
 
 @pytest.fixture(scope="module")
 def ssp_path():
-    if not SSP.is_file():
-        pytest.fail(f"{SSP} is missing: {PACK_HINT}", pytrace=False)
-    return SSP
+    return existing(SSP)
 
 
 @pytest.fixture(scope="module")
@@ -28,14 +42,29 @@ def ssd(ssp_path):
     return read_ssd(str(ssp_path))  # validates against the SSP 1.0 schema
 
 
-def test_the_archive_holds_the_packed_fmus(ssp_path):
-    with zipfile.ZipFile(ssp_path) as z:
+@pytest.fixture(scope="module")
+def either_ssd(either_path):
+    return read_ssd(str(either_path))  # validates against the SSP 1.0 schema
+
+
+def oms_simulation_information(path):
+    import xml.etree.ElementTree as ET
+    root = ET.fromstring(zipfile.ZipFile(path).read("SystemStructure.ssd"))
+    (annotation,) = root.findall("ssd:System/ssd:Annotations/ssc:Annotation", OMS_NS)
+    assert annotation.get("type") == "org.openmodelica"
+    (information,) = annotation.findall("oms:Annotations/oms:SimulationInformation", OMS_NS)
+    return information
+
+
+def test_the_archive_holds_the_packed_fmus(either_path):
+    with zipfile.ZipFile(either_path) as z:
         assert z.namelist()[0] == "SystemStructure.ssd"
         for identifier in ("SegwayPlant", "SegwayController"):
             assert z.read(f"resources/{identifier}.fmu") == fmu_path(identifier).read_bytes()
 
 
-def test_the_loop_is_wired_both_ways(ssd):
+def test_the_loop_is_wired_both_ways(either_ssd):
+    ssd = either_ssd
     components = {c.name: c for c in ssd.system.elements}
     assert {c.source for c in components.values()} == {"resources/SegwayPlant.fmu", "resources/SegwayController.fmu"}
     wires = {(c.startElement, c.startConnector, c.endElement, c.endConnector) for c in ssd.system.connections}
@@ -50,8 +79,8 @@ def paper_parameters(ssd):
     return parameters
 
 
-def test_parameters_are_the_papers_scenario(ssd):
-    values = {p.name: float(p.value) for p in paper_parameters(ssd).parameters}
+def test_parameters_are_the_papers_scenario(either_ssd):
+    values = {p.name: float(p.value) for p in paper_parameters(either_ssd).parameters}
     assert values["Controller.theta_i"] == values["Plant.theta"] == math.pi / 12
     assert values["Controller.t_hold"] == 3.0
     # Both components see the same Segway.
@@ -83,13 +112,22 @@ def test_the_system_carries_the_annotation_omsimulator_takes_its_kind_from(ssd, 
     """OMSimulator reads a system's kind only from its vendor annotation (org.openmodelica) on the system: here a
     weakly coupled co-simulation with its fixed-step master at 1 ms. The file still validates against the SSP 1.0
     schemas (the `ssd` fixture reads it with validation), whose ssc:Annotation takes any content."""
-    import xml.etree.ElementTree as ET
-    root = ET.fromstring(zipfile.ZipFile(ssp_path).read("SystemStructure.ssd"))
-    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
-          "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
-          "oms": "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"}
-    (annotation,) = root.findall("ssd:System/ssd:Annotations/ssc:Annotation", ns)
-    assert annotation.get("type") == "org.openmodelica"
-    (master,) = annotation.findall("oms:Annotations/oms:SimulationInformation/oms:FixedStepMaster", ns)
+    (master,) = oms_simulation_information(ssp_path)
+    assert master.tag.endswith("}FixedStepMaster")
     assert master.get("description") == "oms-ma" and float(master.get("stepSize")) == 1e-3
     assert ssd.system.name == "Segway"
+
+
+def test_the_model_exchange_system_is_strongly_coupled_under_cvode():
+    """SegwayME.ssp: the same system, FMUs, wiring and parameters, with OMSimulator's annotation of a strongly
+    coupled system (its importer then takes the FMUs as Model Exchange and integrates both with one solver),
+    CVODE at a relative tolerance of 1e-8 and substeps of at most 1 ms. It validates as SSP 1.0 as well."""
+    read_ssd(str(existing(SSP_ME)))
+    (solver,) = oms_simulation_information(SSP_ME)
+    assert solver.tag.endswith("}VariableStepSolver")
+    assert solver.get("description") == "cvode"
+    assert float(solver.get("relativeTolerance")) == 1e-8 and float(solver.get("maximumStepSize")) == 1e-3
+    with zipfile.ZipFile(SSP) as cs, zipfile.ZipFile(SSP_ME) as me:
+        strip = lambda text: [l for l in text.decode().splitlines() if "oms:FixedStepMaster" not in l
+                              and "oms:VariableStepSolver" not in l]
+        assert strip(cs.read("SystemStructure.ssd")) == strip(me.read("SystemStructure.ssd"))
