@@ -76,7 +76,10 @@ for t in "${targets[@]}"; do
     before=$(artifacts "$t")
     start=$(date +%s)
     rc=0
-    (cd fuzz && cargo +nightly fuzz run "$t" -- -max_total_time="$seconds" -timeout=10 -print_final_stats=1) >"$log" 2>&1 || rc=$?
+    # A unit slower than 30 s is a finding: the FMUs bound the work of every call (the stepper gives up after
+    # 2000 substeps, a discarded step is retried in at most 64 pieces), and the slowest bounded sequences take a
+    # few seconds under AddressSanitizer.
+    (cd fuzz && cargo +nightly fuzz run "$t" -- -max_total_time="$seconds" -timeout=30 -print_final_stats=1) >"$log" 2>&1 || rc=$?
     elapsed=$(( $(date +%s) - start ))
     execs=$(sed -n 's/^stat::number_of_executed_units: *\([0-9]*\).*/\1/p' "$log" | tail -1)
     last=$(grep -E '^#[0-9]+' "$log" | tail -1 || true)

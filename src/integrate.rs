@@ -61,8 +61,9 @@ pub const DEFAULT_TOLERANCE: f64 = 1e-12;
 /// master wait (seconds for a step of 0.1 ms on a loop with extreme gains) before a result it should not trust.
 const ATTEMPTS_PER_SECOND: f64 = 1_000.0;
 /// And at most this many for any step, however long (the spinning rod needs about 83 a second, so a single step
-/// of two minutes still fits): the work of one call stays bounded, at about 0.4 s.
-const MAX_ATTEMPTS: f64 = 10_000.0;
+/// of 24 s still fits, where the promise covers steps up to 1 s): the work of one call stays bounded, at about
+/// 80 ms at the deepest columns.
+const MAX_ATTEMPTS: f64 = 2_000.0;
 /// The smallest macro step, as a fraction of the communication step, before giving up.
 const MIN_STEP_FRACTION: f64 = 1e-12;
 

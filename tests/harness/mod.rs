@@ -114,10 +114,19 @@ pub unsafe fn restore_and_step(guest: &Guest, bytes: &[u8]) -> Result<bool, Stri
 
 /// A resource location: what `fmi2::uri` makes of the text (a folder must come back from its own URI; a refusal
 /// must say why), then `fmi2Instantiate` with it, which must instantiate whatever the location (no model reads
-/// resources; the location is only logged).
+/// resources; the location is only logged). Instantiation costs some fifty times the parse under
+/// AddressSanitizer, so it runs for every location that names a folder and for one refused location in eight
+/// (by length): the refusals all take the same path through `fmi2Instantiate`, and the parser gets the time.
 pub fn uri(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else { return };
-    match file_uri_to_path(text) {
+    let parsed = file_uri_to_path(text);
+    if parsed.is_err() && data.len() % 8 != 0 {
+        if let Err(why) = parsed {
+            assert!(!why.is_empty(), "{text:?} refused without a reason");
+        }
+        return;
+    }
+    match parsed {
         Ok(folder) => {
             let again = path_to_file_uri(&folder);
             let back = file_uri_to_path(&again).unwrap_or_else(|why| panic!("{text:?} -> {folder:?} -> {again:?}: {why}"));
