@@ -757,7 +757,9 @@ impl<M: Model> Instance<M> {
     fn arrive(&mut self, time: f64) {
         self.now.time = time;
         self.now.last_successful_time = time;
-        self.now.dirty = true;
+        // A step leaves the model's outputs up to date (`Model::do_step`), unless inputs that follow polynomials
+        // were moved after it.
+        self.now.dirty = !self.now.input_polynomials.is_empty();
     }
 
     /// The shared body of the `fmi2Get*` calls: bring calculated outputs up to date, then read each value

@@ -157,8 +157,10 @@ pub trait Model: Clone + Send + 'static {
     /// values are read.
     fn calculate(&mut self) {}
 
-    /// Advance from `t` to `t + h`. On `Err` the model must be left as it was at `t` (a `Discard` keeps the last
-    /// good state).
+    /// Advance from `t` to `t + h`, leaving the calculated outputs up to date at `t + h` for the inputs in force
+    /// (the layer then reads them without [`Model::calculate`]: a model that works out its outputs anyway while
+    /// stepping saves the second evaluation). On `Err` the model must be left as it was at `t` (a `Discard` keeps
+    /// the last good state).
     fn do_step(&mut self, ctx: &Context, t: f64, h: f64) -> FmiResult;
 
     /// Where the model refuses to take a step of any size (a precondition on inputs), say why.

@@ -443,15 +443,22 @@ impl Model for Controller {
         // A master would hold this torque over the step: refuse to step on one that is not a number (inputs so
         // large that the law overflows), keeping the controller where it was. (Worked out without a copy of the
         // controller: this runs at every step.)
-        if !self.law_at(t - ctx.start_time).1.is_finite() {
+        let mode = self.mode_at(t - ctx.start_time);
+        let held = self.law(mode, &self.gains, &self.cp, &self.measured, self.v_ref);
+        if !held.1.is_finite() {
             return Err(Fault::discard(format!(
                 "the torque for the inputs x = {}, v = {}, theta = {}, omega = {} is not finite; the step from t = {t} is refused",
                 self.measured[0], self.measured[1], self.measured[2], self.measured[3]
             )));
         }
         // The master's clock is the controller's: a step starts where the last ended.
+        let latched = self.latched_target;
         self.arrive_at(ctx, t);
         self.elapsed = t + h - ctx.start_time;
+        // The outputs at t + h (the layer reads them without `calculate`): the inputs are those of t, so the law
+        // is the one just evaluated unless the mode switches within the step or the release latched the target.
+        (self.x_target, self.torque) =
+            if self.mode() == mode && self.latched_target == latched { held } else { self.law_at(self.elapsed) };
         Ok(())
     }
 
