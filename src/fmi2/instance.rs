@@ -423,7 +423,7 @@ impl<M: Model> Instance<M> {
         for state in State::RESTORABLE.into_iter().chain([State::Fatal]) {
             let rows = M::VARIABLES.iter().enumerate().take(128);
             for (vr, var) in rows.filter(|(_, v)| matches!(v.value, Value::Real { .. })) {
-                if var.check_settable(state, M::VARIABLES).is_ok() {
+                if var.settable_in(state, M::VARIABLES) {
                     masks[state_index(state)] |= 1 << vr;
                 }
             }

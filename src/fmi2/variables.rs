@@ -307,7 +307,7 @@ impl<M> Variable<M> {
     }
 
     #[inline]
-    fn settable_in(&self, state: State, table: &[Variable<M>]) -> bool {
+    pub(crate) fn settable_in(&self, state: State, table: &[Variable<M>]) -> bool {
         let writable_now = match state {
             State::Instantiated => {
                 self.variability != Variability::Constant
