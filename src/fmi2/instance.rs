@@ -530,10 +530,18 @@ impl<M: Model> Instance<M> {
     }
 
     /// Log a call and its arguments in the `logCalls` category; the text is only made when someone listens.
+    #[inline(always)]
     fn trace(&self, call: impl FnOnce() -> String) {
         if self.logger.is_enabled(LogCategory::Calls) {
-            self.logger.log(Status::Ok, LogCategory::Calls, &call());
+            self.log_call(call);
         }
+    }
+
+    /// Out of line, so that the hot calls do not carry the formatting when no one listens.
+    #[cold]
+    #[inline(never)]
+    fn log_call(&self, call: impl FnOnce() -> String) {
+        self.logger.log(Status::Ok, LogCategory::Calls, &call());
     }
 
     /// The row of value reference `vr`, which must be of type `expected`. Inlined for the hot path of every get
@@ -647,6 +655,71 @@ impl<M: Model> Instance<M> {
             self.now.model.calculate();
             self.now.dirty = false;
         }
+    }
+
+    /// `fmi2SetReal`'s checks of every value, with the message of the first that fails: out of line, since the
+    /// usual call passes `set_real`'s one tight pass.
+    #[cold]
+    #[inline(never)]
+    fn check_real_values(&self, vr: &[u32], values: &[f64]) -> FmiResult {
+        let _ = self.check_all(vr, values, BaseType::Real, |_, v: f64| {
+            if v.is_finite() {
+                Ok(())
+            } else {
+                Err(format!("{v} is not a finite number"))
+            }
+        })?;
+        Ok(())
+    }
+
+    /// `fmi2DoStep`'s checks of its arguments in order, with the message of the first that fails: out of line,
+    /// since the usual step passes `do_step`'s one condition.
+    #[cold]
+    #[inline(never)]
+    fn check_step(&self, t: f64, h: f64) -> FmiResult {
+        if !(h.is_finite() && h > 0.0) {
+            return Err(Fault::error(format!("communication step size h = {h} must be positive and finite")));
+        }
+        let now = self.now.time;
+        if !t.is_finite() || (t - now).abs() > time_tolerance(now) {
+            return Err(Fault::error(format!("communication point t = {t} is not the instance's time {now}")));
+        }
+        if t + h == t || t + h <= now {
+            // The model would integrate over h while the clock stood still, or ran back behind the instance's time
+            // (a point before it by more than h): refuse rather than drift.
+            return Err(Fault::error(format!(
+                "communication step size h = {h} is too small to advance the time t = {t} past the instance's time {now}"
+            )));
+        }
+        if let Some(stop) = self.now.stop_time {
+            if t + h > stop + time_tolerance(stop) {
+                return Err(Fault::error(format!("a step from t = {t} by h = {h} passes the stop time {stop}")));
+            }
+        }
+        Ok(())
+    }
+
+    /// After the model discarded the whole step from `t` by `h` with `fault`: compute what can be computed of it.
+    /// FMI 2.0, 4.2.2: fmi2Discard "if the slave computed successfully only a subinterval of the communication
+    /// step", fmi2Error if "the communication step could not be carried out at all".
+    #[cold]
+    #[inline(never)]
+    fn finish_in_part(&mut self, t: f64, h: f64, fault: Fault) -> FmiResult {
+        let reached = self.longest_prefix(t, h);
+        if reached == t {
+            return Err(Fault::error(format!(
+                "{}; no part of the step could be computed, the instance stays at t = {t}",
+                fault.message
+            )));
+        }
+        self.arrive(reached);
+        if reached < t + h {
+            return Err(Fault::discard(format!(
+                "{}; the step was computed until t = {reached} only (fmi2LastSuccessfulTime), the state there is kept",
+                fault.message
+            )));
+        }
+        Ok(())
     }
 
     /// Check every value of a set call before any is written, so that a refused call changes nothing.
@@ -934,13 +1007,7 @@ impl<M: Model> Component for Instance<M> {
         let all_good = vr.len() == values.len()
             && vr.iter().zip(values).all(|(&r, v)| v.is_finite() && r < 128 && settable >> r & 1 != 0);
         if !all_good {
-            let _ = self.check_all(vr, values, BaseType::Real, |_, v: f64| {
-                if v.is_finite() {
-                    Ok(())
-                } else {
-                    Err(format!("{v} is not a finite number"))
-                }
-            })?;
+            self.check_real_values(vr, values)?;
         }
         for (&r, &value) in vr.iter().zip(values) {
             if let Some(Some(set)) = self.real_setters.get(r as usize) {
@@ -1185,24 +1252,16 @@ impl<M: Model> Component for Instance<M> {
 
     fn do_step(&mut self, t: f64, h: f64) -> FmiResult {
         self.trace(|| format!("fmi2DoStep(t = {t}, h = {h})"));
-        if !(h.is_finite() && h > 0.0) {
-            return Err(Fault::error(format!("communication step size h = {h} must be positive and finite")));
-        }
         let now = self.now.time;
-        if !t.is_finite() || (t - now).abs() > time_tolerance(now) {
-            return Err(Fault::error(format!("communication point t = {t} is not the instance's time {now}")));
-        }
-        if t + h == t || t + h <= now {
-            // The model would integrate over h while the clock stood still, or ran back behind the instance's time
-            // (a point before it by more than h): refuse rather than drift.
-            return Err(Fault::error(format!(
-                "communication step size h = {h} is too small to advance the time t = {t} past the instance's time {now}"
-            )));
-        }
-        if let Some(stop) = self.now.stop_time {
-            if t + h > stop + time_tolerance(stop) {
-                return Err(Fault::error(format!("a step from t = {t} by h = {h} passes the stop time {stop}")));
-            }
+        let usual = h.is_finite()
+            && h > 0.0
+            && t.is_finite()
+            && (t - now).abs() <= time_tolerance(now)
+            && t + h != t
+            && t + h > now
+            && self.now.stop_time.is_none_or(|stop| t + h <= stop + time_tolerance(stop));
+        if !usual {
+            self.check_step(t, h)?;
         }
         self.now.model.check_inputs()?;
         let fault = match self.advance(t, h) {
@@ -1213,23 +1272,7 @@ impl<M: Model> Component for Instance<M> {
             Err(fault) if fault.status == Status::Discard => fault,
             Err(fault) => return Err(fault),
         };
-        // FMI 2.0, 4.2.2: fmi2Discard "if the slave computed successfully only a subinterval of the communication
-        // step", fmi2Error if "the communication step could not be carried out at all".
-        let reached = self.longest_prefix(t, h);
-        if reached == t {
-            return Err(Fault::error(format!(
-                "{}; no part of the step could be computed, the instance stays at t = {t}",
-                fault.message
-            )));
-        }
-        self.arrive(reached);
-        if reached < t + h {
-            return Err(Fault::discard(format!(
-                "{}; the step was computed until t = {reached} only (fmi2LastSuccessfulTime), the state there is kept",
-                fault.message
-            )));
-        }
-        Ok(())
+        self.finish_in_part(t, h, fault)
     }
 
     fn cancel_step(&mut self) -> FmiResult {
