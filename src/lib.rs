@@ -10,6 +10,7 @@
 pub mod integrate;
 pub mod segway;
 pub mod fmi2;
+pub mod fmi3;
 pub mod fmus;
 pub mod package;
 pub mod cross_check;

@@ -99,7 +99,9 @@ fn pack(out: &Path) -> Result<(), String> {
     let binary = package::find_cdylib(&exe).ok_or_else(|| {
         format!("the FMU binary was not found beside {}; build it with `cargo build --release`", exe.display())
     })?;
-    let written = package::pack_all(fmus::MODELS, &binary, out).map_err(|e| format!("packing failed: {e}"))?;
+    let mut written = package::pack_all(fmus::MODELS, &binary, out).map_err(|e| format!("packing failed: {e}"))?;
+    let written3 = package::pack_all_fmi3(fmus::MODELS, &binary, out).map_err(|e| format!("packing failed: {e}"))?;
+    written.extend(written3);
     let read = |identifier: &str| {
         let path = out.join(format!("{identifier}.fmu"));
         fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))

@@ -16,6 +16,16 @@ use crate::fmus::ModelEntry;
 /// The FMI platform folder of the target the crate is built for (set by `build.rs`).
 pub const PLATFORM: &str = env!("FMI_PLATFORM");
 
+/// The FMI 3.0 platform tuple of the target (`<arch>-<os>`, section 2.5.1.1 of FMI 3.0): FMI 3.0 names its
+/// binary folders differently from FMI 2.0 (`x86_64-linux` where FMI 2.0 has `linux64`).
+pub fn platform_tuple() -> String {
+    let os = match std::env::consts::OS {
+        "macos" => "darwin",
+        other => other,
+    };
+    format!("{}-{os}", std::env::consts::ARCH)
+}
+
 /// The file name of the FMU binary for `identifier` on this platform.
 pub fn binary_name(identifier: &str) -> String {
     format!("{identifier}{}", std::env::consts::DLL_SUFFIX)
@@ -96,6 +106,32 @@ pub fn documentation<M: Model>() -> String {
         yes_no(caps.can_serialize_fmu_state),
         yes_no(caps.provides_directional_derivative),
     ));
+    let fmi3 = &crate::fmi3::CAPABILITIES;
+    let indicators: Vec<String> = (0..M::EVENT_INDICATORS)
+        .map(|k| {
+            let vr = crate::fmi3::description::event_indicator_reference::<M>(k);
+            format!("<code>{}</code> (vr {vr})", crate::fmi3::description::event_indicator_name(k))
+        })
+        .collect();
+    html.push_str(&format!(
+        "\n<h2>FMI 3.0</h2>\n<ul>\n\
+         <li>the archive <code>fmi3/{id}.fmu</code>: the same binary, with a description of <code>fmiVersion=\"3.0\"</code> \
+         made from the same variable table; the value references above mean the same</li>\n\
+         <li>Real variables are <code>Float64</code>, Integers <code>Int32</code>, enumerations are read and written as \
+         <code>Int64</code>, Booleans as C <code>bool</code></li>\n\
+         <li>the independent variable <code>time</code> is value reference {time}; the event indicators are {indicators}</li>\n\
+         <li>Co-Simulation (<code>fmi3InstantiateCoSimulation</code>, no Event Mode, no intermediate update, no early \
+         return) and Model Exchange (<code>fmi3InstantiateModelExchange</code>); Scheduled Execution is not declared</li>\n\
+         <li>FMU state get, set and serialization: {}; directional derivatives: {}; adjoint derivatives: {}; output \
+         derivatives: {}</li>\n</ul>\n",
+        yes_no(caps.can_get_and_set_fmu_state && fmi3.fmu_state),
+        yes_no(caps.provides_directional_derivative && fmi3.directional_derivatives),
+        yes_no(caps.provides_directional_derivative && fmi3.adjoint_derivatives),
+        yes_no(caps.max_output_derivative_order > 0 && fmi3.output_derivatives),
+        id = M::INFO.identifier,
+        time = crate::fmi3::description::time_reference::<M>(),
+        indicators = if indicators.is_empty() { "none".to_string() } else { indicators.join(", ") },
+    ));
     html
 }
 
@@ -131,23 +167,48 @@ pub fn archive_bytes<N: AsRef<str>>(files: &[(N, &[u8], u32)]) -> io::Result<Vec
 
 /// The archive of `entry` as bytes: description, binary and documentation.
 pub fn fmu_bytes(entry: &ModelEntry, binary: &[u8]) -> io::Result<Vec<u8>> {
-    let description = (entry.description)();
+    archive_with(entry, (entry.description)(), PLATFORM, binary)
+}
+
+/// The FMI 3.0 archive of `entry` as bytes: its FMI 3.0 description, the same binary and documentation.
+pub fn fmu3_bytes(entry: &ModelEntry, binary: &[u8]) -> io::Result<Vec<u8>> {
+    archive_with(entry, (entry.description3)(), &platform_tuple(), binary)
+}
+
+fn archive_with(entry: &ModelEntry, description: String, platform: &str, binary: &[u8]) -> io::Result<Vec<u8>> {
     let page = documentation_page(entry);
     archive_bytes(&[
         ("modelDescription.xml".into(), description.as_bytes(), 0o644),
-        (format!("binaries/{PLATFORM}/{}", binary_name(entry.identifier)), binary, 0o755),
+        (format!("binaries/{platform}/{}", binary_name(entry.identifier)), binary, 0o755),
         ("documentation/index.html".into(), page.as_bytes(), 0o644),
     ])
 }
 
-/// Write `<out>/<identifier>.fmu` for each model; returns the paths written.
+/// The folder under the output folder that holds the FMI 3.0 archives.
+pub const FMI3_FOLDER: &str = "fmi3";
+
+/// Write `<out>/<identifier>.fmu` (FMI 2.0) for each model; returns the paths written.
 pub fn pack_all(models: &[ModelEntry], binary: &Path, out: &Path) -> io::Result<Vec<PathBuf>> {
+    pack_with(models, binary, out, fmu_bytes)
+}
+
+/// Write `<out>/fmi3/<identifier>.fmu` (FMI 3.0) for each model; returns the paths written.
+pub fn pack_all_fmi3(models: &[ModelEntry], binary: &Path, out: &Path) -> io::Result<Vec<PathBuf>> {
+    pack_with(models, binary, &out.join(FMI3_FOLDER), fmu3_bytes)
+}
+
+fn pack_with(
+    models: &[ModelEntry],
+    binary: &Path,
+    out: &Path,
+    archive: fn(&ModelEntry, &[u8]) -> io::Result<Vec<u8>>,
+) -> io::Result<Vec<PathBuf>> {
     let binary = fs::read(binary)?;
     fs::create_dir_all(out)?;
     let mut written = Vec::new();
     for entry in models {
         let path = out.join(format!("{}.fmu", entry.identifier));
-        fs::write(&path, fmu_bytes(entry, &binary)?)?;
+        fs::write(&path, archive(entry, &binary)?)?;
         written.push(path);
     }
     Ok(written)

@@ -11,7 +11,7 @@ use super::logging::LogCategory;
 use super::model::Model;
 use super::variables::{Causality, Value, Variable};
 
-/// The namespace of the name-based GUIDs of this crate's FMUs.
+/// The namespace of the name-based GUIDs (and FMI 3.0 instantiation tokens) of this crate's FMUs.
 const GUID_NAMESPACE: uuid::Uuid = uuid::Uuid::from_u128(0x6b1d_52a0_3c4e_4f0e_9a53_5e67_7761_7901);
 
 /// SI base-unit exponents (kg, m, s, rad) of each unit a variable table may use.
@@ -42,8 +42,13 @@ pub fn base_unit(unit: &str) -> Option<[i32; 4]> {
 
 /// The GUID of model `M`.
 pub fn guid<M: Model>() -> String {
-    let body = render::<M>("");
-    format!("{{{}}}", uuid::Uuid::new_v5(&GUID_NAMESPACE, &body))
+    name_based_id(&render::<M>(""))
+}
+
+/// The name-based UUID of a description rendered without its identifier, in braces: stable across builds, and
+/// different as soon as anything of the description changes.
+pub(crate) fn name_based_id(description: &[u8]) -> String {
+    format!("{{{}}}", uuid::Uuid::new_v5(&GUID_NAMESPACE, description))
 }
 
 /// The complete `modelDescription.xml` of model `M`.
@@ -52,23 +57,37 @@ pub fn model_description<M: Model>() -> String {
 }
 
 /// Shortest text that reads back as the same f64 (Rust's `Display` for floats round-trips).
-fn real(x: f64) -> String {
+pub(crate) fn real(x: f64) -> String {
     format!("{x}")
 }
 
-struct Xml(Writer<Vec<u8>>);
+pub(crate) struct Xml(Writer<Vec<u8>>);
 
 impl Xml {
-    fn open(&mut self, name: &str, attributes: &[(&str, &str)]) {
+    /// A document that starts with the XML declaration.
+    pub(crate) fn new() -> Xml {
+        let mut xml = Xml(Writer::new_with_indent(Vec::new(), b' ', 2));
+        xml.0.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None))).expect("writing to memory");
+        xml
+    }
+
+    /// The document's bytes, ending in a newline.
+    pub(crate) fn finish(self) -> Vec<u8> {
+        let mut bytes = self.0.into_inner();
+        bytes.write_all(b"\n").expect("writing to memory");
+        bytes
+    }
+
+    pub(crate) fn open(&mut self, name: &str, attributes: &[(&str, &str)]) {
         let element = BytesStart::new(name).with_attributes(attributes.iter().copied());
         self.0.write_event(Event::Start(element)).expect("writing to memory");
     }
 
-    fn close(&mut self, name: &str) {
+    pub(crate) fn close(&mut self, name: &str) {
         self.0.write_event(Event::End(BytesEnd::new(name))).expect("writing to memory");
     }
 
-    fn empty(&mut self, name: &str, attributes: &[(&str, &str)]) {
+    pub(crate) fn empty(&mut self, name: &str, attributes: &[(&str, &str)]) {
         let element = BytesStart::new(name).with_attributes(attributes.iter().copied());
         self.0.write_event(Event::Empty(element)).expect("writing to memory");
     }
@@ -77,9 +96,7 @@ impl Xml {
 fn render<M: Model>(guid: &str) -> Vec<u8> {
     let info = &M::INFO;
     let caps = &info.capabilities;
-    let mut xml = Xml(Writer::new_with_indent(Vec::new(), b' ', 2));
-    xml.0.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None))).expect("writing to memory");
-    let generation_tool = concat!("segway-fmu ", env!("CARGO_PKG_VERSION"));
+    let mut xml = Xml::new();
     xml.open(
         "fmiModelDescription",
         &[
@@ -87,7 +104,7 @@ fn render<M: Model>(guid: &str) -> Vec<u8> {
             ("modelName", info.identifier),
             ("guid", guid),
             ("description", info.description),
-            ("generationTool", generation_tool),
+            ("generationTool", GENERATION_TOOL),
             ("variableNamingConvention", "flat"),
             ("numberOfEventIndicators", &M::EVENT_INDICATORS.to_string()),
         ],
@@ -127,7 +144,7 @@ fn render<M: Model>(guid: &str) -> Vec<u8> {
         ],
     );
 
-    write_units::<M>(&mut xml);
+    write_units::<M>(&mut xml, &[]);
 
     if !info.types.is_empty() {
         xml.open("TypeDefinitions", &[]);
@@ -144,22 +161,7 @@ fn render<M: Model>(guid: &str) -> Vec<u8> {
         xml.close("TypeDefinitions");
     }
 
-    xml.open("LogCategories", &[]);
-    for category in LogCategory::ALL {
-        xml.empty("Category", &[("name", category.name()), ("description", category.description())]);
-    }
-    xml.empty("Category", &[("name", LogCategory::LOG_ALL), ("description", "All of the categories above")]);
-    xml.close("LogCategories");
-
-    let experiment = &info.default_experiment;
-    xml.empty(
-        "DefaultExperiment",
-        &[
-            ("startTime", &real(experiment.start_time)),
-            ("stopTime", &real(experiment.stop_time)),
-            ("stepSize", &real(experiment.step_size)),
-        ],
-    );
+    write_log_categories_and_experiment::<M>(&mut xml);
 
     xml.open("ModelVariables", &[]);
     for (vr, var) in M::VARIABLES.iter().enumerate() {
@@ -169,18 +171,45 @@ fn render<M: Model>(guid: &str) -> Vec<u8> {
 
     write_model_structure::<M>(&mut xml);
     xml.close("fmiModelDescription");
-    let mut bytes = xml.0.into_inner();
-    bytes.write_all(b"\n").expect("writing to memory");
-    bytes
+    xml.finish()
 }
 
-fn write_units<M: Model>(xml: &mut Xml) {
+/// The `generationTool` of every description.
+pub(crate) const GENERATION_TOOL: &str = concat!("segway-fmu ", env!("CARGO_PKG_VERSION"));
+
+/// `<LogCategories>` and `<DefaultExperiment>`, which both standards write alike.
+pub(crate) fn write_log_categories_and_experiment<M: Model>(xml: &mut Xml) {
+    xml.open("LogCategories", &[]);
+    for category in LogCategory::ALL {
+        xml.empty("Category", &[("name", category.name()), ("description", category.description())]);
+    }
+    xml.empty("Category", &[("name", LogCategory::LOG_ALL), ("description", "All of the categories above")]);
+    xml.close("LogCategories");
+
+    let experiment = &M::INFO.default_experiment;
+    xml.empty(
+        "DefaultExperiment",
+        &[
+            ("startTime", &real(experiment.start_time)),
+            ("stopTime", &real(experiment.stop_time)),
+            ("stepSize", &real(experiment.step_size)),
+        ],
+    );
+}
+
+/// `<UnitDefinitions>`: every unit of the table's Real variables, then the `extra` ones not among them.
+pub(crate) fn write_units<M: Model>(xml: &mut Xml, extra: &[&'static str]) {
     let mut units: Vec<&str> = Vec::new();
     for var in M::VARIABLES {
         if let Value::Real { unit: Some(unit), .. } = var.value {
             if !units.contains(&unit) {
                 units.push(unit);
             }
+        }
+    }
+    for unit in extra {
+        if !units.contains(unit) {
+            units.push(unit);
         }
     }
     if units.is_empty() {

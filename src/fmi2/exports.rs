@@ -97,7 +97,7 @@ struct MasterLogger {
 unsafe impl Send for MasterLogger {}
 
 /// A C string of `text`, with any NUL byte (which C cannot carry) replaced.
-fn c_string(text: &str) -> CString {
+pub(crate) fn c_string(text: &str) -> CString {
     CString::new(text.replace('\0', "\u{FFFD}")).unwrap_or_default()
 }
 
@@ -126,7 +126,7 @@ impl LogSink for MasterLogger {
     }
 }
 
-fn panic_text(payload: &(dyn Any + Send)) -> String {
+pub(crate) fn panic_text(payload: &(dyn Any + Send)) -> String {
     if let Some(s) = payload.downcast_ref::<&str>() {
         s.to_string()
     } else if let Some(s) = payload.downcast_ref::<String>() {
@@ -140,7 +140,7 @@ fn panic_text(payload: &(dyn Any + Send)) -> String {
 ///
 /// SAFETY: `c` must be NULL or a pointer returned by `fmi2Instantiate` and not yet freed; the master calls an
 /// instance from one thread at a time.
-unsafe fn component<'a>(c: fmi2Component) -> Option<&'a mut Box<dyn Component>> {
+pub(crate) unsafe fn component<'a>(c: fmi2Component) -> Option<&'a mut Box<dyn Component>> {
     (c as *mut Box<dyn Component>).as_mut()
 }
 
@@ -154,13 +154,26 @@ fn guard(c: fmi2Component, f: Function, body: impl FnOnce(&mut dyn Component) ->
 /// export's own constant mask.
 #[inline(always)]
 fn run(c: fmi2Component, f: Function, body: impl FnOnce(&mut dyn Component) -> FmiResult) -> Status {
+    run_call(c, f.name(), f == Function::DoStep, |i| admit(f, i.mode()), body)
+}
+
+/// The path of every call of either standard: the instance behind `c`, `begin` (the standard's state-machine
+/// check), then `body`, under `catch_unwind`; a failure is logged as the call `name` (a communication step if
+/// `stepping`) and moves the instance to the state its status leads to.
+#[inline(always)]
+pub(crate) fn run_call(
+    c: *mut c_void,
+    name: &str,
+    stepping: bool,
+    begin: impl FnOnce(&mut dyn Component) -> FmiResult,
+    body: impl FnOnce(&mut dyn Component) -> FmiResult,
+) -> Status {
     // SAFETY: see `component`.
     let Some(instance) = (unsafe { component(c) }) else {
         return Status::Error;
     };
     let outcome = catch_unwind(AssertUnwindSafe(|| {
-        let (interface, state) = instance.mode();
-        admit(f, interface, state)?;
+        begin(instance.as_mut())?;
         body(instance.as_mut())
     }));
     let fault = match outcome {
@@ -169,7 +182,7 @@ fn run(c: fmi2Component, f: Function, body: impl FnOnce(&mut dyn Component) -> F
         Err(payload) => Fault::fatal(format!("internal error: {}", panic_text(payload.as_ref()))),
     };
     // Reporting must not unwind either; if it panics too, the status is still returned.
-    catch_unwind(AssertUnwindSafe(|| instance.fail(f, &fault))).unwrap_or(Status::Fatal)
+    catch_unwind(AssertUnwindSafe(|| instance.fail_call(name, stepping, &fault))).unwrap_or(Status::Fatal)
 }
 
 fn check_pointer<T>(p: *const T, n: usize, what: &str) -> FmiResult {
@@ -188,7 +201,7 @@ fn check_pointer<T>(p: *const T, n: usize, what: &str) -> FmiResult {
 /// The master's array `p[0..n]`, read-only.
 ///
 /// SAFETY: where `p` is not NULL, it must point to `n` valid values of `T` for the duration of the call.
-unsafe fn input<'a, T>(p: *const T, n: usize, what: &str) -> FmiResult<&'a [T]> {
+pub(crate) unsafe fn input<'a, T>(p: *const T, n: usize, what: &str) -> FmiResult<&'a [T]> {
     if n == 0 {
         return Ok(&[]);
     }
@@ -199,7 +212,7 @@ unsafe fn input<'a, T>(p: *const T, n: usize, what: &str) -> FmiResult<&'a [T]> 
 /// The master's array `p[0..n]`, to write into.
 ///
 /// SAFETY: where `p` is not NULL, it must point to `n` writable values of `T` for the duration of the call.
-unsafe fn output<'a, T>(p: *mut T, n: usize, what: &str) -> FmiResult<&'a mut [T]> {
+pub(crate) unsafe fn output<'a, T>(p: *mut T, n: usize, what: &str) -> FmiResult<&'a mut [T]> {
     if n == 0 {
         return Ok(&mut []);
     }
@@ -210,7 +223,7 @@ unsafe fn output<'a, T>(p: *mut T, n: usize, what: &str) -> FmiResult<&'a mut [T
 /// A string argument: NULL and text that is not UTF-8 are errors.
 ///
 /// SAFETY: where `p` is not NULL, it must point to a NUL-terminated string.
-unsafe fn text<'a>(p: *const c_char, what: &str) -> FmiResult<&'a str> {
+pub(crate) unsafe fn text<'a>(p: *const c_char, what: &str) -> FmiResult<&'a str> {
     if p.is_null() {
         return Err(Fault::error(format!("{what} is NULL")));
     }
@@ -220,7 +233,7 @@ unsafe fn text<'a>(p: *const c_char, what: &str) -> FmiResult<&'a str> {
 /// An array of string arguments.
 ///
 /// SAFETY: as for `input` and `text`.
-unsafe fn texts<'a>(p: *const fmi2String, n: usize, what: &str) -> FmiResult<Vec<&'a str>> {
+pub(crate) unsafe fn texts<'a>(p: *const fmi2String, n: usize, what: &str) -> FmiResult<Vec<&'a str>> {
     input(p, n, what)?.iter().enumerate().map(|(i, &s)| text(s, &format!("{what}[{i}]"))).collect()
 }
 
@@ -476,13 +489,13 @@ pub unsafe extern "C" fn fmi2SetString(
 // ------------------------------------------------------------------------------------------------------------
 
 /// What an `fmi2FMUstate` points to: a snapshot made by one of the instances of this binary.
-type StateBox = Box<dyn Any + Send>;
+pub(crate) type StateBox = Box<dyn Any + Send>;
 
 /// Hand a snapshot to the master through `slot`, replacing the one it held (the standard lets a master pass a
 /// previous state back to be overwritten).
 ///
 /// SAFETY: `*slot` must be NULL or a state this binary returned and that was not freed.
-unsafe fn store_state(slot: &mut fmi2FMUstate, state: StateBox) {
+pub(crate) unsafe fn store_state(slot: &mut fmi2FMUstate, state: StateBox) {
     if !slot.is_null() {
         drop(Box::from_raw(*slot as *mut StateBox));
     }
@@ -490,7 +503,7 @@ unsafe fn store_state(slot: &mut fmi2FMUstate, state: StateBox) {
 }
 
 /// SAFETY: `state` must be NULL or a state this binary returned and that was not freed.
-unsafe fn load_state<'a>(state: fmi2FMUstate) -> FmiResult<&'a StateBox> {
+pub(crate) unsafe fn load_state<'a>(state: fmi2FMUstate) -> FmiResult<&'a StateBox> {
     (state as *const StateBox).as_ref().ok_or_else(|| Fault::error("FMUstate is NULL"))
 }
 

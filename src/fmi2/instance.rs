@@ -23,10 +23,29 @@ fn time_tolerance(t: f64) -> f64 {
     1e-9 * t.abs().max(1.0)
 }
 
+/// The FMI standard an instance was made through (`fmi2Instantiate` or one of the `fmi3Instantiate*`): the same
+/// core serves both, and the standard decides which functions may call it and where an FMU state may go.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Standard {
+    Fmi2,
+    Fmi3,
+}
+
+impl Standard {
+    pub fn name(self) -> &'static str {
+        match self {
+            Standard::Fmi2 => "FMI 2.0",
+            Standard::Fmi3 => "FMI 3.0",
+        }
+    }
+}
+
 /// Everything of an instance that an FMU state captures: all but the logger and the resource location.
 #[derive(Clone)]
 struct Snapshot<M> {
     model: M,
+    /// The standard the instance was made through: a state restores only into an instance of the same one.
+    standard: Standard,
     /// The interface the instance was made for: a state restores only into an instance of the same one.
     interface: Interface,
     state: State,
@@ -90,8 +109,9 @@ impl<M: Model> Snapshot<M> {
         self.model.save(out)
     }
 
-    /// Read a snapshot back; it is checked with [`Snapshot::validate`] before it is used.
-    fn load(input: &mut Reader, logger: &Logger) -> FmiResult<Self> {
+    /// Read a snapshot back; it is checked with [`Snapshot::validate`] before it is used. The frame it came in
+    /// named the model and the GUID or instantiation token of `standard`, so it was taken through that standard.
+    fn load(input: &mut Reader, logger: &Logger, standard: Standard) -> FmiResult<Self> {
         let interface = if input.bool("interface")? { Interface::ModelExchange } else { Interface::CoSimulation };
         let bits = input.u32("state")?;
         let state = State::from_bits(bits).filter(|s| s.belongs_to(interface)).ok_or_else(|| {
@@ -127,6 +147,7 @@ impl<M: Model> Snapshot<M> {
         }
         let mut snapshot = Snapshot {
             model: M::new(),
+            standard,
             interface,
             state,
             initialized,
@@ -294,21 +315,27 @@ fn state_index(state: State) -> usize {
     (state as u32).trailing_zeros() as usize
 }
 
-/// Refuse `f` unless an instance of `interface` has it and the standard allows it in `state`. Inlined into every
-/// export, where `f` is a constant and its mask with it; the refusal is made out of line.
+/// Refuse the FMI 2.0 function `f` unless an instance made through FMI 2.0 for `interface` has it and the
+/// standard allows it in `state`. Inlined into every export, where `f` is a constant and its mask with it; the
+/// refusal is made out of line.
 #[inline(always)]
-pub fn admit(f: Function, interface: Interface, state: State) -> FmiResult {
-    if f.belongs_to(interface) && f.is_allowed_in(state) {
+pub fn admit(f: Function, (standard, interface, state): (Standard, Interface, State)) -> FmiResult {
+    if standard == Standard::Fmi2 && f.belongs_to(interface) && f.is_allowed_in(state) {
         Ok(())
     } else {
-        Err(refusal(f, interface, state))
+        Err(refusal(f, standard, interface, state))
     }
 }
 
 #[cold]
 #[inline(never)]
-fn refusal(f: Function, interface: Interface, state: State) -> Fault {
-    if !f.belongs_to(interface) {
+fn refusal(f: Function, standard: Standard, interface: Interface, state: State) -> Fault {
+    if standard != Standard::Fmi2 {
+        Fault::error(format!(
+            "an FMI 2.0 function, and this instance was made through {} (its instantiate function)",
+            standard.name()
+        ))
+    } else if !f.belongs_to(interface) {
         let other = match interface {
             Interface::CoSimulation => Interface::ModelExchange,
             Interface::ModelExchange => Interface::CoSimulation,
@@ -331,17 +358,32 @@ fn refusal(f: Function, interface: Interface, state: State) -> Fault {
 /// The FMI calls of an instance, whatever its model: what the C exports see.
 pub trait Component: Send {
     fn identifier(&self) -> &'static str;
+    fn standard(&self) -> Standard;
     fn interface(&self) -> Interface;
     fn state(&self) -> State;
-    /// Both at once: the guard's one question before every call.
-    fn mode(&self) -> (Interface, State) {
-        (self.interface(), self.state())
+    /// All three at once: the guard's one question before every call.
+    fn mode(&self) -> (Standard, Interface, State) {
+        (self.standard(), self.interface(), self.state())
     }
     fn logger(&self) -> &Logger;
     fn resource_location(&self) -> Option<&str>;
+    /// The instance's time: the independent variable.
+    fn time(&self) -> f64;
+    /// Whether `vr` is an enumeration (an Integer in FMI 2.0, an Int64 in FMI 3.0); false for any other or none.
+    fn is_enumeration(&self, vr: u32) -> bool;
+    /// The number of rows of the model's variable table (its value references are 0 to this, exclusive).
+    fn number_of_variables(&self) -> usize;
+    fn number_of_continuous_states(&self) -> usize;
+    fn number_of_event_indicators(&self) -> usize;
 
-    /// Log a failed call and move to the state the standard prescribes for its status; returns that status.
-    fn fail(&mut self, f: Function, fault: &Fault) -> Status;
+    /// Log a failed FMI 2.0 call and move to the state the standard prescribes for its status; returns that status.
+    fn fail(&mut self, f: Function, fault: &Fault) -> Status {
+        self.fail_call(f.name(), f == Function::DoStep, fault)
+    }
+
+    /// Log the failed call `name` (a communication step if `stepping`) and move to the state its status leads
+    /// to: a discarded step to `StepFailed`, an error to `Error`, a fatal error to `Fatal`; returns the status.
+    fn fail_call(&mut self, name: &str, stepping: bool, fault: &Fault) -> Status;
 
     fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> FmiResult;
     fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> FmiResult;
@@ -399,6 +441,7 @@ pub trait Component: Send {
 impl<M: Model> Instance<M> {
     /// `guid` is the model's GUID (the registry works it out once); serialized states carry it.
     pub fn new(
+        standard: Standard,
         interface: Interface,
         logger: Logger,
         logging_on: bool,
@@ -410,7 +453,7 @@ impl<M: Model> Instance<M> {
             logging_on,
             resource_location,
             guid,
-            now: Self::fresh(interface),
+            now: Self::fresh(standard, interface),
             settable_reals: Self::settable_reals(),
             real_getters: M::VARIABLES.iter().map(|v| if let Value::Real { get, .. } = v.value { Some(get) } else { None }).collect(),
             real_setters: M::VARIABLES.iter().map(|v| if let Value::Real { set, .. } = v.value { set } else { None }).collect(),
@@ -432,9 +475,10 @@ impl<M: Model> Instance<M> {
     }
 
     /// The instance as `fmi2Instantiate` leaves it, and `fmi2Reset` again.
-    fn fresh(interface: Interface) -> Snapshot<M> {
+    fn fresh(standard: Standard, interface: Interface) -> Snapshot<M> {
         Snapshot {
             model: Self::model_with_start_values(),
+            standard,
             interface,
             state: State::Instantiated,
             initialized: false,
@@ -470,7 +514,7 @@ impl<M: Model> Instance<M> {
         let header = frame.len() - 4 - payload.len();
         let logger = Logger::new(Box::new(super::logging::NoSink), String::new(), false);
         let mut input = Reader::new(payload);
-        Snapshot::<M>::load(&mut input, &logger)?;
+        Snapshot::<M>::load(&mut input, &logger, Standard::Fmi2)?;
         let mut fields = input.finish()?;
         for field in &mut fields {
             field.offset += header;
@@ -503,7 +547,13 @@ impl<M: Model> Instance<M> {
     /// Refuse an FMU state of the other interface: its instance state and the time it stands at mean something
     /// else there.
     fn same_interface(&self, snapshot: &Snapshot<M>) -> FmiResult {
-        if snapshot.interface == self.now.interface {
+        if snapshot.standard != self.now.standard {
+            Err(Fault::error(format!(
+                "the FMU state was taken through {} and this instance was made through {}",
+                snapshot.standard.name(),
+                self.now.standard.name()
+            )))
+        } else if snapshot.interface == self.now.interface {
             Ok(())
         } else {
             Err(Fault::error(format!(
@@ -860,8 +910,8 @@ impl<M: Model> Component for Instance<M> {
         self.now.state
     }
 
-    fn mode(&self) -> (Interface, State) {
-        (self.now.interface, self.now.state)
+    fn mode(&self) -> (Standard, Interface, State) {
+        (self.now.standard, self.now.interface, self.now.state)
     }
 
     fn logger(&self) -> &Logger {
@@ -872,11 +922,35 @@ impl<M: Model> Component for Instance<M> {
         self.resource_location.as_deref()
     }
 
-    fn fail(&mut self, f: Function, fault: &Fault) -> Status {
-        let message = format!("{}: {}", f.name(), fault.message);
+    fn standard(&self) -> Standard {
+        self.now.standard
+    }
+
+    fn time(&self) -> f64 {
+        self.now.time
+    }
+
+    fn is_enumeration(&self, vr: u32) -> bool {
+        M::VARIABLES.get(vr as usize).is_some_and(|v| matches!(v.value, Value::Enumeration { .. }))
+    }
+
+    fn number_of_variables(&self) -> usize {
+        M::VARIABLES.len()
+    }
+
+    fn number_of_continuous_states(&self) -> usize {
+        number_of_states::<M>()
+    }
+
+    fn number_of_event_indicators(&self) -> usize {
+        M::EVENT_INDICATORS
+    }
+
+    fn fail_call(&mut self, name: &str, stepping: bool, fault: &Fault) -> Status {
+        let message = format!("{name}: {}", fault.message);
         self.logger.log(fault.status, LogCategory::for_status(fault.status), &message);
         match fault.status {
-            Status::Discard if f == Function::DoStep => self.now.state = State::StepFailed,
+            Status::Discard if stepping => self.now.state = State::StepFailed,
             Status::Error if self.now.state != State::Fatal => self.now.state = State::Error,
             Status::Fatal => self.now.state = State::Fatal,
             _ => {}
@@ -948,7 +1022,7 @@ impl<M: Model> Component for Instance<M> {
     fn reset(&mut self) -> FmiResult {
         self.trace(|| "fmi2Reset()".into());
         self.logger.reset(self.logging_on);
-        self.now = Self::fresh(self.now.interface);
+        self.now = Self::fresh(self.now.standard, self.now.interface);
         Ok(())
     }
 
@@ -1103,7 +1177,7 @@ impl<M: Model> Component for Instance<M> {
     fn deserialize_fmu_state(&mut self, bytes: &[u8]) -> FmiResult<Box<dyn Any + Send>> {
         Self::require(M::INFO.capabilities.can_serialize_fmu_state, "deserializing an FMU state")?;
         let mut payload = Reader::new(serialize::open(bytes, M::INFO.identifier, self.guid)?);
-        let snapshot = Snapshot::<M>::load(&mut payload, &self.logger)?;
+        let snapshot = Snapshot::<M>::load(&mut payload, &self.logger, self.now.standard)?;
         payload.finish()?;
         self.same_interface(&snapshot)?;
         snapshot.validate(&self.logger)?;

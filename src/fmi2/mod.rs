@@ -15,7 +15,7 @@ pub mod status;
 pub mod uri;
 pub mod variables;
 
-pub use instance::{Component, Instance};
+pub use instance::{Component, Instance, Standard};
 pub use logging::{LogCategory, LogSink, Logger};
 pub use model::{Capabilities, Context, DefaultExperiment, EnumerationType, EventUpdate, InputPolynomial, Model, ModelInfo};
 pub use state::Interface;

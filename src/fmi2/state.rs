@@ -110,9 +110,12 @@ pub enum Scope {
 const CS: Scope = Scope::Only(Interface::CoSimulation);
 const ME: Scope = Scope::Only(Interface::ModelExchange);
 
+/// A standard's table: one row per function, its C name, the interface it belongs to (a `Scope` of the module
+/// that expands it) and the mask of the states it is allowed in. FMI 2.0's is below, FMI 3.0's in `fmi3::state`.
 macro_rules! functions {
     ($($variant:ident = $name:literal, $scope:expr, $mask:expr;)*) => {
-        /// Every FMI 2.0 function an instance can be asked to run (`fmi2Instantiate` excepted: no instance yet).
+        /// Every function of the standard an instance can be asked to run (the instantiate functions excepted: no
+        /// instance yet).
         #[derive(Clone, Copy, Debug, PartialEq, Eq)]
         pub enum Function { $($variant),* }
 
@@ -137,6 +140,8 @@ macro_rules! functions {
         }
     };
 }
+
+pub(crate) use functions;
 
 // Common functions carry the states of both tables; a state of one interface never occurs in an instance of the
 // other, so one mask serves both.

@@ -9,7 +9,7 @@ use crate::fmi2::serialize::{refused, Field};
 use crate::fmi2::Fault;
 use crate::segway::ScenarioError;
 use crate::fmi2::variables::BaseType;
-use crate::fmi2::{Causality, Component, FmiResult, Instance, Interface, Model};
+use crate::fmi2::{Causality, Component, FmiResult, Instance, Interface, Model, Standard};
 
 pub mod closed_loop;
 pub mod controller;
@@ -17,8 +17,8 @@ pub mod plant;
 
 pub use plant::Plant;
 
-/// A new instance of one model: (interface, logger, loggingOn, resource location, GUID).
-type Instantiate = fn(Interface, Logger, bool, Option<String>, &'static str) -> Box<dyn Component>;
+/// A new instance of one model: (standard, interface, logger, loggingOn, resource location, GUID or token).
+type Instantiate = fn(Standard, Interface, Logger, bool, Option<String>, &'static str) -> Box<dyn Component>;
 
 /// What the packager and `fmi2Instantiate` need to know of one model.
 pub struct ModelEntry {
@@ -29,7 +29,12 @@ pub struct ModelEntry {
     /// through it.
     guid: OnceLock<String>,
     make_guid: fn() -> String,
+    /// The FMI 3.0 instantiation token, made on first use as the GUID is.
+    token: OnceLock<String>,
+    make_token: fn() -> String,
     pub description: fn() -> String,
+    /// The FMI 3.0 `modelDescription.xml`.
+    pub description3: fn() -> String,
     /// The documentation page's body: the model's text and the table of its variables.
     pub documentation: fn() -> String,
     /// The exporter's reference result of a cross-check case of this model.
@@ -49,11 +54,14 @@ impl ModelEntry {
             identifier: M::INFO.identifier,
             guid: OnceLock::new(),
             make_guid: guid::<M>,
+            token: OnceLock::new(),
+            make_token: crate::fmi3::description::instantiation_token::<M>,
             description: model_description::<M>,
+            description3: crate::fmi3::description::model_description::<M>,
             documentation: crate::package::documentation::<M>,
             cross_check_reference: crate::cross_check::reference::<M>,
-            instantiate: |interface, logger, logging_on, resources, guid| {
-                Box::new(Instance::<M>::new(interface, logger, logging_on, resources, guid))
+            instantiate: |standard, interface, logger, logging_on, resources, guid| {
+                Box::new(Instance::<M>::new(standard, interface, logger, logging_on, resources, guid))
             },
             payload_fields: Instance::<M>::payload_fields,
             real_outputs: || {
@@ -75,6 +83,19 @@ impl ModelEntry {
     pub fn guid(&'static self) -> &'static str {
         self.guid.get_or_init(self.make_guid)
     }
+
+    /// The model's FMI 3.0 instantiation token, as its FMI 3.0 description states it.
+    pub fn instantiation_token(&'static self) -> &'static str {
+        self.token.get_or_init(self.make_token)
+    }
+
+    /// What instantiating through `standard` must be given: the GUID or the instantiation token.
+    fn key(&'static self, standard: Standard) -> &'static str {
+        match standard {
+            Standard::Fmi2 => self.guid(),
+            Standard::Fmi3 => self.instantiation_token(),
+        }
+    }
 }
 
 static ENTRIES: [ModelEntry; 3] =
@@ -83,7 +104,7 @@ static ENTRIES: [ModelEntry; 3] =
 /// Every model this binary implements.
 pub static MODELS: &[ModelEntry] = &ENTRIES;
 
-/// A new instance of the model whose GUID is `guid`, or `None` if no model has that GUID.
+/// A new FMI 2.0 instance of the model whose GUID is `guid`, or `None` if no model has that GUID.
 pub fn instantiate(
     guid: &str,
     interface: Interface,
@@ -91,20 +112,54 @@ pub fn instantiate(
     logging_on: bool,
     resources: Option<String>,
 ) -> Option<Box<dyn Component>> {
-    let entry = MODELS.iter().find(|m| m.guid() == guid)?;
-    // No model reads resources, so a location that names no folder is only worth a word in the log.
-    let resources_at = match resources.as_deref().map(crate::fmi2::uri::file_uri_to_path) {
-        None => "no resource location given".to_string(),
-        Some(Ok(folder)) => format!("resources in {}", folder.display()),
-        Some(Err(why)) => format!("the resource location names no folder here ({why}); no model reads resources"),
+    instantiate_through(Standard::Fmi2, guid, interface, logger, logging_on, resources)
+}
+
+/// A new instance made through `standard` of the model whose GUID (FMI 2.0) or instantiation token (FMI 3.0) is
+/// `key`, or `None` if no model has it.
+pub fn instantiate_through(
+    standard: Standard,
+    key: &str,
+    interface: Interface,
+    logger: Logger,
+    logging_on: bool,
+    resources: Option<String>,
+) -> Option<Box<dyn Component>> {
+    let entry = MODELS.iter().find(|m| m.key(standard) == key)?;
+    // No model reads resources, so a location that names no folder is only worth a word in the log. FMI 2.0 gives
+    // a file URI, FMI 3.0 a native path that ends in a separator.
+    let resources_at = match (standard, resources.as_deref()) {
+        (_, None) => "no resource location given".to_string(),
+        (Standard::Fmi2, Some(uri)) => match crate::fmi2::uri::file_uri_to_path(uri) {
+            Ok(folder) => format!("resources in {}", folder.display()),
+            Err(why) => format!("the resource location names no folder here ({why}); no model reads resources"),
+        },
+        (Standard::Fmi3, Some(path)) if path.ends_with(std::path::MAIN_SEPARATOR) => format!("resources in {path}"),
+        (Standard::Fmi3, Some(path)) => {
+            format!("resources in {path} (a resourcePath should end in a separator; no model reads resources)")
+        }
     };
-    logger.event(&format!("instantiated {} for {} (GUID {guid}); {resources_at}", entry.identifier, interface.name()));
-    Some((entry.instantiate)(interface, logger, logging_on, resources, entry.guid()))
+    let (what, name) = match standard {
+        Standard::Fmi2 => ("GUID", "FMI 2.0"),
+        Standard::Fmi3 => ("instantiation token", "FMI 3.0"),
+    };
+    logger.event(&format!(
+        "instantiated {} for {name} {} ({what} {key}); {resources_at}",
+        entry.identifier,
+        interface.name()
+    ));
+    Some((entry.instantiate)(standard, interface, logger, logging_on, resources, entry.key(standard)))
 }
 
 /// The models and GUIDs this binary knows, for the message that refuses an unknown GUID.
 pub fn known() -> String {
-    MODELS.iter().map(|m| format!("{} {}", m.identifier, m.guid())).collect::<Vec<_>>().join(", ")
+    known_through(Standard::Fmi2)
+}
+
+/// The models and their GUIDs (FMI 2.0) or instantiation tokens (FMI 3.0), for the message that refuses an
+/// unknown one.
+pub fn known_through(standard: Standard) -> String {
+    MODELS.iter().map(|m| format!("{} {}", m.identifier, m.key(standard))).collect::<Vec<_>>().join(", ")
 }
 
 pub fn entry(identifier: &str) -> Option<&'static ModelEntry> {
@@ -168,8 +223,11 @@ mod tests {
     fn guids_are_distinct_and_stable() {
         for (i, a) in MODELS.iter().enumerate() {
             assert_eq!(a.guid(), (a.make_guid)(), "the cached GUID is the one the description states");
+            assert_eq!(a.instantiation_token(), (a.make_token)(), "the cached token is the one the description states");
+            assert_ne!(a.guid(), a.instantiation_token(), "an FMI 2.0 GUID instantiates nothing through FMI 3.0");
             for b in &MODELS[i + 1..] {
                 assert_ne!(a.guid(), b.guid());
+                assert_ne!(a.instantiation_token(), b.instantiation_token());
             }
         }
     }
