@@ -580,6 +580,8 @@ impl<M: Model> Instance<M> {
     }
 
     /// Log a call and its arguments in the `logCalls` category; the text is only made when someone listens.
+    /// The calls are traced by their FMI 2.0 names; an FMI 3.0 instance says which operation of the core its call
+    /// came to instead (its own function is named in the messages of a failure).
     #[inline(always)]
     fn trace(&self, call: impl FnOnce() -> String) {
         if self.logger.is_enabled(LogCategory::Calls) {
@@ -591,7 +593,14 @@ impl<M: Model> Instance<M> {
     #[cold]
     #[inline(never)]
     fn log_call(&self, call: impl FnOnce() -> String) {
-        self.logger.log(Status::Ok, LogCategory::Calls, &call());
+        let call = call();
+        match self.now.standard {
+            Standard::Fmi2 => self.logger.log(Status::Ok, LogCategory::Calls, &call),
+            Standard::Fmi3 => {
+                let core = format!("core operation {}", call.trim_start_matches("fmi2"));
+                self.logger.log(Status::Ok, LogCategory::Calls, &core)
+            }
+        }
     }
 
     /// The row of value reference `vr`, which must be of type `expected`. Inlined for the hot path of every get

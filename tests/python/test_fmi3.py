@@ -1,0 +1,281 @@
+"""The FMI 3.0 archives (target/fmu/fmi3/), driven by fmpy's FMI 3.0 masters (simulate_fmu, FMU3Slave,
+FMU3Model): fmpy's FMI 3.0 validation, the same description as FMI 2.0's in the terms of FMI 3.0, the FMI 2.0
+Co-Simulation trajectory to the same bits, model.md's reference figures, the plant's open-loop reference (scipy's
+DOP853, test_plant.py), Model Exchange under CVode, and the FMI 3.0 pitfalls (C bool, the logger that is not
+variadic, enumerations as Int64, the native resource path)."""
+
+from __future__ import annotations
+
+import math
+from ctypes import c_double
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi3 import (FMU3Model, FMU3Slave, fmi3ClockUpdateCallback, fmi3IntermediateUpdateCallback,
+                       fmi3LockPreemptionCallback, fmi3LogMessageCallback, fmi3UnlockPreemptionCallback)
+from fmpy.validation import validate_fmu
+
+from conftest import FMU_DIR, PACK_HINT, fmu_path, model_description, report
+from test_controller import REFERENCE_ROWS
+from test_model_exchange import SAMPLE_ROWS
+from test_plant import STATE, TILT, reference, relative_error
+
+MODELS = ("SegwayPlant", "SegwayController", "Segway")
+STEPS = (0.001, 0.01, 0.1)
+
+
+def fmu3_path(identifier: str):
+    path = FMU_DIR / "fmi3" / f"{identifier}.fmu"
+    if not path.is_file():
+        pytest.fail(f"{path} is missing: {PACK_HINT}", pytrace=False)
+    return path
+
+
+def description3(identifier: str):
+    return read_model_description(str(fmu3_path(identifier)))
+
+
+@pytest.mark.parametrize("identifier", MODELS)
+def test_fmpy_validates_every_fmi3_fmu_with_no_problem(identifier):
+    problems = validate_fmu(str(fmu3_path(identifier)))
+    assert problems == [], "\n".join(problems)
+
+
+FMI3_TYPE = {"Real": "Float64", "Integer": "Int32", "Enumeration": "Enumeration", "Boolean": "Boolean"}
+
+
+@pytest.mark.parametrize("identifier", MODELS)
+def test_the_fmi3_description_is_the_fmi2_one_in_fmi3_terms(identifier):
+    two, three = model_description(identifier), description3(identifier)
+    assert three.fmiVersion == "3.0" and three.guid != two.guid, "its own instantiation token"
+    assert three.coSimulation.modelIdentifier == three.modelExchange.modelIdentifier == identifier
+    by_vr = {v.valueReference: v for v in three.modelVariables}
+    for v in two.modelVariables:
+        w = by_vr[v.valueReference]
+        assert (w.name, w.causality, w.variability, w.initial, w.unit) == (v.name, v.causality, v.variability,
+                                                                          v.initial, v.unit), v.name
+        assert w.type == FMI3_TYPE[v.type], v.name
+        assert w.start == v.start or str(w.start).lower() == str(v.start).lower(), v.name
+    rows = len(two.modelVariables)
+    time = by_vr[rows]
+    assert (time.name, time.causality) == ("time", "independent")
+    assert [u.variable.valueReference for u in three.eventIndicators] == [rows + 1 + k for k in range(two.numberOfEventIndicators)]
+
+    def structure(unknowns):
+        return {u.variable.valueReference: sorted(d.valueReference for d in u.dependencies or []) for u in unknowns}
+
+    assert structure(three.outputs) == structure(two.outputs)
+    assert structure(three.derivatives) == structure(two.derivatives)
+    assert structure(three.initialUnknowns) == structure(two.initialUnknowns)
+    for d3 in three.derivatives:
+        state = d3.variable.derivative
+        assert state is not None and state.valueReference in by_vr
+
+
+def cs(path, h, **kwargs):
+    return simulate_fmu(str(path), fmi_type="CoSimulation", stop_time=20.0, output_interval=h, **kwargs)
+
+
+@pytest.mark.parametrize("h", STEPS)
+def test_segway_cs_is_the_fmi2_trajectory_to_the_bit_and_meets_the_reference(h):
+    two, three = cs(fmu_path("Segway"), h), cs(fmu3_path("Segway"), h)
+    names = [n for n in two.dtype.names if n != "time"]
+    assert set(names) <= set(three.dtype.names)
+    assert np.array_equal(two["time"], three["time"])
+    for n in names:
+        assert np.ascontiguousarray(two[n]).tobytes() == np.ascontiguousarray(three[n]).tobytes(), f"{n} differs (h = {h})"
+    worst = 0.0
+    for t, want in REFERENCE_ROWS.items():
+        row = three[int(round(t / h))]
+        assert abs(row["time"] - t) < 1e-9
+        for name, w in zip(STATE + ("torque",), want):
+            worst = max(worst, abs(row[name] - w))
+    report(f"FMI 3.0 Segway CS at h = {h}: the FMI 2.0 trajectory to the bit ({len(three)} rows, "
+           f"{len(names)} outputs); max |diff| to model.md's sample rows {worst:.1e}")
+    assert worst < 1e-6
+
+
+def test_plant_open_loop_step_meets_the_dop853_reference():
+    t_end, interval = 1.0, 1e-3
+    result = simulate_fmu(str(fmu3_path("SegwayPlant")), fmi_type="CoSimulation",
+                          start_values={"torque": 1.0, "theta": TILT}, stop_time=t_end, output_interval=interval,
+                          output=list(STATE))
+    ref = reference([0.0, 0.0, TILT, 0.0], 1.0, t_end, t_eval=result["time"])
+    got = np.array([result[name] for name in STATE])
+    along = relative_error(got, ref.y)
+    report(f"FMI 3.0 plant, Figure 2 open-loop step (h = 1e-3) vs DOP853: {along:.1e} relative along the run")
+    assert along <= 1e-8
+
+
+def test_segway_me_under_cvode_meets_the_reference_table():
+    result = simulate_fmu(str(fmu3_path("Segway")), fmi_type="ModelExchange", solver="CVode",
+                          relative_tolerance=1e-10, stop_time=20.0, output_interval=0.01,
+                          output=list(STATE) + ["torque", "mode"])
+    at = lambda t: result[np.argmin(np.abs(result["time"] - t))]
+    worst = 0.0
+    for t, *values in SAMPLE_ROWS:
+        for name, want in zip(STATE + ("torque",), values):
+            worst = max(worst, abs(at(t)[name] - want) / max(abs(want), 1.0))
+    assert at(20.0)["mode"] == 2
+    report(f"FMI 3.0 Segway ME under fmpy's CVode (rtol 1e-10): model.md's table within {worst:.1e} relative")
+    assert worst <= 1e-5
+
+
+# --------------------------------------------------------------------------------------------------------------
+# One instance through fmpy's FMU3Slave and FMU3Model
+# --------------------------------------------------------------------------------------------------------------
+
+
+class Instance:
+    """An FMI 3.0 instance whose log messages are collected (category, status, message)."""
+
+    def __init__(self, identifier, interface=FMU3Slave, logging=True):
+        path = fmu3_path(identifier)
+        self.description = description3(identifier)
+        self.vr = {v.name: v.valueReference for v in self.description.modelVariables}
+        self.messages = []
+        self.fmu = interface(guid=self.description.guid, unzipDirectory=extract(str(path)),
+                             modelIdentifier=identifier, instanceName=identifier)
+
+        def log(_env, status, category, message):
+            self.messages.append((category.decode(), status, message.decode()))
+
+        self.callback = log
+        self.fmu.instantiate(loggingOn=logging, logMessage=log)
+
+    def initialize(self, **start):
+        for name, value in start.items():
+            self.fmu.setFloat64([self.vr[name]], [value])
+        self.fmu.enterInitializationMode(startTime=0.0)
+        self.fmu.exitInitializationMode()
+
+    def refused(self, call, *words):
+        before = len(self.messages)
+        with pytest.raises(FMICallException):
+            call()
+        text = " ".join(m for _, _, m in self.messages[before:])
+        for word in words:
+            assert word in text, f"{word!r} not in {text!r}"
+        return text
+
+    def close(self):
+        self.fmu.freeInstance()
+
+
+def test_instantiation_logs_the_native_resource_path_and_the_logger_is_not_variadic():
+    plant = Instance("SegwayPlant")
+    try:
+        events = [m for c, _, m in plant.messages if c == "logEvents"]
+        assert any("resources in " in m and m.rstrip(")").split("resources in ")[1].split(" ")[0].endswith("/")
+                   for m in events), events
+        # A '%' in a message reaches the master as it is: the logger is not printf-like.
+        plant.refused(lambda: plant.fmu.setDebugLogging(True, ["%s%n%d"]), "'%s%n%d'")
+        plant.fmu.reset()
+        plant.initialize()
+        plant.refused(lambda: plant.fmu.setFloat64([plant.vr["torque"]], [float("nan")]), "torque", "NaN")
+        assert not any(m.startswith("fmi2") for _, _, m in plant.messages), "no FMI 2.0 name in an FMI 3.0 log"
+    finally:
+        plant.close()
+
+
+def test_enumerations_are_int64_and_booleans_c_bool():
+    plant = Instance("SegwayPlant")
+    try:
+        dynamics, hold, torque = plant.vr["dynamics"], plant.vr["hold"], plant.vr["torque"]
+        plant.fmu.setInt64([dynamics], [2])
+        plant.fmu.setBoolean([hold], [True])
+        plant.fmu.enterInitializationMode()
+        assert plant.fmu.getInt64([dynamics]) == [2]
+        assert plant.fmu.getBoolean([hold]) == [True]
+        plant.fmu.exitInitializationMode()
+        plant.fmu.setBoolean([hold], [False])
+        assert plant.fmu.getBoolean([hold]) == [False]
+        # Each refusal below puts the instance in the error state; a reset brings it back.
+        for call, words in (
+            (lambda: plant.fmu.getInt32([dynamics], 1), ("Enumeration", "Int64")),
+            (lambda: plant.fmu.setInt64([dynamics], [7]), ("dynamics", "out of range")),
+            (lambda: plant.fmu.setInt64([dynamics], [2**40]), ("no item",)),
+            (lambda: plant.fmu.getInt64([torque]), ("not an Enumeration",)),
+        ):
+            plant.fmu.reset()
+            plant.fmu.enterInitializationMode()
+            plant.refused(call, *words)
+    finally:
+        plant.close()
+
+
+def test_bad_arguments_are_refused_with_a_message_and_change_nothing():
+    plant = Instance("SegwayPlant")
+    try:
+        torque, x = plant.vr["torque"], plant.vr["x"]
+        time = len(plant.description.modelVariables) - 1 - 2  # after the table's rows; the two indicators follow
+        fmu = plant.fmu
+        for call, words in (
+            (lambda: fmu.getFloat64([10_000]), ("unknown value reference 10000",)),
+            (lambda: fmu.setFloat64([time], [1.0]), ("independent variable 'time'",)),
+            (lambda: fmu.setFloat64([time + 1], [1.0]), ("event_indicator_1",)),
+            (lambda: fmu.setFloat64([torque], [float("nan")]), ("torque", "NaN")),
+            (lambda: fmu.doStep(0.0, -0.1), ("step size", "-0.1")),
+            (lambda: fmu.doStep(0.0, float("nan")), ("step size", "NaN")),
+            (lambda: fmu.doStep(0.5, 0.1), ("communication point",)),
+            (lambda: fmu.fmi3DoStep(fmu.component, 0.0, 0.1, False, None, None, None, None), ("NULL",)),
+            (lambda: fmu.enterInitializationMode(), ("not allowed in Step Mode",)),
+            (lambda: fmu.fmi3EnterConfigurationMode(fmu.component), ("structural parameters",)),
+            (lambda: fmu.getFloat32([x]), ("no Float32 variable",)),
+            (lambda: fmu.fmi3GetFloat64(fmu.component, None, 1, None, 1), ("NULL",)),
+            (lambda: fmu.fmi3EnterContinuousTimeMode(fmu.component), ("Model Exchange function",)),
+        ):
+            fmu.reset()
+            plant.initialize(theta=TILT)
+            fmu.doStep(0.0, 0.1)
+            before = fmu.getFloat64([x, time])
+            plant.refused(call, *words)
+            # After an error only reading, restoring, reset and freeing are left; the values are as they were.
+            assert fmu.getFloat64([x, time]) == before and before[1] == pytest.approx(0.1, abs=1e-15)
+            plant.refused(lambda: fmu.doStep(0.1, 0.1), "not allowed in the error state")
+    finally:
+        plant.close()
+
+
+def test_model_exchange_event_iteration_and_states():
+    segway = Instance("Segway", interface=FMU3Model)
+    try:
+        segway.initialize()
+        update = segway.fmu.updateDiscreteStates()
+        next_event_defined, next_event = update[4], update[5]
+        assert next_event_defined and next_event == pytest.approx(3.0)
+        segway.fmu.enterContinuousTimeMode()
+        n = 4
+        x = (c_double * n)()
+        segway.fmu.getContinuousStates(x, n)
+        assert list(x) == pytest.approx([0.0, 0.0, math.pi / 12, 0.0])
+        dx = (c_double * n)()
+        segway.fmu.getContinuousStateDerivatives(dx, n)
+        assert dx[0] == 0.0 and dx[2] == 0.0  # held: at rest, theta fixed
+        segway.refused(lambda: segway.fmu.enterInitializationMode(), "not allowed in Continuous-Time Mode")
+    finally:
+        segway.close()
+
+
+def test_co_simulation_event_mode_and_scheduled_execution_are_refused_with_a_message():
+    description = description3("SegwayPlant")
+    messages = []
+    callback = fmi3LogMessageCallback(lambda _env, _status, _category, message: messages.append(message.decode()))
+    fmu = FMU3Slave(guid=description.guid, unzipDirectory=extract(str(fmu3_path("SegwayPlant"))),
+                    modelIdentifier="SegwayPlant", instanceName="plant")
+    resources = b"/nowhere/resources/"
+    args = (b"plant", description.guid.encode(), resources, False, True)
+    no_update = fmi3IntermediateUpdateCallback()
+    assert not fmu.fmi3InstantiateCoSimulation(*args, True, False, None, 0, None, callback, no_update)
+    assert "hasEventMode = false" in messages[-1]
+    assert not fmu.fmi3InstantiateScheduledExecution(*args, None, callback, fmi3ClockUpdateCallback(),
+                                                   fmi3LockPreemptionCallback(), fmi3UnlockPreemptionCallback())
+    assert "Scheduled Execution" in messages[-1]
+    assert not fmu.fmi3InstantiateCoSimulation(b"plant", model_description("SegwayPlant").guid.encode(), resources,
+                                               False, True, False, False, None, 0, None, callback, no_update)
+    assert "is not the token of any FMU" in messages[-1], "an FMI 2.0 GUID instantiates nothing through FMI 3.0"
+    instance = fmu.fmi3InstantiateCoSimulation(*args, False, False, None, 0, None, callback, no_update)
+    assert instance
+    fmu.fmi3FreeInstance(instance)
