@@ -1,0 +1,411 @@
+//! The FMI 3.0 call-sequence matrix: every exported FMI 3.0 function that takes an instance, in every state an
+//! instance of either interface can reach, for every model, against the standard's rules of which function may
+//! be called in which state (FMI 3.0, sections 2.3, 3.2 and 4.2: written out below as tables from the text, one
+//! per interface, not derived from the crate's masks). An allowed call with valid arguments succeeds; one the
+//! rules forbid is an fmi3Error naming the function and the state; a function of the other interface, of a mode
+//! these FMUs never enter (Configuration Mode, clocks, Scheduled Execution) or of a capability not offered is an
+//! fmi3Error that says why. The exports are called in-process, through a logger written here.
+
+use std::ffi::{c_char, c_void, CStr};
+use std::ptr::{null, null_mut};
+use std::sync::Mutex;
+
+use segway_fmu::fmi2::state::State;
+use segway_fmu::fmi3::exports::*;
+use segway_fmu::fmus::MODELS;
+
+const OK: fmi3Status = 0;
+const DISCARD: fmi3Status = 2;
+const ERROR: fmi3Status = 3;
+
+/// The messages an instance logged: (status, category, message).
+type Log = Mutex<Vec<(fmi3Status, String, String)>>;
+
+unsafe extern "C" fn collect(env: fmi3InstanceEnvironment, status: fmi3Status, category: fmi3String, message: fmi3String) {
+    let log = &*(env as *const Log);
+    let text = |p: *const c_char| CStr::from_ptr(p).to_string_lossy().into_owned();
+    log.lock().unwrap().push((status, text(category), text(message)));
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Kind {
+    CoSimulation,
+    ModelExchange,
+}
+
+struct Fmu3 {
+    instance: fmi3Instance,
+    identifier: &'static str,
+
+    log: Box<Log>,
+}
+
+impl Drop for Fmu3 {
+    fn drop(&mut self) {
+        unsafe { fmi3FreeInstance(self.instance) };
+    }
+}
+
+fn reference(identifier: &str, name: &str) -> u32 {
+    let description = (segway_fmu::fmus::entry(identifier).unwrap().description3)();
+    let at = description.find(&format!("name=\"{name}\"")).unwrap_or_else(|| panic!("{identifier} has no {name}"));
+    let rest = &description[at..];
+    let vr = &rest[rest.find("valueReference=\"").unwrap() + 16..];
+    vr[..vr.find('"').unwrap()].parse().unwrap()
+}
+
+impl Fmu3 {
+    fn new(identifier: &'static str, kind: Kind) -> Fmu3 {
+        let entry = segway_fmu::fmus::entry(identifier).unwrap();
+        let token = std::ffi::CString::new(entry.instantiation_token()).unwrap();
+        let log: Box<Log> = Box::default();
+        let env = &*log as *const Log as *mut c_void;
+        let instance = unsafe {
+            match kind {
+                Kind::CoSimulation => fmi3InstantiateCoSimulation(
+                    c"matrix".as_ptr(), token.as_ptr(), c"/tmp/resources/".as_ptr(), 0, 1, 0, 0, null(), 0, env,
+                    Some(collect), None,
+                ),
+                Kind::ModelExchange => fmi3InstantiateModelExchange(
+                    c"matrix".as_ptr(), token.as_ptr(), c"/tmp/resources/".as_ptr(), 0, 1, env, Some(collect),
+                ),
+            }
+        };
+        assert!(!instance.is_null(), "{:?}", log.lock().unwrap());
+        Fmu3 { instance, identifier, log }
+    }
+
+    fn ok(&self, status: fmi3Status, what: &str) {
+        assert_eq!(status, OK, "{} {what}: {:#?}", self.identifier, self.log.lock().unwrap());
+    }
+
+    fn set(&self, name: &str, value: f64) {
+        let vr = reference(self.identifier, name);
+        self.ok(unsafe { fmi3SetFloat64(self.instance, &vr, 1, &value, 1) }, name);
+    }
+
+    fn time(&self) -> f64 {
+        let vr = reference(self.identifier, "time");
+        let mut t = f64::NAN;
+        unsafe { fmi3GetFloat64(self.instance, &vr, 1, &mut t, 1) };
+        t
+    }
+
+    fn step(&self, t: f64, h: f64) -> fmi3Status {
+        let (mut event, mut terminate, mut early, mut last) = (true, true, true, f64::NAN);
+        unsafe { fmi3DoStep(self.instance, t, h, 0, &mut event, &mut terminate, &mut early, &mut last) }
+    }
+
+    fn initialize(&self) {
+        self.ok(unsafe { fmi3EnterInitializationMode(self.instance, 0, 0.0, 0.0, 0, 0.0) }, "enter initialization");
+        self.ok(unsafe { fmi3ExitInitializationMode(self.instance) }, "exit initialization");
+    }
+
+    /// An instance of `identifier` in `state`, with its log emptied.
+    fn in_state(identifier: &'static str, kind: Kind, state: State) -> Fmu3 {
+        let fmu = Fmu3::new(identifier, kind);
+        match state {
+            State::Instantiated => {}
+            State::InitializationMode => {
+                fmu.ok(unsafe { fmi3EnterInitializationMode(fmu.instance, 0, 0.0, 0.0, 0, 0.0) }, "enter");
+            }
+            State::StepComplete | State::EventMode => fmu.initialize(),
+            State::ContinuousTimeMode => {
+                fmu.initialize();
+                fmu.ok(unsafe { fmi3EnterContinuousTimeMode(fmu.instance) }, "enter continuous-time mode");
+            }
+            State::StepFailed => {
+                // As tests/common's `discarding`: a step that can only be computed in part.
+                let h = match identifier {
+                    "SegwayPlant" => {
+                        fmu.set("v", 1e308);
+                        fmu.set("theta", 0.0);
+                        2.0
+                    }
+                    _ => {
+                        fmu.set("t_hold", 0.01);
+                        fmu.set("stop_factor", 1e300);
+                        0.02
+                    }
+                };
+                fmu.initialize();
+                assert_eq!(fmu.step(0.0, h), DISCARD, "{:#?}", fmu.log.lock().unwrap());
+            }
+            State::Terminated => {
+                fmu.initialize();
+                fmu.ok(unsafe { fmi3Terminate(fmu.instance) }, "terminate");
+            }
+            State::Error => {
+                let (vr, value) = (100_000, 1.0);
+                assert_eq!(unsafe { fmi3SetFloat64(fmu.instance, &vr, 1, &value, 1) }, ERROR);
+            }
+            State::Fatal => unreachable!("no call of these tests ends in fmi3Fatal"),
+        }
+        fmu.log.lock().unwrap().clear();
+        fmu
+    }
+}
+
+/// Co-Simulation without Event Mode (the FMUs declare hasEventMode = false). Columns: Instantiated,
+/// Initialization Mode, Step Mode, Step Mode after fmi3Discard (where this crate leaves only reading, restoring
+/// and terminating: fmi3DoStep answered terminateSimulation = true), Terminated, the error state (values readable
+/// for debugging, reset). `x`: allowed; `.`: not.
+const CO_SIMULATION: &str = "
+    fmi3SetDebugLogging            x x x x x x
+    fmi3EnterInitializationMode    x . . . . .
+    fmi3ExitInitializationMode     . x . . . .
+    fmi3EnterEventMode             . . . . . .
+    fmi3Terminate                  . . x x . .
+    fmi3Reset                      x x x x x x
+    fmi3GetFloat64                 . x x x x x
+    fmi3GetInt32                   . x x x x x
+    fmi3GetInt64                   . x x x x x
+    fmi3GetBoolean                 . x x x x x
+    fmi3GetFloat32                 . x x x x x
+    fmi3GetString                  . x x x x x
+    fmi3GetBinary                  . x x x x x
+    fmi3SetFloat64                 x x x . . .
+    fmi3SetInt32                   x x x . . .
+    fmi3SetInt64                   x x x . . .
+    fmi3SetBoolean                 x x x . . .
+    fmi3SetFloat32                 x x x . . .
+    fmi3SetString                  x x x . . .
+    fmi3SetBinary                  x x x . . .
+    fmi3UpdateDiscreteStates       . . . . . .
+    fmi3EnterStepMode              . . . . . .
+    fmi3DoStep                     . . x . . .
+";
+const CS_STATES: [State; 6] =
+    [State::Instantiated, State::InitializationMode, State::StepComplete, State::StepFailed, State::Terminated, State::Error];
+
+/// Model Exchange. Columns: Instantiated, Initialization Mode, Event Mode, Continuous-Time Mode, Terminated, the
+/// error state.
+const MODEL_EXCHANGE: &str = "
+    fmi3SetDebugLogging                 x x x x x x
+    fmi3EnterInitializationMode         x . . . . .
+    fmi3ExitInitializationMode          . x . . . .
+    fmi3EnterEventMode                  . . . x . .
+    fmi3Terminate                       . . x x . .
+    fmi3Reset                           x x x x x x
+    fmi3GetFloat64                      . x x x x x
+    fmi3GetInt32                        . x x x x x
+    fmi3GetInt64                        . x x x x x
+    fmi3GetBoolean                      . x x x x x
+    fmi3GetFloat32                      . x x x x x
+    fmi3GetString                       . x x x x x
+    fmi3GetBinary                       . x x x x x
+    fmi3SetFloat64                      x x x x . .
+    fmi3SetInt32                        x x x x . .
+    fmi3SetInt64                        x x x x . .
+    fmi3SetBoolean                      x x x x . .
+    fmi3SetFloat32                      x x x x . .
+    fmi3SetString                       x x x x . .
+    fmi3SetBinary                       x x x x . .
+    fmi3UpdateDiscreteStates            . . x . . .
+    fmi3EnterContinuousTimeMode         . . x . . .
+    fmi3CompletedIntegratorStep         . . . x . .
+    fmi3SetTime                         . . . x . .
+    fmi3SetContinuousStates             . . . x . .
+    fmi3GetContinuousStateDerivatives   . x x x x x
+    fmi3GetEventIndicators              . x x x x x
+    fmi3GetContinuousStates             . x x x x x
+    fmi3GetNominalsOfContinuousStates   x x x x x x
+    fmi3GetNumberOfEventIndicators      x x x x x x
+    fmi3GetNumberOfContinuousStates     x x x x x x
+";
+const ME_STATES: [State; 6] =
+    [State::Instantiated, State::InitializationMode, State::EventMode, State::ContinuousTimeMode, State::Terminated, State::Error];
+
+/// Functions allowed in no state of these FMUs, and the words of the reason each gives.
+const NEVER: &[(&str, &str)] = &[
+    ("fmi3EnterConfigurationMode", "structural parameters"),
+    ("fmi3ExitConfigurationMode", "structural parameters"),
+    ("fmi3EvaluateDiscreteStates", "providesEvaluateDiscreteStates = false"),
+    ("fmi3GetClock", "no clocks"),
+    ("fmi3SetClock", "no clocks"),
+    ("fmi3GetIntervalDecimal", "no clocks"),
+    ("fmi3SetShiftFraction", "no clocks"),
+    ("fmi3ActivateModelPartition", "Scheduled Execution"),
+];
+
+fn row(table: &str, function: &str) -> Option<Vec<bool>> {
+    table.lines().map(str::split_whitespace).find_map(|mut cells| {
+        (cells.next() == Some(function)).then(|| cells.map(|c| c != ".").collect())
+    })
+}
+
+fn functions() -> Vec<&'static str> {
+    let mut all: Vec<&str> = [CO_SIMULATION, MODEL_EXCHANGE]
+        .iter()
+        .flat_map(|t| t.lines().filter_map(|l| l.split_whitespace().next()))
+        .chain(NEVER.iter().map(|(f, _)| *f))
+        .collect();
+    all.sort_unstable();
+    all.dedup();
+    all
+}
+
+/// Call `function` on `fmu` with valid arguments for the state the rules allow it in.
+unsafe fn call(fmu: &Fmu3, function: &str) -> fmi3Status {
+    let i = fmu.instance;
+    let description = (segway_fmu::fmus::entry(fmu.identifier).unwrap().description3)();
+    let nx = description.matches("<ContinuousStateDerivative ").count();
+    let nz = description.matches("<EventIndicator ").count();
+    let (mut b, mut f, mut n) = ([false; 6], [0.0f64; 8], 0usize);
+    let mut x = vec![0.0; nx];
+    let vr0 = 0u32;
+    match function {
+        "fmi3SetDebugLogging" => fmi3SetDebugLogging(i, 1, 0, null()),
+        "fmi3EnterInitializationMode" => fmi3EnterInitializationMode(i, 0, 0.0, 0.0, 0, 0.0),
+        "fmi3ExitInitializationMode" => fmi3ExitInitializationMode(i),
+        "fmi3EnterEventMode" => fmi3EnterEventMode(i),
+        "fmi3Terminate" => fmi3Terminate(i),
+        "fmi3Reset" => fmi3Reset(i),
+        // A Real of every model (its first parameter) to read; the typed accesses of no variable to set.
+        "fmi3GetFloat64" => fmi3GetFloat64(i, &vr0, 1, f.as_mut_ptr(), 1),
+        "fmi3GetInt32" => fmi3GetInt32(i, null(), 0, null_mut(), 0),
+        "fmi3GetInt64" => fmi3GetInt64(i, null(), 0, null_mut(), 0),
+        "fmi3GetBoolean" => fmi3GetBoolean(i, null(), 0, null_mut(), 0),
+        "fmi3GetFloat32" => fmi3GetFloat32(i, null(), 0, null_mut(), 0),
+        "fmi3GetString" => fmi3GetString(i, null(), 0, null_mut(), 0),
+        "fmi3GetBinary" => fmi3GetBinary(i, null(), 0, null_mut(), null_mut(), 0),
+        "fmi3SetFloat64" => fmi3SetFloat64(i, null(), 0, null(), 0),
+        "fmi3SetInt32" => fmi3SetInt32(i, null(), 0, null(), 0),
+        "fmi3SetInt64" => fmi3SetInt64(i, null(), 0, null(), 0),
+        "fmi3SetBoolean" => fmi3SetBoolean(i, null(), 0, null(), 0),
+        "fmi3SetFloat32" => fmi3SetFloat32(i, null(), 0, null(), 0),
+        "fmi3SetString" => fmi3SetString(i, null(), 0, null(), 0),
+        "fmi3SetBinary" => fmi3SetBinary(i, null(), 0, null(), null(), 0),
+        "fmi3UpdateDiscreteStates" => {
+            let [a, c, d, e, g, _] = &mut b;
+            fmi3UpdateDiscreteStates(i, a, c, d, e, g, &mut f[0])
+        }
+        "fmi3EnterStepMode" => fmi3EnterStepMode(i),
+        "fmi3DoStep" => fmu.step(fmu.time(), 0.01),
+        "fmi3EnterContinuousTimeMode" => fmi3EnterContinuousTimeMode(i),
+        "fmi3CompletedIntegratorStep" => {
+            let [a, c, ..] = &mut b;
+            fmi3CompletedIntegratorStep(i, 1, a, c)
+        }
+        "fmi3SetTime" => fmi3SetTime(i, fmu.time()),
+        "fmi3SetContinuousStates" => fmi3SetContinuousStates(i, x.as_ptr(), nx),
+        "fmi3GetContinuousStateDerivatives" => fmi3GetContinuousStateDerivatives(i, x.as_mut_ptr(), nx),
+        "fmi3GetEventIndicators" => fmi3GetEventIndicators(i, f.as_mut_ptr(), nz),
+        "fmi3GetContinuousStates" => fmi3GetContinuousStates(i, x.as_mut_ptr(), nx),
+        "fmi3GetNominalsOfContinuousStates" => fmi3GetNominalsOfContinuousStates(i, x.as_mut_ptr(), nx),
+        "fmi3GetNumberOfEventIndicators" => {
+            let status = fmi3GetNumberOfEventIndicators(i, &mut n);
+            assert!(status != OK || n == nz);
+            status
+        }
+        "fmi3GetNumberOfContinuousStates" => {
+            let status = fmi3GetNumberOfContinuousStates(i, &mut n);
+            assert!(status != OK || n == nx);
+            status
+        }
+        "fmi3EnterConfigurationMode" => fmi3EnterConfigurationMode(i),
+        "fmi3ExitConfigurationMode" => fmi3ExitConfigurationMode(i),
+        "fmi3EvaluateDiscreteStates" => fmi3EvaluateDiscreteStates(i),
+        "fmi3GetClock" => fmi3GetClock(i, null(), 0, null_mut()),
+        "fmi3SetClock" => fmi3SetClock(i, null(), 0, null()),
+        "fmi3GetIntervalDecimal" => fmi3GetIntervalDecimal(i, null(), 0, null_mut(), null_mut()),
+        "fmi3SetShiftFraction" => fmi3SetShiftFraction(i, null(), 0, null(), null()),
+        "fmi3ActivateModelPartition" => fmi3ActivateModelPartition(i, 0, 0.0),
+        other => panic!("no valid arguments for {other}"),
+    }
+}
+
+fn reachable(identifier: &str, kind: Kind) -> Vec<State> {
+    match kind {
+        // The controller integrates nothing: no step of it is ever computed only in part.
+        Kind::CoSimulation => CS_STATES.into_iter().filter(|&s| s != State::StepFailed || identifier != "SegwayController").collect(),
+        Kind::ModelExchange => ME_STATES.to_vec(),
+    }
+}
+
+#[test]
+fn every_fmi3_function_in_every_state_of_both_interfaces_answers_as_the_standard_says() {
+    let mut checked = 0;
+    for model in MODELS {
+        for kind in [Kind::CoSimulation, Kind::ModelExchange] {
+            let (table, states) = match kind {
+                Kind::CoSimulation => (CO_SIMULATION, &CS_STATES),
+                Kind::ModelExchange => (MODEL_EXCHANGE, &ME_STATES),
+            };
+            for state in reachable(model.identifier, kind) {
+                for function in functions() {
+                    let fmu = Fmu3::in_state(model.identifier, kind, state);
+                    let status = unsafe { call(&fmu, function) };
+                    let log = fmu.log.lock().unwrap().clone();
+                    let what = format!("{} {kind:?} {function} in {state:?}: {log:#?}", model.identifier);
+                    let column = states.iter().position(|&s| s == state).unwrap();
+                    match row(table, function) {
+                        Some(cells) if cells[column] => assert_eq!(status, OK, "{what}"),
+                        cells => {
+                            assert_eq!(status, ERROR, "{what}");
+                            let (_, category, text) = log.last().unwrap_or_else(|| panic!("no message: {what}"));
+                            assert_eq!(category, "logStatusError", "{what}");
+                            assert!(text.starts_with(&format!("{function}: ")), "{what}");
+                            let why = match (cells, NEVER.iter().find(|(f, _)| *f == function)) {
+                                (_, Some((_, why))) => why.to_string(),
+                                (Some(_), None) => "not allowed in".to_string(),
+                                (None, None) => "function, and this instance was made for".to_string(),
+                            };
+                            assert!(text.contains(&why), "{what}: wanted '{why}'");
+                        }
+                    }
+                    checked += 1;
+                }
+            }
+        }
+    }
+    assert!(checked > 1000, "{checked}");
+}
+
+#[test]
+fn an_fmi3_instance_can_be_freed_in_every_state_and_null_is_refused_everywhere() {
+    for model in MODELS {
+        for kind in [Kind::CoSimulation, Kind::ModelExchange] {
+            for state in reachable(model.identifier, kind) {
+                drop(Fmu3::in_state(model.identifier, kind, state));
+            }
+        }
+    }
+    unsafe {
+        fmi3FreeInstance(null_mut());
+        assert_eq!(fmi3DoStep(null_mut(), 0.0, 0.1, 0, null_mut(), null_mut(), null_mut(), null_mut()), ERROR);
+        assert_eq!(fmi3GetFloat64(null_mut(), null(), 0, null_mut(), 0), ERROR);
+        assert_eq!(fmi3EnterInitializationMode(null_mut(), 0, 0.0, 0.0, 0, 0.0), ERROR);
+    }
+}
+
+#[test]
+fn an_fmi2_instance_is_refused_by_fmi3_functions_and_an_fmi3_one_by_fmi2_functions() {
+    use segway_fmu::fmi2::exports as two;
+    let fmu = Fmu3::in_state("SegwayPlant", Kind::CoSimulation, State::StepComplete);
+    // The same pointer type behind both: a master that mixes them up gets an error, not the other standard.
+    assert_eq!(unsafe { two::fmi2DoStep(fmu.instance, 0.0, 0.1, 0) }, ERROR);
+    let text = fmu.log.lock().unwrap().last().unwrap().2.clone();
+    assert!(text.contains("FMI 2.0 function") && text.contains("FMI 3.0"), "{text}");
+}
+
+#[test]
+fn a_step_reports_where_it_ended_also_when_discarded() {
+    let fmu = Fmu3::in_state("SegwayPlant", Kind::CoSimulation, State::StepComplete);
+    let (mut event, mut terminate, mut early, mut last) = (true, true, true, f64::NAN);
+    let status = unsafe { fmi3DoStep(fmu.instance, 0.0, 0.25, 0, &mut event, &mut terminate, &mut early, &mut last) };
+    assert_eq!((status, event, terminate, early, last), (OK, false, false, false, 0.25));
+    let fmu = Fmu3::new("SegwayPlant", Kind::CoSimulation);
+    fmu.set("v", 1e308);
+    fmu.set("theta", 0.0);
+    fmu.initialize();
+    let status = unsafe { fmi3DoStep(fmu.instance, 0.0, 2.0, 0, &mut event, &mut terminate, &mut early, &mut last) };
+    assert_eq!(status, DISCARD);
+    assert!(terminate && last > 0.0 && last < 2.0 && last == fmu.time(), "{terminate} {last}");
+    // The null output pointers of fmi3DoStep are refused before any step is taken.
+    let fmu = Fmu3::in_state("SegwayPlant", Kind::CoSimulation, State::StepComplete);
+    let status = unsafe { fmi3DoStep(fmu.instance, 0.0, 0.1, 0, &mut event, null_mut(), &mut early, &mut last) };
+    assert_eq!(status, ERROR);
+    assert!(fmu.log.lock().unwrap().last().unwrap().2.contains("terminateSimulation argument is NULL"));
+    assert_eq!(fmu.time(), 0.0);
+}
