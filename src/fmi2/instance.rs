@@ -413,6 +413,19 @@ pub trait Component: Send {
         seed: &[f64],
         sensitivity: &mut [f64],
     ) -> FmiResult;
+    /// The transposed product of `get_directional_derivative`: `seed` holds one value per unknown, `sensitivity`
+    /// one per known (`fmi3GetAdjointDerivative`).
+    fn get_adjoint_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        seed: &[f64],
+        sensitivity: &mut [f64],
+    ) -> FmiResult;
+    /// The knowns the unknown `vr` depends on at a communication point (or in Initialization Mode, in `initial`),
+    /// as value references, in the order of the table: what the model structure declares
+    /// (`fmi3GetVariableDependencies`). `None` if `vr` is no unknown there.
+    fn dependencies(&self, vr: u32, initial: bool) -> Option<Vec<u32>>;
     fn set_real_input_derivatives(&mut self, vr: &[u32], order: &[i32], values: &[f64]) -> FmiResult;
     fn get_real_output_derivatives(&mut self, vr: &[u32], order: &[i32], values: &mut [f64]) -> FmiResult;
 
@@ -564,6 +577,26 @@ impl<M: Model> Instance<M> {
         }
     }
 
+    /// The frame's "model GUID" is the GUID of FMI 2.0 or the instantiation token of FMI 3.0: the standard the
+    /// state was taken through. A frame that `fault` refused and that the other standard's key opens says so.
+    #[cold]
+    fn other_standard(&self, bytes: &[u8], fault: Fault) -> Fault {
+        let (other, key) = match self.now.standard {
+            Standard::Fmi2 => (Standard::Fmi3, crate::fmi3::description::instantiation_token::<M>()),
+            Standard::Fmi3 => (Standard::Fmi2, super::description::guid::<M>()),
+        };
+        if serialize::open(bytes, M::INFO.identifier, &key).is_ok() {
+            Fault::error(format!(
+                "the serialized FMU state was taken through {} and this instance was made through {}: a state \
+                 restores only through the standard it was taken through",
+                other.name(),
+                self.now.standard.name()
+            ))
+        } else {
+            fault
+        }
+    }
+
     fn snapshot<'s>(&self, state: &'s (dyn Any + Send)) -> FmiResult<&'s Snapshot<M>> {
         state.downcast_ref::<Snapshot<M>>().ok_or_else(|| {
             Fault::error(format!("the FMU state was not made by a {} instance", M::INFO.identifier))
@@ -699,6 +732,51 @@ impl<M: Model> Instance<M> {
                 var.name
             )))
         }
+    }
+
+    /// The rows of the unknowns and the knowns of a directional or adjoint derivative, each checked to be one of
+    /// the current mode (FMI 2.0, section 2.1.9; FMI 3.0, section 2.2.11): Initialization Mode, or a
+    /// communication point / Event or Continuous-Time Mode.
+    #[allow(clippy::type_complexity)]
+    fn jacobian_rows(
+        &self,
+        unknowns: &[u32],
+        knowns: &[u32],
+    ) -> FmiResult<(Vec<&'static Variable<M>>, Vec<&'static Variable<M>>)> {
+        let table = M::VARIABLES;
+        let initializing = self.now.state == State::InitializationMode;
+        let mode = Self::mode_name(initializing);
+        let mut unknown_vars = Vec::with_capacity(unknowns.len());
+        for &u in unknowns {
+            let var = self.variable(u, BaseType::Real)?;
+            let is_unknown = if initializing { var.is_initial_unknown(table) } else { var.is_step_unknown() };
+            if !is_unknown {
+                return Err(Fault::error(format!(
+                    "'{}' (value reference {u}) is not an unknown at {mode}: the unknowns are {}",
+                    var.name,
+                    if initializing { "the <InitialUnknowns>" } else { "the outputs and the state derivatives" }
+                )));
+            }
+            unknown_vars.push(var);
+        }
+        let mut known_vars = Vec::with_capacity(knowns.len());
+        for &k in knowns {
+            let var = self.variable(k, BaseType::Real)?;
+            let is_known = if initializing { var.is_initial_known() } else { var.is_step_known(table) };
+            if !is_known {
+                return Err(Fault::error(format!(
+                    "'{}' (value reference {k}) is not a known at {mode}: the knowns are {}",
+                    var.name,
+                    if initializing {
+                        "the inputs and the variables with initial = exact"
+                    } else {
+                        "the inputs and the continuous-time states"
+                    }
+                )));
+            }
+            known_vars.push(var);
+        }
+        Ok((unknown_vars, known_vars))
     }
 
     fn check_lengths(vr: &[u32], n: usize) -> FmiResult {
@@ -947,6 +1025,22 @@ impl<M: Model> Component for Instance<M> {
         M::VARIABLES.len()
     }
 
+    fn dependencies(&self, vr: u32, initial: bool) -> Option<Vec<u32>> {
+        let table = M::VARIABLES;
+        let var = table.get(vr as usize)?;
+        let (is_unknown, deps) = if initial {
+            (var.is_initial_unknown(table), var.initial_depends_on)
+        } else {
+            (var.is_step_unknown(), var.depends_on)
+        };
+        if !is_unknown {
+            return None;
+        }
+        let known = |v: &Variable<M>| if initial { v.is_initial_known() } else { v.is_step_known(table) };
+        let rows = table.iter().enumerate().filter(|(_, v)| known(v) && Variable::<M>::may_depend_on(deps, v.name));
+        Some(rows.map(|(r, _)| r as u32).collect())
+    }
+
     fn number_of_continuous_states(&self) -> usize {
         number_of_states::<M>()
     }
@@ -1185,7 +1279,8 @@ impl<M: Model> Component for Instance<M> {
 
     fn deserialize_fmu_state(&mut self, bytes: &[u8]) -> FmiResult<Box<dyn Any + Send>> {
         Self::require(M::INFO.capabilities.can_serialize_fmu_state, "deserializing an FMU state")?;
-        let mut payload = Reader::new(serialize::open(bytes, M::INFO.identifier, self.guid)?);
+        let frame = serialize::open(bytes, M::INFO.identifier, self.guid).map_err(|fault| self.other_standard(bytes, fault))?;
+        let mut payload = Reader::new(frame);
         let snapshot = Snapshot::<M>::load(&mut payload, &self.logger, self.now.standard)?;
         payload.finish()?;
         self.same_interface(&snapshot)?;
@@ -1203,42 +1298,13 @@ impl<M: Model> Component for Instance<M> {
         Self::require(M::INFO.capabilities.provides_directional_derivative, "fmi2GetDirectionalDerivative")?;
         Self::check_lengths(knowns, seed.len())?;
         Self::check_lengths(unknowns, sensitivity.len())?;
-        let table = M::VARIABLES;
-        let initializing = self.now.state == State::InitializationMode;
-        let mode = Self::mode_name(initializing);
-        let mut unknown_vars = Vec::with_capacity(unknowns.len());
-        for &u in unknowns {
-            let var = self.variable(u, BaseType::Real)?;
-            let is_unknown = if initializing { var.is_initial_unknown(table) } else { var.is_step_unknown() };
-            if !is_unknown {
-                return Err(Fault::error(format!(
-                    "'{}' (value reference {u}) is not an unknown at {mode}: the unknowns are {}",
-                    var.name,
-                    if initializing { "the <InitialUnknowns>" } else { "the outputs and the state derivatives" }
-                )));
-            }
-            unknown_vars.push(var);
-        }
-        let mut known_vars = Vec::with_capacity(knowns.len());
-        for (&k, &dk) in knowns.iter().zip(seed) {
-            let var = self.variable(k, BaseType::Real)?;
-            let is_known = if initializing { var.is_initial_known() } else { var.is_step_known(table) };
-            if !is_known {
-                return Err(Fault::error(format!(
-                    "'{}' (value reference {k}) is not a known at {mode}: the knowns are {}",
-                    var.name,
-                    if initializing {
-                        "the inputs and the variables with initial = exact"
-                    } else {
-                        "the inputs and the continuous-time states"
-                    }
-                )));
-            }
+        let (unknown_vars, known_vars) = self.jacobian_rows(unknowns, knowns)?;
+        for (&dk, known) in seed.iter().zip(&known_vars) {
             if !dk.is_finite() {
-                return Err(Fault::error(format!("the seed of '{}' is {dk}, not a finite number", var.name)));
+                return Err(Fault::error(format!("the seed of '{}' is {dk}, not a finite number", known.name)));
             }
-            known_vars.push(var);
         }
+        let initializing = self.now.state == State::InitializationMode;
         self.refresh();
         let ctx = self.context();
         for ((&u, var), out) in unknowns.iter().zip(&unknown_vars).zip(sensitivity.iter_mut()) {
@@ -1247,6 +1313,40 @@ impl<M: Model> Component for Instance<M> {
             for ((&k, known), &dk) in knowns.iter().zip(&known_vars).zip(seed) {
                 if Variable::<M>::may_depend_on(deps, known.name) {
                     sum += self.now.model.partial_derivative(&ctx, u, k)? * dk;
+                }
+            }
+            *out = sum;
+        }
+        Ok(())
+    }
+
+    fn get_adjoint_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        seed: &[f64],
+        sensitivity: &mut [f64],
+    ) -> FmiResult {
+        Self::require(M::INFO.capabilities.provides_directional_derivative, "fmi3GetAdjointDerivative")?;
+        Self::check_lengths(unknowns, seed.len())?;
+        Self::check_lengths(knowns, sensitivity.len())?;
+        let (unknown_vars, known_vars) = self.jacobian_rows(unknowns, knowns)?;
+        for (&du, unknown) in seed.iter().zip(&unknown_vars) {
+            if !du.is_finite() {
+                return Err(Fault::error(format!("the seed of '{}' is {du}, not a finite number", unknown.name)));
+            }
+        }
+        let initializing = self.now.state == State::InitializationMode;
+        self.refresh();
+        let ctx = self.context();
+        // The transposed product: each known's sensitivity sums the unknowns' seeds through the same partial
+        // derivatives, in the same structure, as the directional derivative.
+        for ((&k, known), out) in knowns.iter().zip(&known_vars).zip(sensitivity.iter_mut()) {
+            let mut sum = 0.0;
+            for ((&u, var), &du) in unknowns.iter().zip(&unknown_vars).zip(seed) {
+                let deps = if initializing { var.initial_depends_on } else { var.depends_on };
+                if Variable::<M>::may_depend_on(deps, known.name) {
+                    sum += du * self.now.model.partial_derivative(&ctx, u, k)?;
                 }
             }
             *out = sum;

@@ -10,7 +10,7 @@
 //! | magic | the 8 bytes `SEGWAYFS` |
 //! | format version | u32, [`FORMAT_VERSION`] |
 //! | model identifier | u32 length, then UTF-8 |
-//! | model GUID | u32 length, then UTF-8 |
+//! | model GUID | u32 length, then UTF-8: the GUID (FMI 2.0) or the instantiation token (FMI 3.0), which marks the standard the state was taken through |
 //! | payload | u64 length, then the snapshot: the instance's fields, then the model's ([`super::Model::save`]) |
 //! | checksum | u32, CRC-32 of every byte before it |
 //!

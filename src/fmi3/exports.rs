@@ -51,6 +51,8 @@ pub type fmi3Binary = *const fmi3Byte;
 pub type fmi3Clock = bool;
 pub type fmi3Status = c_int;
 pub type fmi3DependencyKind = c_int;
+/// The dependency kind that makes no claim about how an unknown depends on a known.
+pub const fmi3Dependent: fmi3DependencyKind = 5;
 pub type fmi3IntervalQualifier = c_int;
 
 /// `fmi3LogMessageCallback`: not variadic, the message is the text itself.
@@ -613,12 +615,9 @@ pub unsafe extern "C" fn fmi3GetNumberOfVariableDependencies(
     nDependencies: *mut usize,
 ) -> fmi3Status {
     guard(instance, Function::GetNumberOfVariableDependencies, |i| {
-        answer(nDependencies, "nDependencies")?;
-        let _ = valueReference;
-        Err(Fault::error(format!(
-            "variable dependencies are not offered by the FMI 3.0 interface of {} yet: read them from the <ModelStructure> of its description",
-            i.identifier()
-        )))
+        let n = answer(nDependencies, "nDependencies")?;
+        *n = super::dependencies(i, valueReference)?.len();
+        Ok(())
     })
 }
 
@@ -634,15 +633,23 @@ pub unsafe extern "C" fn fmi3GetVariableDependencies(
     nDependencies: usize,
 ) -> fmi3Status {
     guard(instance, Function::GetVariableDependencies, |i| {
-        output(elementIndicesOfDependent, nDependencies, "elementIndicesOfDependent")?;
-        output(independents, nDependencies, "independents")?;
-        output(elementIndicesOfIndependents, nDependencies, "elementIndicesOfIndependents")?;
-        output(dependencyKinds, nDependencies, "dependencyKinds")?;
-        let _ = dependent;
-        Err(Fault::error(format!(
-            "variable dependencies are not offered by the FMI 3.0 interface of {} yet: read them from the <ModelStructure> of its description",
-            i.identifier()
-        )))
+        let knowns = super::dependencies(i, dependent)?;
+        if nDependencies != knowns.len() {
+            return Err(Fault::error(format!(
+                "nDependencies = {nDependencies} but value reference {dependent} has {} (fmi3GetNumberOfVariableDependencies)",
+                knowns.len()
+            )));
+        }
+        let dependent_elements = output(elementIndicesOfDependent, nDependencies, "elementIndicesOfDependent")?;
+        let independents = output(independents, nDependencies, "independents")?;
+        let independent_elements = output(elementIndicesOfIndependents, nDependencies, "elementIndicesOfIndependents")?;
+        let kinds = output(dependencyKinds, nDependencies, "dependencyKinds")?;
+        // Every variable is a scalar (element index 0); the model structure says whether an unknown depends on a
+        // known, not how, so each dependency is of the kind that covers all: fmi3Dependent.
+        for (k, &known) in knowns.iter().enumerate() {
+            (dependent_elements[k], independents[k], independent_elements[k], kinds[k]) = (0, known, 0, fmi3Dependent);
+        }
+        Ok(())
     })
 }
 
@@ -773,8 +780,15 @@ pub unsafe extern "C" fn fmi3GetAdjointDerivative(
     nSensitivity: usize,
 ) -> fmi3Status {
     guard(instance, Function::GetAdjointDerivative, |i| {
-        let _ = (unknowns, nUnknowns, knowns, nKnowns, seed, nSeed, sensitivity, nSensitivity);
-        Err(crate::fmi2::model::unsupported("fmi3GetAdjointDerivative", i.identifier()))
+        super::require(CAPABILITIES.adjoint_derivatives, "fmi3GetAdjointDerivative", i.identifier())?;
+        super::check_scalars(nUnknowns, nSeed)?;
+        super::check_scalars(nKnowns, nSensitivity)?;
+        i.get_adjoint_derivative(
+            input(unknowns, nUnknowns, "unknowns")?,
+            input(knowns, nKnowns, "knowns")?,
+            input(seed, nSeed, "seed")?,
+            output(sensitivity, nSensitivity, "sensitivity")?,
+        )
     })
 }
 

@@ -23,10 +23,10 @@ pub struct Fmi3Capabilities {
 }
 
 pub const CAPABILITIES: Fmi3Capabilities = Fmi3Capabilities {
-    fmu_state: false,
-    directional_derivatives: false,
-    adjoint_derivatives: false,
-    output_derivatives: false,
+    fmu_state: true,
+    directional_derivatives: true,
+    adjoint_derivatives: true,
+    output_derivatives: true,
     co_simulation_event_mode: false,
 };
 
@@ -218,4 +218,20 @@ pub(crate) fn enter_initialization_mode(
     }
     i.enter_initialization_mode()?;
     experiment
+}
+
+/// The knowns the unknown `vr` depends on now (`fmi3GetVariableDependencies`): in Initialization Mode those of
+/// its `<InitialUnknown>`, after it those of its `<Output>` or `<ContinuousStateDerivative>`. The event
+/// indicators and the independent variable declare no dependencies (they may depend on every known) and a
+/// variable that is no unknown has none to give: both are refused with a message.
+pub(crate) fn dependencies(i: &dyn Component, vr: u32) -> FmiResult<Vec<u32>> {
+    let initial = i.state() == crate::fmi2::state::State::InitializationMode;
+    i.dependencies(vr, initial).ok_or_else(|| {
+        let what = if (vr as usize) < i.number_of_variables() {
+            format!("value reference {vr} is no unknown {}", if initial { "of Initialization Mode (no <InitialUnknown>)" } else { "here (neither an output nor a state derivative)" })
+        } else {
+            format!("value reference {vr} is no variable of the table whose dependencies the model structure lists")
+        };
+        Fault::error(what)
+    })
 }
