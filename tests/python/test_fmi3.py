@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import math
 from ctypes import c_double
+from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description, simulate_fmu
+from fmpy import extract, platform_tuple, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import (FMU3Model, FMU3Slave, fmi3ClockUpdateCallback, fmi3IntermediateUpdateCallback,
                        fmi3LockPreemptionCallback, fmi3LogMessageCallback, fmi3UnlockPreemptionCallback)
@@ -41,6 +42,36 @@ def description3(identifier: str):
 def test_fmpy_validates_every_fmi3_fmu_with_no_problem(identifier):
     problems = validate_fmu(str(fmu3_path(identifier)))
     assert problems == [], "\n".join(problems)
+
+
+# Every function of the FMI 3.0 API (fmi3Functions.h of the standard), in its order.
+FMI3_FUNCTIONS = """
+    GetVersion SetDebugLogging InstantiateModelExchange InstantiateCoSimulation InstantiateScheduledExecution
+    FreeInstance EnterInitializationMode ExitInitializationMode EnterEventMode Terminate Reset
+    GetFloat32 GetFloat64 GetInt8 GetUInt8 GetInt16 GetUInt16 GetInt32 GetUInt32 GetInt64 GetUInt64 GetBoolean
+    GetString GetBinary GetClock SetFloat32 SetFloat64 SetInt8 SetUInt8 SetInt16 SetUInt16 SetInt32 SetUInt32
+    SetInt64 SetUInt64 SetBoolean SetString SetBinary SetClock GetNumberOfVariableDependencies
+    GetVariableDependencies GetFMUState SetFMUState FreeFMUState SerializedFMUStateSize SerializeFMUState
+    DeserializeFMUState GetDirectionalDerivative GetAdjointDerivative EnterConfigurationMode ExitConfigurationMode
+    GetIntervalDecimal GetIntervalFraction GetShiftDecimal GetShiftFraction SetIntervalDecimal SetIntervalFraction
+    SetShiftDecimal SetShiftFraction EvaluateDiscreteStates UpdateDiscreteStates EnterContinuousTimeMode
+    CompletedIntegratorStep SetTime SetContinuousStates GetContinuousStateDerivatives GetEventIndicators
+    GetContinuousStates GetNominalsOfContinuousStates GetNumberOfEventIndicators GetNumberOfContinuousStates
+    EnterStepMode GetOutputDerivatives DoStep ActivateModelPartition
+""".split()
+
+
+@pytest.mark.parametrize("identifier", MODELS)
+def test_the_binary_exports_every_fmi3_function_beside_the_fmi2_ones(identifier):
+    import ctypes
+    binary = Path(extract(str(fmu3_path(identifier)))) / "binaries" / platform_tuple / f"{identifier}.so"
+    library = ctypes.CDLL(str(binary))
+    assert len(FMI3_FUNCTIONS) == 75
+    missing = [f for f in FMI3_FUNCTIONS if not hasattr(library, f"fmi3{f}")]
+    assert missing == [], missing
+    assert hasattr(library, "fmi2DoStep") and hasattr(library, "fmi2Instantiate")
+    library.fmi3GetVersion.restype = ctypes.c_char_p
+    assert library.fmi3GetVersion() == b"3.0"
 
 
 FMI3_TYPE = {"Real": "Float64", "Integer": "Int32", "Enumeration": "Enumeration", "Boolean": "Boolean"}
