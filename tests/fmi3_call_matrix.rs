@@ -409,3 +409,76 @@ fn a_step_reports_where_it_ended_also_when_discarded() {
     assert!(fmu.log.lock().unwrap().last().unwrap().2.contains("terminateSimulation argument is NULL"));
     assert_eq!(fmu.time(), 0.0);
 }
+
+#[test]
+fn fmu_states_derivatives_and_model_exchange_through_the_fmi3_exports() {
+    // In-process, so that scripts/valgrind.sh sees every allocation these functions make and free.
+    let fmu = Fmu3::in_state("SegwayPlant", Kind::CoSimulation, State::StepComplete);
+    let i = fmu.instance;
+    assert_eq!(fmu.step(0.0, 0.1), OK);
+    let mut state: fmi3FMUState = null_mut();
+    unsafe {
+        fmu.ok(fmi3GetFMUState(i, &mut state), "get state");
+        fmu.ok(fmi3GetFMUState(i, &mut state), "get state again, over the first");
+        let mut size = 0;
+        fmu.ok(fmi3SerializedFMUStateSize(i, state, &mut size), "size");
+        let mut bytes = vec![0u8; size];
+        fmu.ok(fmi3SerializeFMUState(i, state, bytes.as_mut_ptr(), size), "serialize");
+        assert_eq!(fmu.step(0.1, 0.1), OK);
+        let mut restored: fmi3FMUState = null_mut();
+        fmu.ok(fmi3DeserializeFMUState(i, bytes.as_ptr(), size, &mut restored), "deserialize");
+        fmu.ok(fmi3SetFMUState(i, restored), "set state");
+        assert_eq!(fmu.time(), 0.1);
+        bytes[size / 2] ^= 1;
+        let mut damaged: fmi3FMUState = null_mut();
+        assert_eq!(fmi3DeserializeFMUState(i, bytes.as_ptr(), size, &mut damaged), ERROR);
+        assert!(damaged.is_null());
+        fmi3Reset(i);
+        fmu.initialize();
+        for slot in [&mut state, &mut restored] {
+            fmu.ok(fmi3FreeFMUState(i, slot), "free state");
+            assert!(slot.is_null());
+        }
+        // The plant's Jacobian both ways: der(v) by the torque, and its transpose.
+        let (unknown, known) = (reference("SegwayPlant", "der(v)"), reference("SegwayPlant", "torque"));
+        let (mut forward, mut backward) = (f64::NAN, f64::NAN);
+        fmu.ok(fmi3GetDirectionalDerivative(i, &unknown, 1, &known, 1, &1.0, 1, &mut forward, 1), "directional");
+        fmu.ok(fmi3GetAdjointDerivative(i, &unknown, 1, &known, 1, &1.0, 1, &mut backward, 1), "adjoint");
+        assert!(forward != 0.0 && forward == backward, "{forward} {backward}");
+        let x = reference("SegwayPlant", "x");
+        let mut n = 0;
+        fmu.ok(fmi3GetNumberOfVariableDependencies(i, x, &mut n), "dependencies");
+        let (mut elements, mut independents, mut independent_elements, mut kinds) = (vec![9; n], vec![9; n], vec![9; n], vec![9; n]);
+        fmu.ok(
+            fmi3GetVariableDependencies(i, x, elements.as_mut_ptr(), independents.as_mut_ptr(), independent_elements.as_mut_ptr(), kinds.as_mut_ptr(), n),
+            "dependencies",
+        );
+        assert_eq!(independents, vec![x], "x depends on its state only");
+        let mut derivative = f64::NAN;
+        fmu.ok(fmi3GetOutputDerivatives(i, &x, 1, &1, &mut derivative, 1), "output derivative");
+        let v = reference("SegwayPlant", "v");
+        let mut velocity = f64::NAN;
+        fmu.ok(fmi3GetFloat64(i, &v, 1, &mut velocity, 1), "v");
+        assert_eq!(derivative, velocity);
+    }
+    // Model Exchange: a few explicit Euler steps of the plant through the exports.
+    let fmu = Fmu3::in_state("SegwayPlant", Kind::ModelExchange, State::ContinuousTimeMode);
+    let (mut x, mut dx, mut z) = ([0.0; 4], [0.0; 4], [0.0; 2]);
+    unsafe {
+        fmu.ok(fmi3GetContinuousStates(fmu.instance, x.as_mut_ptr(), 4), "states");
+        for k in 1..=10 {
+            fmu.ok(fmi3GetContinuousStateDerivatives(fmu.instance, dx.as_mut_ptr(), 4), "derivatives");
+            for (x, dx) in x.iter_mut().zip(dx) {
+                *x += 1e-3 * dx;
+            }
+            fmu.ok(fmi3SetTime(fmu.instance, k as f64 * 1e-3), "time");
+            fmu.ok(fmi3SetContinuousStates(fmu.instance, x.as_ptr(), 4), "set states");
+            fmu.ok(fmi3GetEventIndicators(fmu.instance, z.as_mut_ptr(), 2), "indicators");
+            let (mut event, mut terminate) = (true, true);
+            fmu.ok(fmi3CompletedIntegratorStep(fmu.instance, 1, &mut event, &mut terminate), "completed");
+            assert!(!event && !terminate);
+        }
+        assert_eq!(fmu.time(), 1e-2);
+        assert_eq!(fmi3GetContinuousStates(fmu.instance, x.as_mut_ptr(), 3), ERROR, "nx must be 4");
+    }
+}
