@@ -120,8 +120,9 @@ pub fn documentation<M: Model>() -> String {
          <li>Real variables are <code>Float64</code>, Integers <code>Int32</code>, enumerations are read and written as \
          <code>Int64</code>, Booleans as C <code>bool</code></li>\n\
          <li>the independent variable <code>time</code> is value reference {time}; the event indicators are {indicators}</li>\n\
-         <li>Co-Simulation (<code>fmi3InstantiateCoSimulation</code>, no Event Mode, no intermediate update, no early \
-         return) and Model Exchange (<code>fmi3InstantiateModelExchange</code>); Scheduled Execution is not declared</li>\n\
+         <li>Co-Simulation (<code>fmi3InstantiateCoSimulation</code>; with <code>eventModeUsed</code> a step in which a \
+         discrete variable changed (the release, the switch) sets <code>eventHandlingNeeded</code>; no intermediate \
+         update, no early return) and Model Exchange (<code>fmi3InstantiateModelExchange</code>); Scheduled Execution is not declared</li>\n\
          <li>FMU state get, set and serialization: {}; directional derivatives: {}; adjoint derivatives: {}; output \
          derivatives: {}</li>\n</ul>\n",
         yes_no(caps.can_get_and_set_fmu_state && fmi3.fmu_state),

@@ -1,7 +1,7 @@
 //! The FMI 3.0 call-sequence matrix: every exported FMI 3.0 function that takes an instance, in every state an
 //! instance of either interface can reach, for every model, against the standard's rules of which function may
 //! be called in which state (FMI 3.0, sections 2.3, 3.2 and 4.2: written out below as tables from the text, one
-//! per interface, not derived from the crate's masks). An allowed call with valid arguments succeeds; one the
+//! per interface and Co-Simulation with and without Event Mode, not derived from the crate's masks). An allowed call with valid arguments succeeds; one the
 //! rules forbid is an fmi3Error naming the function and the state; a function of the other interface, of a mode
 //! these FMUs never enter (Configuration Mode, clocks, Scheduled Execution) or of a capability not offered is an
 //! fmi3Error that says why. The exports are called in-process, through a logger written here.
@@ -30,6 +30,8 @@ unsafe extern "C" fn collect(env: fmi3InstanceEnvironment, status: fmi3Status, c
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Kind {
     CoSimulation,
+    /// Co-Simulation instantiated with eventModeUsed.
+    CoSimulationWithEvents,
     ModelExchange,
 }
 
@@ -62,9 +64,9 @@ impl Fmu3 {
         let env = &*log as *const Log as *mut c_void;
         let instance = unsafe {
             match kind {
-                Kind::CoSimulation => fmi3InstantiateCoSimulation(
-                    c"matrix".as_ptr(), token.as_ptr(), c"/tmp/resources/".as_ptr(), 0, 1, 0, 0, null(), 0, env,
-                    Some(collect), None,
+                Kind::CoSimulation | Kind::CoSimulationWithEvents => fmi3InstantiateCoSimulation(
+                    c"matrix".as_ptr(), token.as_ptr(), c"/tmp/resources/".as_ptr(), 0, 1,
+                    (kind == Kind::CoSimulationWithEvents) as u8, 0, null(), 0, env, Some(collect), None,
                 ),
                 Kind::ModelExchange => fmi3InstantiateModelExchange(
                     c"matrix".as_ptr(), token.as_ptr(), c"/tmp/resources/".as_ptr(), 0, 1, env, Some(collect),
@@ -109,6 +111,10 @@ impl Fmu3 {
             State::InitializationMode => {
                 fmu.ok(unsafe { fmi3EnterInitializationMode(fmu.instance, 0, 0.0, 0.0, 0, 0.0) }, "enter");
             }
+            State::StepComplete if kind == Kind::CoSimulationWithEvents => {
+                fmu.initialize();
+                fmu.ok(unsafe { fmi3EnterStepMode(fmu.instance) }, "enter step mode");
+            }
             State::StepComplete | State::EventMode => fmu.initialize(),
             State::ContinuousTimeMode => {
                 fmu.initialize();
@@ -146,7 +152,7 @@ impl Fmu3 {
     }
 }
 
-/// Co-Simulation without Event Mode (the FMUs declare hasEventMode = false). Columns: Instantiated,
+/// Co-Simulation instantiated without eventModeUsed. Columns: Instantiated,
 /// Initialization Mode, Step Mode, Step Mode after fmi3Discard (where this crate leaves only reading, restoring
 /// and terminating: fmi3DoStep answered terminateSimulation = true), Terminated, the error state (values readable
 /// for debugging, reset). `x`: allowed; `.`: not.
@@ -177,6 +183,36 @@ const CO_SIMULATION: &str = "
 ";
 const CS_STATES: [State; 6] =
     [State::Instantiated, State::InitializationMode, State::StepComplete, State::StepFailed, State::Terminated, State::Error];
+
+/// Co-Simulation with Event Mode. Columns: Instantiated, Initialization Mode, Event Mode, Step Mode, Terminated,
+/// the error state.
+const CO_SIMULATION_WITH_EVENTS: &str = "
+    fmi3SetDebugLogging            x x x x x x
+    fmi3EnterInitializationMode    x . . . . .
+    fmi3ExitInitializationMode     . x . . . .
+    fmi3EnterEventMode             . . . x . .
+    fmi3Terminate                  . . x x . .
+    fmi3Reset                      x x x x x x
+    fmi3GetFloat64                 . x x x x x
+    fmi3GetInt32                   . x x x x x
+    fmi3GetInt64                   . x x x x x
+    fmi3GetBoolean                 . x x x x x
+    fmi3GetFloat32                 . x x x x x
+    fmi3GetString                  . x x x x x
+    fmi3GetBinary                  . x x x x x
+    fmi3SetFloat64                 x x x x . .
+    fmi3SetInt32                   x x x x . .
+    fmi3SetInt64                   x x x x . .
+    fmi3SetBoolean                 x x x x . .
+    fmi3SetFloat32                 x x x x . .
+    fmi3SetString                  x x x x . .
+    fmi3SetBinary                  x x x x . .
+    fmi3UpdateDiscreteStates       . . x . . .
+    fmi3EnterStepMode              . . x . . .
+    fmi3DoStep                     . . . x . .
+";
+const CS_EVENT_STATES: [State; 6] =
+    [State::Instantiated, State::InitializationMode, State::EventMode, State::StepComplete, State::Terminated, State::Error];
 
 /// Model Exchange. Columns: Instantiated, Initialization Mode, Event Mode, Continuous-Time Mode, Terminated, the
 /// error state.
@@ -235,7 +271,7 @@ fn row(table: &str, function: &str) -> Option<Vec<bool>> {
 }
 
 fn functions() -> Vec<&'static str> {
-    let mut all: Vec<&str> = [CO_SIMULATION, MODEL_EXCHANGE]
+    let mut all: Vec<&str> = [CO_SIMULATION, CO_SIMULATION_WITH_EVENTS, MODEL_EXCHANGE]
         .iter()
         .flat_map(|t| t.lines().filter_map(|l| l.split_whitespace().next()))
         .chain(NEVER.iter().map(|(f, _)| *f))
@@ -319,6 +355,7 @@ fn reachable(identifier: &str, kind: Kind) -> Vec<State> {
     match kind {
         // The controller integrates nothing: no step of it is ever computed only in part.
         Kind::CoSimulation => CS_STATES.into_iter().filter(|&s| s != State::StepFailed || identifier != "SegwayController").collect(),
+        Kind::CoSimulationWithEvents => CS_EVENT_STATES.to_vec(),
         Kind::ModelExchange => ME_STATES.to_vec(),
     }
 }
@@ -327,9 +364,10 @@ fn reachable(identifier: &str, kind: Kind) -> Vec<State> {
 fn every_fmi3_function_in_every_state_of_both_interfaces_answers_as_the_standard_says() {
     let mut checked = 0;
     for model in MODELS {
-        for kind in [Kind::CoSimulation, Kind::ModelExchange] {
+        for kind in [Kind::CoSimulation, Kind::CoSimulationWithEvents, Kind::ModelExchange] {
             let (table, states) = match kind {
                 Kind::CoSimulation => (CO_SIMULATION, &CS_STATES),
+                Kind::CoSimulationWithEvents => (CO_SIMULATION_WITH_EVENTS, &CS_EVENT_STATES),
                 Kind::ModelExchange => (MODEL_EXCHANGE, &ME_STATES),
             };
             for state in reachable(model.identifier, kind) {
@@ -346,8 +384,13 @@ fn every_fmi3_function_in_every_state_of_both_interfaces_answers_as_the_standard
                             let (_, category, text) = log.last().unwrap_or_else(|| panic!("no message: {what}"));
                             assert_eq!(category, "logStatusError", "{what}");
                             assert!(text.starts_with(&format!("{function}: ")), "{what}");
+                            let no_event_mode = kind == Kind::CoSimulation && state == State::StepComplete;
                             let why = match (cells, NEVER.iter().find(|(f, _)| *f == function)) {
                                 (_, Some((_, why))) => why.to_string(),
+                                // Allowed in Step Mode only to an instance made with eventModeUsed.
+                                (Some(_), None) if no_event_mode && function == "fmi3EnterEventMode" => {
+                                    "eventModeUsed = false".to_string()
+                                }
                                 (Some(_), None) => "not allowed in".to_string(),
                                 (None, None) => "function, and this instance was made for".to_string(),
                             };
@@ -365,7 +408,7 @@ fn every_fmi3_function_in_every_state_of_both_interfaces_answers_as_the_standard
 #[test]
 fn an_fmi3_instance_can_be_freed_in_every_state_and_null_is_refused_everywhere() {
     for model in MODELS {
-        for kind in [Kind::CoSimulation, Kind::ModelExchange] {
+        for kind in [Kind::CoSimulation, Kind::CoSimulationWithEvents, Kind::ModelExchange] {
             for state in reachable(model.identifier, kind) {
                 drop(Fmu3::in_state(model.identifier, kind, state));
             }

@@ -114,7 +114,9 @@ impl<M: Model> Snapshot<M> {
     fn load(input: &mut Reader, logger: &Logger, standard: Standard) -> FmiResult<Self> {
         let interface = if input.bool("interface")? { Interface::ModelExchange } else { Interface::CoSimulation };
         let bits = input.u32("state")?;
-        let state = State::from_bits(bits).filter(|s| s.belongs_to(interface)).ok_or_else(|| {
+        // FMI 3.0's Co-Simulation has an Event Mode too.
+        let event_mode_of_cs = |s: &State| *s == State::EventMode && standard == Standard::Fmi3;
+        let state = State::from_bits(bits).filter(|s| s.belongs_to(interface) || event_mode_of_cs(s)).ok_or_else(|| {
             refused("state", format_args!("holds {bits}, which is no state an FMU state can be taken in"))
         })?;
         let initialized = input.bool("initialized")?;
@@ -293,6 +295,9 @@ pub struct Instance<M: Model> {
     logger: Logger,
     logging_on: bool,
     resource_location: Option<String>,
+    /// FMI 3.0 Co-Simulation with `eventModeUsed`: initialization ends in Event Mode, and a step that changes a
+    /// discrete variable asks the master for Event Mode (`eventHandlingNeeded`).
+    event_mode_used: bool,
     /// The model's GUID, which serialized states carry.
     guid: &'static str,
     now: Snapshot<M>,
@@ -375,6 +380,14 @@ pub trait Component: Send {
     fn number_of_variables(&self) -> usize;
     fn number_of_continuous_states(&self) -> usize;
     fn number_of_event_indicators(&self) -> usize;
+    /// Co-Simulation with Event Mode (FMI 3.0's `eventModeUsed`), chosen once, right after instantiation.
+    fn use_event_mode(&mut self);
+    fn event_mode_used(&self) -> bool;
+    /// Leave Co-Simulation's Event Mode for Step Mode (`fmi3EnterStepMode`).
+    fn enter_step_mode(&mut self) -> FmiResult;
+    /// The values of every discrete variable that is not a parameter (Integers, enumerations, Booleans), brought
+    /// up to date: a step that changes one had an event in it.
+    fn discrete_values(&mut self) -> Vec<i32>;
 
     /// Log a failed FMI 2.0 call and move to the state the standard prescribes for its status; returns that status.
     fn fail(&mut self, f: Function, fault: &Fault) -> Status {
@@ -465,6 +478,7 @@ impl<M: Model> Instance<M> {
             logger,
             logging_on,
             resource_location,
+            event_mode_used: false,
             guid,
             now: Self::fresh(standard, interface),
             settable_reals: Self::settable_reals(),
@@ -1025,6 +1039,33 @@ impl<M: Model> Component for Instance<M> {
         M::VARIABLES.len()
     }
 
+    fn use_event_mode(&mut self) {
+        self.event_mode_used = true;
+    }
+
+    fn event_mode_used(&self) -> bool {
+        self.event_mode_used
+    }
+
+    fn enter_step_mode(&mut self) -> FmiResult {
+        self.trace(|| "EnterStepMode()".into());
+        self.now.state = State::StepComplete;
+        Ok(())
+    }
+
+    fn discrete_values(&mut self) -> Vec<i32> {
+        self.refresh();
+        let model = &self.now.model;
+        let discrete = M::VARIABLES.iter().filter(|v| v.variability == Variability::Discrete);
+        discrete
+            .filter_map(|v| match v.value {
+                Value::Integer { get, .. } | Value::Enumeration { get, .. } => Some(get(model)),
+                Value::Boolean { get, .. } => Some(get(model) as i32),
+                Value::Real { .. } => None,
+            })
+            .collect()
+    }
+
     fn dependencies(&self, vr: u32, initial: bool) -> Option<Vec<u32>> {
         let table = M::VARIABLES;
         let var = table.get(vr as usize)?;
@@ -1106,10 +1147,11 @@ impl<M: Model> Component for Instance<M> {
         let mut model = self.now.model.clone();
         model.exit_initialization(&self.context())?;
         self.now.model = model;
-        // Model Exchange goes on in Event Mode, where the master runs the first event iteration.
+        // Model Exchange goes on in Event Mode, where the master runs the first event iteration; so does
+        // Co-Simulation with event mode (FMI 3.0).
         self.now.state = match self.now.interface {
-            Interface::CoSimulation => State::StepComplete,
-            Interface::ModelExchange => State::EventMode,
+            Interface::CoSimulation if !self.event_mode_used => State::StepComplete,
+            _ => State::EventMode,
         };
         self.now.initialized = true;
         self.now.dirty = true;

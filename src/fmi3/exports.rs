@@ -209,16 +209,14 @@ pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
     // A step always completes before fmi3DoStep returns, so whether it may return early changes nothing, and the
     // intermediate-update callback is never called.
     let _ = (visible, earlyReturnAllowed, requiredIntermediateVariables, intermediateUpdate);
-    let refusal = if eventModeUsed != 0 && !CAPABILITIES.co_simulation_event_mode {
-        Some("eventModeUsed is true, and these FMUs have no Co-Simulation Event Mode (hasEventMode = false)".to_string())
-    } else if nRequiredIntermediateVariables > 0 {
+    let refusal = if nRequiredIntermediateVariables > 0 {
         Some(format!(
             "nRequiredIntermediateVariables = {nRequiredIntermediateVariables}, and these FMUs provide no intermediate update (providesIntermediateUpdate = false)"
         ))
     } else {
         None
     };
-    instantiate(
+    let instance = instantiate(
         "fmi3InstantiateCoSimulation",
         Some(Interface::CoSimulation),
         instanceName,
@@ -228,7 +226,14 @@ pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
         instanceEnvironment,
         logMessage,
         refusal,
-    )
+    );
+    if eventModeUsed != 0 {
+        // SAFETY: NULL or the instance just made.
+        if let Some(made) = crate::fmi2::exports::component(instance) {
+            made.use_event_mode();
+        }
+    }
+    instance
 }
 
 /// SAFETY: the pointers must be NULL or valid as the standard describes.
@@ -311,7 +316,14 @@ pub unsafe extern "C" fn fmi3ExitInitializationMode(instance: fmi3Instance) -> f
 /// SAFETY: `instance` as for every export.
 #[no_mangle]
 pub unsafe extern "C" fn fmi3EnterEventMode(instance: fmi3Instance) -> fmi3Status {
-    guard(instance, Function::EnterEventMode, |i| i.enter_event_mode())
+    guard(instance, Function::EnterEventMode, |i| {
+        if i.interface() == Interface::CoSimulation && !i.event_mode_used() {
+            return Err(Fault::error(
+                "this Co-Simulation instance was made with eventModeUsed = false: it has no Event Mode",
+            ));
+        }
+        i.enter_event_mode()
+    })
 }
 
 /// SAFETY: `instance` as for every export.
@@ -911,10 +923,7 @@ pub unsafe extern "C" fn fmi3GetNumberOfContinuousStates(instance: fmi3Instance,
 /// SAFETY: `instance` as for every export.
 #[no_mangle]
 pub unsafe extern "C" fn fmi3EnterStepMode(instance: fmi3Instance) -> fmi3Status {
-    // The table allows it only in Event Mode of Co-Simulation, which an instance without eventModeUsed never enters.
-    guard(instance, Function::EnterStepMode, |_| {
-        Err(Fault::error("Co-Simulation Event Mode is not used (hasEventMode = false): Step Mode follows fmi3ExitInitializationMode"))
-    })
+    guard(instance, Function::EnterStepMode, |i| i.enter_step_mode())
 }
 
 /// SAFETY: arrays of the given lengths, as the standard describes.
@@ -957,10 +966,14 @@ pub unsafe extern "C" fn fmi3DoStep(
         let terminate = answer(terminateSimulation, "terminateSimulation")?;
         let early = answer(earlyReturn, "earlyReturn")?;
         let last = answer(lastSuccessfulTime, "lastSuccessfulTime")?;
+        // With Event Mode, a step in which a discrete variable changed (the controller's release, the closed loop's
+        // switch, the plant's rod passing the horizontal changes none) asks for Event Mode at its end, where the
+        // master sets the inputs of that instant and the event iteration latches what depends on them.
+        let before = if i.event_mode_used() { i.discrete_values() } else { Vec::new() };
         let outcome = i.do_step(currentCommunicationPoint, communicationStepSize);
         // Also after a discarded step: the master learns where the step ended, and that this instance cannot go
         // on from there (Step Mode after fmi3Discard allows no further step).
-        *event = false;
+        *event = outcome.is_ok() && i.event_mode_used() && i.discrete_values() != before;
         *early = false;
         *terminate = outcome.as_ref().is_err_and(|fault| fault.status == Status::Discard);
         *last = i.time();

@@ -27,7 +27,7 @@ pub const CAPABILITIES: Fmi3Capabilities = Fmi3Capabilities {
     directional_derivatives: true,
     adjoint_derivatives: true,
     output_derivatives: true,
-    co_simulation_event_mode: false,
+    co_simulation_event_mode: true,
 };
 
 /// Refuse a capability the FMI 3.0 front does not offer.

@@ -45,9 +45,10 @@ functions! {
     FreeInstance = "fmi3FreeInstance", Scope::Common, ANY_BUT_FATAL | FATAL;
     EnterInitializationMode = "fmi3EnterInitializationMode", Scope::Common, INSTANTIATED;
     ExitInitializationMode = "fmi3ExitInitializationMode", Scope::Common, INIT;
-    // From Continuous-Time Mode in Model Exchange; from Step Mode in Co-Simulation only with eventModeUsed, which
-    // these FMUs do not offer (hasEventMode = false): a Co-Simulation instance is never in Continuous-Time Mode.
-    EnterEventMode = "fmi3EnterEventMode", Scope::Common, CONTINUOUS;
+    // From Continuous-Time Mode in Model Exchange; from Step Mode in Co-Simulation only with eventModeUsed (the
+    // export refuses it without, saying so): a Model Exchange instance is never in Step Mode, a Co-Simulation
+    // one never in Continuous-Time Mode.
+    EnterEventMode = "fmi3EnterEventMode", Scope::Common, CONTINUOUS | STEP;
     Terminate = "fmi3Terminate", Scope::Common, EVENT | STEP | STEP_DISCARDED | CONTINUOUS;
     Reset = "fmi3Reset", Scope::Common, ANY_BUT_FATAL;
     GetFloat32 = "fmi3GetFloat32", Scope::Common, READABLE;
@@ -110,8 +111,8 @@ functions! {
     GetNominalsOfContinuousStates = "fmi3GetNominalsOfContinuousStates", ME, INSTANTIATED | ME_READABLE;
     GetNumberOfEventIndicators = "fmi3GetNumberOfEventIndicators", ME, ANY_BUT_FATAL;
     GetNumberOfContinuousStates = "fmi3GetNumberOfContinuousStates", ME, ANY_BUT_FATAL;
-    // Step Mode is entered from Event Mode only with eventModeUsed; without it, fmi3ExitInitializationMode goes
-    // there directly. A Co-Simulation instance is never in Event Mode here.
+    // Step Mode is entered from Event Mode with eventModeUsed; without it, fmi3ExitInitializationMode goes there
+    // directly and a Co-Simulation instance is never in Event Mode.
     EnterStepMode = "fmi3EnterStepMode", CS, EVENT;
     GetOutputDerivatives = "fmi3GetOutputDerivatives", CS, STEP | STEP_DISCARDED | TERMINATED | ERROR;
     DoStep = "fmi3DoStep", CS, STEP;

@@ -7,7 +7,7 @@ variadic, enumerations as Int64, the native resource path)."""
 from __future__ import annotations
 
 import math
-from ctypes import c_double
+from ctypes import c_double, c_uint32
 from pathlib import Path
 
 import numpy as np
@@ -162,7 +162,7 @@ def test_segway_me_under_cvode_meets_the_reference_table():
 class Instance:
     """An FMI 3.0 instance whose log messages are collected (category, status, message)."""
 
-    def __init__(self, identifier, interface=FMU3Slave, logging=True):
+    def __init__(self, identifier, interface=FMU3Slave, logging=True, event_mode=False):
         path = fmu3_path(identifier)
         self.description = description3(identifier)
         self.vr = {v.name: v.valueReference for v in self.description.modelVariables}
@@ -174,7 +174,8 @@ class Instance:
             self.messages.append((category.decode(), status, message.decode()))
 
         self.callback = log
-        self.fmu.instantiate(loggingOn=logging, logMessage=log)
+        extra = dict(eventModeUsed=True) if event_mode else {}
+        self.fmu.instantiate(loggingOn=logging, logMessage=log, **extra)
 
     def initialize(self, **start):
         for name, value in start.items():
@@ -257,6 +258,7 @@ def test_bad_arguments_are_refused_with_a_message_and_change_nothing():
             (lambda: fmu.getFloat32([x]), ("no Float32 variable",)),
             (lambda: fmu.fmi3GetFloat64(fmu.component, None, 1, None, 1), ("NULL",)),
             (lambda: fmu.fmi3EnterContinuousTimeMode(fmu.component), ("Model Exchange function",)),
+            (lambda: fmu.fmi3EnterEventMode(fmu.component), ("eventModeUsed = false",)),
         ):
             fmu.reset()
             plant.initialize(theta=TILT)
@@ -290,7 +292,7 @@ def test_model_exchange_event_iteration_and_states():
         segway.close()
 
 
-def test_co_simulation_event_mode_and_scheduled_execution_are_refused_with_a_message():
+def test_intermediate_update_and_scheduled_execution_are_refused_with_a_message():
     description = description3("SegwayPlant")
     messages = []
     callback = fmi3LogMessageCallback(lambda _env, _status, _category, message: messages.append(message.decode()))
@@ -299,8 +301,9 @@ def test_co_simulation_event_mode_and_scheduled_execution_are_refused_with_a_mes
     resources = b"/nowhere/resources/"
     args = (b"plant", description.guid.encode(), resources, False, True)
     no_update = fmi3IntermediateUpdateCallback()
-    assert not fmu.fmi3InstantiateCoSimulation(*args, True, False, None, 0, None, callback, no_update)
-    assert "hasEventMode = false" in messages[-1]
+    required = (c_uint32 * 1)(0)
+    assert not fmu.fmi3InstantiateCoSimulation(*args, False, False, required, 1, None, callback, no_update)
+    assert "providesIntermediateUpdate = false" in messages[-1]
     assert not fmu.fmi3InstantiateScheduledExecution(*args, None, callback, fmi3ClockUpdateCallback(),
                                                    fmi3LockPreemptionCallback(), fmi3UnlockPreemptionCallback())
     assert "Scheduled Execution" in messages[-1]
@@ -310,3 +313,76 @@ def test_co_simulation_event_mode_and_scheduled_execution_are_refused_with_a_mes
     instance = fmu.fmi3InstantiateCoSimulation(*args, False, False, None, 0, None, callback, no_update)
     assert instance
     fmu.fmi3FreeInstance(instance)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Co-Simulation with Event Mode (eventModeUsed)
+# --------------------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("h", (0.01, 0.1, 0.7))
+def test_segway_reports_its_switch_as_an_event_and_otherwise_steps_as_without_event_mode(h):
+    plain = cs(fmu3_path("Segway"), h)
+    evented = cs(fmu3_path("Segway"), h, use_event_mode=True)
+    # fmpy records the outputs once more after each Event Mode it enters: exactly one, at the first
+    # communication point at or after t_hold = 3 s, where the mode is already 2.
+    repeated = np.flatnonzero(evented["time"][1:] == evented["time"][:-1])
+    first_after_hold = plain["time"][np.argmax(plain["time"] >= 3.0 - 1e-9)]
+    assert len(repeated) == 1 and evented["time"][repeated[0]] == first_after_hold, evented["time"][repeated]
+    assert evented["mode"][repeated[0] - 1] == 1 and evented["mode"][repeated[0]] == 2
+    keep = np.ones(len(evented), bool)
+    keep[repeated[0]] = False
+    for n in plain.dtype.names:
+        assert np.ascontiguousarray(plain[n]).tobytes() == np.ascontiguousarray(evented[keep][n]).tobytes(), n
+
+
+def controller_loop(event_mode: bool, h: float = 0.05, t_end: float = 8.0):
+    """SegwayPlant and SegwayController wired in a Co-Simulation loop written here; with `event_mode`, the
+    controller is instantiated with eventModeUsed and each event it reports is handled in Event Mode, where its
+    inputs are set from the plant at that instant. Returns the rows and the times of the events."""
+    plant = Instance("SegwayPlant", logging=False)
+    controller = Instance("SegwayController", logging=False, event_mode=event_mode)
+    try:
+        pv, cv = plant.vr, controller.vr
+        states = [pv[n] for n in STATE]
+        sensed = [cv[n] for n in STATE]
+        plant.initialize(theta=math.pi / 12)
+        controller.fmu.setFloat64(sensed, plant.fmu.getFloat64(states))
+        controller.fmu.enterInitializationMode()
+        controller.fmu.exitInitializationMode()
+        if event_mode:
+            controller.fmu.updateDiscreteStates()
+            controller.fmu.enterStepMode()
+        rows, events = [], []
+        for k in range(round(t_end / h)):
+            t = k * h
+            controller.fmu.setFloat64(sensed, plant.fmu.getFloat64(states))
+            torque = controller.fmu.getFloat64([cv["torque"]])
+            hold = controller.fmu.getBoolean([cv["hold"]])
+            plant.fmu.setFloat64([pv["torque"]], torque)
+            plant.fmu.setBoolean([pv["hold"]], hold)
+            rows.append(plant.fmu.getFloat64(states) + torque + controller.fmu.getFloat64([cv["x_target"]]))
+            plant.fmu.doStep(t, h)
+            event, terminate, early, last = controller.fmu.doStep(t, h)
+            assert not terminate and not early and last == pytest.approx(t + h, abs=1e-12)
+            if event:
+                events.append(t + h)
+                controller.fmu.enterEventMode()
+                controller.fmu.setFloat64(sensed, plant.fmu.getFloat64(states))
+                controller.fmu.updateDiscreteStates()
+                controller.fmu.enterStepMode()
+        return np.array(rows), events
+    finally:
+        plant.close()
+        controller.close()
+
+
+def test_the_controllers_release_is_an_event_handled_in_event_mode():
+    plain, none = controller_loop(event_mode=False)
+    evented, events = controller_loop(event_mode=True)
+    assert none == []
+    assert events == [pytest.approx(3.0, abs=1e-9)], events
+    # The release handled in Event Mode latches the stop target from the inputs of that instant, as the
+    # communication point does without Event Mode: the same loop, to the bit.
+    assert evented.tobytes() == plain.tobytes()
+    assert plain[-1][5] != plain[0][5], "x_target latched at the release"
