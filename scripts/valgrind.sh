@@ -4,7 +4,7 @@
 # 50 times slower (about a minute in all with the defaults below).
 #
 #   bash scripts/valgrind.sh                 c_abi, capabilities, call_matrix, conformance, concurrency, fuzz (300 sequences),
-#                                            model_exchange, fmi3_call_matrix
+#                                            model_exchange, fmi3_call_matrix, fmi3_fuzz (300 sequences)
 #   bash scripts/valgrind.sh fuzz            only the named test binaries
 #   SEGWAY_FUZZ_CASES=2000 bash scripts/valgrind.sh fuzz
 set -euo pipefail
@@ -17,7 +17,7 @@ require libclang c-compiler valgrind
 
 binaries=("$@")
 if [[ ${#binaries[@]} -eq 0 ]]; then
-    binaries=(c_abi capabilities call_matrix conformance concurrency fuzz model_exchange fmi3_call_matrix)
+    binaries=(c_abi capabilities call_matrix conformance concurrency fuzz model_exchange fmi3_call_matrix fmi3_fuzz)
 fi
 export SEGWAY_FUZZ_CASES=${SEGWAY_FUZZ_CASES:-300}
 
