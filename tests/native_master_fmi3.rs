@@ -9,7 +9,9 @@
 //! `Float64` variables (fmi3RealVariableAttributes of the FMI 3.0 schema, which fmpy validates): the FMI 3.0
 //! archives this test gives it carry their description without those attributes, everything else as packed.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::PathBuf;
 
 use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation as _, Common as _};
@@ -27,16 +29,12 @@ fn packed(identifier: &str, standard: u32) -> PathBuf {
     let cdylib = find_cdylib(&exe).expect("cargo builds the crate's cdylib beside the integration tests");
     let binary = std::fs::read(&cdylib).unwrap_or_else(|e| panic!("reading {}: {e}", cdylib.display()));
     let entry = segway_fmu::fmus::entry(identifier).expect("a registered model");
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("native_master_fmi{standard}"));
-    std::fs::create_dir_all(&dir).expect("creating the scratch directory");
-    let path = dir.join(format!("{identifier}.fmu"));
     let bytes = if standard == 3 { fmu3_bytes(entry, &binary) } else { fmu_bytes(entry, &binary) };
     let mut bytes = bytes.expect("packing");
     if standard == 3 {
         bytes = without_float64_units(&bytes);
     }
-    std::fs::write(&path, bytes).expect("writing the .fmu");
-    path
+    common::scratch_fmu(&format!("native_master_fmi{standard}"), identifier, &bytes)
 }
 
 /// The archive `fmu` with the `unit` attributes of its description's `Float64` elements left out (see above).

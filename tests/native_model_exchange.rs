@@ -6,7 +6,7 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use common::open_loop_reference;
 use fmi::fmi2::import::Fmi2Import;
@@ -23,11 +23,7 @@ fn packed(identifier: &str) -> PathBuf {
     let cdylib = find_cdylib(&exe).expect("cargo builds the crate's cdylib beside the integration tests");
     let binary = std::fs::read(&cdylib).unwrap_or_else(|e| panic!("reading {}: {e}", cdylib.display()));
     let entry = segway_fmu::fmus::entry(identifier).expect("a model of this binary");
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("native_model_exchange");
-    std::fs::create_dir_all(&dir).expect("creating the scratch directory");
-    let path = dir.join(format!("{identifier}.fmu"));
-    std::fs::write(&path, fmu_bytes(entry, &binary).expect("packing")).expect("writing the .fmu");
-    path
+    common::scratch_fmu("native_model_exchange", identifier, &fmu_bytes(entry, &binary).expect("packing"))
 }
 
 fn import(identifier: &str) -> Fmi2Import {

@@ -571,3 +571,16 @@ pub fn table_allows(table: &str, states: &[State], function: &str, state: State)
 pub fn table_functions(table: &'static str) -> Vec<&'static str> {
     table.lines().filter_map(|l| l.split_whitespace().next()).collect()
 }
+
+/// Write the archive `bytes` as `<identifier>.fmu` in the scratch folder `folder` of cargo's temporary directory
+/// for integration tests, and return its path. The tests of one file run in parallel and pack the same archives:
+/// each is written under a name of its own and moved into place, so that no importer reads a half-written one.
+pub fn scratch_fmu(folder: &str, identifier: &str, bytes: &[u8]) -> std::path::PathBuf {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(folder);
+    std::fs::create_dir_all(&dir).expect("creating the scratch directory");
+    let path = dir.join(format!("{identifier}.fmu"));
+    let partial = dir.join(format!("{identifier}.fmu.{:?}.partial", std::thread::current().id()));
+    std::fs::write(&partial, bytes).expect("writing the .fmu");
+    std::fs::rename(&partial, &path).expect("moving the .fmu into place");
+    path
+}
