@@ -209,6 +209,26 @@ fn derivatives_that_are_not_finite_are_discarded_and_the_instance_goes_on() {
     }
 }
 
+/// And for the states: before initialization the Segway's states come from its parameters, and parameters that make
+/// no loop (refused at fmi2ExitInitializationMode) give states that are not a number, answered with fmi2Discard;
+/// parameters that do make one give its states, up to date with the last value set.
+#[test]
+fn states_that_are_not_finite_are_discarded() {
+    let me = Slave::model_exchange("Segway");
+    unsafe { me.ok(fmi2SetDebugLogging(me.c, 1, 0, null()), "fmi2SetDebugLogging") };
+    me.ok(me.set_real("rod_length", f64::MAX), "fmi2SetReal(rod_length)");
+    me.ok(me.setup_experiment(None, 0.0, None), "fmi2SetupExperiment");
+    me.enter_initialization();
+    let mut x = [0.0; 4];
+    let status = unsafe { fmi2GetContinuousStates(me.c, x.as_mut_ptr(), 4) };
+    me.refused(status, DISCARD, &["fmi2GetContinuousStates", "state 0 ('x')", "make no model"]);
+    me.ok(me.set_real("rod_length", 2.0), "fmi2SetReal(rod_length)");
+    me.ok(me.set_real("theta_i", 0.5), "fmi2SetReal(theta_i)");
+    me.ok(unsafe { fmi2GetContinuousStates(me.c, x.as_mut_ptr(), 4) }, "fmi2GetContinuousStates");
+    assert!(x.iter().all(|v| v.is_finite()), "{x:?}");
+    assert_eq!(x[2], 0.5, "in Initialization Mode the states follow the parameters just set");
+}
+
 /// The same for an output, in both interfaces: inputs of f64::MAX with no torque limit overflow the controller's
 /// torque, which fmi2GetReal answers with fmi2Discard (and the value it computed), not fmi2OK.
 #[test]

@@ -1585,7 +1585,18 @@ impl<M: Model> Component for Instance<M> {
 
     fn get_continuous_states(&mut self, x: &mut [f64]) -> FmiResult {
         Self::check_states(x.len())?;
+        // In Initialization Mode the states may follow parameters just set (the closed loop's tilt from theta_i).
+        self.refresh();
         self.now.model.continuous_states(x);
+        // As the derivatives: a state that is not a number (before initialization, of parameters that make no
+        // model, which fmi2ExitInitializationMode refuses) is not handed out as fmi2OK.
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            let name = model::state_rows::<M>().nth(i).map_or("?", |v| v.name);
+            return Err(Fault::discard(format!(
+                "state {i} ('{name}') is {}: the parameters set make no model to take states from",
+                x[i]
+            )));
+        }
         Ok(())
     }
 
