@@ -823,6 +823,30 @@ impl<M: Model> Instance<M> {
         Ok(())
     }
 
+    /// The partial derivatives of `unknowns` by `knowns`, row by row (0 where the model structure says an unknown
+    /// does not depend on a known, in Initialization Mode by its initial dependencies): what the directional
+    /// derivative multiplies by its seed and the adjoint derivative by its transposed one.
+    fn jacobian(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        unknown_vars: &[&'static Variable<M>],
+        known_vars: &[&'static Variable<M>],
+    ) -> FmiResult<Vec<f64>> {
+        let initializing = self.now.state == State::InitializationMode;
+        self.refresh();
+        let ctx = self.context();
+        let mut jacobian = Vec::with_capacity(unknowns.len() * knowns.len());
+        for (&u, var) in unknowns.iter().zip(unknown_vars) {
+            let deps = if initializing { var.initial_depends_on } else { var.depends_on };
+            for (&k, known) in knowns.iter().zip(known_vars) {
+                let depends = Variable::<M>::may_depend_on(deps, known.name);
+                jacobian.push(if depends { self.now.model.partial_derivative(&ctx, u, k)? } else { 0.0 });
+            }
+        }
+        Ok(jacobian)
+    }
+
     /// `fmi2DoStep`'s checks of its arguments in order, with the message of the first that fails: out of line,
     /// since the usual step passes `do_step`'s one condition.
     #[cold]
@@ -1346,18 +1370,9 @@ impl<M: Model> Component for Instance<M> {
                 return Err(Fault::error(format!("the seed of '{}' is {dk}, not a finite number", known.name)));
             }
         }
-        let initializing = self.now.state == State::InitializationMode;
-        self.refresh();
-        let ctx = self.context();
-        for ((&u, var), out) in unknowns.iter().zip(&unknown_vars).zip(sensitivity.iter_mut()) {
-            let deps = if initializing { var.initial_depends_on } else { var.depends_on };
-            let mut sum = 0.0;
-            for ((&k, known), &dk) in knowns.iter().zip(&known_vars).zip(seed) {
-                if Variable::<M>::may_depend_on(deps, known.name) {
-                    sum += self.now.model.partial_derivative(&ctx, u, k)? * dk;
-                }
-            }
-            *out = sum;
+        let jacobian = self.jacobian(unknowns, knowns, &unknown_vars, &known_vars)?;
+        for (u, out) in sensitivity.iter_mut().enumerate() {
+            *out = seed.iter().enumerate().fold(0.0, |sum, (k, dk)| sum + jacobian[u * knowns.len() + k] * dk);
         }
         Ok(())
     }
@@ -1378,20 +1393,10 @@ impl<M: Model> Component for Instance<M> {
                 return Err(Fault::error(format!("the seed of '{}' is {du}, not a finite number", unknown.name)));
             }
         }
-        let initializing = self.now.state == State::InitializationMode;
-        self.refresh();
-        let ctx = self.context();
-        // The transposed product: each known's sensitivity sums the unknowns' seeds through the same partial
-        // derivatives, in the same structure, as the directional derivative.
-        for ((&k, known), out) in knowns.iter().zip(&known_vars).zip(sensitivity.iter_mut()) {
-            let mut sum = 0.0;
-            for ((&u, var), &du) in unknowns.iter().zip(&unknown_vars).zip(seed) {
-                let deps = if initializing { var.initial_depends_on } else { var.depends_on };
-                if Variable::<M>::may_depend_on(deps, known.name) {
-                    sum += du * self.now.model.partial_derivative(&ctx, u, k)?;
-                }
-            }
-            *out = sum;
+        // The transposed product through the same partial derivatives, in the same structure.
+        let jacobian = self.jacobian(unknowns, knowns, &unknown_vars, &known_vars)?;
+        for (k, out) in sensitivity.iter_mut().enumerate() {
+            *out = seed.iter().enumerate().fold(0.0, |sum, (u, du)| sum + du * jacobian[u * knowns.len() + k]);
         }
         Ok(())
     }
