@@ -209,17 +209,44 @@ impl Stepper {
             evaluations += 1;
             f(t, y)
         };
-        if !(h > 0.0 && h.is_finite()) {
+        if !(h > 0.0 && h < f64::INFINITY) {
             return Advance {
                 y: *y0,
                 evaluations: 0,
                 gave_up: None,
             };
         }
-        let mut y = *y0;
+        let y = *y0;
+        let slope = rhs(t0, &y);
+        // The first attempt is the whole communication step by classical RK4 (see `rk4_probe`), tried here ahead
+        // of the adaptive loop's bookkeeping: on short steps it is the only attempt. When it fails, the
+        // extrapolation's first macro step (the same whole step) starts from the midpoint column it leaves.
+        let mut first_column = None;
+        if is_finite(&y) && is_finite(&slope) {
+            match rk4_probe(&mut rhs, t0, &y, &slope, h, self.probe) {
+                Ok(y_rk4) => return Advance { y: y_rk4, evaluations, gave_up: None },
+                Err(column) => first_column = Some(column),
+            }
+        }
+        let (y, gave_up) = self.adapt(&mut rhs, t0, y, slope, h, first_column);
+        Advance { y, evaluations, gave_up }
+    }
+
+    /// The adaptive extrapolation over the step from `(t0, y)` with `slope = f(t0, y)`, continuing from the
+    /// probe's `first_column` where it has one. Out of line: short steps never get here, and kept apart the probe's
+    /// path compiles to a small function the registers can hold.
+    #[inline(never)]
+    fn adapt<const N: usize, F: FnMut(f64, &SVector<f64, N>) -> SVector<f64, N>>(
+        &self,
+        mut rhs: F,
+        t0: f64,
+        mut y: SVector<f64, N>,
+        mut slope: SVector<f64, N>,
+        h: f64,
+        mut first_column: Option<SVector<f64, N>>,
+    ) -> (SVector<f64, N>, Option<GaveUp>) {
         // Time is tracked as the part of h already done, so the last macro step ends exactly at t0 + h.
         let mut done = 0.0;
-        let mut slope = rhs(t0, &y);
         let mut step = h;
         let mut target = self.initial_target;
         let mut attempts = 0;
@@ -254,18 +281,8 @@ impl Stepper {
                 break;
             }
             let t = t0 + done;
-            // The first macro step (the whole communication step) tries classical RK4 first (see `rk4_probe`);
-            // when that fails, the extrapolation starts from the midpoint column it leaves.
-            let mut first_column = None;
-            if attempts == 1 {
-                match rk4_probe(&mut rhs, t, &y, &slope, step, self.probe) {
-                    Ok(y_rk4) => {
-                        y = y_rk4;
-                        break;
-                    }
-                    Err(column) => first_column = Some(column),
-                }
-            }
+            // Only the first macro step continues from the probe.
+            let first_column = first_column.take();
             match self.macro_step(&mut rhs, t, &y, &slope, step, target, last, first_column) {
                 Attempt::Accepted {
                     y: y_new,
@@ -286,11 +303,7 @@ impl Stepper {
                 }
             }
         }
-        Advance {
-            y,
-            evaluations,
-            gave_up,
-        }
+        (y, gave_up)
     }
 
     /// One extrapolation step of length `step` from `(t, y)` with `slope = f(t, y)`, aiming to converge at
@@ -375,13 +388,23 @@ fn scaled_error<const N: usize>(
 ) -> f64 {
     let mut worst = 0.0f64;
     for i in 0..N {
-        if !(a[i].is_finite() && b[i].is_finite()) {
+        if !(a[i].abs() < f64::INFINITY && b[i].abs() < f64::INFINITY) {
             return f64::INFINITY;
         }
         let scale = atol + rtol * y[i].abs().max(a[i].abs());
         worst = worst.max((a[i] - b[i]).abs() / scale);
     }
     worst
+}
+
+/// Whether [`scaled_error`]`(tolerance, y, a, b) <= 1`, without its divisions (the probe needs only the answer).
+#[inline]
+fn within<const N: usize>((rtol, atol): (f64, f64), y: &SVector<f64, N>, a: &SVector<f64, N>, b: &SVector<f64, N>) -> bool {
+    (0..N).all(|i| {
+        let scale = atol + rtol * y[i].abs().max(a[i].abs());
+        // False for a NaN anywhere; the scale is infinite where `a` or `y` is, and a difference of infinities NaN.
+        (a[i] - b[i]).abs() <= scale && scale < f64::INFINITY
+    })
 }
 
 /// Classical RK4 over `step` from `(t, y)` with `slope = f(t, y)`, accepted when its embedded third-order
@@ -409,7 +432,7 @@ fn rk4_probe<const N: usize, F: FnMut(f64, &SVector<f64, N>) -> SVector<f64, N>>
     let next = y + (slope + (k2 + k3) * 2.0 + k4) * sixth;
     let k5 = rhs(t + step, &next);
     let companion = next + (k5 - k4) * sixth;
-    if scaled_error(tolerance, y, &next, &companion) <= 1.0 {
+    if within(tolerance, y, &next, &companion) {
         Ok(next)
     } else {
         Err(y + k2 * step)
@@ -497,7 +520,8 @@ fn midpoint<const N: usize, F: FnMut(f64, &SVector<f64, N>) -> SVector<f64, N>>(
 
 #[inline]
 fn is_finite<const N: usize>(y: &SVector<f64, N>) -> bool {
-    y.iter().all(|v| v.is_finite())
+    // |v| < ∞ is false for NaN too: one comparison per component, where `f64::is_finite` compiles to bit tests.
+    y.iter().all(|v| v.abs() < f64::INFINITY)
 }
 
 #[cfg(test)]

@@ -9,6 +9,8 @@
 //! `--c-dir` names where scripts/bench.sh built the C programs of benches/c; without it the comparison with C is
 //! left out. Run by `cargo test --benches` (no --bench flag), it takes the quick mode.
 //! `--count KIND STEPS --c-dir DIR` runs one path only, for callgrind (see against_c.rs).
+//! `--against-c-only --c-dir DIR` runs only the comparison with C (section 1b, full counts) and prints it, for
+//! judging a change to the hot path in a minute rather than the whole report's several.
 
 mod against_c;
 mod alloc;
@@ -32,6 +34,7 @@ struct Options {
     out: PathBuf,
     c_dir: Option<PathBuf>,
     count: Option<(String, usize)>,
+    against_c_only: bool,
 }
 
 fn options() -> Options {
@@ -40,6 +43,7 @@ fn options() -> Options {
     let mut out = None;
     let mut c_dir = None;
     let mut count = None;
+    let mut against_c_only = false;
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
         match arg.as_str() {
@@ -51,15 +55,16 @@ fn options() -> Options {
                 let steps = args.next().and_then(|n| n.parse().ok()).expect("--count needs a number of steps");
                 count = Some((kind, steps));
             }
+            "--against-c-only" => against_c_only = true,
             // cargo bench passes --bench; filters are not supported (every figure belongs to one report).
             "--bench" => benching = true,
-            other => panic!("unknown argument {other}: expected --quick, --out DIR, --c-dir DIR or --count KIND N"),
+            other => panic!("unknown argument {other}: expected --quick, --out DIR, --c-dir DIR, --count KIND N or --against-c-only"),
         }
     }
     // Without --bench the binary runs as a test (`cargo test --benches`): the quick mode, not minutes of timing.
     let quick = quick || !benching;
     let out = out.unwrap_or_else(|| PathBuf::from(if quick { "target/bench/quick" } else { "target/bench/full" }));
-    Options { quick, out, c_dir, count }
+    Options { quick, out, c_dir, count, against_c_only }
 }
 
 /// The processor's model name, as /proc/cpuinfo gives it (empty where there is none).
@@ -84,6 +89,13 @@ fn main() {
     let options = options();
     if let Some((kind, steps)) = &options.count {
         against_c::count_mode(options.c_dir.as_deref().expect("--count needs --c-dir"), kind, *steps);
+        return;
+    }
+    if options.against_c_only {
+        let c = options.c_dir.as_deref().and_then(against_c::CPrograms::load).expect("--against-c-only needs --c-dir");
+        let effort = Effort { pairs: 101, steps: 1000 };
+        print!("{}", against_c::plant(&c, effort, true).console());
+        print!("{}", against_c::controller(&c, Effort { pairs: 101, steps: 20_000 }, true).console());
         return;
     }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());

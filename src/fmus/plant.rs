@@ -318,6 +318,30 @@ impl Plant {
         }
     }
 
+    /// The rod passed the horizontal within the step from `t` by `h`: find when |θ| reached π/2 by bisection on
+    /// the integrated solution, so that the time logged does not depend on the communication step, and say so.
+    /// It happens once per run: out of line, so that the step's own path stays small.
+    #[cold]
+    #[inline(never)]
+    fn log_turning_over(&mut self, ctx: &Context, t: f64, h: f64, rhs: impl Fn(f64, &State, &mut RateMemo) -> State + Copy) {
+        let half_turn = std::f64::consts::FRAC_PI_2;
+        let (mut before, mut after) = (0.0, h);
+        for _ in 0..60 {
+            let mid = 0.5 * (before + after);
+            let mut scratch = RateMemo::default();
+            if self.stepper.advance(|time, s| rhs(time, s, &mut scratch), t, &self.state, mid).y[2].abs() > half_turn {
+                after = mid;
+            } else {
+                before = mid;
+            }
+        }
+        let at = t + after;
+        ctx.logger.event(&format!(
+            "the rod passed the horizontal (|theta| = pi/2) at t = {at:.9} s; the equations stay valid and the plant keeps integrating them"
+        ));
+        self.turned_over = true;
+    }
+
     /// Advance the state from `t` by `h` under the right-hand side `rhs`; a non-finite result is a discard that
     /// keeps the state at `t`.
     fn integrate(
@@ -334,30 +358,14 @@ impl Plant {
             return Err(Fault::discard(format!("{reason} (in the step from t = {t} by h = {h})")));
         }
         let next = out.y;
-        if !next.iter().all(|x| x.is_finite()) {
+        // |x| < ∞ is false for NaN too: one comparison a component, where `f64::is_finite` is bit tests.
+        if !next.iter().all(|x| x.abs() < f64::INFINITY) {
             return Err(Fault::discard(format!(
                 "the state became non-finite in the step from t = {t} by h = {h}"
             )));
         }
-        let half_turn = std::f64::consts::FRAC_PI_2;
-        if !self.turned_over && next[2].abs() > half_turn {
-            // Find when |θ| reached π/2 within the step by bisection on the integrated solution, so that the time
-            // logged does not depend on the communication step. It happens once per run, so the cost is no matter.
-            let (mut before, mut after) = (0.0, h);
-            for _ in 0..60 {
-                let mid = 0.5 * (before + after);
-                let mut scratch = RateMemo::default();
-                if self.stepper.advance(|time, s| rhs(time, s, &mut scratch), t, &self.state, mid).y[2].abs() > half_turn {
-                    after = mid;
-                } else {
-                    before = mid;
-                }
-            }
-            let at = t + after;
-            ctx.logger.event(&format!(
-                "the rod passed the horizontal (|theta| = pi/2) at t = {at:.9} s; the equations stay valid and the plant keeps integrating them"
-            ));
-            self.turned_over = true;
+        if !self.turned_over && next[2].abs() > std::f64::consts::FRAC_PI_2 {
+            self.log_turning_over(ctx, t, h, rhs);
         }
         self.state = next;
         self.memo = memo;

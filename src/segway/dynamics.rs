@@ -58,31 +58,30 @@ impl Dynamics {
     }
 }
 
-/// The state derivative at one state, with everything but the torque worked out: the equations are affine in T.
-/// Every derivative of the crate is computed through it, in the same order of operations, so that one kept from an
-/// evaluation ([`RateMemo`]) gives bit for bit the derivative a fresh evaluation would give, for any torque.
-/// `T` is the scalar (a dual number to differentiate, see `real.rs`).
+/// The state derivative at one state, with everything but the torque worked out: the equations are affine in T,
+/// `v̇ = v_gain·T + v_offset` and `ω̇ = ω_offset − ω_gain·T`. Every derivative of the crate is computed through it,
+/// in the same order of operations, so that one kept from an evaluation ([`RateMemo`]) gives bit for bit the
+/// derivative a fresh evaluation would give, for any torque. `T` is the scalar (a dual number to differentiate,
+/// see `real.rs`).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct AffineRate<T = f64> {
     /// ẋ = v and θ̇ = ω (0 while held).
     x_rate: T,
     theta_rate: T,
-    /// v̇ = ((a·T + b) − c) / det with a = k4 + K k2 C, b = k4 k6 S ω², c = k2 k5 S C.
-    v_terms: [T; 3],
-    /// ω̇ = ((p − q·T) − r) / det with p = k1 k5 S, q = K k1 + k3 C, r = k3 k6 C S ω²; ω̇ = 0 while held.
-    omega_terms: [T; 3],
-    det: T,
-    held: bool,
+    /// With det = k1 k4 − k2 k3 C²: v_gain = (k4 + K k2 C) / det, v_offset = (k4 k6 S ω² − k2 k5 S C) / det.
+    v_gain: T,
+    v_offset: T,
+    /// ω_gain = (K k1 + k3 C) / det, ω_offset = (k1 k5 S − k3 k6 C S ω²) / det; both 0 while held (ω̇ = 0).
+    omega_gain: T,
+    omega_offset: T,
 }
 
 impl<T: Real> AffineRate<T> {
     /// `ṡ` under wheel torque `torque`.
     #[inline]
     pub fn at(&self, torque: T) -> SVector<T, 4> {
-        let [a, b, c] = self.v_terms;
-        let [p, q, r] = self.omega_terms;
-        let v_dot = (a * torque + b - c) / self.det;
-        let omega_dot = if self.held { T::zero() } else { (p - q * torque - r) / self.det };
+        let v_dot = self.v_gain * torque + self.v_offset;
+        let omega_dot = self.omega_offset - self.omega_gain * torque;
         SVector::<T, 4>::new(self.x_rate, v_dot, self.theta_rate, omega_dot)
     }
 }
@@ -99,13 +98,20 @@ fn affine<T: Real>(c: &Coefficients<T>, dynamics: Dynamics, s: &SVector<T, 4>, h
         Dynamics::SmallAngle => (theta, T::one(), omega * omega),
     };
     let k = c.torque_ratio;
+    // One division per state: the four coefficients share 1/det.
+    let per_det = T::one() / (c.k1 * c.k4 - c.k2 * c.k3 * cos * cos);
+    let (omega_gain, omega_offset) = if held {
+        (T::zero(), T::zero())
+    } else {
+        ((k * c.k1 + c.k3 * cos) * per_det, (c.k1 * c.k5 * sin - c.k3 * c.k6 * cos * sin * omega_sq) * per_det)
+    };
     AffineRate {
         x_rate: s[1],
         theta_rate: omega,
-        v_terms: [c.k4 + k * c.k2 * cos, c.k4 * c.k6 * sin * omega_sq, c.k2 * c.k5 * sin * cos],
-        omega_terms: [c.k1 * c.k5 * sin, k * c.k1 + c.k3 * cos, c.k3 * c.k6 * cos * sin * omega_sq],
-        det: c.k1 * c.k4 - c.k2 * c.k3 * cos * cos,
-        held,
+        v_gain: (c.k4 + k * c.k2 * cos) * per_det,
+        v_offset: (c.k4 * c.k6 * sin * omega_sq - c.k2 * c.k5 * sin * cos) * per_det,
+        omega_gain,
+        omega_offset,
     }
 }
 
