@@ -20,7 +20,7 @@ use std::any::Any;
 use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-use super::instance::{admit, Component};
+use super::instance::{admit, conclude, panic_text, Component};
 use super::logging::{LogSink, Logger};
 use super::state::{Function, Interface};
 use super::status::{Fault, FmiResult, Status};
@@ -126,15 +126,6 @@ impl LogSink for MasterLogger {
     }
 }
 
-pub(crate) fn panic_text(payload: &(dyn Any + Send)) -> String {
-    if let Some(s) = payload.downcast_ref::<&str>() {
-        s.to_string()
-    } else if let Some(s) = payload.downcast_ref::<String>() {
-        s.clone()
-    } else {
-        "unknown panic".to_string()
-    }
-}
 
 /// The instance behind a component pointer, or `None` for NULL.
 ///
@@ -176,13 +167,7 @@ pub(crate) fn run_call(
         begin(instance.as_mut())?;
         body(instance.as_mut())
     }));
-    let fault = match outcome {
-        Ok(Ok(())) => return Status::Ok,
-        Ok(Err(fault)) => fault,
-        Err(payload) => Fault::fatal(format!("internal error: {}", panic_text(payload.as_ref()))),
-    };
-    // Reporting must not unwind either; if it panics too, the status is still returned.
-    catch_unwind(AssertUnwindSafe(|| instance.fail_call(name, stepping, &fault))).unwrap_or(Status::Fatal)
+    conclude(instance.as_mut(), name, stepping, outcome)
 }
 
 fn check_pointer<T>(p: *const T, n: usize, what: &str) -> FmiResult {
@@ -196,6 +181,41 @@ fn check_pointer<T>(p: *const T, n: usize, what: &str) -> FmiResult {
         return Err(Fault::error(format!("{what} has an impossible length {n}")));
     }
     Ok(())
+}
+
+/// Whether the master's arrays of `n` elements at `a` and `b` are ones the hot calls take as they are (NULL only
+/// when empty, aligned, of a possible length); otherwise the full path (`input`, `output`) names what is wrong.
+#[inline(always)]
+fn plain<A, B>(a: *const A, b: *const B, n: usize) -> bool {
+    let aligned = |p: usize, align: usize| p != 0 && p & (align - 1) == 0;
+    n == 0
+        || (aligned(a as usize, std::mem::align_of::<A>())
+            && aligned(b as usize, std::mem::align_of::<B>())
+            && n <= isize::MAX as usize / std::mem::size_of::<A>().max(std::mem::size_of::<B>()))
+}
+
+/// The master's array `p[0..n]` where [`plain`] said it can be taken as it is.
+///
+/// SAFETY: `plain` holds for `p` and `n`, and `p` points to `n` valid values of `T` for the duration of the call.
+#[inline(always)]
+unsafe fn plain_slice<'a, T>(p: *const T, n: usize) -> &'a [T] {
+    if n == 0 {
+        &[]
+    } else {
+        std::slice::from_raw_parts(p, n)
+    }
+}
+
+/// [`plain_slice`] to write into.
+///
+/// SAFETY: as for `plain_slice`, and the values writable.
+#[inline(always)]
+unsafe fn plain_slice_mut<'a, T>(p: *mut T, n: usize) -> &'a mut [T] {
+    if n == 0 {
+        &mut []
+    } else {
+        std::slice::from_raw_parts_mut(p, n)
+    }
 }
 
 /// The master's array `p[0..n]`, read-only.
@@ -401,6 +421,17 @@ pub unsafe extern "C" fn fmi2GetReal(
     nvr: usize,
     value: *mut fmi2Real,
 ) -> fmi2Status {
+    // The hot path: checks and a jump into the instance's one virtual call (`Component::hot_get_real`).
+    match component(c) {
+        Some(i) if plain(vr, value, nvr) => i.hot_get_real(plain_slice(vr, nvr), plain_slice_mut(value, nvr)) as fmi2Status,
+        _ => get_real_otherwise(c, vr, nvr, value),
+    }
+}
+
+/// `fmi2GetReal` with an argument the hot path does not take: the full path, which names it. Out of line.
+#[cold]
+#[inline(never)]
+unsafe fn get_real_otherwise(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *mut fmi2Real) -> fmi2Status {
     guard(c, Function::GetReal, |i| i.get_real(input(vr, nvr, "vr")?, output(value, nvr, "value")?))
 }
 
@@ -448,6 +479,17 @@ pub unsafe extern "C" fn fmi2SetReal(
     nvr: usize,
     value: *const fmi2Real,
 ) -> fmi2Status {
+    // The hot path: checks and a jump into the instance's one virtual call (`Component::hot_set_real`).
+    match component(c) {
+        Some(i) if plain(vr, value, nvr) => i.hot_set_real(plain_slice(vr, nvr), plain_slice(value, nvr)) as fmi2Status,
+        _ => set_real_otherwise(c, vr, nvr, value),
+    }
+}
+
+/// `fmi2SetReal` with an argument the hot path does not take: the full path, which names it. Out of line.
+#[cold]
+#[inline(never)]
+unsafe fn set_real_otherwise(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *const fmi2Real) -> fmi2Status {
     guard(c, Function::SetReal, |i| i.set_real(input(vr, nvr, "vr")?, input(value, nvr, "value")?))
 }
 
@@ -650,14 +692,12 @@ pub unsafe extern "C" fn fmi2DoStep(
 ) -> fmi2Status {
     // Whether the master may still roll back changes nothing: a state is a copy, and none is kept here.
     let _ = noSetFMUStatePriorToCurrentPoint;
-    let status = run(c, Function::DoStep, |i| i.do_step(currentCommunicationPoint, communicationStepSize));
-    // Every fmi2DoStep of an instance ends in one stepFinished with the status it returns, so that a master
-    // that waits for the callback is never left waiting.
-    // SAFETY: see `component`.
-    if let Some(instance) = unsafe { component(c) } {
-        instance.logger().step_finished(status);
+    // One virtual call, with the state check inside, ending in the master's stepFinished callback
+    // (`Component::hot_do_step`). A NULL instance is an error with no one to tell.
+    match component(c) {
+        Some(i) => i.hot_do_step(currentCommunicationPoint, communicationStepSize) as fmi2Status,
+        None => Status::Error as fmi2Status,
     }
-    status as fmi2Status
 }
 
 /// SAFETY: `c` as for every export.

@@ -3,6 +3,7 @@
 //! initializes and steps. [`Component`] is its object-safe face, which the C exports call.
 
 use std::any::Any;
+use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use super::logging::{LogCategory, Logger};
 use super::model::{self, number_of_states, unsupported, Context, EventUpdate, InputPolynomial, Model};
@@ -304,7 +305,7 @@ pub struct Instance<M: Model> {
     /// Per state (indexed by [`state_index`]), the Real variables `fmi2SetReal` may set then, as bits of their value
     /// references (the first 128): what `Variable::check_settable` answers, worked out once at instantiation so that
     /// the usual set call checks a value with one bit test (the rule stays the variable's own; see `set_real`).
-    settable_reals: [u128; STATES],
+    settable_reals: [[u64; 2]; STATES],
     /// The Real rows' accessors by value reference (`None` for the rows of other types), copied out of the table
     /// at instantiation: the hot get and set calls index these rather than match each row's `Value`.
     real_getters: Box<[Option<fn(&M) -> f64>]>,
@@ -313,6 +314,12 @@ pub struct Instance<M: Model> {
 
 /// The number of [`State`]s, for per-state tables.
 const STATES: usize = 9;
+
+/// Whether the mask of [`Instance::settable_reals`] has value reference `vr`.
+#[inline(always)]
+fn has(mask: &[u64; 2], vr: u32) -> bool {
+    vr < 128 && (mask[(vr >> 6) as usize] >> (vr & 63)) & 1 != 0
+}
 
 /// The position of `state` in per-state tables.
 #[inline]
@@ -329,6 +336,36 @@ pub fn admit(f: Function, (standard, interface, state): (Standard, Interface, St
         Ok(())
     } else {
         Err(refusal(f, standard, interface, state))
+    }
+}
+
+/// The status of a call of either standard from what its body came to under `catch_unwind`: a failure is logged
+/// as the call `name` (a communication step if `stepping`) and moves the instance to the state its status leads
+/// to; a panic is a fatal internal error.
+#[inline(always)]
+pub(crate) fn conclude(
+    instance: &mut dyn Component,
+    name: &str,
+    stepping: bool,
+    outcome: std::thread::Result<FmiResult>,
+) -> Status {
+    let fault = match outcome {
+        Ok(Ok(())) => return Status::Ok,
+        Ok(Err(fault)) => fault,
+        Err(payload) => Fault::fatal(format!("internal error: {}", panic_text(payload.as_ref()))),
+    };
+    // Reporting must not unwind either; if it panics too, the status is still returned.
+    catch_unwind(AssertUnwindSafe(|| instance.fail_call(name, stepping, &fault))).unwrap_or(Status::Fatal)
+}
+
+/// The message of a panic's payload.
+pub(crate) fn panic_text(payload: &(dyn Any + Send)) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        s.to_string()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "unknown panic".to_string()
     }
 }
 
@@ -397,6 +434,15 @@ pub trait Component: Send {
     /// Log the failed call `name` (a communication step if `stepping`) and move to the state its status leads
     /// to: a discarded step to `StepFailed`, an error to `Error`, a fatal error to `Fatal`; returns the status.
     fn fail_call(&mut self, name: &str, stepping: bool, fault: &Fault) -> Status;
+
+    // The three calls a stepping master makes at every communication point (FMI 2.0), each whole in one virtual
+    // call: the state check against the function's constant mask, the call's tight pass, and only where that
+    // declines (an argument it does not take, call logging on, a state the call is refused in) the full path,
+    // `admit` and the method, out of line. Either way the outcome is concluded as `conclude` concludes every call.
+    fn hot_set_real(&mut self, vr: &[u32], values: &[f64]) -> Status;
+    fn hot_get_real(&mut self, vr: &[u32], values: &mut [f64]) -> Status;
+    /// Ends in the master's `stepFinished` callback with the status returned.
+    fn hot_do_step(&mut self, t: f64, h: f64) -> Status;
 
     fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> FmiResult;
     fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> FmiResult;
@@ -488,13 +534,13 @@ impl<M: Model> Instance<M> {
     }
 
     /// See [`Instance::settable_reals`].
-    fn settable_reals() -> [u128; STATES] {
-        let mut masks = [0; STATES];
+    fn settable_reals() -> [[u64; 2]; STATES] {
+        let mut masks = [[0; 2]; STATES];
         for state in State::RESTORABLE.into_iter().chain([State::Fatal]) {
             let rows = M::VARIABLES.iter().enumerate().take(128);
             for (vr, var) in rows.filter(|(_, v)| matches!(v.value, Value::Real { .. })) {
                 if var.settable_in(state, M::VARIABLES) {
-                    masks[state_index(state)] |= 1 << vr;
+                    masks[state_index(state)][vr >> 6] |= 1 << (vr & 63);
                 }
             }
         }
@@ -799,6 +845,131 @@ impl<M: Model> Instance<M> {
         } else {
             Err(Fault::error(format!("{} value references but {n} values", vr.len())))
         }
+    }
+
+    /// Whether FMI 2.0 function `f` may take its tight pass now: what `admit` asks, and no call logging (which the
+    /// full path does).
+    #[inline(always)]
+    fn admits(&self, f: Function) -> bool {
+        self.now.standard == Standard::Fmi2
+            && f.belongs_to(self.now.interface)
+            && f.is_allowed_in(self.now.state)
+            && !self.logger.is_enabled(LogCategory::Calls)
+    }
+
+    /// A hot call's tight pass `plainly`, where `admits` lets it: `Some(status)` when it made the call (or
+    /// panicked), `None` when the call is for the full path (nothing was changed but output values).
+    #[inline(always)]
+    fn hot(&mut self, f: Function, plainly: impl FnOnce(&mut Self) -> bool) -> Option<Status> {
+        if !self.admits(f) {
+            return None;
+        }
+        match catch_unwind(AssertUnwindSafe(|| plainly(self))) {
+            Ok(true) => Some(Status::Ok),
+            Ok(false) => None,
+            Err(payload) => Some(conclude(self, f.name(), false, Err(payload))),
+        }
+    }
+
+    /// A hot call's full path, as every other call takes it through the exports' `run_call`: `admit`, then
+    /// `body`, under `catch_unwind`, concluded. Out of line: the usual call never comes here.
+    #[cold]
+    #[inline(never)]
+    fn full(&mut self, f: Function, body: impl FnOnce(&mut Self) -> FmiResult) -> Status {
+        let outcome = catch_unwind(AssertUnwindSafe(|| {
+            admit(f, (self.now.standard, self.now.interface, self.now.state))?;
+            body(self)
+        }));
+        conclude(self, f.name(), f == Function::DoStep, outcome)
+    }
+
+    /// `fmi2SetReal`'s tight pass: every value reference a Real the state lets the master set (the per-state mask
+    /// of `settable_reals`), every value finite, checked with one bit test and one comparison each, then all set.
+    /// `false` with nothing set otherwise; then `check_real_values` finds and names the problem.
+    #[inline(always)]
+    fn set_reals_plainly(&mut self, vr: &[u32], values: &[f64]) -> bool {
+        let mask = &self.settable_reals[state_index(self.now.state)];
+        // |v| < ∞ is false for NaN too: one comparison, where `f64::is_finite` is bit tests.
+        let usual = vr.len() == values.len() && vr.iter().zip(values).all(|(&r, v)| v.abs() < f64::INFINITY && has(mask, r));
+        if usual {
+            self.write_reals(vr, values);
+        }
+        usual
+    }
+
+    /// Set Real values that passed the checks, and what follows from setting them.
+    #[inline(always)]
+    fn write_reals(&mut self, vr: &[u32], values: &[f64]) {
+        for (&r, &value) in vr.iter().zip(values) {
+            if let Some(Some(set)) = self.real_setters.get(r as usize) {
+                set(&mut self.now.model, value);
+            }
+        }
+        if !self.now.input_polynomials.is_empty() {
+            self.set_polynomial_values(vr, values);
+        }
+        self.now.dirty = true;
+    }
+
+    /// `fmi2GetReal`'s tight pass: the outputs brought up to date and each value reference's value read, as
+    /// `get_real` reads them. `false` where a value reference is not a Real, the lengths differ, or (once
+    /// initialized) a value is not finite; some values may have been written then, and `get_real` says why.
+    #[inline(always)]
+    fn get_reals_plainly(&mut self, vr: &[u32], values: &mut [f64]) -> bool {
+        if vr.len() != values.len() {
+            return false;
+        }
+        self.refresh();
+        for (&r, out) in vr.iter().zip(values.iter_mut()) {
+            match self.real_getters.get(r as usize) {
+                Some(Some(get)) => *out = get(&self.now.model),
+                _ => return false,
+            }
+        }
+        if !self.now.input_polynomials.is_empty() {
+            self.read_back_inputs(vr, values);
+        }
+        !(self.now.initialized && values.iter().any(|v| !(v.abs() < f64::INFINITY)))
+    }
+
+    /// An input is the master's: one that follows a polynomial reads back as the master set it, not as where the
+    /// polynomial has taken the model's copy since.
+    fn read_back_inputs(&self, vr: &[u32], values: &mut [f64]) {
+        for p in &self.now.input_polynomials {
+            for (_, out) in vr.iter().zip(values.iter_mut()).filter(|(&r, _)| r == p.vr) {
+                *out = p.value;
+            }
+        }
+    }
+
+    /// Whether a step from `t` by `h` is the usual one: a finite, positive `h` from the instance's time (within
+    /// `time_tolerance`), ending after it and within the stop time. Otherwise `check_step` says what is wrong, or
+    /// lets the step be.
+    #[inline(always)]
+    fn usual_step(&self, t: f64, h: f64) -> bool {
+        let now = self.now.time;
+        h > 0.0
+            && h < f64::INFINITY
+            && (t - now).abs() <= time_tolerance(now)
+            && t + h != t
+            && t + h > now
+            && self.now.stop_time.is_none_or(|stop| t + h <= stop + time_tolerance(stop))
+    }
+
+    /// A step from `t` by `h` that passed the checks: the model's, then the instance at `t + h`, or as far as the
+    /// model could go if it discarded the step.
+    #[inline(always)]
+    fn step(&mut self, t: f64, h: f64) -> FmiResult {
+        self.now.model.check_inputs()?;
+        let fault = match self.advance(t, h) {
+            Ok(()) => {
+                self.arrive(t + h);
+                return Ok(());
+            }
+            Err(fault) if fault.status == Status::Discard => fault,
+            Err(fault) => return Err(fault),
+        };
+        self.finish_in_part(t, h, fault)
     }
 
     fn refresh(&mut self) {
@@ -1114,6 +1285,34 @@ impl<M: Model> Component for Instance<M> {
         M::EVENT_INDICATORS
     }
 
+    fn hot_set_real(&mut self, vr: &[u32], values: &[f64]) -> Status {
+        match self.hot(Function::SetReal, |i| i.set_reals_plainly(vr, values)) {
+            Some(status) => status,
+            None => self.full(Function::SetReal, |i| i.set_real(vr, values)),
+        }
+    }
+
+    fn hot_get_real(&mut self, vr: &[u32], values: &mut [f64]) -> Status {
+        // The tight pass may have written some values before declining; the full path writes them all again.
+        match self.hot(Function::GetReal, |i| i.get_reals_plainly(vr, values)) {
+            Some(status) => status,
+            None => self.full(Function::GetReal, |i| i.get_real(vr, values)),
+        }
+    }
+
+    fn hot_do_step(&mut self, t: f64, h: f64) -> Status {
+        let status = if self.admits(Function::DoStep) && self.usual_step(t, h) {
+            let outcome = catch_unwind(AssertUnwindSafe(|| self.step(t, h)));
+            conclude(self, Function::DoStep.name(), true, outcome)
+        } else {
+            self.full(Function::DoStep, |i| i.do_step(t, h))
+        };
+        // Every fmi2DoStep of an instance ends in one stepFinished with the status it returns, so that a master
+        // that waits for the callback is never left waiting.
+        self.logger.step_finished(status);
+        status
+    }
+
     fn fail_call(&mut self, name: &str, stepping: bool, fault: &Fault) -> Status {
         let message = format!("{name}: {}", fault.message);
         self.logger.log(fault.status, LogCategory::for_status(fault.status), &message);
@@ -1196,22 +1395,18 @@ impl<M: Model> Component for Instance<M> {
     }
 
     fn get_real(&mut self, vr: &[u32], values: &mut [f64]) -> FmiResult {
-        // `read_all`'s loop, over the Real accessors (the hot read of every step).
+        if self.get_reals_plainly(vr, values) {
+            return Ok(());
+        }
+        // `read_all`'s loop, which names the wrong reference.
         Self::check_lengths(vr, values.len())?;
-        self.refresh();
         for (&r, out) in vr.iter().zip(values.iter_mut()) {
             match self.real_getters.get(r as usize) {
                 Some(Some(get)) => *out = get(&self.now.model),
                 _ => return Err(Self::wrong_reference(r, BaseType::Real)),
             }
         }
-        // An input is the master's: one that follows a polynomial reads back as the master set it, not as
-        // where the polynomial has taken the model's copy since.
-        for p in &self.now.input_polynomials {
-            for (_, out) in vr.iter().zip(values.iter_mut()).filter(|(&r, _)| r == p.vr) {
-                *out = p.value;
-            }
-        }
+        self.read_back_inputs(vr, values);
         // Once the parameters have passed their checks a value that is not finite means that the states or inputs
         // set are outside what the model can evaluate (gains of 1e300 on an ordinary state): say so, as
         // fmi2GetDerivatives does (FMI 2.0, 2.1.3: fmi2Discard, "a function is outside of its domain"), rather
@@ -1244,23 +1439,12 @@ impl<M: Model> Component for Instance<M> {
 
     fn set_real(&mut self, vr: &[u32], values: &[f64]) -> FmiResult {
         self.trace(|| format!("fmi2SetReal(vr = {vr:?}, values = {values:?})"));
-        // The usual call sets inputs that may be set, to finite values: check that in one tight pass (the same
-        // checks as `check_all`'s), and let `check_all` find and name the problem only when there is one.
-        let settable = self.settable_reals[state_index(self.now.state)];
-        let all_good = vr.len() == values.len()
-            && vr.iter().zip(values).all(|(&r, v)| v.is_finite() && r < 128 && settable >> r & 1 != 0);
-        if !all_good {
+        // The usual call passes the tight pass; `check_real_values` finds and names the problem only when there is
+        // one (the same checks, `check_all`'s).
+        if !self.set_reals_plainly(vr, values) {
             self.check_real_values(vr, values)?;
+            self.write_reals(vr, values);
         }
-        for (&r, &value) in vr.iter().zip(values) {
-            if let Some(Some(set)) = self.real_setters.get(r as usize) {
-                set(&mut self.now.model, value);
-            }
-        }
-        if !self.now.input_polynomials.is_empty() {
-            self.set_polynomial_values(vr, values);
-        }
-        self.now.dirty = true;
         Ok(())
     }
 
@@ -1482,27 +1666,10 @@ impl<M: Model> Component for Instance<M> {
 
     fn do_step(&mut self, t: f64, h: f64) -> FmiResult {
         self.trace(|| format!("fmi2DoStep(t = {t}, h = {h})"));
-        let now = self.now.time;
-        let usual = h.is_finite()
-            && h > 0.0
-            && t.is_finite()
-            && (t - now).abs() <= time_tolerance(now)
-            && t + h != t
-            && t + h > now
-            && self.now.stop_time.is_none_or(|stop| t + h <= stop + time_tolerance(stop));
-        if !usual {
+        if !self.usual_step(t, h) {
             self.check_step(t, h)?;
         }
-        self.now.model.check_inputs()?;
-        let fault = match self.advance(t, h) {
-            Ok(()) => {
-                self.arrive(t + h);
-                return Ok(());
-            }
-            Err(fault) if fault.status == Status::Discard => fault,
-            Err(fault) => return Err(fault),
-        };
-        self.finish_in_part(t, h, fault)
+        self.step(t, h)
     }
 
     fn cancel_step(&mut self) -> FmiResult {

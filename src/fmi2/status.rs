@@ -2,8 +2,10 @@
 
 use std::fmt;
 
-/// `fmi2Status`, in the standard's order (the discriminant is the C value).
+/// `fmi2Status`, in the standard's order (the discriminant is the C value). Of the C enum's size, so that an
+/// export returns an instance's status as it is (a jump into the instance, with nothing to convert after).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[repr(i32)]
 pub enum Status {
     Ok = 0,
     Warning = 1,

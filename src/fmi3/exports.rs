@@ -19,7 +19,8 @@
 use std::ffi::{c_char, c_int, c_void, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-use crate::fmi2::exports::{c_string, input, load_state, output, panic_text, run_call, store_state, text, texts};
+use crate::fmi2::exports::{c_string, input, load_state, output, run_call, store_state, text, texts};
+use crate::fmi2::instance::panic_text;
 use crate::fmi2::logging::{LogCategory, LogSink, Logger};
 use crate::fmi2::{Component, Fault, FmiResult, Interface, Standard, Status};
 
