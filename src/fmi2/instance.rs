@@ -1135,6 +1135,8 @@ impl<M: Model> Instance<M> {
 
     /// Run the model from `t` by `h`, then move the model's copy of every interpolated input to where its
     /// polynomial is at `t + h`. On `Err` the model is as it was at `t` (what [`Model::do_step`] promises).
+    /// Inlined into the step, which is most of its callers' work.
+    #[inline(always)]
     fn advance(&mut self, t: f64, h: f64) -> FmiResult {
         let now = &mut self.now;
         let ctx = Context {

@@ -445,20 +445,20 @@ impl Model for Controller {
         // controller: this runs at every step.)
         let mode = self.mode_at(t - ctx.start_time);
         let held = self.law(mode, &self.gains, &self.cp, &self.measured, self.v_ref);
-        if !held.1.is_finite() {
+        if !(held.1.abs() < f64::INFINITY) {
             return Err(Fault::discard(format!(
                 "the torque for the inputs x = {}, v = {}, theta = {}, omega = {} is not finite; the step from t = {t} is refused",
                 self.measured[0], self.measured[1], self.measured[2], self.measured[3]
             )));
         }
         // The master's clock is the controller's: a step starts where the last ended.
-        let latched = self.latched_target;
-        self.arrive_at(ctx, t);
+        let latched_now = self.arrive_in(ctx, t, mode);
         self.elapsed = t + h - ctx.start_time;
         // The outputs at t + h (the layer reads them without `calculate`): the inputs are those of t, so the law
-        // is the one just evaluated unless the mode switches within the step or the release latched the target.
+        // is the one just evaluated unless the release latched the target now or the mode switches within the
+        // step.
         (self.x_target, self.torque) =
-            if self.mode() == mode && self.latched_target == latched { held } else { self.law_at(self.elapsed) };
+            if !latched_now && self.mode() == mode { held } else { self.law_at(self.elapsed) };
         Ok(())
     }
 
@@ -484,15 +484,31 @@ impl Controller {
     /// The controller at the point `t` (a communication point, or an event): from t_hold on it releases the rod,
     /// latching the stop target from the inputs, which are the plant's state at `t`.
     fn arrive_at(&mut self, ctx: &Context, t: f64) {
+        let mode = self.mode_at(t - ctx.start_time);
+        self.arrive_in(ctx, t, mode);
+    }
+
+    /// [`Controller::arrive_at`] where the caller has the mode at `t` (`mode_at(t − start)`, before the latch);
+    /// whether the target latched now.
+    #[inline]
+    fn arrive_in(&mut self, ctx: &Context, t: f64, mode: Mode) -> bool {
         self.elapsed = t - ctx.start_time;
-        if self.mode() == Mode::Balance && self.latched_target.is_none() {
-            let target = stop_target(&self.measured, &self.cp);
-            self.latched_target = Some(target);
-            ctx.logger.event(&format!(
-                "released the rod at t = {t}: mode 2, stop target x_target = {target} m (x = {}, v = {})",
-                self.measured[0], self.measured[1]
-            ));
+        let latches = mode == Mode::Balance && self.latched_target.is_none();
+        if latches {
+            self.latch(ctx, t);
         }
+        latches
+    }
+
+    /// The release at `t`: the stop target latches from the inputs the master set there. Once per run.
+    #[cold]
+    fn latch(&mut self, ctx: &Context, t: f64) {
+        let target = stop_target(&self.measured, &self.cp);
+        self.latched_target = Some(target);
+        ctx.logger.event(&format!(
+            "released the rod at t = {t}: mode 2, stop target x_target = {target} m (x = {}, v = {})",
+            self.measured[0], self.measured[1]
+        ));
     }
 }
 
