@@ -8,6 +8,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::time::Duration;
 
 use segway_fmu::fmus::controller::Controller;
 use segway_fmu::fmus::plant::PAPER_TILT;
@@ -94,6 +95,38 @@ impl Against {
     }
 }
 
+/// The pause between groups of timed pairs in the full run, so that its pairs span about five seconds rather than a
+/// fraction of one. The machine is shared: while a neighbour keeps the other hyperthread of the core busy, the
+/// FMU's code (more instructions to issue) slows by up to a half and the C programs' (bound by the latency of
+/// their arithmetic) hardly at all, and such spells last seconds. Spread out, the pairs sample the machine's usual
+/// state, and the interquartile range shows how much of the time a neighbour was busy, where 101 pairs in 30 ms
+/// would all fall in one spell or all outside it.
+const PAUSE: Duration = Duration::from_millis(100);
+
+/// [`alternately`] in groups of two pairs (one of each order) with [`PAUSE`] between them, each group after an
+/// untimed run of both; the quick mode's few pairs are not spread.
+fn spread_out<A, B>(effort: Effort, mut a: impl FnMut() -> A, mut b: impl FnMut() -> B) -> (Samples, Samples, Samples) {
+    if effort.pairs < 10 {
+        return alternately(effort, a, b);
+    }
+    let (mut a_ns, mut b_ns, mut ratio) = (Samples::default(), Samples::default(), Samples::default());
+    let mut left = effort.pairs;
+    while left > 0 {
+        let group = Effort { pairs: left.min(2), steps: effort.steps };
+        let (x, y, r) = alternately(group, &mut a, &mut b);
+        a_ns.0.extend(x.0);
+        b_ns.0.extend(y.0);
+        ratio.0.extend(r.0);
+        left -= group.pairs;
+        if left > 0 {
+            std::thread::sleep(PAUSE);
+            // Untimed, so that the timed runs find their code and data in the caches again, as the others do.
+            std::hint::black_box((a(), b()));
+        }
+    }
+    (a_ns, b_ns, ratio)
+}
+
 /// The largest difference of two trajectories in the benchmark's error measure.
 fn largest_difference(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
     assert_eq!(a.len(), b.len());
@@ -169,7 +202,7 @@ pub fn plant(c: &CPrograms, effort: Effort, count: bool) -> Against {
     // stays below the plant's one-step bar.
     let difference_bound = 1e-9;
     assert!(difference <= difference_bound, "SegwayPlant and the C RK4 program disagree: {difference:e}");
-    let (fmu_ns, c_ns, ratio) = alternately(effort, || fmu.run(steps, None), || rk4_run(c, steps, None));
+    let (fmu_ns, c_ns, ratio) = spread_out(effort, || fmu.run(steps, None), || rk4_run(c, steps, None));
     let instructions = if count {
         per_step_instructions(&c.dir, &["plant-fmu", "plant-c"]).map_or_else(Vec::new, |n| {
             vec![("fmi2SetReal(torque) + fmi2DoStep + fmi2GetReal(4) against one RK4 step", n[0], n[1])]
@@ -276,7 +309,7 @@ pub fn controller(c: &CPrograms, effort: Effort, count: bool) -> Against {
     let difference_bound = 1e-12;
     assert!(difference <= difference_bound, "SegwayController and the C FMU disagree: {difference:e}");
     let (fmu_ns, c_ns, ratio) =
-        alternately(effort, || fmu.run(steps, Calls::All, None), || c_fmu.run(steps, Calls::All, None));
+        spread_out(effort, || fmu.run(steps, Calls::All, None), || c_fmu.run(steps, Calls::All, None));
     let mut instructions = Vec::new();
     if count {
         let kinds = ["controller-fmu-all", "controller-fmu-step-get", "controller-fmu-set-step"];
