@@ -353,6 +353,7 @@ impl Plant {
     ) -> FmiResult {
         // A local copy: the compiler keeps it out of the model, which the stepper's state may alias.
         let mut memo = self.memo;
+        memo.start();
         let out = self.stepper.advance(|time, s| rhs(time, s, &mut memo), t, &self.state, h);
         if let Some(reason) = out.gave_up {
             return Err(Fault::discard(format!("{reason} (in the step from t = {t} by h = {h})")));

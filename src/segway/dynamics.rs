@@ -147,12 +147,18 @@ pub fn held_derivative<T: Real>(c: &Coefficients<T>, dynamics: Dynamics, s: &SVe
 /// so it can never answer for another state: a set, a restored FMU state or a reset that changes the state makes
 /// it miss, and a hit gives the same bits as a fresh evaluation. The coefficients are not part of the key: whoever
 /// changes them clears the memo.
+///
+/// Only the first evaluation of a step can be at that state, so the memo looks only there: [`RateMemo::start`]
+/// before each step, and the evaluations after the first are made without comparing states (a miss would only
+/// evaluate again, so this saves work and changes no result).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct RateMemo {
     /// The bits of the state the derivative was evaluated at.
     state: [u64; 4],
     /// 0 when empty, else the equations' index (1, 2, 3) doubled, plus 1 when held.
     tag: u8,
+    /// Whether the next evaluation is the first of a step (the one the memo may answer).
+    looking: bool,
     rate: AffineRate,
 }
 
@@ -161,15 +167,21 @@ impl RateMemo {
         (dynamics.index() as u8) * 2 + held as u8
     }
 
-    /// The derivative at `s` (held or free) up to the torque, from the memo when it holds that state, else
-    /// evaluated and kept.
+    /// A step begins: its first evaluation may be answered from the memo.
+    #[inline]
+    pub fn start(&mut self) {
+        self.looking = true;
+    }
+
+    /// The derivative at `s` (held or free) up to the torque: from the memo when this is the first evaluation
+    /// since [`RateMemo::start`] and the memo holds that state, else evaluated and kept.
     #[inline]
     pub fn rate(&mut self, c: &Coefficients, dynamics: Dynamics, held: bool, s: &State) -> &AffineRate {
         let bits = [s[0].to_bits(), s[1].to_bits(), s[2].to_bits(), s[3].to_bits()];
         let tag = Self::tag(dynamics, held);
-        // One test for all four components (this runs at every evaluation).
-        let differs = (0..4).fold(0, |d, i| d | (bits[i] ^ self.state[i]));
-        if self.tag != tag || differs != 0 {
+        // One test for all four components.
+        let holds = || self.tag == tag && (0..4).fold(0, |d, i| d | (bits[i] ^ self.state[i])) == 0;
+        if !(std::mem::take(&mut self.looking) && holds()) {
             self.rate = affine(c, dynamics, s, held);
             (self.state, self.tag) = (bits, tag);
         }
@@ -258,6 +270,7 @@ mod tests {
         let mut memo = RateMemo::default();
         let first = memo.rate(&c, Dynamics::Nonlinear, false, &s).at(0.7);
         // A hit under another torque is the fresh evaluation, to the bit.
+        memo.start();
         assert_eq!(memo.rate(&c, Dynamics::Nonlinear, false, &s).at(-1.3), derivative(&c, Dynamics::Nonlinear, &s, -1.3));
         assert_eq!(first, derivative(&c, Dynamics::Nonlinear, &s, 0.7));
         // Another state, the hold or other equations miss.
@@ -265,6 +278,24 @@ mod tests {
         assert_eq!(memo.rate(&c, Dynamics::Nonlinear, false, &moved).at(0.7), derivative(&c, Dynamics::Nonlinear, &moved, 0.7));
         assert_eq!(memo.rate(&c, Dynamics::Nonlinear, true, &moved).at(0.7), held_derivative(&c, Dynamics::Nonlinear, &moved, 0.7));
         assert_eq!(memo.rate(&c, Dynamics::SmallAngle, true, &moved).at(0.7), held_derivative(&c, Dynamics::SmallAngle, &moved, 0.7));
+    }
+
+    #[test]
+    fn memo_looks_only_at_the_first_evaluation_of_a_step() {
+        // The coefficients are not part of the key, so other coefficients tell a hit (the kept rate) from an
+        // evaluation.
+        let (c, other) = (Params::default().coefficients(), Params { rod_mass: 9.0, ..Params::default() }.coefficients());
+        let s = State::new(1.0, 2.0, 0.26, -3.0);
+        let (kept, fresh) = (derivative(&c, Dynamics::Nonlinear, &s, 0.7), derivative(&other, Dynamics::Nonlinear, &s, 0.7));
+        assert_ne!(kept, fresh);
+        let mut memo = RateMemo::default();
+        memo.rate(&c, Dynamics::Nonlinear, false, &s);
+        // Not started: evaluated (and kept).
+        assert_eq!(memo.rate(&other, Dynamics::Nonlinear, false, &s).at(0.7), fresh);
+        memo.rate(&c, Dynamics::Nonlinear, false, &s);
+        memo.start();
+        assert_eq!(memo.rate(&other, Dynamics::Nonlinear, false, &s).at(0.7), kept, "the first evaluation of a step hits");
+        assert_eq!(memo.rate(&other, Dynamics::Nonlinear, false, &s).at(0.7), fresh, "the second does not look");
     }
 
     #[test]

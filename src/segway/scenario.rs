@@ -247,6 +247,7 @@ impl ClosedLoop {
         // A failed step leaves the memo as it was (it is keyed by state, so what it kept would still be true); a
         // local copy also runs faster than one behind the caller's reference.
         let mut kept = *memo;
+        kept.start();
         let out = stepper.advance(
             |_, s: &State| self.rhs_with(&mut kept, mode, x_target, s),
             self.t,
