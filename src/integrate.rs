@@ -221,13 +221,12 @@ impl Stepper {
         // The first attempt is the whole communication step by classical RK4 (see `rk4_probe`), tried here ahead
         // of the adaptive loop's bookkeeping: on short steps it is the only attempt. When it fails, the
         // extrapolation's first macro step (the same whole step) starts from the midpoint column it leaves.
-        let mut first_column = None;
-        if is_finite(&y) && is_finite(&slope) {
-            match rk4_probe(&mut rhs, t0, &y, &slope, h, self.probe) {
-                Ok(y_rk4) => return Advance { y: y_rk4, evaluations, gave_up: None },
-                Err(column) => first_column = Some(column),
-            }
-        }
+        // A state or slope that is not finite fails the probe's test (its estimate is NaN or its scale infinite),
+        // and the adaptive loop then passes it on as it is: no test of its own is needed here.
+        let first_column = match rk4_probe(&mut rhs, t0, &y, &slope, h, self.probe) {
+            Ok(y_rk4) => return Advance { y: y_rk4, evaluations, gave_up: None },
+            Err(column) => Some(column),
+        };
         let (y, gave_up) = self.adapt(&mut rhs, t0, y, slope, h, first_column);
         Advance { y, evaluations, gave_up }
     }
