@@ -209,7 +209,7 @@ impl Stepper {
             evaluations += 1;
             f(t, y)
         };
-        if !(h > 0.0 && h < f64::INFINITY) {
+        if !positive_and_finite(h) {
             return Advance {
                 y: *y0,
                 evaluations: 0,
@@ -396,6 +396,14 @@ fn scaled_error<const N: usize>(
     worst
 }
 
+/// `h > 0` and finite, in two floating-point comparisons: written as `h < ∞` (or with `is_finite`) the test
+/// compiles to a dozen integer operations on the bits, on every step. `h · 0` is 0 for every finite `h` and NaN for
+/// ±∞ and NaN, and nothing may fold it without fast-math.
+#[inline(always)]
+pub(crate) fn positive_and_finite(h: f64) -> bool {
+    h > 0.0 && h * 0.0 == 0.0
+}
+
 /// Whether [`scaled_error`]`(tolerance, y, a, b) <= 1`, without its divisions (the probe needs only the answer).
 #[inline]
 fn within<const N: usize>((rtol, atol): (f64, f64), y: &SVector<f64, N>, a: &SVector<f64, N>, b: &SVector<f64, N>) -> bool {
@@ -526,6 +534,16 @@ fn is_finite<const N: usize>(y: &SVector<f64, N>) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn positive_and_finite_is_the_two_comparisons_it_stands_for() {
+        for h in [1e-3, 1.0, f64::MAX, f64::MIN_POSITIVE, 5e-324] {
+            assert!(positive_and_finite(h), "{h:e}");
+        }
+        for h in [0.0, -0.0, -1e-3, f64::INFINITY, f64::NEG_INFINITY, f64::NAN, -f64::NAN, -5e-324] {
+            assert!(!positive_and_finite(h), "{h:e}");
+        }
+    }
     use nalgebra::Vector2;
 
     #[test]

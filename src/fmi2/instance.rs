@@ -948,8 +948,7 @@ impl<M: Model> Instance<M> {
     #[inline(always)]
     fn usual_step(&self, t: f64, h: f64) -> bool {
         let now = self.now.time;
-        h > 0.0
-            && h < f64::INFINITY
+        crate::integrate::positive_and_finite(h)
             && (t - now).abs() <= time_tolerance(now)
             && t + h != t
             && t + h > now
