@@ -177,8 +177,9 @@ def step_cost_section(rust, previous):
     return out
 
 
-def against_c_section(rust):
+def against_c_section(rust, previous):
     rows = rust.get("against_c") or []
+    old_rows = by_key(previous.get("against_c"), "name") if previous else {}
     out = [
         "### Against plain C doing the same job",
         "",
@@ -192,21 +193,38 @@ def against_c_section(rust):
         "compute the same trajectory (the largest difference in the error measure of section 2 is given with the",
         "bound it was checked against). Instructions per step are counted with `valgrind --tool=callgrind`",
         "(deterministic: the difference of two runs of 1000 and 3000 steps; the three calls split by leaving one out).",
+        "The timed pairs are spread over about five seconds, in groups of two 100 ms apart (each after an untimed",
+        "run of both): on a shared machine a neighbour busy on the other hyperthread of the core slows the FMUs'",
+        "code, which has more instructions to issue, far more than the C programs', which wait on their arithmetic;",
+        "the interquartile range shows how much of the time that happened.",
         "",
         "| FMU | against | runs × steps | FMU ns/step | C ns/step | ratio FMU/C | bar | trajectories agree to |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
+        o = old_rows.get(r["name"])
+
+        def cells(r):
+            return [spread(r["fmu_ns"]), spread(r["c_ns"]), spread(r["ratio"], 3)]
+
+        changed = [was(n, p) for n, p in zip(cells(r), cells(o) if o else [None] * 3)]
         out.append(
             f"| {r['name']}: {r['calls']} | {r['c_side']} | {r['ratio']['n']} × {r['steps']:.0f} | "
-            f"{spread(r['fmu_ns'])} | {spread(r['c_ns'])} | {spread(r['ratio'], 3)} | {r['bar']:g} | "
-            f"{sci(r['difference'])} (bound {sci(r['difference_bound'])}) |"
+            + " | ".join(changed)
+            + f" | {r['bar']:g} | {sci(r['difference'])} (bound {sci(r['difference_bound'])}) |"
         )
     counted = [(r["name"], i) for r in rows for i in r["instructions"]]
     if counted:
+        old_counts = {(name, i["calls"]): i for name, o in old_rows.items() for i in o.get("instructions", [])}
         out += ["", "| FMU | calls | FMU instructions | C instructions | ratio |", "|---|---|---|---|---|"]
         for name, i in counted:
-            out.append(f"| {name} | {i['calls']} | {i['fmu']:.0f} | {i['c']:.0f} | {i['fmu'] / i['c']:.2f} |")
+            o = old_counts.get((name, i["calls"]))
+
+            def cells(i):
+                return [f"{i['fmu']:.0f}", f"{i['c']:.0f}", f"{i['fmu'] / i['c']:.2f}"]
+
+            changed = [was(n, p) for n, p in zip(cells(i), cells(o) if o else [None] * 3)]
+            out.append(f"| {name} | {i['calls']} | " + " | ".join(changed) + " |")
     else:
         out += ["", "Instruction counts: not measured (valgrind is not installed)."]
     return out + [""]
@@ -413,7 +431,7 @@ def main():
             "",
         ]
     lines += step_cost_section(rust, previous)
-    lines += against_c_section(rust)
+    lines += against_c_section(rust, previous)
     lines += precision_section(rust["precision"], plots, report_dir, previous)
     lines += fmpy_section(rust, fmpy, previous_fmpy)
     lines += scale_section(rust["scale"], plots, report_dir, previous)
