@@ -124,6 +124,10 @@ impl LogSink for MasterLogger {
             unsafe { step_finished(self.environment, status as fmi2Status) }
         }
     }
+
+    fn reports_steps(&self) -> bool {
+        self.step_finished.is_some()
+    }
 }
 
 

@@ -888,21 +888,28 @@ impl<M: Model> Instance<M> {
     /// `false` with nothing set otherwise; then `check_real_values` finds and names the problem.
     #[inline(always)]
     fn set_reals_plainly(&mut self, vr: &[u32], values: &[f64]) -> bool {
-        let mask = &self.settable_reals[state_index(self.now.state)];
-        // |v| < ∞ is false for NaN too: one comparison, where `f64::is_finite` is bit tests.
-        let usual = vr.len() == values.len() && vr.iter().zip(values).all(|(&r, v)| v.abs() < f64::INFINITY && has(mask, r));
-        if usual {
-            self.write_reals(vr, values);
+        let mask = self.settable_reals[state_index(self.now.state)];
+        if vr.len() != values.len() {
+            return false;
         }
-        usual
+        // |v| < ∞ is false for NaN too: one comparison, where `f64::is_finite` is bit tests.
+        for i in 0..vr.len() {
+            if !(values[i].abs() < f64::INFINITY && has(&mask, vr[i])) {
+                return false;
+            }
+        }
+        self.write_reals(vr, values);
+        true
     }
 
     /// Set Real values that passed the checks, and what follows from setting them.
     #[inline(always)]
     fn write_reals(&mut self, vr: &[u32], values: &[f64]) {
+        // Borrowed apart, so that the table is not read again after every setter.
+        let (setters, model) = (&*self.real_setters, &mut self.now.model);
         for (&r, &value) in vr.iter().zip(values) {
-            if let Some(Some(set)) = self.real_setters.get(r as usize) {
-                set(&mut self.now.model, value);
+            if let Some(Some(set)) = setters.get(r as usize) {
+                set(model, value);
             }
         }
         if !self.now.input_polynomials.is_empty() {
@@ -920,9 +927,10 @@ impl<M: Model> Instance<M> {
             return false;
         }
         self.refresh();
+        let (getters, model) = (&*self.real_getters, &self.now.model);
         for (&r, out) in vr.iter().zip(values.iter_mut()) {
-            match self.real_getters.get(r as usize) {
-                Some(Some(get)) => *out = get(&self.now.model),
+            match getters.get(r as usize) {
+                Some(Some(get)) => *out = get(model),
                 _ => return false,
             }
         }

@@ -72,6 +72,12 @@ pub trait LogSink: Send {
     /// Tell the master that a communication step finished with `status` (FMI 2.0, 2.1.5: "If a pointer to a
     /// function is provided, it must be called by the FMU after a completed communication step.").
     fn step_finished(&self, _status: Status) {}
+
+    /// Whether `step_finished` tells anyone (the master gave a `stepFinished`): asked once, when the logger is
+    /// made, so that a step reported to no one costs no call.
+    fn reports_steps(&self) -> bool {
+        false
+    }
 }
 
 /// A sink that drops everything; used where no master is attached (tests of the generic layer).
@@ -86,12 +92,15 @@ pub struct Logger {
     sink: Box<dyn LogSink>,
     instance_name: String,
     enabled: u32,
+    /// `sink.reports_steps()`.
+    reports_steps: bool,
 }
 
 impl Logger {
     /// With `logging_on` every category is enabled; without it none is (see [`Logger::log`] for errors).
     pub fn new(sink: Box<dyn LogSink>, instance_name: String, logging_on: bool) -> Self {
-        let mut logger = Logger { sink, instance_name, enabled: 0 };
+        let reports_steps = sink.reports_steps();
+        let mut logger = Logger { sink, instance_name, enabled: 0, reports_steps };
         logger.reset(logging_on);
         logger
     }
@@ -158,6 +167,8 @@ impl Logger {
     }
 
     pub fn step_finished(&self, status: Status) {
-        self.sink.step_finished(status);
+        if self.reports_steps {
+            self.sink.step_finished(status);
+        }
     }
 }
