@@ -6,6 +6,11 @@
 //! and strings only through the helpers below, which return typed errors (`n == 0` is an empty slice whatever the
 //! pointer; NULL with `n > 0` is an error).
 //!
+//! The three calls a stepping master makes at every communication point, `fmi2SetReal`, `fmi2GetReal` and
+//! `fmi2DoStep`, check their pointers here ([`plain`]) and make one virtual call, `Component::hot_*`, which does
+//! the same state check, `catch_unwind` and conclusion inside the instance (see `instance.rs`); an argument the
+//! hot path does not take goes to the full path through [`guard`], which names it.
+//!
 //! # Safety
 //!
 //! Every export has the contract the FMI 2.0 standard gives its C function: `c` is NULL or an instance this
@@ -139,7 +144,8 @@ pub(crate) unsafe fn component<'a>(c: fmi2Component) -> Option<&'a mut Box<dyn C
     (c as *mut Box<dyn Component>).as_mut()
 }
 
-/// Run `body` for the instance behind `c` as FMI function `f`: the one path every export takes.
+/// Run `body` for the instance behind `c` as FMI function `f`: the path every export takes (the hot calls where
+/// an argument is not one they take as it is).
 #[inline(always)]
 fn guard(c: fmi2Component, f: Function, body: impl FnOnce(&mut dyn Component) -> FmiResult) -> fmi2Status {
     run(c, f, body) as fmi2Status
