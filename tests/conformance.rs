@@ -414,3 +414,69 @@ fn string_calls_check_every_value_reference() {
         slave.refused(status, ERROR, &["value reference 0", "value reference 999", "'hold'"]);
     }
 }
+
+/// The names of `identifier`'s Real variables, or only of its Real inputs.
+fn real_names(identifier: &str, inputs_only: bool) -> Vec<String> {
+    let description = common::description(identifier);
+    let real = |v: &&fmi::fmi2::schema::ScalarVariable| matches!(v.elem, ScalarVariableElement::Real { .. });
+    let wanted = |v: &&fmi::fmi2::schema::ScalarVariable| !inputs_only || v.causality == Causality::Input;
+    description.model_variables.variables.iter().filter(real).filter(wanted).map(|v| v.name.clone()).collect()
+}
+
+/// fmi2SetReal, fmi2GetReal and fmi2DoStep take their hot path with call logging off and the full path with it on
+/// (`Component::hot_set_real` and its siblings): both answer alike, the same statuses and the same bits, through a
+/// run of every model with its inputs changing at every step, and into the refusals at its end (a step from the
+/// wrong time, then calls in the Error state), and for a value that is not a number set first thing.
+#[test]
+fn hot_and_full_paths_answer_alike() {
+    let pair = |id: &'static str| {
+        let (hot, full) = (Slave::with_logging(id, false), Slave::with_logging(id, true));
+        for slave in [&hot, &full] {
+            slave.initialize(None);
+        }
+        (hot, full)
+    };
+    for entry in MODELS {
+        let id = entry.identifier;
+        let (reals, inputs) = (real_names(id, false), real_names(id, true));
+        let reals: Vec<&str> = reals.iter().map(String::as_str).collect();
+        let (hot, full) = pair(id);
+        let both = |call: &dyn Fn(&Slave) -> (fmi2Status, Vec<u64>), what: &str| {
+            let (a, b) = (call(&hot), call(&full));
+            assert_eq!(a, b, "{id}: {what} differs between the hot path (left) and the full path (right)");
+            a.0
+        };
+        let all_reals = |s: &Slave| {
+            let (status, values) = s.get_reals(&reals);
+            (status, values.iter().map(|v| v.to_bits()).collect())
+        };
+        let h = 1e-3;
+        for k in 0..400 {
+            let t = k as f64 * h;
+            // Inputs that wander, so that each step's outputs depend on the values just set.
+            let values: Vec<(&str, f64)> =
+                inputs.iter().enumerate().map(|(i, name)| (name.as_str(), 0.2 * (0.01 * k as f64 + i as f64).sin())).collect();
+            assert_eq!(both(&|s| (s.set_reals(&values), vec![]), "fmi2SetReal(inputs)"), OK, "{id}");
+            assert_eq!(both(&all_reals, "fmi2GetReal(every Real) after the set"), OK, "{id}");
+            assert_eq!(both(&|s| (s.step(t, h), vec![]), "fmi2DoStep"), OK, "{id} at t = {t}");
+            assert_eq!(both(&all_reals, "fmi2GetReal(every Real)"), OK, "{id}");
+        }
+        let t = 400.0 * h;
+        assert_eq!(both(&|s| (s.step(t + 0.5, h), vec![]), "fmi2DoStep from the wrong time"), ERROR, "{id}");
+        // In the Error state both refuse the next step and still answer reads.
+        assert_eq!(both(&|s| (s.step(t, h), vec![]), "fmi2DoStep in Error"), ERROR, "{id}");
+        assert_eq!(both(&all_reals, "fmi2GetReal in Error"), OK, "{id}");
+        let unknown = |s: &Slave| {
+            let mut value = [0.0];
+            (unsafe { fmi2GetReal(s.c, [99_999].as_ptr(), 1, value.as_mut_ptr()) }, vec![])
+        };
+        assert_eq!(both(&unknown, "fmi2GetReal(no such variable)"), ERROR, "{id}");
+        // A NaN input first thing, on a fresh pair.
+        if let Some(input) = inputs.first() {
+            let (hot, full) = pair(id);
+            assert_eq!(hot.set_real(input, f64::NAN), ERROR, "{id}: a NaN input");
+            assert_eq!(full.set_real(input, f64::NAN), ERROR, "{id}: a NaN input");
+            assert_eq!(hot.real_values(), full.real_values(), "{id}: the refused NaN changed nothing in either");
+        }
+    }
+}
