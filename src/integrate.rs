@@ -376,6 +376,12 @@ impl Stepper {
 
 }
 
+/// The error scale of one component: atol + rtol·max(|y|, |a|) for `tolerance` = (rtol, atol).
+#[inline(always)]
+fn scale((rtol, atol): (f64, f64), y: f64, a: f64) -> f64 {
+    atol + rtol * y.abs().max(a.abs())
+}
+
 /// max_i |a_i − b_i| / (atol + rtol·max(|y_i|, |a_i|)) for `tolerance` = (rtol, atol); infinite when `a` or `b` is
 /// not finite (`f64::max` would silently skip a NaN).
 #[inline]
@@ -387,11 +393,10 @@ fn scaled_error<const N: usize>(
 ) -> f64 {
     let mut worst = 0.0f64;
     for i in 0..N {
-        if !(a[i].abs() < f64::INFINITY && b[i].abs() < f64::INFINITY) {
+        if !(a[i].is_finite() && b[i].is_finite()) {
             return f64::INFINITY;
         }
-        let scale = atol + rtol * y[i].abs().max(a[i].abs());
-        worst = worst.max((a[i] - b[i]).abs() / scale);
+        worst = worst.max((a[i] - b[i]).abs() / scale((rtol, atol), y[i], a[i]));
     }
     worst
 }
@@ -408,7 +413,7 @@ pub(crate) fn positive_and_finite(h: f64) -> bool {
 #[inline]
 fn within<const N: usize>((rtol, atol): (f64, f64), y: &SVector<f64, N>, a: &SVector<f64, N>, b: &SVector<f64, N>) -> bool {
     (0..N).all(|i| {
-        let scale = atol + rtol * y[i].abs().max(a[i].abs());
+        let scale = scale((rtol, atol), y[i], a[i]);
         // False for a NaN anywhere; the scale is infinite where `a` or `y` is, and a difference of infinities NaN.
         (a[i] - b[i]).abs() <= scale && scale < f64::INFINITY
     })
@@ -527,8 +532,7 @@ fn midpoint<const N: usize, F: FnMut(f64, &SVector<f64, N>) -> SVector<f64, N>>(
 
 #[inline]
 fn is_finite<const N: usize>(y: &SVector<f64, N>) -> bool {
-    // |v| < ∞ is false for NaN too: one comparison per component, where `f64::is_finite` compiles to bit tests.
-    y.iter().all(|v| v.abs() < f64::INFINITY)
+    y.iter().all(|v| v.is_finite())
 }
 
 #[cfg(test)]

@@ -892,9 +892,8 @@ impl<M: Model> Instance<M> {
         if vr.len() != values.len() {
             return false;
         }
-        // |v| < ∞ is false for NaN too: one comparison, where `f64::is_finite` is bit tests.
         for i in 0..vr.len() {
-            if !(values[i].abs() < f64::INFINITY && has(&mask, vr[i])) {
+            if !(values[i].is_finite() && has(&mask, vr[i])) {
                 return false;
             }
         }
@@ -937,7 +936,7 @@ impl<M: Model> Instance<M> {
         if !self.now.input_polynomials.is_empty() {
             self.read_back_inputs(vr, values);
         }
-        !(self.now.initialized && values.iter().any(|v| !(v.abs() < f64::INFINITY)))
+        !(self.now.initialized && values.iter().any(|v| !v.is_finite()))
     }
 
     /// An input is the master's: one that follows a polynomial reads back as the master set it, not as where the

@@ -445,7 +445,7 @@ impl Model for Controller {
         // controller: this runs at every step.)
         let mode = self.mode_at(t - ctx.start_time);
         let held = self.law(mode, &self.gains, &self.cp, &self.measured, self.v_ref);
-        if !(held.1.abs() < f64::INFINITY) {
+        if !held.1.is_finite() {
             return Err(Fault::discard(format!(
                 "the torque for the inputs x = {}, v = {}, theta = {}, omega = {} is not finite; the step from t = {t} is refused",
                 self.measured[0], self.measured[1], self.measured[2], self.measured[3]

@@ -359,8 +359,7 @@ impl Plant {
             return Err(Fault::discard(format!("{reason} (in the step from t = {t} by h = {h})")));
         }
         let next = out.y;
-        // |x| < ∞ is false for NaN too: one comparison a component, where `f64::is_finite` is bit tests.
-        if !next.iter().all(|x| x.abs() < f64::INFINITY) {
+        if !next.iter().all(|x| x.is_finite()) {
             return Err(Fault::discard(format!(
                 "the state became non-finite in the step from t = {t} by h = {h}"
             )));
