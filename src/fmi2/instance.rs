@@ -1000,6 +1000,37 @@ impl<M: Model> Instance<M> {
         Ok(())
     }
 
+    /// The directional derivative (`sensitivity` = J·`seed`, one seed per known) or, `adjoint`, its transpose
+    /// (`sensitivity` = Jᵀ·`seed`, one seed per unknown), through the same partial derivatives and checks; `call`
+    /// names the function in the messages.
+    fn jacobian_product(
+        &mut self,
+        call: &str,
+        unknowns: &[u32],
+        knowns: &[u32],
+        seed: &[f64],
+        sensitivity: &mut [f64],
+        adjoint: bool,
+    ) -> FmiResult {
+        Self::require(M::INFO.capabilities.provides_directional_derivative, call)?;
+        let (seeded, answered) = if adjoint { (unknowns, knowns) } else { (knowns, unknowns) };
+        Self::check_lengths(seeded, seed.len())?;
+        Self::check_lengths(answered, sensitivity.len())?;
+        let (unknown_vars, known_vars) = self.jacobian_rows(unknowns, knowns)?;
+        let seeded_vars = if adjoint { &unknown_vars } else { &known_vars };
+        if let Some((d, var)) = seed.iter().zip(seeded_vars).find(|(d, _)| !d.is_finite()) {
+            return Err(Fault::error(format!("the seed of '{}' is {d}, not a finite number", var.name)));
+        }
+        let jacobian = self.jacobian(unknowns, knowns, &unknown_vars, &known_vars)?;
+        let partial = |u: usize, k: usize| jacobian[u * knowns.len() + k];
+        for (i, out) in sensitivity.iter_mut().enumerate() {
+            *out = seed.iter().enumerate().fold(0.0, |sum, (j, d)| {
+                sum + if adjoint { d * partial(j, i) } else { partial(i, j) * d }
+            });
+        }
+        Ok(())
+    }
+
     /// The partial derivatives of `unknowns` by `knowns`, row by row (0 where the model structure says an unknown
     /// does not depend on a known, in Initialization Mode by its initial dependencies): what the directional
     /// derivative multiplies by its seed and the adjoint derivative by its transposed one.
@@ -1553,20 +1584,7 @@ impl<M: Model> Component for Instance<M> {
         seed: &[f64],
         sensitivity: &mut [f64],
     ) -> FmiResult {
-        Self::require(M::INFO.capabilities.provides_directional_derivative, "fmi2GetDirectionalDerivative")?;
-        Self::check_lengths(knowns, seed.len())?;
-        Self::check_lengths(unknowns, sensitivity.len())?;
-        let (unknown_vars, known_vars) = self.jacobian_rows(unknowns, knowns)?;
-        for (&dk, known) in seed.iter().zip(&known_vars) {
-            if !dk.is_finite() {
-                return Err(Fault::error(format!("the seed of '{}' is {dk}, not a finite number", known.name)));
-            }
-        }
-        let jacobian = self.jacobian(unknowns, knowns, &unknown_vars, &known_vars)?;
-        for (u, out) in sensitivity.iter_mut().enumerate() {
-            *out = seed.iter().enumerate().fold(0.0, |sum, (k, dk)| sum + jacobian[u * knowns.len() + k] * dk);
-        }
-        Ok(())
+        self.jacobian_product("fmi2GetDirectionalDerivative", unknowns, knowns, seed, sensitivity, false)
     }
 
     fn get_adjoint_derivative(
@@ -1576,21 +1594,7 @@ impl<M: Model> Component for Instance<M> {
         seed: &[f64],
         sensitivity: &mut [f64],
     ) -> FmiResult {
-        Self::require(M::INFO.capabilities.provides_directional_derivative, "fmi3GetAdjointDerivative")?;
-        Self::check_lengths(unknowns, seed.len())?;
-        Self::check_lengths(knowns, sensitivity.len())?;
-        let (unknown_vars, known_vars) = self.jacobian_rows(unknowns, knowns)?;
-        for (&du, unknown) in seed.iter().zip(&unknown_vars) {
-            if !du.is_finite() {
-                return Err(Fault::error(format!("the seed of '{}' is {du}, not a finite number", unknown.name)));
-            }
-        }
-        // The transposed product through the same partial derivatives, in the same structure.
-        let jacobian = self.jacobian(unknowns, knowns, &unknown_vars, &known_vars)?;
-        for (k, out) in sensitivity.iter_mut().enumerate() {
-            *out = seed.iter().enumerate().fold(0.0, |sum, (u, du)| sum + du * jacobian[u * knowns.len() + k]);
-        }
-        Ok(())
+        self.jacobian_product("fmi3GetAdjointDerivative", unknowns, knowns, seed, sensitivity, true)
     }
 
     fn set_real_input_derivatives(&mut self, vr: &[u32], order: &[i32], values: &[f64]) -> FmiResult {
