@@ -91,13 +91,6 @@ fn main() {
         against_c::count_mode(options.c_dir.as_deref().expect("--count needs --c-dir"), kind, *steps);
         return;
     }
-    if options.against_c_only {
-        let c = options.c_dir.as_deref().and_then(against_c::CPrograms::load).expect("--against-c-only needs --c-dir");
-        let effort = Effort { pairs: 101, steps: 1000 };
-        print!("{}", against_c::plant(&c, effort, true).console());
-        print!("{}", against_c::controller(&c, Effort { pairs: 101, steps: 20_000 }, true).console());
-        return;
-    }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let effort = if options.quick { Effort { pairs: 3, steps: 100 } } else { Effort { pairs: 101, steps: 1000 } };
     // The free plant is timed over exactly the run the fmpy comparison makes (fmpy_bench.py reads the count from
@@ -110,6 +103,12 @@ fn main() {
     // The closed loop is timed over the paper's whole scenario (20 s at 1 ms; 4 s in the quick mode).
     let scenario_effort =
         if options.quick { Effort { pairs: 3, steps: 4_000 } } else { Effort { pairs: 21, steps: 20_000 } };
+    if options.against_c_only {
+        let c = options.c_dir.as_deref().and_then(against_c::CPrograms::load).expect("--against-c-only needs --c-dir");
+        print!("{}", against_c::plant(&c, effort, true).console());
+        print!("{}", against_c::controller(&c, controller_effort, true).console());
+        return;
+    }
     println!(
         "segway-fmu benchmarks ({} mode), {cores} cores, {}",
         if options.quick { "quick" } else { "full" },
