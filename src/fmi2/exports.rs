@@ -25,7 +25,7 @@ use std::any::Any;
 use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-use super::instance::{admit, conclude, panic_text, Component};
+use super::instance::{admit, attempt, panic_text, Component};
 use super::logging::{LogSink, Logger};
 use super::state::{Function, Interface};
 use super::status::{Fault, FmiResult, Status};
@@ -173,11 +173,7 @@ pub(crate) fn run_call(
     let Some(instance) = (unsafe { component(c) }) else {
         return Status::Error;
     };
-    let outcome = catch_unwind(AssertUnwindSafe(|| {
-        begin(instance.as_mut())?;
-        body(instance.as_mut())
-    }));
-    conclude(instance.as_mut(), name, stepping, outcome)
+    attempt(instance.as_mut(), name, stepping, begin, body)
 }
 
 fn check_pointer<T>(p: *const T, n: usize, what: &str) -> FmiResult {

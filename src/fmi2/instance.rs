@@ -358,6 +358,24 @@ pub(crate) fn conclude(
     catch_unwind(AssertUnwindSafe(|| instance.fail_call(name, stepping, &fault))).unwrap_or(Status::Fatal)
 }
 
+/// A call of either standard on `instance`: `begin` (the standard's state-machine check), then `body`, under
+/// `catch_unwind`, concluded (`conclude`). The path of every call: the exports' `run_call` and the hot calls' full
+/// path.
+#[inline(always)]
+pub(crate) fn attempt(
+    instance: &mut dyn Component,
+    name: &str,
+    stepping: bool,
+    begin: impl FnOnce(&mut dyn Component) -> FmiResult,
+    body: impl FnOnce(&mut dyn Component) -> FmiResult,
+) -> Status {
+    let outcome = catch_unwind(AssertUnwindSafe(|| {
+        begin(&mut *instance)?;
+        body(&mut *instance)
+    }));
+    conclude(instance, name, stepping, outcome)
+}
+
 /// The message of a panic's payload.
 pub(crate) fn panic_text(payload: &(dyn Any + Send)) -> String {
     if let Some(s) = payload.downcast_ref::<&str>() {
@@ -871,16 +889,12 @@ impl<M: Model> Instance<M> {
         }
     }
 
-    /// A hot call's full path, as every other call takes it through the exports' `run_call`: `admit`, then
-    /// `body`, under `catch_unwind`, concluded. Out of line: the usual call never comes here.
+    /// A hot call's full path, the one every other call takes through the exports' `run_call` (`attempt` with
+    /// `admit`). Out of line: the usual call never comes here.
     #[cold]
     #[inline(never)]
-    fn full(&mut self, f: Function, body: impl FnOnce(&mut Self) -> FmiResult) -> Status {
-        let outcome = catch_unwind(AssertUnwindSafe(|| {
-            admit(f, (self.now.standard, self.now.interface, self.now.state))?;
-            body(self)
-        }));
-        conclude(self, f.name(), f == Function::DoStep, outcome)
+    fn full(&mut self, f: Function, body: impl FnOnce(&mut dyn Component) -> FmiResult) -> Status {
+        attempt(self, f.name(), f == Function::DoStep, |i| admit(f, i.mode()), body)
     }
 
     /// `fmi2SetReal`'s tight pass: every value reference a Real the state lets the master set (the per-state mask
