@@ -189,15 +189,15 @@ fn check_pointer<T>(p: *const T, n: usize, what: &str) -> FmiResult {
     Ok(())
 }
 
-/// Whether the master's arrays of `n` elements at `a` and `b` are ones the hot calls take as they are (NULL only
-/// when empty, aligned, of a possible length); otherwise the full path (`input`, `output`) names what is wrong.
+/// Whether the master's arrays of `n` elements at `a` and `b` are ones the hot calls take as they are (not NULL,
+/// aligned, of a possible length); otherwise the full path (`input`, `output`) takes them, or names what is wrong.
 #[inline(always)]
 fn plain<A, B>(a: *const A, b: *const B, n: usize) -> bool {
-    let aligned = |p: usize, align: usize| p != 0 && p & (align - 1) == 0;
-    n == 0
-        || (aligned(a as usize, std::mem::align_of::<A>())
-            && aligned(b as usize, std::mem::align_of::<B>())
-            && n <= isize::MAX as usize / std::mem::size_of::<A>().max(std::mem::size_of::<B>()))
+    // One test for the usual call, without a branch per condition: empty arrays take the full path, which lets
+    // them be NULL.
+    let misaligned = (a as usize & (std::mem::align_of::<A>() - 1)) | (b as usize & (std::mem::align_of::<B>() - 1));
+    let longest = isize::MAX as usize / std::mem::size_of::<A>().max(std::mem::size_of::<B>());
+    !a.is_null() & !b.is_null() & (misaligned == 0) & (n <= longest)
 }
 
 /// The master's array `p[0..n]` where [`plain`] said it can be taken as it is.
@@ -205,11 +205,7 @@ fn plain<A, B>(a: *const A, b: *const B, n: usize) -> bool {
 /// SAFETY: `plain` holds for `p` and `n`, and `p` points to `n` valid values of `T` for the duration of the call.
 #[inline(always)]
 unsafe fn plain_slice<'a, T>(p: *const T, n: usize) -> &'a [T] {
-    if n == 0 {
-        &[]
-    } else {
-        std::slice::from_raw_parts(p, n)
-    }
+    std::slice::from_raw_parts(p, n)
 }
 
 /// [`plain_slice`] to write into.
@@ -217,11 +213,7 @@ unsafe fn plain_slice<'a, T>(p: *const T, n: usize) -> &'a [T] {
 /// SAFETY: as for `plain_slice`, and the values writable.
 #[inline(always)]
 unsafe fn plain_slice_mut<'a, T>(p: *mut T, n: usize) -> &'a mut [T] {
-    if n == 0 {
-        &mut []
-    } else {
-        std::slice::from_raw_parts_mut(p, n)
-    }
+    std::slice::from_raw_parts_mut(p, n)
 }
 
 /// The master's array `p[0..n]`, read-only.

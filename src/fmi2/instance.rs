@@ -10,7 +10,7 @@ use super::model::{self, number_of_states, unsupported, Context, EventUpdate, In
 use super::serialize::{self, refused, Reader, Writer};
 use super::state::{Function, Interface, State};
 use super::status::{Fault, FmiResult, Status};
-use super::variables::{BaseType, Causality, Value, Variability, Variable};
+use super::variables::{kept_rows, BaseType, Causality, Kept, Value, Variability, Variable};
 
 /// `fmi2StatusKind`
 pub const DO_STEP_STATUS: i32 = 0;
@@ -302,24 +302,18 @@ pub struct Instance<M: Model> {
     /// The model's GUID, which serialized states carry.
     guid: &'static str,
     now: Snapshot<M>,
-    /// Per state (indexed by [`state_index`]), the Real variables `fmi2SetReal` may set then, as bits of their value
-    /// references (the first 128): what `Variable::check_settable` answers, worked out once at instantiation so that
-    /// the usual set call checks a value with one bit test (the rule stays the variable's own; see `set_real`).
-    settable_reals: [[u64; 2]; STATES],
-    /// The Real rows' accessors by value reference (`None` for the rows of other types), copied out of the table
-    /// at instantiation: the hot get and set calls index these rather than match each row's `Value`.
+    /// Per state (indexed by [`state_index`]), the model's inputs ([`Model::inputs`]) `fmi2SetReal` may set then,
+    /// bit k for the input at index k: what `Variable::check_settable` answers, worked out once at instantiation
+    /// so that the usual set call checks a value with one bit test (the rule stays the variable's own; see
+    /// `set_real`).
+    settable_inputs: [u64; STATES],
+    /// The Real rows' getters by value reference (`None` for the rows of other types), copied out of the table at
+    /// instantiation: the hot get call indexes these rather than match each row's `Value`.
     real_getters: Box<[Option<fn(&M) -> f64>]>,
-    real_setters: Box<[Option<fn(&mut M, f64)>]>,
 }
 
 /// The number of [`State`]s, for per-state tables.
 const STATES: usize = 9;
-
-/// Whether the mask of [`Instance::settable_reals`] has value reference `vr`.
-#[inline(always)]
-fn has(mask: &[u64; 2], vr: u32) -> bool {
-    vr < 128 && (mask[(vr >> 6) as usize] >> (vr & 63)) & 1 != 0
-}
 
 /// The position of `state` in per-state tables.
 #[inline]
@@ -344,6 +338,21 @@ pub fn admit(f: Function, (standard, interface, state): (Standard, Interface, St
 /// to; a panic is a fatal internal error.
 #[inline(always)]
 pub(crate) fn conclude(
+    instance: &mut dyn Component,
+    name: &str,
+    stepping: bool,
+    outcome: std::thread::Result<FmiResult>,
+) -> Status {
+    match outcome {
+        Ok(Ok(())) => Status::Ok,
+        failed => conclude_failure(instance, name, stepping, failed),
+    }
+}
+
+/// [`conclude`] where the call failed or panicked. Out of line: the usual call succeeds.
+#[cold]
+#[inline(never)]
+fn conclude_failure(
     instance: &mut dyn Component,
     name: &str,
     stepping: bool,
@@ -529,6 +538,10 @@ pub trait Component: Send {
 }
 
 impl<M: Model> Instance<M> {
+    /// Where the rows of the model's inputs and outputs are ([`kept_rows`]).
+    const INPUTS: (u32, u32) = kept_rows::<M>(Kept::Inputs);
+    const OUTPUTS: (u32, u32) = kept_rows::<M>(Kept::Outputs);
+
     /// `guid` is the model's GUID (the registry works it out once); serialized states carry it.
     pub fn new(
         standard: Standard,
@@ -545,20 +558,19 @@ impl<M: Model> Instance<M> {
             event_mode_used: false,
             guid,
             now: Self::fresh(standard, interface),
-            settable_reals: Self::settable_reals(),
+            settable_inputs: Self::settable_inputs(),
             real_getters: M::VARIABLES.iter().map(|v| if let Value::Real { get, .. } = v.value { Some(get) } else { None }).collect(),
-            real_setters: M::VARIABLES.iter().map(|v| if let Value::Real { set, .. } = v.value { set } else { None }).collect(),
         }
     }
 
-    /// See [`Instance::settable_reals`].
-    fn settable_reals() -> [[u64; 2]; STATES] {
-        let mut masks = [[0; 2]; STATES];
+    /// See [`Instance::settable_inputs`].
+    fn settable_inputs() -> [u64; STATES] {
+        let (first, count) = Self::INPUTS;
+        let mut masks = [0; STATES];
         for state in State::RESTORABLE.into_iter().chain([State::Fatal]) {
-            let rows = M::VARIABLES.iter().enumerate().take(128);
-            for (vr, var) in rows.filter(|(_, v)| matches!(v.value, Value::Real { .. })) {
+            for (k, var) in M::VARIABLES.iter().skip(first as usize).take(count as usize).enumerate() {
                 if var.settable_in(state, M::VARIABLES) {
-                    masks[state_index(state)][vr >> 6] |= 1 << (vr & 63);
+                    masks[state_index(state)] |= 1 << k;
                 }
             }
         }
@@ -897,34 +909,53 @@ impl<M: Model> Instance<M> {
         attempt(self, f.name(), f == Function::DoStep, |i| admit(f, i.mode()), body)
     }
 
-    /// `fmi2SetReal`'s tight pass: every value reference a Real the state lets the master set (the per-state mask
-    /// of `settable_reals`), every value finite, checked with one bit test and one comparison each, then all set.
-    /// `false` with nothing set otherwise; then `check_real_values` finds and names the problem.
+    /// `fmi2SetReal`'s tight pass: every value reference one of the model's inputs ([`Model::inputs`]) that the
+    /// state lets the master set (the per-state mask of `settable_inputs`), every value finite, checked with one
+    /// subtraction, one bit test and one comparison each; then all written to the model's inputs. `false` with
+    /// nothing set otherwise; then `set_real` sets them through the table or finds and names the problem.
     #[inline(always)]
     fn set_reals_plainly(&mut self, vr: &[u32], values: &[f64]) -> bool {
-        let mask = self.settable_reals[state_index(self.now.state)];
+        let first = Self::INPUTS.0;
+        let settable = self.settable_inputs[state_index(self.now.state)];
         if vr.len() != values.len() {
             return false;
         }
-        for i in 0..vr.len() {
-            if !(values[i].is_finite() && has(&mask, vr[i])) {
-                return false;
+        // Each value written as it is checked, the inputs as they were kept to put back where one fails, so that
+        // a refused call changes nothing: one pass over the values, for a copy of a few inputs.
+        let inputs = self.now.model.inputs_mut();
+        let mut kept = [0.0; 64];
+        let kept = &mut kept[..inputs.len().min(64)];
+        kept.copy_from_slice(&inputs[..kept.len()]);
+        for (&r, &value) in vr.iter().zip(values) {
+            let k = r.wrapping_sub(first);
+            match inputs.get_mut(k as usize) {
+                Some(input) if value.is_finite() && settable.checked_shr(k).is_some_and(|bits| bits & 1 != 0) => {
+                    *input = value
+                }
+                _ => {
+                    inputs[..kept.len()].copy_from_slice(kept);
+                    return false;
+                }
             }
         }
-        self.write_reals(vr, values);
+        self.wrote_reals(vr, values);
         true
     }
 
-    /// Set Real values that passed the checks, and what follows from setting them.
-    #[inline(always)]
+    /// Set Real values that passed the checks, through the table's setters.
     fn write_reals(&mut self, vr: &[u32], values: &[f64]) {
-        // Borrowed apart, so that the table is not read again after every setter.
-        let (setters, model) = (&*self.real_setters, &mut self.now.model);
         for (&r, &value) in vr.iter().zip(values) {
-            if let Some(Some(set)) = setters.get(r as usize) {
-                set(model, value);
+            if let Some(Value::Real { set: Some(set), .. }) = M::VARIABLES.get(r as usize).map(|v| &v.value) {
+                set(&mut self.now.model, value);
             }
         }
+        self.wrote_reals(vr, values);
+    }
+
+    /// What follows from setting Real values: the outputs are out of date, and an input set at the communication
+    /// point its polynomial starts from moves the polynomial with it.
+    #[inline(always)]
+    fn wrote_reals(&mut self, vr: &[u32], values: &[f64]) {
         if !self.now.input_polynomials.is_empty() {
             self.set_polynomial_values(vr, values);
         }
@@ -932,7 +963,8 @@ impl<M: Model> Instance<M> {
     }
 
     /// `fmi2GetReal`'s tight pass: the outputs brought up to date and each value reference's value read, as
-    /// `get_real` reads them. `false` where a value reference is not a Real, the lengths differ, or (once
+    /// `get_real` reads them, from the model's array of outputs ([`Model::outputs`]) where each is there, or else
+    /// through the table. `false` where a value reference is not a Real, the lengths differ, or (once
     /// initialized) a value is not finite; some values may have been written then, and `get_real` says why.
     #[inline(always)]
     fn get_reals_plainly(&mut self, vr: &[u32], values: &mut [f64]) -> bool {
@@ -940,6 +972,25 @@ impl<M: Model> Instance<M> {
             return false;
         }
         self.refresh();
+        let first = Self::OUTPUTS.0;
+        let outputs = self.now.model.outputs();
+        let mut finite = true;
+        for (&r, out) in vr.iter().zip(values.iter_mut()) {
+            match outputs.get(r.wrapping_sub(first) as usize) {
+                Some(&value) => {
+                    *out = value;
+                    finite &= value.is_finite();
+                }
+                None => return self.get_reals_through_table(vr, values),
+            }
+        }
+        finite || !self.now.initialized
+    }
+
+    /// [`Instance::get_reals_plainly`] where a value reference is not one of the model's outputs: each value read
+    /// through the table. Out of line, so that reading outputs calls nothing.
+    #[inline(never)]
+    fn get_reals_through_table(&self, vr: &[u32], values: &mut [f64]) -> bool {
         let (getters, model) = (&*self.real_getters, &self.now.model);
         for (&r, out) in vr.iter().zip(values.iter_mut()) {
             match getters.get(r as usize) {
@@ -992,11 +1043,18 @@ impl<M: Model> Instance<M> {
         self.finish_in_part(t, h, fault)
     }
 
+    #[inline(always)]
     fn refresh(&mut self) {
         if self.now.dirty {
-            self.now.model.calculate();
-            self.now.dirty = false;
+            self.recalculate();
         }
+    }
+
+    /// The outputs brought up to date after inputs changed. Out of line: after a step they are.
+    #[inline(never)]
+    fn recalculate(&mut self) {
+        self.now.model.calculate();
+        self.now.dirty = false;
     }
 
     /// `fmi2SetReal`'s checks of every value, with the message of the first that fails: out of line, since the
@@ -1170,6 +1228,7 @@ impl<M: Model> Instance<M> {
     /// set with respect to the beginning of a communication time step", in no prescribed order: a value set at
     /// the point its derivatives were set for joins them; one set at a later point ends the old polynomial, and
     /// the input holds the new value.
+    #[inline(never)]
     fn set_polynomial_values(&mut self, vr: &[u32], values: &[f64]) {
         let time = self.now.time;
         for (&r, &value) in vr.iter().zip(values) {
@@ -1198,12 +1257,22 @@ impl<M: Model> Instance<M> {
             input_polynomials: &now.input_polynomials,
         };
         now.model.do_step(&ctx, t, h)?;
-        for p in &now.input_polynomials {
-            if let Value::Real { set: Some(set), .. } = M::VARIABLES[p.vr as usize].value {
-                set(&mut now.model, p.value_at(t + h));
-            }
+        if !now.input_polynomials.is_empty() {
+            self.move_interpolated_inputs(t + h);
         }
         Ok(())
+    }
+
+    /// Move the model's copy of every interpolated input to where its polynomial is at `time`. Out of line: most
+    /// masters give no input derivatives.
+    #[inline(never)]
+    fn move_interpolated_inputs(&mut self, time: f64) {
+        let now = &mut self.now;
+        for p in &now.input_polynomials {
+            if let Value::Real { set: Some(set), .. } = M::VARIABLES[p.vr as usize].value {
+                set(&mut now.model, p.value_at(time));
+            }
+        }
     }
 
     /// After the model discarded the whole step from `t` by `h`: compute as much of it as can be, in pieces from
@@ -1358,7 +1427,7 @@ impl<M: Model> Component for Instance<M> {
             let outcome = catch_unwind(AssertUnwindSafe(|| self.step(t, h)));
             conclude(self, Function::DoStep.name(), true, outcome)
         } else {
-            self.full(Function::DoStep, |i| i.do_step(t, h))
+            self.full(Function::DoStep, move |i| i.do_step(t, h))
         };
         // Every fmi2DoStep of an instance ends in one stepFinished with the status it returns, so that a master
         // that waits for the callback is never left waiting.

@@ -163,6 +163,23 @@ pub trait Model: Clone + Send + 'static {
     /// the last good state).
     fn do_step(&mut self, ctx: &Context, t: f64, h: f64) -> FmiResult;
 
+    /// The Real inputs the model keeps side by side in one array, in the order of their rows (each declared with
+    /// [`Variable::input`]): the hot `fmi2SetReal` writes them here. None by default. (`inputs` and `inputs_mut`
+    /// are the same array.)
+    fn inputs(&self) -> &[f64] {
+        &[]
+    }
+
+    fn inputs_mut(&mut self) -> &mut [f64] {
+        &mut []
+    }
+
+    /// The Real outputs the model keeps side by side in one array, in the order of their rows (each declared with
+    /// [`Variable::output`]): the hot `fmi2GetReal` reads them here. None by default.
+    fn outputs(&self) -> &[f64] {
+        &[]
+    }
+
     /// Where the model refuses to take a step of any size (a precondition on inputs), say why.
     fn check_inputs(&self) -> FmiResult {
         Ok(())

@@ -277,6 +277,16 @@ impl Controller {
         self.law(self.mode_at(elapsed), &self.gains, &self.cp, &self.measured, self.v_ref)
     }
 
+    /// Why the step from `t` is refused when the law gives no finite torque. Out of line: it is rare.
+    #[cold]
+    #[inline(never)]
+    fn torque_not_finite(&self, t: f64) -> Fault {
+        Fault::discard(format!(
+            "the torque for the inputs x = {}, v = {}, theta = {}, omega = {} is not finite; the step from t = {t} is refused",
+            self.measured[0], self.measured[1], self.measured[2], self.measured[3]
+        ))
+    }
+
     fn mode_at(&self, elapsed: f64) -> Mode {
         if self.latched_target.is_some() || elapsed >= self.cp.t_hold - switch_tolerance(self.cp.t_hold) {
             Mode::Balance
@@ -298,20 +308,11 @@ impl Model for Controller {
 
     const VARIABLES: &'static [Variable<Self>] = &with_controller_parameters![Controller,
         t_hold: "t_h: how long the rider holds the rod, from the start time; mode 2 starts at the first communication point at or after it";
-        Variable::real("x", "Measured wheel position", Causality::Input, |m: &Self| m.measured[0])
-            .unit("m")
-            .start_real(0.0, |m: &mut Self, v| m.measured[0] = v),
-        Variable::real("v", "Measured wheel velocity", Causality::Input, |m: &Self| m.measured[1])
-            .unit("m/s")
-            .start_real(0.0, |m: &mut Self, v| m.measured[1] = v),
-        Variable::real("theta", "Measured rod tilt", Causality::Input, |m: &Self| m.measured[2])
-            .unit("rad")
-            .start_real(PAPER_TILT, |m: &mut Self, v| m.measured[2] = v),
-        Variable::real("omega", "Measured rod tilt rate", Causality::Input, |m: &Self| m.measured[3])
-            .unit("rad/s")
-            .start_real(0.0, |m: &mut Self, v| m.measured[3] = v),
-        Variable::real("torque", "T: the wheel torque commanded for the measured state (direct feed-through)", Causality::Output,
-            |m: &Self| m.torque)
+        Variable::input::<0>("x", "Measured wheel position", 0.0).unit("m"),
+        Variable::input::<1>("v", "Measured wheel velocity", 0.0).unit("m/s"),
+        Variable::input::<2>("theta", "Measured rod tilt", PAPER_TILT).unit("rad"),
+        Variable::input::<3>("omega", "Measured rod tilt rate", 0.0).unit("rad/s"),
+        Variable::output::<0>("torque", "T: the wheel torque commanded for the measured state (direct feed-through)")
             .unit("N.m")
             .depends_on(&MEASURED_NAMES)
             .initial_depends_on(&TORQUE_INITIALLY_DEPENDS_ON),
@@ -446,10 +447,7 @@ impl Model for Controller {
         let mode = self.mode_at(t - ctx.start_time);
         let held = self.law(mode, &self.gains, &self.cp, &self.measured, self.v_ref);
         if !held.1.is_finite() {
-            return Err(Fault::discard(format!(
-                "the torque for the inputs x = {}, v = {}, theta = {}, omega = {} is not finite; the step from t = {t} is refused",
-                self.measured[0], self.measured[1], self.measured[2], self.measured[3]
-            )));
+            return Err(self.torque_not_finite(t));
         }
         // The master's clock is the controller's: a step starts where the last ended.
         let latched_now = self.arrive_in(ctx, t, mode);
@@ -460,6 +458,18 @@ impl Model for Controller {
         (self.x_target, self.torque) =
             if !latched_now && self.mode() == mode { held } else { self.law_at(self.elapsed) };
         Ok(())
+    }
+
+    fn inputs(&self) -> &[f64] {
+        self.measured.as_slice()
+    }
+
+    fn inputs_mut(&mut self) -> &mut [f64] {
+        self.measured.as_mut_slice()
+    }
+
+    fn outputs(&self) -> &[f64] {
+        std::slice::from_ref(&self.torque)
     }
 
     const EVENT_INDICATORS: usize = 2;

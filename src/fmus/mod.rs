@@ -219,6 +219,43 @@ mod tests {
     use crate::fmi2::{Causality, Value};
     use crate::segway::Params;
 
+    /// The rows declared in a model's arrays of inputs and outputs are those arrays, element for element: what the
+    /// hot calls write and read there is what the table's accessors give.
+    fn kept_rows_are_the_arrays<M: Model>() {
+        use crate::fmi2::variables::{kept_rows, Kept, Value};
+        let mut model = M::new();
+        for kept in [Kept::Inputs, Kept::Outputs] {
+            let (first, count) = kept_rows::<M>(kept);
+            let length = |m: &M| if kept == Kept::Inputs { m.inputs().len() } else { m.outputs().len() };
+            assert_eq!(length(&model), count as usize, "{} {kept:?}", M::INFO.identifier);
+            for k in 0..count as usize {
+                let row = &M::VARIABLES[first as usize + k];
+                let Value::Real { get, set, .. } = row.value else { panic!("{} is not a Real", row.name) };
+                let marker = 1000.0 + k as f64;
+                match (kept, set) {
+                    (Kept::Inputs, _) => model.inputs_mut()[k] = marker,
+                    (Kept::Outputs, Some(set)) => set(&mut model, marker),
+                    // A calculated output: its getter must still read the array.
+                    (Kept::Outputs, None) => {
+                        assert_eq!(get(&model).to_bits(), model.outputs()[k].to_bits(), "{}", row.name);
+                        continue;
+                    }
+                }
+                assert_eq!(get(&model), marker, "{}: the getter does not read element {k}", row.name);
+                let array = if kept == Kept::Inputs { model.inputs() } else { model.outputs() };
+                assert_eq!(array[k], marker, "{}: element {k} is not the variable", row.name);
+            }
+        }
+    }
+
+    #[test]
+    fn every_models_kept_rows_are_its_arrays() {
+        kept_rows_are_the_arrays::<Plant>();
+        kept_rows_are_the_arrays::<controller::Controller>();
+        kept_rows_are_the_arrays::<closed_loop::Segway>();
+        assert_eq!(crate::fmi2::variables::kept_rows::<Plant>(crate::fmi2::variables::Kept::Outputs).1, 4);
+    }
+
     #[test]
     fn guids_are_distinct_and_stable() {
         for (i, a) in MODELS.iter().enumerate() {

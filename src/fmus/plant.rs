@@ -123,28 +123,26 @@ impl Model for Plant {
         Variable::enumeration("dynamics", "Which form of the equations of motion to integrate", Causality::Parameter,
             "Dynamics", |m: &Self| m.dynamics.index())
             .start_int(1, |m: &mut Self, i| m.dynamics = Dynamics::from_index(i).unwrap_or_default()),
-        Variable::real("torque", "T: wheel torque; the rod receives -K*T", Causality::Input, |m: &Self| m.torque)
-            .unit("N.m")
-            .start_real(0.0, |m: &mut Self, v| m.torque = v),
+        Variable::input::<0>("torque", "T: wheel torque; the rod receives -K*T", 0.0).unit("N.m"),
         Variable::boolean("hold", "While true the rider holds the rod: theta stays where it was when the hold began, omega = 0",
             Causality::Input, |m: &Self| m.hold)
             .start_bool(false, set_hold),
-        Variable::real("x", "Wheel position", Causality::Output, |m: &Self| m.state[0])
+        Variable::output::<0>("x", "Wheel position")
             .unit("m")
             .initial(Initial::Exact)
             .depends_on(&["x"])
             .start_real(0.0, |m: &mut Self, v| m.state[0] = v),
-        Variable::real("v", "Wheel velocity", Causality::Output, |m: &Self| m.state[1])
+        Variable::output::<1>("v", "Wheel velocity")
             .unit("m/s")
             .initial(Initial::Exact)
             .depends_on(&["v"])
             .start_real(0.0, |m: &mut Self, v| m.state[1] = v),
-        Variable::real("theta", "Rod tilt from the vertical, positive toward +x", Causality::Output, |m: &Self| m.state[2])
+        Variable::output::<2>("theta", "Rod tilt from the vertical, positive toward +x")
             .unit("rad")
             .initial(Initial::Exact)
             .depends_on(&["theta"])
             .start_real(PAPER_TILT, |m: &mut Self, v| m.state[2] = v),
-        Variable::real("omega", "Rod tilt rate", Causality::Output, |m: &Self| m.state[3])
+        Variable::output::<3>("omega", "Rod tilt rate")
             .unit("rad/s")
             .initial(Initial::Exact)
             .depends_on(&["omega"])
@@ -283,6 +281,18 @@ impl Model for Plant {
             self.turned_over = true;
         }
         Ok(EventUpdate { states_changed: self.state[3] != omega, next_time_event: None })
+    }
+
+    fn inputs(&self) -> &[f64] {
+        std::slice::from_ref(&self.torque)
+    }
+
+    fn outputs(&self) -> &[f64] {
+        self.state.as_slice()
+    }
+
+    fn inputs_mut(&mut self) -> &mut [f64] {
+        std::slice::from_mut(&mut self.torque)
     }
 
     fn do_step(&mut self, ctx: &Context, t: f64, h: f64) -> FmiResult {
