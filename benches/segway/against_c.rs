@@ -3,8 +3,8 @@
 //! communication step, the controller against a minimal C FMU of the same law. Timed alternately in the same run
 //! like the rest of section 1, each pair checked to compute the same trajectory, and counted in instructions with
 //! callgrind (deterministic, unlike time on a shared machine): the benchmark runs itself under valgrind in its
-//! `--count` mode (below) for two numbers of steps and takes the difference, so that loading, instantiation and
-//! initialization cancel out.
+//! `--count` mode (below) for the whole timed run and for none of it and takes the difference, so that loading,
+//! instantiation and initialization cancel out and the count covers the same mix of paths as the times.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -204,7 +204,7 @@ pub fn plant(c: &CPrograms, effort: Effort, count: bool) -> Against {
     assert!(difference <= difference_bound, "SegwayPlant and the C RK4 program disagree: {difference:e}");
     let (fmu_ns, c_ns, ratio) = spread_out(effort, || fmu.run(steps, None), || rk4_run(c, steps, None));
     let instructions = if count {
-        per_step_instructions(&c.dir, &["plant-fmu", "plant-c"]).map_or_else(Vec::new, |n| {
+        per_step_instructions(&c.dir, &["plant-fmu", "plant-c"], steps).map_or_else(Vec::new, |n| {
             vec![("fmi2SetReal(torque) + fmi2DoStep + fmi2GetReal(4) against one RK4 step", n[0], n[1])]
         })
     } else {
@@ -315,7 +315,7 @@ pub fn controller(c: &CPrograms, effort: Effort, count: bool) -> Against {
         let kinds = ["controller-fmu-all", "controller-fmu-step-get", "controller-fmu-set-step"];
         let c_kinds = ["controller-c-all", "controller-c-step-get", "controller-c-set-step"];
         let both = kinds.iter().chain(&c_kinds).copied().collect::<Vec<_>>();
-        if let Some(n) = per_step_instructions(&c.dir, &both) {
+        if let Some(n) = per_step_instructions(&c.dir, &both, steps) {
             // all = set + step + get; step-get lacks the set, set-step the get.
             let split = |all: f64, step_get: f64, set_step: f64| {
                 let (set, get) = (all - step_get, all - set_step);
@@ -344,15 +344,12 @@ pub fn controller(c: &CPrograms, effort: Effort, count: bool) -> Against {
 // ---------------------------------------------------------------------------------------------------------------
 // Counting instructions
 
-/// The steps of the two runs each count is the difference of.
-const COUNT_STEPS: [usize; 2] = [1000, 3000];
-
-/// The `--count KIND STEPS` mode: run only KIND for STEPS steps (under callgrind, started by
-/// [`per_step_instructions`]).
-pub fn count_mode(c_dir: &Path, kind: &str, steps: usize) {
+/// The `--count KIND STEPS OF` mode: run only KIND for the first STEPS steps of the timed run of OF steps (under
+/// callgrind, started by [`per_step_instructions`]).
+pub fn count_mode(c_dir: &Path, kind: &str, steps: usize, of: usize) {
     let c = CPrograms::load(c_dir).expect("the C programs are built");
-    // The controller is fed the same states whatever the count, so that computing them cancels out.
-    let states = sampled_closed_loop(COUNT_STEPS[1]);
+    // The controller is fed the timed run's states whatever the count, so that computing them cancels out.
+    let states = sampled_closed_loop(of);
     let sum = match kind {
         "plant-fmu" => PlantRun::new().run(steps, None),
         "plant-c" => rk4_run(&c, steps, None),
@@ -378,15 +375,17 @@ pub fn count_mode(c_dir: &Path, kind: &str, steps: usize) {
     std::hint::black_box(sum);
 }
 
-/// Instructions per step of each count kind: callgrind's total for `COUNT_STEPS[1]` steps less that for
-/// `COUNT_STEPS[0]`, over the difference. `None` (with a note) where valgrind is not installed or fails.
-fn per_step_instructions(c_dir: &Path, kinds: &[&str]) -> Option<Vec<f64>> {
+/// Instructions per step of each count kind over the whole timed run of `steps` steps (so that they count the
+/// mix of paths the times measure: the controller's two modes in their proportions): callgrind's total for the
+/// run less that for a run of no steps, over `steps`. `None` (with a note) where valgrind is not installed or
+/// fails.
+fn per_step_instructions(c_dir: &Path, kinds: &[&str], steps: usize) -> Option<Vec<f64>> {
     let exe = std::env::current_exe().ok()?;
-    let total = |kind: &str, steps: usize| -> Option<f64> {
+    let total = |kind: &str, taken: usize| -> Option<f64> {
         let out = Command::new("valgrind")
             .args(["--tool=callgrind", "--callgrind-out-file=/dev/null"])
             .arg(&exe)
-            .args(["--count", kind, &steps.to_string(), "--c-dir"])
+            .args(["--count", kind, &taken.to_string(), &steps.to_string(), "--c-dir"])
             .arg(c_dir)
             .output()
             .map_err(|e| eprintln!("  (no instruction counts: valgrind did not start: {e})"))
@@ -402,8 +401,8 @@ fn per_step_instructions(c_dir: &Path, kinds: &[&str]) -> Option<Vec<f64>> {
     kinds
         .iter()
         .map(|kind| {
-            let (a, b) = (total(kind, COUNT_STEPS[0])?, total(kind, COUNT_STEPS[1])?);
-            Some((b - a) / (COUNT_STEPS[1] - COUNT_STEPS[0]) as f64)
+            let (none, all) = (total(kind, 0)?, total(kind, steps)?);
+            Some((all - none) / steps as f64)
         })
         .collect()
 }

@@ -8,7 +8,8 @@
 //! Prints a table and writes DIR/rust.json (default target/bench/full, or target/bench/quick with --quick).
 //! `--c-dir` names where scripts/bench.sh built the C programs of benches/c; without it the comparison with C is
 //! left out. Run by `cargo test --benches` (no --bench flag), it takes the quick mode.
-//! `--count KIND STEPS --c-dir DIR` runs one path only, for callgrind (see against_c.rs).
+//! `--count KIND STEPS OF --c-dir DIR` runs one path only, STEPS steps of a run of OF, for callgrind (see
+//! against_c.rs).
 //! `--against-c-only --c-dir DIR` runs only the comparison with C (section 1b, full counts) and prints it, for
 //! judging a change to the hot path in a minute rather than the whole report's several.
 
@@ -33,7 +34,7 @@ struct Options {
     quick: bool,
     out: PathBuf,
     c_dir: Option<PathBuf>,
-    count: Option<(String, usize)>,
+    count: Option<(String, usize, usize)>,
     against_c_only: bool,
 }
 
@@ -53,12 +54,13 @@ fn options() -> Options {
             "--count" => {
                 let kind = args.next().expect("--count needs a kind");
                 let steps = args.next().and_then(|n| n.parse().ok()).expect("--count needs a number of steps");
-                count = Some((kind, steps));
+                let of = args.next().and_then(|n| n.parse().ok()).expect("--count needs the steps of the run");
+                count = Some((kind, steps, of));
             }
             "--against-c-only" => against_c_only = true,
             // cargo bench passes --bench; filters are not supported (every figure belongs to one report).
             "--bench" => benching = true,
-            other => panic!("unknown argument {other}: expected --quick, --out DIR, --c-dir DIR, --count KIND N or --against-c-only"),
+            other => panic!("unknown argument {other}: expected --quick, --out DIR, --c-dir DIR, --count KIND N OF or --against-c-only"),
         }
     }
     // Without --bench the binary runs as a test (`cargo test --benches`): the quick mode, not minutes of timing.
@@ -87,8 +89,8 @@ fn load_average() -> f64 {
 
 fn main() {
     let options = options();
-    if let Some((kind, steps)) = &options.count {
-        against_c::count_mode(options.c_dir.as_deref().expect("--count needs --c-dir"), kind, *steps);
+    if let Some((kind, steps, of)) = &options.count {
+        against_c::count_mode(options.c_dir.as_deref().expect("--count needs --c-dir"), kind, *steps, *of);
         return;
     }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());

@@ -909,12 +909,43 @@ impl<M: Model> Instance<M> {
         attempt(self, f.name(), f == Function::DoStep, |i| admit(f, i.mode()), body)
     }
 
+    /// `fmi2SetReal` where its first tight pass declined: the tight pass through the table, or the full path.
+    #[inline(never)]
+    fn set_real_otherwise(&mut self, vr: &[u32], values: &[f64]) -> Status {
+        match self.hot(Function::SetReal, |i| i.set_reals_plainly(vr, values)) {
+            Some(status) => status,
+            None => self.full(Function::SetReal, |i| i.set_real(vr, values)),
+        }
+    }
+
+    /// `fmi2GetReal` where its first tight pass declined: with the outputs brought up to date and through the
+    /// table, or the full path.
+    #[inline(never)]
+    fn get_real_otherwise(&mut self, vr: &[u32], values: &mut [f64]) -> Status {
+        // The tight pass may have written some values before declining; the full path writes them all again.
+        match self.hot(Function::GetReal, |i| i.get_reals_plainly(vr, values)) {
+            Some(status) => status,
+            None => self.full(Function::GetReal, |i| i.get_real(vr, values)),
+        }
+    }
+
     /// `fmi2SetReal`'s tight pass: every value reference one of the model's inputs ([`Model::inputs`]) that the
     /// state lets the master set (the per-state mask of `settable_inputs`), every value finite, checked with one
     /// subtraction, one bit test and one comparison each; then all written to the model's inputs. `false` with
     /// nothing set otherwise; then `set_real` sets them through the table or finds and names the problem.
     #[inline(always)]
     fn set_reals_plainly(&mut self, vr: &[u32], values: &[f64]) -> bool {
+        if !self.write_inputs(vr, values) {
+            return false;
+        }
+        self.wrote_reals(vr, values);
+        true
+    }
+
+    /// The part of [`Instance::set_reals_plainly`] that calls nothing: the checks, and the values written to the
+    /// model's inputs (or, `false`, none written).
+    #[inline(always)]
+    fn write_inputs(&mut self, vr: &[u32], values: &[f64]) -> bool {
         let first = Self::INPUTS.0;
         let settable = self.settable_inputs[state_index(self.now.state)];
         if vr.len() != values.len() {
@@ -938,7 +969,6 @@ impl<M: Model> Instance<M> {
                 }
             }
         }
-        self.wrote_reals(vr, values);
         true
     }
 
@@ -968,10 +998,18 @@ impl<M: Model> Instance<M> {
     /// initialized) a value is not finite; some values may have been written then, and `get_real` says why.
     #[inline(always)]
     fn get_reals_plainly(&mut self, vr: &[u32], values: &mut [f64]) -> bool {
+        self.refresh();
+        self.read_outputs(vr, values) || self.get_reals_through_table(vr, values)
+    }
+
+    /// Every value reference one of the model's outputs ([`Model::outputs`]), read from there, the lengths equal,
+    /// and (once initialized) every value finite. Calls nothing: with up-to-date outputs the hot `fmi2GetReal` is
+    /// this alone.
+    #[inline(always)]
+    fn read_outputs(&self, vr: &[u32], values: &mut [f64]) -> bool {
         if vr.len() != values.len() {
             return false;
         }
-        self.refresh();
         let first = Self::OUTPUTS.0;
         let outputs = self.now.model.outputs();
         let mut finite = true;
@@ -981,7 +1019,7 @@ impl<M: Model> Instance<M> {
                     *out = value;
                     finite &= value.is_finite();
                 }
-                None => return self.get_reals_through_table(vr, values),
+                None => return false,
             }
         }
         finite || !self.now.initialized
@@ -991,6 +1029,9 @@ impl<M: Model> Instance<M> {
     /// through the table. Out of line, so that reading outputs calls nothing.
     #[inline(never)]
     fn get_reals_through_table(&self, vr: &[u32], values: &mut [f64]) -> bool {
+        if vr.len() != values.len() {
+            return false;
+        }
         let (getters, model) = (&*self.real_getters, &self.now.model);
         for (&r, out) in vr.iter().zip(values.iter_mut()) {
             match getters.get(r as usize) {
@@ -1019,12 +1060,14 @@ impl<M: Model> Instance<M> {
     /// lets the step be.
     #[inline(always)]
     fn usual_step(&self, t: f64, h: f64) -> bool {
-        let now = self.now.time;
-        crate::integrate::positive_and_finite(h)
-            && (t - now).abs() <= time_tolerance(now)
-            && t + h != t
-            && t + h > now
-            && self.now.stop_time.is_none_or(|stop| t + h <= stop + time_tolerance(stop))
+        let (now, end) = (self.now.time, t + h);
+        // With `t` finite (within the tolerance of the instance's time), `end > t` holds exactly where `h` is
+        // positive and moves the clock (not for a NaN), and a finite `end` where `h` is finite.
+        (t - now).abs() <= time_tolerance(now)
+            && end > t
+            && end > now
+            && end < f64::INFINITY
+            && self.now.stop_time.is_none_or(|stop| end <= stop + time_tolerance(stop))
     }
 
     /// A step from `t` by `h` that passed the checks: the model's, then the instance at `t + h`, or as far as the
@@ -1408,18 +1451,21 @@ impl<M: Model> Component for Instance<M> {
     }
 
     fn hot_set_real(&mut self, vr: &[u32], values: &[f64]) -> Status {
-        match self.hot(Function::SetReal, |i| i.set_reals_plainly(vr, values)) {
-            Some(status) => status,
-            None => self.full(Function::SetReal, |i| i.set_real(vr, values)),
+        // The usual call writes inputs that follow no polynomial: it calls nothing (no frame to build); the rest
+        // goes on below.
+        if self.admits(Function::SetReal) && self.now.input_polynomials.is_empty() && self.write_inputs(vr, values) {
+            self.now.dirty = true;
+            return Status::Ok;
         }
+        self.set_real_otherwise(vr, values)
     }
 
     fn hot_get_real(&mut self, vr: &[u32], values: &mut [f64]) -> Status {
-        // The tight pass may have written some values before declining; the full path writes them all again.
-        match self.hot(Function::GetReal, |i| i.get_reals_plainly(vr, values)) {
-            Some(status) => status,
-            None => self.full(Function::GetReal, |i| i.get_real(vr, values)),
+        // The usual call reads outputs that are up to date: it calls nothing; the rest goes on below.
+        if self.admits(Function::GetReal) && !self.now.dirty && self.read_outputs(vr, values) {
+            return Status::Ok;
         }
+        self.get_real_otherwise(vr, values)
     }
 
     fn hot_do_step(&mut self, t: f64, h: f64) -> Status {

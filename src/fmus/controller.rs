@@ -4,7 +4,7 @@
 use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, EventUpdate, ModelInfo};
 use crate::fmi2::variables::{value_reference, value_references};
 use crate::fmi2::serialize::refused;
-use crate::fmi2::{Causality, Fault, FmiResult, Model, Reader, Variable, Writer};
+use crate::fmi2::{Causality, Fault, FmiResult, Logger, Model, Reader, Variable, Writer};
 use crate::segway::control::{self, stop_target, v_ref, CANONICAL_GAIN_NAMES};
 use crate::segway::params::PHYSICAL_PARAMETER_NAMES;
 use crate::segway::real::{seed, Dual64, Real};
@@ -440,6 +440,7 @@ impl Model for Controller {
         (self.x_target, self.torque) = self.law_at(self.elapsed);
     }
 
+    #[inline(always)]
     fn do_step(&mut self, ctx: &Context, t: f64, h: f64) -> FmiResult {
         // A master would hold this torque over the step: refuse to step on one that is not a number (inputs so
         // large that the law overflows), keeping the controller where it was. (Worked out without a copy of the
@@ -505,17 +506,18 @@ impl Controller {
         self.elapsed = t - ctx.start_time;
         let latches = mode == Mode::Balance && self.latched_target.is_none();
         if latches {
-            self.latch(ctx, t);
+            self.latch(ctx.logger, t);
         }
         latches
     }
 
-    /// The release at `t`: the stop target latches from the inputs the master set there. Once per run.
+    /// The release at `t`: the stop target latches from the inputs the master set there. Once per run. (Given the
+    /// logger alone, so that a step's context need not be kept in memory for it.)
     #[cold]
-    fn latch(&mut self, ctx: &Context, t: f64) {
+    fn latch(&mut self, logger: &Logger, t: f64) {
         let target = stop_target(&self.measured, &self.cp);
         self.latched_target = Some(target);
-        ctx.logger.event(&format!(
+        logger.event(&format!(
             "released the rod at t = {t}: mode 2, stop target x_target = {target} m (x = {}, v = {})",
             self.measured[0], self.measured[1]
         ));
