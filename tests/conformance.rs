@@ -427,6 +427,13 @@ fn real_names(identifier: &str, inputs_only: bool) -> Vec<String> {
 /// (`Component::hot_set_real` and its siblings): both answer alike, the same statuses and the same bits, through a
 /// run of every model with its inputs changing at every step, and into the refusals at its end (a step from the
 /// wrong time, then calls in the Error state), and for a value that is not a number set first thing.
+/// The answers of `call` on the hot-path and full-path slaves of model `id`, asserted alike: the status.
+fn alike(hot: &Slave, full: &Slave, id: &str, call: &dyn Fn(&Slave) -> (fmi2Status, Vec<u64>), what: &str) -> fmi2Status {
+    let (a, b) = (call(hot), call(full));
+    assert_eq!(a, b, "{id}: {what} differs between the hot path (left) and the full path (right)");
+    a.0
+}
+
 #[test]
 fn hot_and_full_paths_answer_alike() {
     let pair = |id: &'static str| {
@@ -441,11 +448,7 @@ fn hot_and_full_paths_answer_alike() {
         let (reals, inputs) = (real_names(id, false), real_names(id, true));
         let reals: Vec<&str> = reals.iter().map(String::as_str).collect();
         let (hot, full) = pair(id);
-        let both = |call: &dyn Fn(&Slave) -> (fmi2Status, Vec<u64>), what: &str| {
-            let (a, b) = (call(&hot), call(&full));
-            assert_eq!(a, b, "{id}: {what} differs between the hot path (left) and the full path (right)");
-            a.0
-        };
+        let both = |call: &dyn Fn(&Slave) -> (fmi2Status, Vec<u64>), what: &str| alike(&hot, &full, id, call, what);
         let all_reals = |s: &Slave| {
             let (status, values) = s.get_reals(&reals);
             (status, values.iter().map(|v| v.to_bits()).collect())
@@ -477,6 +480,24 @@ fn hot_and_full_paths_answer_alike() {
             assert_eq!(hot.set_real(input, f64::NAN), ERROR, "{id}: a NaN input");
             assert_eq!(full.set_real(input, f64::NAN), ERROR, "{id}: a NaN input");
             assert_eq!(hot.real_values(), full.real_values(), "{id}: the refused NaN changed nothing in either");
+        }
+        // Every input in order (which the hot path copies as a whole) with the last not a number, on a fresh pair;
+        // then every input in reverse order (which it writes one by one).
+        if let Some(last) = inputs.last() {
+            let (hot, full) = pair(id);
+            let before = hot.real_values();
+            let both = |call: &dyn Fn(&Slave) -> (fmi2Status, Vec<u64>), what: &str| alike(&hot, &full, id, call, what);
+            let in_order: Vec<(&str, f64)> =
+                inputs.iter().map(|name| (name.as_str(), if name == last { f64::NAN } else { 0.25 })).collect();
+            assert_eq!(both(&|s| (s.set_reals(&in_order), vec![]), "fmi2SetReal(every input, the last NaN)"), ERROR, "{id}");
+            assert_eq!(hot.real_values(), before, "{id}: the refused inputs changed nothing");
+            assert_eq!(full.real_values(), before, "{id}: the refused inputs changed nothing");
+            let (hot, full) = pair(id);
+            let both = |call: &dyn Fn(&Slave) -> (fmi2Status, Vec<u64>), what: &str| alike(&hot, &full, id, call, what);
+            let reversed: Vec<(&str, f64)> =
+                inputs.iter().rev().enumerate().map(|(i, name)| (name.as_str(), 0.1 * (i + 1) as f64)).collect();
+            assert_eq!(both(&|s| (s.set_reals(&reversed), vec![]), "fmi2SetReal(every input, reversed)"), OK, "{id}");
+            assert_eq!(hot.real_values(), full.real_values(), "{id}: the inputs set in reverse order");
         }
     }
 }

@@ -192,7 +192,9 @@ def against_c_section(rust, previous):
         "the same law (the standard's checks, in the manner of the Reference-FMUs). Each pair is first checked to",
         "compute the same trajectory (the largest difference in the error measure of section 2 is given with the",
         "bound it was checked against). Instructions per step are counted with `valgrind --tool=callgrind`",
-        "(deterministic: the difference of two runs of 1000 and 3000 steps; the three calls split by leaving one out).",
+        "(deterministic: the timed run less a run of no steps, over its steps, so that the counts cover the same",
+        "mix of paths as the times, SegwayController's two modes in their proportions; the three calls split by",
+        "leaving one out).",
         "The timed pairs are spread over about five seconds, in groups of two 100 ms apart (each after an untimed",
         "run of both): on a shared machine a neighbour busy on the other hyperthread of the core slows the FMUs'",
         "code, which has more instructions to issue, far more than the C programs', which wait on their arithmetic;",
@@ -216,7 +218,15 @@ def against_c_section(rust, previous):
     counted = [(r["name"], i) for r in rows for i in r["instructions"]]
     if counted:
         old_counts = {(name, i["calls"]): i for name, o in old_rows.items() for i in o.get("instructions", [])}
-        out += ["", "| FMU | calls | FMU instructions | C instructions | ratio |", "|---|---|---|---|---|"]
+        out += [""]
+        if old_counts and not any("counted_over" in o for o in old_rows.values()):
+            out += [
+                "The counts the \"was\" figures give are of steps 1000 to 3000 of each run (the earlier method):",
+                "for SegwayController that is its first mode only, where the C FMU costs more per step than over",
+                "the whole scenario.",
+                "",
+            ]
+        out += ["| FMU | calls | FMU instructions | C instructions | ratio |", "|---|---|---|---|---|"]
         for name, i in counted:
             o = old_counts.get((name, i["calls"]))
 

@@ -69,6 +69,7 @@ impl Against {
             ("bar", num(self.bar)),
             ("difference", num(self.difference)),
             ("difference_bound", num(self.difference_bound)),
+            ("counted_over", text("the whole timed run")),
             (
                 "instructions",
                 array(self.instructions.iter().map(|(label, fmu, c)| {

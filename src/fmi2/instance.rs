@@ -951,9 +951,19 @@ impl<M: Model> Instance<M> {
         if vr.len() != values.len() {
             return false;
         }
+        let inputs = self.now.model.inputs_mut();
+        // The usual call sets every input, in order: checked, then copied as a whole (in wide stores, which the
+        // model's wide loads of its inputs can take their values from at once).
+        if vr.len() == inputs.len() && vr.iter().enumerate().all(|(k, &r)| r == first + k as u32) {
+            // The mask with a bit for every input.
+            let every = u64::MAX.checked_shr(64 - Self::INPUTS.1).unwrap_or(0);
+            if settable == every && values.iter().fold(true, |finite, v| finite & v.is_finite()) {
+                inputs.copy_from_slice(values);
+                return true;
+            }
+        }
         // Each value written as it is checked, the inputs as they were kept to put back where one fails, so that
         // a refused call changes nothing: one pass over the values, for a copy of a few inputs.
-        let inputs = self.now.model.inputs_mut();
         let mut kept = [0.0; 64];
         let kept = &mut kept[..inputs.len().min(64)];
         kept.copy_from_slice(&inputs[..kept.len()]);
