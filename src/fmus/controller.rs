@@ -440,6 +440,8 @@ impl Model for Controller {
         (self.x_target, self.torque) = self.law_at(self.elapsed);
     }
 
+    // Inlined into the layer's step: it is small and runs at every step, so that calling it and handing it the
+    // step's context in memory would cost more than its work.
     #[inline(always)]
     fn do_step(&mut self, ctx: &Context, t: f64, h: f64) -> FmiResult {
         // A master would hold this torque over the step: refuse to step on one that is not a number (inputs so
