@@ -56,8 +56,24 @@ fn reference(identifier: &str, name: &str) -> u32 {
     vr[..vr.find('"').unwrap()].parse().unwrap()
 }
 
+/// The value references of `identifier`'s Float64 variables of `causality`, in the order of the description.
+fn float64s(identifier: &str, causality: &str) -> Vec<u32> {
+    let description = (segway_fmu::fmus::entry(identifier).unwrap().description3)();
+    let number = |line: &str| {
+        let vr = &line[line.find("valueReference=\"").unwrap() + 16..];
+        vr[..vr.find('"').unwrap()].parse().unwrap()
+    };
+    let wanted = format!("causality=\"{causality}\"");
+    description.lines().filter(|l| l.trim_start().starts_with("<Float64 ") && l.contains(&wanted)).map(number).collect()
+}
+
 impl Fmu3 {
     fn new(identifier: &'static str, kind: Kind) -> Fmu3 {
+        Fmu3::with_logging(identifier, kind, true)
+    }
+
+    /// With `logging` off no call is logged, and fmi3SetFloat64 and fmi3GetFloat64 take their tight pass.
+    fn with_logging(identifier: &'static str, kind: Kind, logging: bool) -> Fmu3 {
         let entry = segway_fmu::fmus::entry(identifier).unwrap();
         let token = std::ffi::CString::new(entry.instantiation_token()).unwrap();
         let log: Box<Log> = Box::default();
@@ -65,11 +81,11 @@ impl Fmu3 {
         let instance = unsafe {
             match kind {
                 Kind::CoSimulation | Kind::CoSimulationWithEvents => fmi3InstantiateCoSimulation(
-                    c"matrix".as_ptr(), token.as_ptr(), c"/tmp/resources/".as_ptr(), 0, 1,
+                    c"matrix".as_ptr(), token.as_ptr(), c"/tmp/resources/".as_ptr(), 0, logging as u8,
                     (kind == Kind::CoSimulationWithEvents) as u8, 0, null(), 0, env, Some(collect), None,
                 ),
                 Kind::ModelExchange => fmi3InstantiateModelExchange(
-                    c"matrix".as_ptr(), token.as_ptr(), c"/tmp/resources/".as_ptr(), 0, 1, env, Some(collect),
+                    c"matrix".as_ptr(), token.as_ptr(), c"/tmp/resources/".as_ptr(), 0, logging as u8, env, Some(collect),
                 ),
             }
         };
@@ -105,7 +121,11 @@ impl Fmu3 {
 
     /// An instance of `identifier` in `state`, with its log emptied.
     fn in_state(identifier: &'static str, kind: Kind, state: State) -> Fmu3 {
-        let fmu = Fmu3::new(identifier, kind);
+        Fmu3::in_state_logging(identifier, kind, state, true)
+    }
+
+    fn in_state_logging(identifier: &'static str, kind: Kind, state: State, logging: bool) -> Fmu3 {
+        let fmu = Fmu3::with_logging(identifier, kind, logging);
         match state {
             State::Instantiated => {}
             State::InitializationMode => {
@@ -524,4 +544,52 @@ fn fmu_states_derivatives_and_model_exchange_through_the_fmi3_exports() {
         assert_eq!(fmu.time(), 1e-2);
         assert_eq!(fmi3GetContinuousStates(fmu.instance, x.as_mut_ptr(), 3), ERROR, "nx must be 4");
     }
+}
+
+/// fmi3SetFloat64 and fmi3GetFloat64 take their tight pass (the model's inputs written, its outputs read, in one
+/// virtual call) with call logging off, and the full path with it on: in every state of both interfaces, for
+/// every model, both answer alike for every input in order, every input in reverse order, a NaN input and every
+/// output, and leave the same values.
+#[test]
+fn fmi3_float64_calls_answer_alike_on_the_tight_pass_and_the_full_path() {
+    let mut compared = 0;
+    for model in MODELS {
+        let id = model.identifier;
+        let (inputs, outputs) = (float64s(id, "input"), float64s(id, "output"));
+        let everything: Vec<u32> = (0..=reference(id, "time")).collect();
+        for kind in [Kind::CoSimulation, Kind::CoSimulationWithEvents, Kind::ModelExchange] {
+            for state in reachable(id, kind) {
+                let (quiet, logged) =
+                    (Fmu3::in_state_logging(id, kind, state, false), Fmu3::in_state_logging(id, kind, state, true));
+                let what = |call: &str| format!("{id} {kind:?} in {state:?}: {call}");
+                let set = |fmu: &Fmu3, vr: &[u32], values: &[f64]| unsafe {
+                    fmi3SetFloat64(fmu.instance, vr.as_ptr(), vr.len(), values.as_ptr(), values.len())
+                };
+                let get = |fmu: &Fmu3, vr: &[u32]| {
+                    let mut values = vec![0.0; vr.len()];
+                    let status = unsafe { fmi3GetFloat64(fmu.instance, vr.as_ptr(), vr.len(), values.as_mut_ptr(), values.len()) };
+                    (status, values.iter().map(|v| v.to_bits()).collect::<Vec<_>>())
+                };
+                // Whatever is readable: every Float64 one at a time (the table's Reals and the time).
+                let readable = |fmu: &Fmu3| everything.iter().map(|&r| get(fmu, &[r])).collect::<Vec<_>>();
+                let in_order: Vec<f64> = (0..inputs.len()).map(|k| 0.1 * (k + 1) as f64).collect();
+                let reversed: Vec<u32> = inputs.iter().rev().copied().collect();
+                let mut with_nan = in_order.clone();
+                if let Some(last) = with_nan.last_mut() {
+                    *last = f64::NAN;
+                }
+                for (call, vr, values) in [
+                    ("every input, the last NaN", &inputs, &with_nan),
+                    ("every input in order", &inputs, &in_order),
+                    ("every input in reverse order", &reversed, &in_order),
+                ] {
+                    assert_eq!(set(&quiet, vr, values), set(&logged, vr, values), "{}", what(call));
+                    assert_eq!(readable(&quiet), readable(&logged), "{}", what(call));
+                    compared += 1;
+                }
+                assert_eq!(get(&quiet, &outputs), get(&logged, &outputs), "{}", what("every output"));
+            }
+        }
+    }
+    assert!(compared > 50, "{compared}");
 }

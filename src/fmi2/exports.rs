@@ -192,7 +192,7 @@ fn check_pointer<T>(p: *const T, n: usize, what: &str) -> FmiResult {
 /// Whether the master's arrays of `n` elements at `a` and `b` are ones the hot calls take as they are (not NULL,
 /// aligned, of a possible length); otherwise the full path (`input`, `output`) takes them, or names what is wrong.
 #[inline(always)]
-fn plain<A, B>(a: *const A, b: *const B, n: usize) -> bool {
+pub(crate) fn plain<A, B>(a: *const A, b: *const B, n: usize) -> bool {
     // One test for the usual call, without a branch per condition: empty arrays take the full path, which lets
     // them be NULL.
     let misaligned = (a as usize & (std::mem::align_of::<A>() - 1)) | (b as usize & (std::mem::align_of::<B>() - 1));
@@ -204,7 +204,7 @@ fn plain<A, B>(a: *const A, b: *const B, n: usize) -> bool {
 ///
 /// SAFETY: `plain` holds for `p` and `n`, and `p` points to `n` valid values of `T` for the duration of the call.
 #[inline(always)]
-unsafe fn plain_slice<'a, T>(p: *const T, n: usize) -> &'a [T] {
+pub(crate) unsafe fn plain_slice<'a, T>(p: *const T, n: usize) -> &'a [T] {
     std::slice::from_raw_parts(p, n)
 }
 
@@ -212,7 +212,7 @@ unsafe fn plain_slice<'a, T>(p: *const T, n: usize) -> &'a [T] {
 ///
 /// SAFETY: as for `plain_slice`, and the values writable.
 #[inline(always)]
-unsafe fn plain_slice_mut<'a, T>(p: *mut T, n: usize) -> &'a mut [T] {
+pub(crate) unsafe fn plain_slice_mut<'a, T>(p: *mut T, n: usize) -> &'a mut [T] {
     std::slice::from_raw_parts_mut(p, n)
 }
 

@@ -471,6 +471,14 @@ pub trait Component: Send {
     /// Ends in the master's `stepFinished` callback with the status returned.
     fn hot_do_step(&mut self, t: f64, h: f64) -> Status;
 
+    // The usual set and get of Real values, for the functions of either standard that have them (fmi2SetReal,
+    // fmi3SetFloat64; fmi2GetReal, fmi3GetFloat64), where `standard` made the instance, the function's state
+    // mask `allowed` (its `Function::allowed`) has the instance's state, and no call is logged: the values
+    // written to the model's inputs or read from its outputs, calling nothing. `false`, with nothing changed but
+    // output values, where the call is for the paths that check everything.
+    fn set_inputs_plainly(&mut self, standard: Standard, allowed: u32, vr: &[u32], values: &[f64]) -> bool;
+    fn get_outputs_plainly(&mut self, standard: Standard, allowed: u32, vr: &[u32], values: &mut [f64]) -> bool;
+
     fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> FmiResult;
     fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> FmiResult;
     fn enter_initialization_mode(&mut self) -> FmiResult;
@@ -881,10 +889,15 @@ impl<M: Model> Instance<M> {
     /// full path does).
     #[inline(always)]
     fn admits(&self, f: Function) -> bool {
-        self.now.standard == Standard::Fmi2
-            && f.belongs_to(self.now.interface)
-            && f.is_allowed_in(self.now.state)
-            && !self.logger.is_enabled(LogCategory::Calls)
+        f.belongs_to(self.now.interface) && self.quiet_in(Standard::Fmi2, f.allowed())
+    }
+
+    /// Whether a function of `standard` allowed in the states of the mask `allowed` may take its tight pass now:
+    /// the instance made through `standard`, in one of those states, and no call logging (which the full path
+    /// does).
+    #[inline(always)]
+    fn quiet_in(&self, standard: Standard, allowed: u32) -> bool {
+        self.now.standard == standard && allowed & self.now.state as u32 != 0 && !self.logger.is_enabled(LogCategory::Calls)
     }
 
     /// A hot call's tight pass `plainly`, where `admits` lets it: `Some(status)` when it made the call (or
@@ -1461,21 +1474,35 @@ impl<M: Model> Component for Instance<M> {
     }
 
     fn hot_set_real(&mut self, vr: &[u32], values: &[f64]) -> Status {
-        // The usual call writes inputs that follow no polynomial: it calls nothing (no frame to build); the rest
-        // goes on below.
-        if self.admits(Function::SetReal) && self.now.input_polynomials.is_empty() && self.write_inputs(vr, values) {
-            self.now.dirty = true;
+        // The usual call calls nothing (no frame to build); the rest goes on below. (fmi2SetReal is a common
+        // function: no interface to check.)
+        if self.set_inputs_plainly(Standard::Fmi2, Function::SetReal.allowed(), vr, values) {
             return Status::Ok;
         }
         self.set_real_otherwise(vr, values)
     }
 
     fn hot_get_real(&mut self, vr: &[u32], values: &mut [f64]) -> Status {
-        // The usual call reads outputs that are up to date: it calls nothing; the rest goes on below.
-        if self.admits(Function::GetReal) && !self.now.dirty && self.read_outputs(vr, values) {
+        if self.get_outputs_plainly(Standard::Fmi2, Function::GetReal.allowed(), vr, values) {
             return Status::Ok;
         }
         self.get_real_otherwise(vr, values)
+    }
+
+    /// Inputs that follow no polynomial.
+    #[inline(always)]
+    fn set_inputs_plainly(&mut self, standard: Standard, allowed: u32, vr: &[u32], values: &[f64]) -> bool {
+        if self.quiet_in(standard, allowed) && self.now.input_polynomials.is_empty() && self.write_inputs(vr, values) {
+            self.now.dirty = true;
+            return true;
+        }
+        false
+    }
+
+    /// Outputs that are up to date.
+    #[inline(always)]
+    fn get_outputs_plainly(&mut self, standard: Standard, allowed: u32, vr: &[u32], values: &mut [f64]) -> bool {
+        self.quiet_in(standard, allowed) && !self.now.dirty && self.read_outputs(vr, values)
     }
 
     fn hot_do_step(&mut self, t: f64, h: f64) -> Status {

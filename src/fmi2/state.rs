@@ -134,7 +134,7 @@ macro_rules! functions {
             }
 
             /// The states in which the standard allows the call, as a mask of `State` bits.
-            fn allowed(self) -> u32 {
+            pub(crate) fn allowed(self) -> u32 {
                 match self { $(Function::$variant => $mask),* }
             }
         }

@@ -19,7 +19,9 @@
 use std::ffi::{c_char, c_int, c_void, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-use crate::fmi2::exports::{c_string, input, load_state, output, run_call, store_state, text, texts};
+use crate::fmi2::exports::{
+    c_string, component, input, load_state, output, plain, plain_slice, plain_slice_mut, run_call, store_state, text, texts,
+};
 use crate::fmi2::instance::panic_text;
 use crate::fmi2::logging::{LogCategory, LogSink, Logger};
 use crate::fmi2::{Component, Fault, FmiResult, Interface, Standard, Status};
@@ -398,6 +400,16 @@ pub unsafe extern "C" fn fmi3GetFloat64(
     values: *mut fmi3Float64,
     nValues: usize,
 ) -> fmi3Status {
+    // The usual call first, as fmi2GetReal's: outputs the model keeps, read in one virtual call.
+    if let Some(i) = component(instance) {
+        let (n, allowed) = (nValueReferences, Function::GetFloat64.allowed());
+        if n == nValues
+            && plain(valueReferences, values, n)
+            && i.get_outputs_plainly(Standard::Fmi3, allowed, plain_slice(valueReferences, n), plain_slice_mut(values, n))
+        {
+            return Status::Ok as fmi3Status;
+        }
+    }
     guard(instance, Function::GetFloat64, |i| {
         super::get_float64(i, input(valueReferences, nValueReferences, "valueReferences")?, output(values, nValues, "values")?)
     })
@@ -412,6 +424,16 @@ pub unsafe extern "C" fn fmi3SetFloat64(
     values: *const fmi3Float64,
     nValues: usize,
 ) -> fmi3Status {
+    // The usual call first, as fmi2SetReal's: inputs the model keeps, written in one virtual call.
+    if let Some(i) = component(instance) {
+        let (n, allowed) = (nValueReferences, Function::SetFloat64.allowed());
+        if n == nValues
+            && plain(valueReferences, values, n)
+            && i.set_inputs_plainly(Standard::Fmi3, allowed, plain_slice(valueReferences, n), plain_slice(values, n))
+        {
+            return Status::Ok as fmi3Status;
+        }
+    }
     guard(instance, Function::SetFloat64, |i| {
         super::set_float64(i, input(valueReferences, nValueReferences, "valueReferences")?, input(values, nValues, "values")?)
     })
