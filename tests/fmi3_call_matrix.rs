@@ -56,6 +56,23 @@ fn reference(identifier: &str, name: &str) -> u32 {
     vr[..vr.find('"').unwrap()].parse().unwrap()
 }
 
+/// Set the parameters and inputs of a fresh instance for a step that can only be computed in part (as tests/common's
+/// `discarding`), and return that step's size from 0.
+fn discarding(fmu: &Fmu3) -> f64 {
+    match fmu.identifier {
+        "SegwayPlant" => {
+            fmu.set("v", 1e308);
+            fmu.set("theta", 0.0);
+            2.0
+        }
+        _ => {
+            fmu.set("t_hold", 0.01);
+            fmu.set("stop_factor", 1e300);
+            0.02
+        }
+    }
+}
+
 /// The value references of `identifier`'s Float64 variables of `causality`, in the order of the description.
 fn float64s(identifier: &str, causality: &str) -> Vec<u32> {
     let description = (segway_fmu::fmus::entry(identifier).unwrap().description3)();
@@ -141,19 +158,7 @@ impl Fmu3 {
                 fmu.ok(unsafe { fmi3EnterContinuousTimeMode(fmu.instance) }, "enter continuous-time mode");
             }
             State::StepFailed => {
-                // As tests/common's `discarding`: a step that can only be computed in part.
-                let h = match identifier {
-                    "SegwayPlant" => {
-                        fmu.set("v", 1e308);
-                        fmu.set("theta", 0.0);
-                        2.0
-                    }
-                    _ => {
-                        fmu.set("t_hold", 0.01);
-                        fmu.set("stop_factor", 1e300);
-                        0.02
-                    }
-                };
+                let h = discarding(&fmu);
                 fmu.initialize();
                 assert_eq!(fmu.step(0.0, h), DISCARD, "{:#?}", fmu.log.lock().unwrap());
             }
@@ -546,12 +551,13 @@ fn fmu_states_derivatives_and_model_exchange_through_the_fmi3_exports() {
     }
 }
 
-/// fmi3SetFloat64 and fmi3GetFloat64 take their tight pass (the model's inputs written, its outputs read, in one
-/// virtual call) with call logging off, and the full path with it on: in every state of both interfaces, for
-/// every model, both answer alike for every input in order, every input in reverse order, a NaN input and every
-/// output, and leave the same values.
+/// fmi3SetFloat64, fmi3GetFloat64 and fmi3DoStep take their tight pass (the model's inputs written, its outputs
+/// read, the usual step made, each in one virtual call) with call logging off, and the full path with it on: in
+/// every state of both interfaces, for every model, both answer alike for every input in order, every input in
+/// reverse order, a NaN input, every output, usual steps, a step from the wrong time and a discarded step, and
+/// leave the same values.
 #[test]
-fn fmi3_float64_calls_answer_alike_on_the_tight_pass_and_the_full_path() {
+fn fmi3_hot_calls_answer_alike_on_the_tight_pass_and_the_full_path() {
     let mut compared = 0;
     for model in MODELS {
         let id = model.identifier;
@@ -588,6 +594,34 @@ fn fmi3_float64_calls_answer_alike_on_the_tight_pass_and_the_full_path() {
                     compared += 1;
                 }
                 assert_eq!(get(&quiet, &outputs), get(&logged, &outputs), "{}", what("every output"));
+                // Steps: two usual ones, one from the wrong time, one after it; the answers and the values alike.
+                let step = |fmu: &Fmu3, t: f64, h: f64| {
+                    let (mut event, mut terminate, mut early, mut last) = (true, true, true, f64::NAN);
+                    let status = unsafe {
+                        fmi3DoStep(fmu.instance, t, h, 0, &mut event, &mut terminate, &mut early, &mut last)
+                    };
+                    (status, event, terminate, early, last.to_bits())
+                };
+                if state == State::StepComplete && kind == Kind::CoSimulation && id != "SegwayController" {
+                    // A step that can only be computed in part (as `in_state` makes for Step Mode after
+                    // fmi3Discard), on a fresh pair: both discard it alike, and say where it ended.
+                    let (quiet, logged) = (Fmu3::with_logging(id, kind, false), Fmu3::with_logging(id, kind, true));
+                    let h = discarding(&quiet);
+                    assert_eq!(discarding(&logged), h);
+                    for fmu in [&quiet, &logged] {
+                        fmu.initialize();
+                    }
+                    let (a, b) = (step(&quiet, 0.0, h), step(&logged, 0.0, h));
+                    assert_eq!((a.0, a.2), (DISCARD, true), "{}", what("a discarded step"));
+                    assert_eq!(a, b, "{}", what("a discarded step"));
+                    assert_eq!(readable(&quiet), readable(&logged), "{}", what("a discarded step"));
+                }
+                let t = f64::from_bits(get(&quiet, &[reference(id, "time")]).1[0]);
+                for (call, from, h) in [("a step", t, 1e-3), ("the next step", t + 1e-3, 1e-3), ("a step from the wrong time", t + 0.5, 1e-3), ("a step after it", t + 2e-3, 1e-3)] {
+                    assert_eq!(step(&quiet, from, h), step(&logged, from, h), "{}", what(call));
+                    assert_eq!(readable(&quiet), readable(&logged), "{}", what(call));
+                    compared += 1;
+                }
             }
         }
     }

@@ -478,6 +478,11 @@ pub trait Component: Send {
     // output values, where the call is for the paths that check everything.
     fn set_inputs_plainly(&mut self, standard: Standard, allowed: u32, vr: &[u32], values: &[f64]) -> bool;
     fn get_outputs_plainly(&mut self, standard: Standard, allowed: u32, vr: &[u32], values: &mut [f64]) -> bool;
+    /// The usual communication step of either standard (fmi2DoStep, fmi3DoStep, `name` in messages), with
+    /// `standard` and `allowed` as above, for an instance made for Co-Simulation and a step its checks would pass
+    /// as they are: the step made and its outcome concluded as every call's is. `None`, with nothing done, where
+    /// the step is for the full path.
+    fn step_plainly(&mut self, standard: Standard, allowed: u32, name: &str, t: f64, h: f64) -> Option<Status>;
 
     fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> FmiResult;
     fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> FmiResult;
@@ -1499,6 +1504,16 @@ impl<M: Model> Component for Instance<M> {
         false
     }
 
+    #[inline(always)]
+    fn step_plainly(&mut self, standard: Standard, allowed: u32, name: &str, t: f64, h: f64) -> Option<Status> {
+        let usual = self.now.interface == Interface::CoSimulation && self.quiet_in(standard, allowed) && self.usual_step(t, h);
+        if !usual {
+            return None;
+        }
+        let outcome = catch_unwind(AssertUnwindSafe(|| self.step(t, h)));
+        Some(conclude(self, name, true, outcome))
+    }
+
     /// Outputs that are up to date.
     #[inline(always)]
     fn get_outputs_plainly(&mut self, standard: Standard, allowed: u32, vr: &[u32], values: &mut [f64]) -> bool {
@@ -1506,11 +1521,10 @@ impl<M: Model> Component for Instance<M> {
     }
 
     fn hot_do_step(&mut self, t: f64, h: f64) -> Status {
-        let status = if self.admits(Function::DoStep) && self.usual_step(t, h) {
-            let outcome = catch_unwind(AssertUnwindSafe(|| self.step(t, h)));
-            conclude(self, Function::DoStep.name(), true, outcome)
-        } else {
-            self.full(Function::DoStep, move |i| i.do_step(t, h))
+        let f = Function::DoStep;
+        let status = match self.step_plainly(Standard::Fmi2, f.allowed(), f.name(), t, h) {
+            Some(status) => status,
+            None => self.full(f, move |i| i.do_step(t, h)),
         };
         // Every fmi2DoStep of an instance ends in one stepFinished with the status it returns, so that a master
         // that waits for the callback is never left waiting.

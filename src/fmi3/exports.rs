@@ -984,6 +984,18 @@ pub unsafe extern "C" fn fmi3DoStep(
 ) -> fmi3Status {
     // Whether the master may still roll back changes nothing: a state is a copy, and none is kept here.
     let _ = noSetFMUStatePriorToCurrentPoint;
+    // The usual step first, as fmi2DoStep's: every answer pointer given, and no Event Mode to ask for.
+    let answers = [eventHandlingNeeded, terminateSimulation, earlyReturn].iter().all(|p| !p.is_null());
+    if let Some(i) = component(instance).filter(|i| answers && !lastSuccessfulTime.is_null() && !i.event_mode_used()) {
+        let (f, (t, h)) = (Function::DoStep, (currentCommunicationPoint, communicationStepSize));
+        if let Some(status) = i.step_plainly(Standard::Fmi3, f.allowed(), f.name(), t, h) {
+            // As below: the master learns where the step ended, and after fmi3Discard that it cannot go on.
+            (*eventHandlingNeeded, *earlyReturn) = (false, false);
+            *terminateSimulation = status == Status::Discard;
+            *lastSuccessfulTime = i.time();
+            return status as fmi3Status;
+        }
+    }
     guard(instance, Function::DoStep, |i| {
         let event = answer(eventHandlingNeeded, "eventHandlingNeeded")?;
         let terminate = answer(terminateSimulation, "terminateSimulation")?;
