@@ -189,7 +189,9 @@ def against_c_section(rust, previous):
     out += [
         "The same run, the same alternation: SegwayPlant against a plain C program (`cc -O2`) that advances the same",
         "equations by one classical RK4 step per communication step, and SegwayController against a minimal C FMU of",
-        "the same law (the standard's checks, in the manner of the Reference-FMUs). Each pair is first checked to",
+        "the same law (the standard's checks, in the manner of the Reference-FMUs), through its FMI 2.0 exports and",
+        "through its FMI 3.0 ones (fmi3SetFloat64, fmi3DoStep, fmi3GetFloat64; the bar is the FMI 2.0 calls'",
+        "alone). Each pair is first checked to",
         "compute the same trajectory (the largest difference in the error measure of section 2 is given with the",
         "bound it was checked against). Instructions per step are counted with `valgrind --tool=callgrind`",
         "(deterministic: the timed run less a run of no steps, over its steps, so that the counts cover the same",
@@ -213,7 +215,7 @@ def against_c_section(rust, previous):
         out.append(
             f"| {r['name']}: {r['calls']} | {r['c_side']} | {r['ratio']['n']} × {r['steps']:.0f} | "
             + " | ".join(changed)
-            + f" | {r['bar']:g} | {sci(r['difference'])} (bound {sci(r['difference_bound'])}) |"
+            + f" | {'—' if r['bar'] is None else format(r['bar'], 'g')} | {sci(r['difference'])} (bound {sci(r['difference_bound'])}) |"
         )
     counted = [(r["name"], i) for r in rows for i in r["instructions"]]
     if counted:

@@ -15,7 +15,7 @@ use segway_fmu::fmus::plant::PAPER_TILT;
 use segway_fmu::fmus::Plant;
 use segway_fmu::segway::Params;
 
-use crate::c_api::{value_reference, Api, CInstance, Rk4Program};
+use crate::c_api::{value_reference, Api, CInstance, Fmi3Instance, Rk4Program, Stepping};
 use crate::paper;
 use crate::stats::{array, num, object, text, Samples};
 use crate::step_cost::{alternately, sampled_closed_loop, Effort, H};
@@ -47,7 +47,8 @@ pub struct Against {
     pub fmu_ns: Samples,
     pub c_ns: Samples,
     pub ratio: Samples,
-    pub bar: f64,
+    /// The bar for the ratio, where it sets one.
+    pub bar: Option<f64>,
     /// The largest difference of the two trajectories, max |a − b| / (|b| + 1e-3) over steps and outputs, and the
     /// bound it is checked against.
     pub difference: f64,
@@ -66,7 +67,7 @@ impl Against {
             ("fmu_ns", self.fmu_ns.json()),
             ("c_ns", self.c_ns.json()),
             ("ratio", self.ratio.json()),
-            ("bar", num(self.bar)),
+            ("bar", self.bar.map_or_else(|| "null".to_string(), num)),
             ("difference", num(self.difference)),
             ("difference_bound", num(self.difference_bound)),
             ("counted_over", text("the whole timed run")),
@@ -81,12 +82,12 @@ impl Against {
 
     pub fn console(&self) -> String {
         let mut out = format!(
-            "  {:<18} FMU {:>10} ns/step   C {:>10} ns/step   ratio {} (bar {})   trajectories agree to {:.1e}\n",
+            "  {:<18} FMU {:>10} ns/step   C {:>10} ns/step   ratio {} ({})   trajectories agree to {:.1e}\n",
             self.name,
             self.fmu_ns.show(0),
             self.c_ns.show(0),
             self.ratio.show(3),
-            self.bar,
+            self.bar.map_or_else(|| "no bar".to_string(), |bar| format!("bar {bar}")),
             self.difference
         );
         for (label, fmu, c) in &self.instructions {
@@ -219,7 +220,7 @@ pub fn plant(c: &CPrograms, effort: Effort, count: bool) -> Against {
         fmu_ns,
         c_ns,
         ratio,
-        bar: 1.2,
+        bar: Some(1.2),
         difference,
         difference_bound,
         instructions,
@@ -248,32 +249,30 @@ enum Calls {
     SetStep,
 }
 
-struct ControllerRun {
-    instance: CInstance,
+struct ControllerRun<I: Stepping> {
+    instance: I,
     inputs: [u32; 4],
     torque: [u32; 1],
     states: Vec<[f64; 4]>,
 }
 
-impl ControllerRun {
-    fn new(api: Option<Api>, states: &[segway_fmu::segway::State]) -> ControllerRun {
-        let states = states.iter().map(|s| [s[0], s[1], s[2], s[3]]).collect();
-        match api {
-            None => ControllerRun {
-                instance: CInstance::new("SegwayController"),
-                inputs: ["x", "v", "theta", "omega"].map(value_reference::<Controller>),
-                torque: [value_reference::<Controller>("torque")],
-                states,
-            },
-            Some(api) => ControllerRun {
-                instance: CInstance::with(api, "controller_fmu", "", c_controller_parameters()),
-                inputs: [0, 1, 2, 3],
-                torque: [4],
-                states,
-            },
-        }
-    }
+fn fours(states: &[segway_fmu::segway::State]) -> Vec<[f64; 4]> {
+    states.iter().map(|s| [s[0], s[1], s[2], s[3]]).collect()
+}
 
+/// SegwayController's inputs and torque: the rows of its table, in either standard.
+fn controller_run<I: Stepping>(instance: I, states: &[segway_fmu::segway::State]) -> ControllerRun<I> {
+    let inputs = ["x", "v", "theta", "omega"].map(value_reference::<Controller>);
+    ControllerRun { instance, inputs, torque: [value_reference::<Controller>("torque")], states: fours(states) }
+}
+
+/// The C FMU, with its own value references.
+fn c_controller_run(api: Api, states: &[segway_fmu::segway::State]) -> ControllerRun<CInstance> {
+    let instance = CInstance::with(api, "controller_fmu", "", c_controller_parameters());
+    ControllerRun { instance, inputs: [0, 1, 2, 3], torque: [4], states: fours(states) }
+}
+
+impl<I: Stepping> ControllerRun<I> {
     fn run(&mut self, steps: usize, calls: Calls, mut record: Option<&mut Vec<Vec<f64>>>) -> f64 {
         self.instance.restart();
         let mut sum = 0.0;
@@ -298,10 +297,37 @@ impl ControllerRun {
 
 /// SegwayController (set x, v, theta, omega, fmi2DoStep, get torque) against the same calls on the C FMU.
 pub fn controller(c: &CPrograms, effort: Effort, count: bool) -> Against {
+    let fmu = controller_run(CInstance::new("SegwayController"), &sampled_closed_loop(effort.steps));
+    let calls = ["the three calls", "fmi2SetReal(4 inputs)", "fmi2DoStep", "fmi2GetReal(torque)"];
+    let mut row = controller_against(c, effort, count, fmu, "fmu", calls);
+    row.calls = "fmi2SetReal(x, v, theta, omega), fmi2DoStep(h = 1 ms), fmi2GetReal(torque); the paper's closed loop sampled";
+    row
+}
+
+/// The same through the FMI 3.0 exports (fmi3SetFloat64, fmi3DoStep, fmi3GetFloat64), against the same C FMU.
+pub fn controller_fmi3(c: &CPrograms, effort: Effort, count: bool) -> Against {
+    let fmu = controller_run(Fmi3Instance::new("SegwayController"), &sampled_closed_loop(effort.steps));
+    let calls = ["the three calls", "fmi3SetFloat64(4 inputs)", "fmi3DoStep", "fmi3GetFloat64(torque)"];
+    let mut row = controller_against(c, effort, count, fmu, "fmi3", calls);
+    row.name = "SegwayController (FMI 3.0)";
+    // The bar is for the FMI 2.0 calls; these are shown beside them.
+    row.bar = None;
+    row.calls = "fmi3SetFloat64(x, v, theta, omega), fmi3DoStep(h = 1 ms), fmi3GetFloat64(torque); the paper's closed loop sampled";
+    row
+}
+
+/// A run of SegwayController against the C FMU over the same states: checked to agree, timed alternately, and
+/// counted (the count kinds of `side`, labelled with `calls`: all three, then each).
+fn controller_against<I: Stepping>(
+    c: &CPrograms,
+    effort: Effort,
+    count: bool,
+    mut fmu: ControllerRun<I>,
+    side: &str,
+    calls: [&'static str; 4],
+) -> Against {
     let steps = effort.steps;
-    let states = sampled_closed_loop(steps);
-    let mut fmu = ControllerRun::new(None, &states);
-    let mut c_fmu = ControllerRun::new(Some(c.controller), &states);
+    let mut c_fmu = c_controller_run(c.controller, &sampled_closed_loop(steps));
     let (mut fmu_torques, mut c_torques) = (Vec::new(), Vec::new());
     fmu.run(steps, Calls::All, Some(&mut fmu_torques));
     c_fmu.run(steps, Calls::All, Some(&mut c_torques));
@@ -313,9 +339,9 @@ pub fn controller(c: &CPrograms, effort: Effort, count: bool) -> Against {
         spread_out(effort, || fmu.run(steps, Calls::All, None), || c_fmu.run(steps, Calls::All, None));
     let mut instructions = Vec::new();
     if count {
-        let kinds = ["controller-fmu-all", "controller-fmu-step-get", "controller-fmu-set-step"];
+        let kinds = ["all", "step-get", "set-step"].map(|k| format!("controller-{side}-{k}"));
         let c_kinds = ["controller-c-all", "controller-c-step-get", "controller-c-set-step"];
-        let both = kinds.iter().chain(&c_kinds).copied().collect::<Vec<_>>();
+        let both = kinds.iter().map(String::as_str).chain(c_kinds).collect::<Vec<_>>();
         if let Some(n) = per_step_instructions(&c.dir, &both, steps) {
             // all = set + step + get; step-get lacks the set, set-step the get.
             let split = |all: f64, step_get: f64, set_step: f64| {
@@ -323,19 +349,18 @@ pub fn controller(c: &CPrograms, effort: Effort, count: bool) -> Against {
                 [all, set, all - set - get, get]
             };
             let (f, cc) = (split(n[0], n[1], n[2]), split(n[3], n[4], n[5]));
-            let labels = ["the three calls", "fmi2SetReal(4 inputs)", "fmi2DoStep", "fmi2GetReal(torque)"];
-            instructions = labels.iter().zip(f.iter().zip(&cc)).map(|(l, (a, b))| (*l, *a, *b)).collect();
+            instructions = calls.iter().zip(f.iter().zip(&cc)).map(|(l, (a, b))| (*l, *a, *b)).collect();
         }
     }
     Against {
         name: "SegwayController",
-        calls: "fmi2SetReal(x, v, theta, omega), fmi2DoStep(h = 1 ms), fmi2GetReal(torque); the paper's closed loop sampled",
+        calls: "",
         c_side: "a minimal C FMU of the same law, the same three calls (benches/c/controller_fmu.c)",
         steps,
         fmu_ns,
         c_ns,
         ratio,
-        bar: 1.5,
+        bar: Some(1.5),
         difference,
         difference_bound,
         instructions,
@@ -355,22 +380,22 @@ pub fn count_mode(c_dir: &Path, kind: &str, steps: usize, of: usize) {
         "plant-fmu" => PlantRun::new().run(steps, None),
         "plant-c" => rk4_run(&c, steps, None),
         _ => {
-            let (api, calls) = kind.strip_prefix("controller-").and_then(|k| k.split_once('-')).map_or_else(
+            let (side, calls) = kind.strip_prefix("controller-").and_then(|k| k.split_once('-')).map_or_else(
                 || panic!("unknown count kind {kind}"),
                 |(side, calls)| (side, calls),
             );
-            let api = match api {
-                "fmu" => None,
-                "c" => Some(c.controller),
-                _ => panic!("unknown count kind {kind}"),
-            };
             let calls = match calls {
                 "all" => Calls::All,
                 "step-get" => Calls::StepGet,
                 "set-step" => Calls::SetStep,
                 _ => panic!("unknown count kind {kind}"),
             };
-            ControllerRun::new(api, &states).run(steps, calls, None)
+            match side {
+                "fmu" => controller_run(CInstance::new("SegwayController"), &states).run(steps, calls, None),
+                "fmi3" => controller_run(Fmi3Instance::new("SegwayController"), &states).run(steps, calls, None),
+                "c" => c_controller_run(c.controller, &states).run(steps, calls, None),
+                _ => panic!("unknown count kind {kind}"),
+            }
         }
     };
     std::hint::black_box(sum);

@@ -13,6 +13,10 @@ use segway_fmu::fmi2::exports::{
     fmi2Real, fmi2Reset, fmi2SetReal, fmi2SetupExperiment, fmi2Status, fmi2String, fmi2Type, fmi2ValueReference,
 };
 use segway_fmu::fmi2::Model;
+use segway_fmu::fmi3::exports::{
+    fmi3DoStep, fmi3EnterInitializationMode, fmi3ExitInitializationMode, fmi3FreeInstance, fmi3GetFloat64,
+    fmi3Instance, fmi3InstantiateCoSimulation, fmi3Reset, fmi3SetFloat64, fmi3Status,
+};
 
 /// The FMI functions the benchmark calls, as pointers.
 #[derive(Clone, Copy)]
@@ -224,5 +228,116 @@ impl Drop for CInstance {
     fn drop(&mut self) {
         // SAFETY: `component` came from fmi2Instantiate and is freed once.
         unsafe { (self.api.free)(self.component) }
+    }
+}
+
+/// The three calls a stepping master makes, on an FMU instance of either standard (generic, so that each run is
+/// compiled for its own and pays no dispatch of its own).
+pub trait Stepping {
+    /// Back to the start values at t = 0, initialized again.
+    fn restart(&mut self);
+    fn set_real(&mut self, vr: &[u32], values: &[f64]);
+    fn do_step(&mut self, t: f64, h: f64);
+    fn get_real(&mut self, vr: &[u32], values: &mut [f64]);
+}
+
+impl Stepping for CInstance {
+    fn restart(&mut self) {
+        CInstance::restart(self)
+    }
+
+    #[inline]
+    fn set_real(&mut self, vr: &[u32], values: &[f64]) {
+        CInstance::set_real(self, vr, values)
+    }
+
+    #[inline]
+    fn do_step(&mut self, t: f64, h: f64) {
+        CInstance::do_step(self, t, h)
+    }
+
+    #[inline]
+    fn get_real(&mut self, vr: &[u32], values: &mut [f64]) {
+        CInstance::get_real(self, vr, values)
+    }
+}
+
+fn check3(status: fmi3Status, what: &str) {
+    assert_eq!(status, 0, "{what} returned status {status}");
+}
+
+/// One FMI 3.0 Co-Simulation instance of this crate (logging off, no Event Mode), through its exports; freed on
+/// drop. The value references of the table's rows are their FMI 2.0 ones.
+pub struct Fmi3Instance {
+    instance: fmi3Instance,
+}
+
+// SAFETY: as for `CInstance`: one thread at a time, which `&mut self` on every call guarantees.
+unsafe impl Send for Fmi3Instance {}
+
+impl Fmi3Instance {
+    /// Instantiates the model `identifier` of this crate and initializes it at t = 0.
+    pub fn new(identifier: &str) -> Fmi3Instance {
+        let entry = segway_fmu::fmus::entry(identifier).unwrap_or_else(|| panic!("no model {identifier}"));
+        let token = CString::new(entry.instantiation_token()).expect("a token has no NUL");
+        let name = CString::new(format!("bench-{identifier}")).expect("no NUL");
+        // SAFETY: valid NUL-terminated strings; no callbacks (logging is off), no intermediate variables.
+        let instance = unsafe {
+            fmi3InstantiateCoSimulation(
+                name.as_ptr(), token.as_ptr(), std::ptr::null(), 0, 0, 0, 0, std::ptr::null(), 0,
+                std::ptr::null_mut(), None, None,
+            )
+        };
+        assert!(!instance.is_null(), "fmi3InstantiateCoSimulation refused {identifier}");
+        let mut made = Fmi3Instance { instance };
+        made.initialize();
+        made
+    }
+
+    fn initialize(&mut self) {
+        // SAFETY: `instance` is a live instance.
+        unsafe {
+            check3(fmi3EnterInitializationMode(self.instance, 0, 0.0, 0.0, 0, 0.0), "fmi3EnterInitializationMode");
+            check3(fmi3ExitInitializationMode(self.instance), "fmi3ExitInitializationMode");
+        }
+    }
+}
+
+impl Stepping for Fmi3Instance {
+    fn restart(&mut self) {
+        // SAFETY: `instance` is a live instance.
+        check3(unsafe { fmi3Reset(self.instance) }, "fmi3Reset");
+        self.initialize();
+    }
+
+    #[inline]
+    fn set_real(&mut self, vr: &[u32], values: &[f64]) {
+        // SAFETY: both arrays hold vr.len() values.
+        let status = unsafe { fmi3SetFloat64(self.instance, vr.as_ptr(), vr.len(), values.as_ptr(), values.len()) };
+        check3(status, "fmi3SetFloat64");
+    }
+
+    #[inline]
+    fn do_step(&mut self, t: f64, h: f64) {
+        let (mut event, mut terminate, mut early, mut last) = (false, false, false, 0.0);
+        // SAFETY: a live instance and four writable answers.
+        let status =
+            unsafe { fmi3DoStep(self.instance, t, h, 1, &mut event, &mut terminate, &mut early, &mut last) };
+        check3(status, "fmi3DoStep");
+    }
+
+    #[inline]
+    fn get_real(&mut self, vr: &[u32], values: &mut [f64]) {
+        // SAFETY: both arrays hold vr.len() values.
+        let status =
+            unsafe { fmi3GetFloat64(self.instance, vr.as_ptr(), vr.len(), values.as_mut_ptr(), values.len()) };
+        check3(status, "fmi3GetFloat64");
+    }
+}
+
+impl Drop for Fmi3Instance {
+    fn drop(&mut self) {
+        // SAFETY: `instance` came from fmi3InstantiateCoSimulation and is freed once.
+        unsafe { fmi3FreeInstance(self.instance) }
     }
 }

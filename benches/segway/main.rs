@@ -109,6 +109,7 @@ fn main() {
         let c = options.c_dir.as_deref().and_then(against_c::CPrograms::load).expect("--against-c-only needs --c-dir");
         print!("{}", against_c::plant(&c, effort, true).console());
         print!("{}", against_c::controller(&c, controller_effort, true).console());
+        print!("{}", against_c::controller_fmi3(&c, controller_effort, true).console());
         return;
     }
     println!(
@@ -142,7 +143,11 @@ fn main() {
         }
         Some(c) => {
             println!("\n1b. Against plain C doing the same job, h = 1 ms, with instructions per step (callgrind)");
-            let rows = vec![against_c::plant(c, effort, true), against_c::controller(c, controller_effort, true)];
+            let rows = vec![
+                against_c::plant(c, effort, true),
+                against_c::controller(c, controller_effort, true),
+                against_c::controller_fmi3(c, controller_effort, true),
+            ];
             for row in &rows {
                 print!("{}", row.console());
             }

@@ -312,6 +312,12 @@ pub struct Instance<M: Model> {
     real_getters: Box<[Option<fn(&M) -> f64>]>,
 }
 
+/// The full path of an export's set (FMI 3.0's), for [`Component::set_inputs_or`]: the instance and the arrays the
+/// usual call was given.
+pub type SetOtherwise = fn(&mut dyn Component, &[u32], &[f64]) -> Status;
+/// The same for a get, for [`Component::get_outputs_or`].
+pub type GetOtherwise = fn(&mut dyn Component, &[u32], &mut [f64]) -> Status;
+
 /// The number of [`State`]s, for per-state tables.
 const STATES: usize = 9;
 
@@ -471,18 +477,25 @@ pub trait Component: Send {
     /// Ends in the master's `stepFinished` callback with the status returned.
     fn hot_do_step(&mut self, t: f64, h: f64) -> Status;
 
-    // The usual set and get of Real values, for the functions of either standard that have them (fmi2SetReal,
-    // fmi3SetFloat64; fmi2GetReal, fmi3GetFloat64), where `standard` made the instance, the function's state
-    // mask `allowed` (its `Function::allowed`) has the instance's state, and no call is logged: the values
-    // written to the model's inputs or read from its outputs, calling nothing. `false`, with nothing changed but
-    // output values, where the call is for the paths that check everything.
-    fn set_inputs_plainly(&mut self, standard: Standard, allowed: u32, vr: &[u32], values: &[f64]) -> bool;
-    fn get_outputs_plainly(&mut self, standard: Standard, allowed: u32, vr: &[u32], values: &mut [f64]) -> bool;
+    // The usual set and get of Real values for the exports of FMI 3.0 (fmi3SetFloat64, fmi3GetFloat64), each in
+    // one virtual call as FMI 2.0's hot calls are: where the instance was made through `standard`, the
+    // function's state mask `allowed` (its `Function::allowed`) has its state and no call is logged, the values
+    // written to the model's inputs or read from its outputs (`set_inputs_plainly`, `get_outputs_plainly`);
+    // otherwise the export's own full path `otherwise`.
+    fn set_inputs_or(&mut self, standard: Standard, allowed: u32, vr: &[u32], values: &[f64], otherwise: SetOtherwise) -> Status;
+    fn get_outputs_or(
+        &mut self,
+        standard: Standard,
+        allowed: u32,
+        vr: &[u32],
+        values: &mut [f64],
+        otherwise: GetOtherwise,
+    ) -> Status;
     /// The usual communication step of either standard (fmi2DoStep, fmi3DoStep, `name` in messages), with
-    /// `standard` and `allowed` as above, for an instance made for Co-Simulation and a step its checks would pass
-    /// as they are: the step made and its outcome concluded as every call's is. `None`, with nothing done, where
-    /// the step is for the full path.
-    fn step_plainly(&mut self, standard: Standard, allowed: u32, name: &str, t: f64, h: f64) -> Option<Status>;
+    /// `standard` and `allowed` as above, for an instance made for Co-Simulation without Event Mode and a step its
+    /// checks would pass as they are: the step made and its outcome concluded as every call's is, with the time
+    /// the instance is at after it. `None`, with nothing done, where the step is for the full path.
+    fn step_plainly(&mut self, standard: Standard, allowed: u32, name: &str, t: f64, h: f64) -> Option<(Status, f64)>;
 
     fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> FmiResult;
     fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> FmiResult;
@@ -900,6 +913,43 @@ impl<M: Model> Instance<M> {
     /// Whether a function of `standard` allowed in the states of the mask `allowed` may take its tight pass now:
     /// the instance made through `standard`, in one of those states, and no call logging (which the full path
     /// does).
+    /// [`Component::step_plainly`], instantiated once for each caller (`COPY`: fmi2DoStep's hot call, and the
+    /// method fmi3DoStep calls), so that each has the step inlined: with one copy for two callers the compiler
+    /// makes the step, under `catch_unwind`, a call of its own, with its context in memory.
+    #[inline(always)]
+    fn plain_step<const COPY: u8>(&mut self, standard: Standard, allowed: u32, name: &str, t: f64, h: f64) -> Option<Status> {
+        let usual = self.now.interface == Interface::CoSimulation
+            && !self.event_mode_used
+            && self.quiet_in(standard, allowed)
+            && self.usual_step(t, h);
+        if !usual {
+            return None;
+        }
+        let outcome = catch_unwind(AssertUnwindSafe(|| self.step(t, h)));
+        Some(conclude(self, name, true, outcome))
+    }
+
+    /// The usual set of Real values of either standard's set function (fmi2SetReal, fmi3SetFloat64): where
+    /// `standard` made the instance, the function's state mask `allowed` (its `Function::allowed`) has the
+    /// instance's state, no call is logged and no input follows a polynomial, the values written to the model's
+    /// inputs, calling nothing. `false`, with nothing changed, where the call is for the paths that check
+    /// everything.
+    #[inline(always)]
+    fn set_inputs_plainly(&mut self, standard: Standard, allowed: u32, vr: &[u32], values: &[f64]) -> bool {
+        if self.quiet_in(standard, allowed) && self.now.input_polynomials.is_empty() && self.write_inputs(vr, values) {
+            self.now.dirty = true;
+            return true;
+        }
+        false
+    }
+
+    /// The usual get of Real values, as [`Instance::set_inputs_plainly`]: outputs that are up to date, read from
+    /// the model's outputs; `false` otherwise, with nothing changed but output values.
+    #[inline(always)]
+    fn get_outputs_plainly(&mut self, standard: Standard, allowed: u32, vr: &[u32], values: &mut [f64]) -> bool {
+        self.quiet_in(standard, allowed) && !self.now.dirty && self.read_outputs(vr, values)
+    }
+
     #[inline(always)]
     fn quiet_in(&self, standard: Standard, allowed: u32) -> bool {
         self.now.standard == standard && allowed & self.now.state as u32 != 0 && !self.logger.is_enabled(LogCategory::Calls)
@@ -1494,35 +1544,37 @@ impl<M: Model> Component for Instance<M> {
         self.get_real_otherwise(vr, values)
     }
 
-    /// Inputs that follow no polynomial.
-    #[inline(always)]
-    fn set_inputs_plainly(&mut self, standard: Standard, allowed: u32, vr: &[u32], values: &[f64]) -> bool {
-        if self.quiet_in(standard, allowed) && self.now.input_polynomials.is_empty() && self.write_inputs(vr, values) {
-            self.now.dirty = true;
-            return true;
+    fn set_inputs_or(&mut self, standard: Standard, allowed: u32, vr: &[u32], values: &[f64], otherwise: SetOtherwise) -> Status {
+        if self.set_inputs_plainly(standard, allowed, vr, values) {
+            return Status::Ok;
         }
-        false
+        otherwise(self, vr, values)
     }
 
-    #[inline(always)]
-    fn step_plainly(&mut self, standard: Standard, allowed: u32, name: &str, t: f64, h: f64) -> Option<Status> {
-        let usual = self.now.interface == Interface::CoSimulation && self.quiet_in(standard, allowed) && self.usual_step(t, h);
-        if !usual {
-            return None;
+    fn get_outputs_or(
+        &mut self,
+        standard: Standard,
+        allowed: u32,
+        vr: &[u32],
+        values: &mut [f64],
+        otherwise: GetOtherwise,
+    ) -> Status {
+        if self.get_outputs_plainly(standard, allowed, vr, values) {
+            return Status::Ok;
         }
-        let outcome = catch_unwind(AssertUnwindSafe(|| self.step(t, h)));
-        Some(conclude(self, name, true, outcome))
+        otherwise(self, vr, values)
     }
 
-    /// Outputs that are up to date.
-    #[inline(always)]
-    fn get_outputs_plainly(&mut self, standard: Standard, allowed: u32, vr: &[u32], values: &mut [f64]) -> bool {
-        self.quiet_in(standard, allowed) && !self.now.dirty && self.read_outputs(vr, values)
+    fn step_plainly(&mut self, standard: Standard, allowed: u32, name: &str, t: f64, h: f64) -> Option<(Status, f64)> {
+        // Its own copy of the step: fmi2DoStep's hot call inlines the other.
+        let status = self.plain_step::<1>(standard, allowed, name, t, h)?;
+        Some((status, self.now.time))
     }
+
 
     fn hot_do_step(&mut self, t: f64, h: f64) -> Status {
         let f = Function::DoStep;
-        let status = match self.step_plainly(Standard::Fmi2, f.allowed(), f.name(), t, h) {
+        let status = match self.plain_step::<0>(Standard::Fmi2, f.allowed(), f.name(), t, h) {
             Some(status) => status,
             None => self.full(f, move |i| i.do_step(t, h)),
         };

@@ -22,7 +22,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use crate::fmi2::exports::{
     c_string, component, input, load_state, output, plain, plain_slice, plain_slice_mut, run_call, store_state, text, texts,
 };
-use crate::fmi2::instance::panic_text;
+use crate::fmi2::instance::{attempt, panic_text};
 use crate::fmi2::logging::{LogCategory, LogSink, Logger};
 use crate::fmi2::{Component, Fault, FmiResult, Interface, Standard, Status};
 
@@ -99,6 +99,12 @@ impl LogSink for MasterLogger {
 fn guard(instance: fmi3Instance, f: Function, body: impl FnOnce(&mut dyn Component) -> FmiResult) -> fmi3Status {
     let begin = |i: &mut dyn Component| f.check(i.standard(), i.interface(), i.state());
     run_call(instance, f.name(), f == Function::DoStep, begin, body) as fmi3Status
+}
+
+/// [`guard`] for an instance in hand (the full path a usual call falls back to).
+fn fully(i: &mut dyn Component, f: Function, body: impl FnOnce(&mut dyn Component) -> FmiResult) -> Status {
+    let begin = |i: &mut dyn Component| f.check(i.standard(), i.interface(), i.state());
+    attempt(i, f.name(), f == Function::DoStep, begin, body)
 }
 
 /// A pointer the call writes its answer through: NULL is an error naming the argument.
@@ -400,19 +406,33 @@ pub unsafe extern "C" fn fmi3GetFloat64(
     values: *mut fmi3Float64,
     nValues: usize,
 ) -> fmi3Status {
-    // The usual call first, as fmi2GetReal's: outputs the model keeps, read in one virtual call.
-    if let Some(i) = component(instance) {
-        let (n, allowed) = (nValueReferences, Function::GetFloat64.allowed());
-        if n == nValues
-            && plain(valueReferences, values, n)
-            && i.get_outputs_plainly(Standard::Fmi3, allowed, plain_slice(valueReferences, n), plain_slice_mut(values, n))
-        {
-            return Status::Ok as fmi3Status;
+    // The usual call, as fmi2GetReal's: outputs the model keeps, read in one virtual call (which takes the full
+    // path where they are not).
+    let n = nValueReferences;
+    match component(instance) {
+        Some(i) if n == nValues && plain(valueReferences, values, n) => {
+            let (vr, values) = (plain_slice(valueReferences, n), plain_slice_mut(values, n));
+            i.get_outputs_or(Standard::Fmi3, Function::GetFloat64.allowed(), vr, values, get_float64_fully) as fmi3Status
         }
+        _ => get_float64_otherwise(instance, valueReferences, nValueReferences, values, nValues),
     }
-    guard(instance, Function::GetFloat64, |i| {
-        super::get_float64(i, input(valueReferences, nValueReferences, "valueReferences")?, output(values, nValues, "values")?)
-    })
+}
+
+/// `fmi3GetFloat64`'s full path for the arrays the usual call was given.
+fn get_float64_fully(i: &mut dyn Component, vr: &[u32], values: &mut [f64]) -> Status {
+    fully(i, Function::GetFloat64, |i| super::get_float64(i, vr, values))
+}
+
+/// `fmi3GetFloat64` with arguments the usual call does not take: the full path, which names what is wrong. Out of line.
+#[inline(never)]
+unsafe fn get_float64_otherwise(
+    instance: fmi3Instance,
+    vr: *const fmi3ValueReference,
+    nvr: usize,
+    values: *mut fmi3Float64,
+    n: usize,
+) -> fmi3Status {
+    guard(instance, Function::GetFloat64, |i| super::get_float64(i, input(vr, nvr, "valueReferences")?, output(values, n, "values")?))
 }
 
 /// SAFETY: arrays of the given lengths, as the standard describes.
@@ -424,19 +444,33 @@ pub unsafe extern "C" fn fmi3SetFloat64(
     values: *const fmi3Float64,
     nValues: usize,
 ) -> fmi3Status {
-    // The usual call first, as fmi2SetReal's: inputs the model keeps, written in one virtual call.
-    if let Some(i) = component(instance) {
-        let (n, allowed) = (nValueReferences, Function::SetFloat64.allowed());
-        if n == nValues
-            && plain(valueReferences, values, n)
-            && i.set_inputs_plainly(Standard::Fmi3, allowed, plain_slice(valueReferences, n), plain_slice(values, n))
-        {
-            return Status::Ok as fmi3Status;
+    // The usual call, as fmi2SetReal's: inputs the model keeps, written in one virtual call (which takes the
+    // full path where they are not).
+    let n = nValueReferences;
+    match component(instance) {
+        Some(i) if n == nValues && plain(valueReferences, values, n) => {
+            let (vr, values) = (plain_slice(valueReferences, n), plain_slice(values, n));
+            i.set_inputs_or(Standard::Fmi3, Function::SetFloat64.allowed(), vr, values, set_float64_fully) as fmi3Status
         }
+        _ => set_float64_otherwise(instance, valueReferences, nValueReferences, values, nValues),
     }
-    guard(instance, Function::SetFloat64, |i| {
-        super::set_float64(i, input(valueReferences, nValueReferences, "valueReferences")?, input(values, nValues, "values")?)
-    })
+}
+
+/// `fmi3SetFloat64`'s full path for the arrays the usual call was given.
+fn set_float64_fully(i: &mut dyn Component, vr: &[u32], values: &[f64]) -> Status {
+    fully(i, Function::SetFloat64, |i| super::set_float64(i, vr, values))
+}
+
+/// `fmi3SetFloat64` with arguments the usual call does not take: the full path, which names what is wrong. Out of line.
+#[inline(never)]
+unsafe fn set_float64_otherwise(
+    instance: fmi3Instance,
+    vr: *const fmi3ValueReference,
+    nvr: usize,
+    values: *const fmi3Float64,
+    n: usize,
+) -> fmi3Status {
+    guard(instance, Function::SetFloat64, |i| super::set_float64(i, input(vr, nvr, "valueReferences")?, input(values, n, "values")?))
 }
 
 /// SAFETY: arrays of the given lengths, as the standard describes.
@@ -984,18 +1018,36 @@ pub unsafe extern "C" fn fmi3DoStep(
 ) -> fmi3Status {
     // Whether the master may still roll back changes nothing: a state is a copy, and none is kept here.
     let _ = noSetFMUStatePriorToCurrentPoint;
-    // The usual step first, as fmi2DoStep's: every answer pointer given, and no Event Mode to ask for.
-    let answers = [eventHandlingNeeded, terminateSimulation, earlyReturn].iter().all(|p| !p.is_null());
-    if let Some(i) = component(instance).filter(|i| answers && !lastSuccessfulTime.is_null() && !i.event_mode_used()) {
+    // The usual step first, as fmi2DoStep's: every answer pointer given (and, checked in the instance, no Event
+    // Mode to ask for).
+    let answers = !eventHandlingNeeded.is_null()
+        && !terminateSimulation.is_null()
+        && !earlyReturn.is_null()
+        && !lastSuccessfulTime.is_null();
+    if let Some(i) = component(instance).filter(|_| answers) {
         let (f, (t, h)) = (Function::DoStep, (currentCommunicationPoint, communicationStepSize));
-        if let Some(status) = i.step_plainly(Standard::Fmi3, f.allowed(), f.name(), t, h) {
+        if let Some((status, time)) = i.step_plainly(Standard::Fmi3, f.allowed(), f.name(), t, h) {
             // As below: the master learns where the step ended, and after fmi3Discard that it cannot go on.
             (*eventHandlingNeeded, *earlyReturn) = (false, false);
             *terminateSimulation = status == Status::Discard;
-            *lastSuccessfulTime = i.time();
+            *lastSuccessfulTime = time;
             return status as fmi3Status;
         }
     }
+    do_step_otherwise(instance, currentCommunicationPoint, communicationStepSize, eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime)
+}
+
+/// `fmi3DoStep` where the usual step declined: the full path. Out of line.
+#[inline(never)]
+unsafe fn do_step_otherwise(
+    instance: fmi3Instance,
+    currentCommunicationPoint: fmi3Float64,
+    communicationStepSize: fmi3Float64,
+    eventHandlingNeeded: *mut fmi3Boolean,
+    terminateSimulation: *mut fmi3Boolean,
+    earlyReturn: *mut fmi3Boolean,
+    lastSuccessfulTime: *mut fmi3Float64,
+) -> fmi3Status {
     guard(instance, Function::DoStep, |i| {
         let event = answer(eventHandlingNeeded, "eventHandlingNeeded")?;
         let terminate = answer(terminateSimulation, "terminateSimulation")?;
