@@ -424,7 +424,7 @@ fn real_names(identifier: &str, inputs_only: bool) -> Vec<String> {
 }
 
 /// fmi2SetReal, fmi2GetReal and fmi2DoStep take their hot path with call logging off and the full path with it on
-/// (`Component::hot_set_real` and its siblings): both answer alike, the same statuses and the same bits, through a
+/// (`Component::set_inputs_or`, `get_outputs_or`, `hot_do_step`): both answer alike, the same statuses and the same bits, through a
 /// run of every model with its inputs changing at every step, and into the refusals at its end (a step from the
 /// wrong time, then calls in the Error state), and for a value that is not a number set first thing.
 /// The answers of `call` on the hot-path and full-path slaves of model `id`, asserted alike: the status.

@@ -25,7 +25,7 @@ use std::any::Any;
 use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-use super::instance::{admit, attempt, panic_text, Component};
+use super::instance::{admit, attempt, attempt_admitted, panic_text, Component, GetCall, HotCall, SetCall, Standard};
 use super::logging::{LogSink, Logger};
 use super::state::{Function, Interface};
 use super::status::{Fault, FmiResult, Status};
@@ -419,12 +419,20 @@ pub unsafe extern "C" fn fmi2GetReal(
     nvr: usize,
     value: *mut fmi2Real,
 ) -> fmi2Status {
-    // The hot path: checks and a jump into the instance's one virtual call (`Component::hot_get_real`).
+    // The hot path: checks and a jump into the instance's one virtual call (`Component::get_outputs_or`).
     match component(c) {
-        Some(i) if plain(vr, value, nvr) => i.hot_get_real(plain_slice(vr, nvr), plain_slice_mut(value, nvr)) as fmi2Status,
+        Some(i) if plain(vr, value, nvr) => i.get_outputs_or(&GET_REAL, plain_slice(vr, nvr), plain_slice_mut(value, nvr)) as fmi2Status,
         _ => get_real_otherwise(c, vr, nvr, value),
     }
 }
+
+/// fmi2GetReal, for the instance's hot get; its full path for the arrays the hot path was given.
+static GET_REAL: GetCall = HotCall {
+    standard: Standard::Fmi2,
+    allowed: Function::GetReal.allowed(),
+    name: Function::GetReal.name(),
+    otherwise: |i, vr, values| attempt_admitted(i, Function::GetReal, |i| i.get_real(vr, values)),
+};
 
 /// `fmi2GetReal` with an argument the hot path does not take: the full path, which names it. Out of line.
 #[cold]
@@ -477,12 +485,20 @@ pub unsafe extern "C" fn fmi2SetReal(
     nvr: usize,
     value: *const fmi2Real,
 ) -> fmi2Status {
-    // The hot path: checks and a jump into the instance's one virtual call (`Component::hot_set_real`).
+    // The hot path: checks and a jump into the instance's one virtual call (`Component::set_inputs_or`).
     match component(c) {
-        Some(i) if plain(vr, value, nvr) => i.hot_set_real(plain_slice(vr, nvr), plain_slice(value, nvr)) as fmi2Status,
+        Some(i) if plain(vr, value, nvr) => i.set_inputs_or(&SET_REAL, plain_slice(vr, nvr), plain_slice(value, nvr)) as fmi2Status,
         _ => set_real_otherwise(c, vr, nvr, value),
     }
 }
+
+/// fmi2SetReal, for the instance's hot set (as [`GET_REAL`]).
+static SET_REAL: SetCall = HotCall {
+    standard: Standard::Fmi2,
+    allowed: Function::SetReal.allowed(),
+    name: Function::SetReal.name(),
+    otherwise: |i, vr, values| attempt_admitted(i, Function::SetReal, |i| i.set_real(vr, values)),
+};
 
 /// `fmi2SetReal` with an argument the hot path does not take: the full path, which names it. Out of line.
 #[cold]

@@ -312,11 +312,21 @@ pub struct Instance<M: Model> {
     real_getters: Box<[Option<fn(&M) -> f64>]>,
 }
 
-/// The full path of an export's set (FMI 3.0's), for [`Component::set_inputs_or`]: the instance and the arrays the
-/// usual call was given.
-pub type SetOtherwise = fn(&mut dyn Component, &[u32], &[f64]) -> Status;
-/// The same for a get, for [`Component::get_outputs_or`].
-pub type GetOtherwise = fn(&mut dyn Component, &[u32], &mut [f64]) -> Status;
+/// An export's hot set or get, as it tells the instance ([`Component::set_inputs_or`], [`Component::get_outputs_or`]):
+/// one static per export, so that the call passes one pointer for all of it.
+pub struct HotCall<Otherwise: 'static> {
+    /// The standard whose function it is: an instance made through the other takes the full path, which refuses.
+    pub standard: Standard,
+    /// The function's state mask (its `Function::allowed`).
+    pub allowed: u32,
+    /// The function's C name, for messages.
+    pub name: &'static str,
+    /// The export's full path, given the instance and the arrays the usual call was given.
+    pub otherwise: Otherwise,
+}
+
+pub type SetCall = HotCall<fn(&mut dyn Component, &[u32], &[f64]) -> Status>;
+pub type GetCall = HotCall<fn(&mut dyn Component, &[u32], &mut [f64]) -> Status>;
 
 /// The number of [`State`]s, for per-state tables.
 const STATES: usize = 9;
@@ -389,6 +399,18 @@ pub(crate) fn attempt(
         body(&mut *instance)
     }));
     conclude(instance, name, stepping, outcome)
+}
+
+/// [`attempt`] with FMI 2.0's state-machine check for `f` (`admit`): the path every FMI 2.0 export takes (through
+/// `run_call`), and the full path its hot calls fall back to. Out of line: the usual hot call never comes here.
+#[cold]
+#[inline(never)]
+pub(crate) fn attempt_admitted(
+    instance: &mut dyn Component,
+    f: Function,
+    body: impl FnOnce(&mut dyn Component) -> FmiResult,
+) -> Status {
+    attempt(instance, f.name(), f == Function::DoStep, |i| admit(f, i.mode()), body)
 }
 
 /// The message of a panic's payload.
@@ -468,29 +490,17 @@ pub trait Component: Send {
     /// to: a discarded step to `StepFailed`, an error to `Error`, a fatal error to `Fatal`; returns the status.
     fn fail_call(&mut self, name: &str, stepping: bool, fault: &Fault) -> Status;
 
-    // The three calls a stepping master makes at every communication point (FMI 2.0), each whole in one virtual
-    // call: the state check against the function's constant mask, the call's tight pass, and only where that
-    // declines (an argument it does not take, call logging on, a state the call is refused in) the full path,
-    // `admit` and the method, out of line. Either way the outcome is concluded as `conclude` concludes every call.
-    fn hot_set_real(&mut self, vr: &[u32], values: &[f64]) -> Status;
-    fn hot_get_real(&mut self, vr: &[u32], values: &mut [f64]) -> Status;
-    /// Ends in the master's `stepFinished` callback with the status returned.
+    // The three calls a stepping master makes at every communication point, for the exports of both standards
+    // (fmi2SetReal, fmi3SetFloat64; fmi2GetReal, fmi3GetFloat64; fmi2DoStep, fmi3DoStep), each in one virtual call:
+    // where the instance was made through the call's standard, the function's state mask has its state and no
+    // call is logged, the call's tight pass (the values written to the model's inputs, read from its outputs or
+    // through the table, the usual step); otherwise the export's own full path. A failure is concluded as
+    // `conclude` concludes every call.
+    fn set_inputs_or(&mut self, call: &'static SetCall, vr: &[u32], values: &[f64]) -> Status;
+    fn get_outputs_or(&mut self, call: &'static GetCall, vr: &[u32], values: &mut [f64]) -> Status;
+    /// fmi2DoStep: the usual step (`step_plainly`) or its full path, ending in the master's `stepFinished`
+    /// callback with the status returned.
     fn hot_do_step(&mut self, t: f64, h: f64) -> Status;
-
-    // The usual set and get of Real values for the exports of FMI 3.0 (fmi3SetFloat64, fmi3GetFloat64), each in
-    // one virtual call as FMI 2.0's hot calls are: where the instance was made through `standard`, the
-    // function's state mask `allowed` (its `Function::allowed`) has its state and no call is logged, the values
-    // written to the model's inputs or read from its outputs (`set_inputs_plainly`, `get_outputs_plainly`);
-    // otherwise the export's own full path `otherwise`.
-    fn set_inputs_or(&mut self, standard: Standard, allowed: u32, vr: &[u32], values: &[f64], otherwise: SetOtherwise) -> Status;
-    fn get_outputs_or(
-        &mut self,
-        standard: Standard,
-        allowed: u32,
-        vr: &[u32],
-        values: &mut [f64],
-        otherwise: GetOtherwise,
-    ) -> Status;
     /// The usual communication step of either standard (fmi2DoStep, fmi3DoStep, `name` in messages), with
     /// `standard` and `allowed` as above, for an instance made for Co-Simulation without Event Mode and a step its
     /// checks would pass as they are: the step made and its outcome concluded as every call's is, with the time
@@ -903,16 +913,6 @@ impl<M: Model> Instance<M> {
         }
     }
 
-    /// Whether FMI 2.0 function `f` may take its tight pass now: what `admit` asks, and no call logging (which the
-    /// full path does).
-    #[inline(always)]
-    fn admits(&self, f: Function) -> bool {
-        f.belongs_to(self.now.interface) && self.quiet_in(Standard::Fmi2, f.allowed())
-    }
-
-    /// Whether a function of `standard` allowed in the states of the mask `allowed` may take its tight pass now:
-    /// the instance made through `standard`, in one of those states, and no call logging (which the full path
-    /// does).
     /// [`Component::step_plainly`], instantiated once for each caller (`COPY`: fmi2DoStep's hot call, and the
     /// method fmi3DoStep calls), so that each has the step inlined: with one copy for two callers the compiler
     /// makes the step, under `catch_unwind`, a call of its own, with its context in memory.
@@ -950,51 +950,29 @@ impl<M: Model> Instance<M> {
         self.quiet_in(standard, allowed) && !self.now.dirty && self.read_outputs(vr, values)
     }
 
+    /// Whether a function of `standard` allowed in the states of the mask `allowed` may take its tight pass now:
+    /// the instance made through `standard`, in one of those states, and no call logging (which the full path
+    /// does).
     #[inline(always)]
     fn quiet_in(&self, standard: Standard, allowed: u32) -> bool {
         self.now.standard == standard && allowed & self.now.state as u32 != 0 && !self.logger.is_enabled(LogCategory::Calls)
     }
 
-    /// A hot call's tight pass `plainly`, where `admits` lets it: `Some(status)` when it made the call (or
-    /// panicked), `None` when the call is for the full path (nothing was changed but output values).
-    #[inline(always)]
-    fn hot(&mut self, f: Function, plainly: impl FnOnce(&mut Self) -> bool) -> Option<Status> {
-        if !self.admits(f) {
-            return None;
-        }
-        match catch_unwind(AssertUnwindSafe(|| plainly(self))) {
-            Ok(true) => Some(Status::Ok),
-            Ok(false) => None,
-            Err(payload) => Some(conclude(self, f.name(), false, Err(payload))),
-        }
-    }
-
-    /// A hot call's full path, the one every other call takes through the exports' `run_call` (`attempt` with
-    /// `admit`). Out of line: the usual call never comes here.
-    #[cold]
+    /// A get where [`Instance::get_outputs_plainly`] declined: with the outputs brought up to date and through the
+    /// table (the closed loop keeps no outputs; a master may read after setting inputs), under `catch_unwind`
+    /// since the model's code runs, where the call may take a tight pass at all; else the export's full path.
+    /// Out of line.
     #[inline(never)]
-    fn full(&mut self, f: Function, body: impl FnOnce(&mut dyn Component) -> FmiResult) -> Status {
-        attempt(self, f.name(), f == Function::DoStep, |i| admit(f, i.mode()), body)
-    }
-
-    /// `fmi2SetReal` where its first tight pass declined: the tight pass through the table, or the full path.
-    #[inline(never)]
-    fn set_real_otherwise(&mut self, vr: &[u32], values: &[f64]) -> Status {
-        match self.hot(Function::SetReal, |i| i.set_reals_plainly(vr, values)) {
-            Some(status) => status,
-            None => self.full(Function::SetReal, |i| i.set_real(vr, values)),
+    fn get_reals_quietly_or(&mut self, call: &'static GetCall, vr: &[u32], values: &mut [f64]) -> Status {
+        if self.quiet_in(call.standard, call.allowed) {
+            // The tight pass may have written some values before declining; the full path writes them all again.
+            match catch_unwind(AssertUnwindSafe(|| self.get_reals_plainly(vr, values))) {
+                Ok(true) => return Status::Ok,
+                Ok(false) => {}
+                Err(payload) => return conclude(self, call.name, false, Err(payload)),
+            }
         }
-    }
-
-    /// `fmi2GetReal` where its first tight pass declined: with the outputs brought up to date and through the
-    /// table, or the full path.
-    #[inline(never)]
-    fn get_real_otherwise(&mut self, vr: &[u32], values: &mut [f64]) -> Status {
-        // The tight pass may have written some values before declining; the full path writes them all again.
-        match self.hot(Function::GetReal, |i| i.get_reals_plainly(vr, values)) {
-            Some(status) => status,
-            None => self.full(Function::GetReal, |i| i.get_real(vr, values)),
-        }
+        (call.otherwise)(self, vr, values)
     }
 
     /// `fmi2SetReal`'s tight pass: every value reference one of the model's inputs ([`Model::inputs`]) that the
@@ -1528,41 +1506,19 @@ impl<M: Model> Component for Instance<M> {
         M::EVENT_INDICATORS
     }
 
-    fn hot_set_real(&mut self, vr: &[u32], values: &[f64]) -> Status {
-        // The usual call calls nothing (no frame to build); the rest goes on below. (fmi2SetReal is a common
-        // function: no interface to check.)
-        if self.set_inputs_plainly(Standard::Fmi2, Function::SetReal.allowed(), vr, values) {
+    fn set_inputs_or(&mut self, call: &'static SetCall, vr: &[u32], values: &[f64]) -> Status {
+        // The usual call calls nothing (no frame to build); the rest is a tail call.
+        if self.set_inputs_plainly(call.standard, call.allowed, vr, values) {
             return Status::Ok;
         }
-        self.set_real_otherwise(vr, values)
+        (call.otherwise)(self, vr, values)
     }
 
-    fn hot_get_real(&mut self, vr: &[u32], values: &mut [f64]) -> Status {
-        if self.get_outputs_plainly(Standard::Fmi2, Function::GetReal.allowed(), vr, values) {
+    fn get_outputs_or(&mut self, call: &'static GetCall, vr: &[u32], values: &mut [f64]) -> Status {
+        if self.get_outputs_plainly(call.standard, call.allowed, vr, values) {
             return Status::Ok;
         }
-        self.get_real_otherwise(vr, values)
-    }
-
-    fn set_inputs_or(&mut self, standard: Standard, allowed: u32, vr: &[u32], values: &[f64], otherwise: SetOtherwise) -> Status {
-        if self.set_inputs_plainly(standard, allowed, vr, values) {
-            return Status::Ok;
-        }
-        otherwise(self, vr, values)
-    }
-
-    fn get_outputs_or(
-        &mut self,
-        standard: Standard,
-        allowed: u32,
-        vr: &[u32],
-        values: &mut [f64],
-        otherwise: GetOtherwise,
-    ) -> Status {
-        if self.get_outputs_plainly(standard, allowed, vr, values) {
-            return Status::Ok;
-        }
-        otherwise(self, vr, values)
+        self.get_reals_quietly_or(call, vr, values)
     }
 
     fn step_plainly(&mut self, standard: Standard, allowed: u32, name: &str, t: f64, h: f64) -> Option<(Status, f64)> {
@@ -1571,12 +1527,11 @@ impl<M: Model> Component for Instance<M> {
         Some((status, self.now.time))
     }
 
-
     fn hot_do_step(&mut self, t: f64, h: f64) -> Status {
         let f = Function::DoStep;
         let status = match self.plain_step::<0>(Standard::Fmi2, f.allowed(), f.name(), t, h) {
             Some(status) => status,
-            None => self.full(f, move |i| i.do_step(t, h)),
+            None => attempt_admitted(self, f, move |i| i.do_step(t, h)),
         };
         // Every fmi2DoStep of an instance ends in one stepFinished with the status it returns, so that a master
         // that waits for the callback is never left waiting.

@@ -124,7 +124,7 @@ macro_rules! functions {
             pub const ALL: &'static [Function] = &[$(Function::$variant),*];
 
             /// The C name of the function, for log messages.
-            pub fn name(self) -> &'static str {
+            pub const fn name(self) -> &'static str {
                 match self { $(Function::$variant => $name),* }
             }
 
@@ -134,7 +134,7 @@ macro_rules! functions {
             }
 
             /// The states in which the standard allows the call, as a mask of `State` bits.
-            pub(crate) fn allowed(self) -> u32 {
+            pub(crate) const fn allowed(self) -> u32 {
                 match self { $(Function::$variant => $mask),* }
             }
         }

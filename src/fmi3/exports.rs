@@ -22,7 +22,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use crate::fmi2::exports::{
     c_string, component, input, load_state, output, plain, plain_slice, plain_slice_mut, run_call, store_state, text, texts,
 };
-use crate::fmi2::instance::{attempt, panic_text};
+use crate::fmi2::instance::{attempt, panic_text, GetCall, HotCall, SetCall};
 use crate::fmi2::logging::{LogCategory, LogSink, Logger};
 use crate::fmi2::{Component, Fault, FmiResult, Interface, Standard, Status};
 
@@ -411,17 +411,19 @@ pub unsafe extern "C" fn fmi3GetFloat64(
     let n = nValueReferences;
     match component(instance) {
         Some(i) if n == nValues && plain(valueReferences, values, n) => {
-            let (vr, values) = (plain_slice(valueReferences, n), plain_slice_mut(values, n));
-            i.get_outputs_or(Standard::Fmi3, Function::GetFloat64.allowed(), vr, values, get_float64_fully) as fmi3Status
+            i.get_outputs_or(&GET_FLOAT64, plain_slice(valueReferences, n), plain_slice_mut(values, n)) as fmi3Status
         }
         _ => get_float64_otherwise(instance, valueReferences, nValueReferences, values, nValues),
     }
 }
 
-/// `fmi3GetFloat64`'s full path for the arrays the usual call was given.
-fn get_float64_fully(i: &mut dyn Component, vr: &[u32], values: &mut [f64]) -> Status {
-    fully(i, Function::GetFloat64, |i| super::get_float64(i, vr, values))
-}
+/// fmi3GetFloat64, for the instance's hot get; its full path for the arrays the usual call was given.
+static GET_FLOAT64: GetCall = HotCall {
+    standard: Standard::Fmi3,
+    allowed: Function::GetFloat64.allowed(),
+    name: Function::GetFloat64.name(),
+    otherwise: |i, vr, values| fully(i, Function::GetFloat64, |i| super::get_float64(i, vr, values)),
+};
 
 /// `fmi3GetFloat64` with arguments the usual call does not take: the full path, which names what is wrong. Out of line.
 #[inline(never)]
@@ -449,17 +451,19 @@ pub unsafe extern "C" fn fmi3SetFloat64(
     let n = nValueReferences;
     match component(instance) {
         Some(i) if n == nValues && plain(valueReferences, values, n) => {
-            let (vr, values) = (plain_slice(valueReferences, n), plain_slice(values, n));
-            i.set_inputs_or(Standard::Fmi3, Function::SetFloat64.allowed(), vr, values, set_float64_fully) as fmi3Status
+            i.set_inputs_or(&SET_FLOAT64, plain_slice(valueReferences, n), plain_slice(values, n)) as fmi3Status
         }
         _ => set_float64_otherwise(instance, valueReferences, nValueReferences, values, nValues),
     }
 }
 
-/// `fmi3SetFloat64`'s full path for the arrays the usual call was given.
-fn set_float64_fully(i: &mut dyn Component, vr: &[u32], values: &[f64]) -> Status {
-    fully(i, Function::SetFloat64, |i| super::set_float64(i, vr, values))
-}
+/// fmi3SetFloat64, for the instance's hot set (as [`GET_FLOAT64`]).
+static SET_FLOAT64: SetCall = HotCall {
+    standard: Standard::Fmi3,
+    allowed: Function::SetFloat64.allowed(),
+    name: Function::SetFloat64.name(),
+    otherwise: |i, vr, values| fully(i, Function::SetFloat64, |i| super::set_float64(i, vr, values)),
+};
 
 /// `fmi3SetFloat64` with arguments the usual call does not take: the full path, which names what is wrong. Out of line.
 #[inline(never)]
