@@ -538,6 +538,7 @@ fn is_finite<const N: usize>(y: &SVector<f64, N>) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Vector2;
 
     #[test]
     fn positive_and_finite_is_the_two_comparisons_it_stands_for() {
@@ -548,7 +549,6 @@ mod tests {
             assert!(!positive_and_finite(h), "{h:e}");
         }
     }
-    use nalgebra::Vector2;
 
     #[test]
     fn harmonic_oscillator_over_one_second() {

@@ -7,9 +7,10 @@
 //! pointer; NULL with `n > 0` is an error).
 //!
 //! The three calls a stepping master makes at every communication point, `fmi2SetReal`, `fmi2GetReal` and
-//! `fmi2DoStep`, check their pointers here ([`plain`]) and make one virtual call, `Component::hot_*`, which does
-//! the same state check, `catch_unwind` and conclusion inside the instance (see `instance.rs`); an argument the
-//! hot path does not take goes to the full path through [`guard`], which names it.
+//! `fmi2DoStep`, check their pointers here ([`plain`]) and make one virtual call (`Component::set_inputs_or`,
+//! `get_outputs_or`, `hot_do_step`, the first two shared with FMI 3.0's exports), which does the state check,
+//! `catch_unwind` and conclusion inside the instance (see `instance.rs`); an argument the hot path does not take
+//! goes to the full path through [`guard`], which names it.
 //!
 //! # Safety
 //!
@@ -193,8 +194,7 @@ fn check_pointer<T>(p: *const T, n: usize, what: &str) -> FmiResult {
 /// aligned, of a possible length); otherwise the full path (`input`, `output`) takes them, or names what is wrong.
 #[inline(always)]
 pub(crate) fn plain<A, B>(a: *const A, b: *const B, n: usize) -> bool {
-    // One test for the usual call, without a branch per condition: empty arrays take the full path, which lets
-    // them be NULL.
+    // One expression for the usual call; empty arrays take the full path, which lets them be NULL.
     let misaligned = (a as usize & (std::mem::align_of::<A>() - 1)) | (b as usize & (std::mem::align_of::<B>() - 1));
     let longest = isize::MAX as usize / std::mem::size_of::<A>().max(std::mem::size_of::<B>());
     !a.is_null() & !b.is_null() & (misaligned == 0) & (n <= longest)

@@ -287,12 +287,12 @@ impl Model for Plant {
         std::slice::from_ref(&self.torque)
     }
 
-    fn outputs(&self) -> &[f64] {
-        self.state.as_slice()
-    }
-
     fn inputs_mut(&mut self) -> &mut [f64] {
         std::slice::from_mut(&mut self.torque)
+    }
+
+    fn outputs(&self) -> &[f64] {
+        self.state.as_slice()
     }
 
     fn do_step(&mut self, ctx: &Context, t: f64, h: f64) -> FmiResult {
