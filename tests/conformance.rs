@@ -501,3 +501,263 @@ fn hot_and_full_paths_answer_alike() {
         }
     }
 }
+
+// ------------------------------------------------------------------------------------------------------------
+// Model Exchange: the stop time, reinit, event restarts, a discrete input set between events
+// ------------------------------------------------------------------------------------------------------------
+
+/// A Model Exchange instance of the plant initialized with `stop`, after its first event iteration, in
+/// Continuous-Time Mode.
+fn plant_in_continuous_time(stop: Option<f64>) -> Slave {
+    let me = Slave::model_exchange(PLANT);
+    log_warnings(&me);
+    me.initialize(stop);
+    let mut info = no_event_info();
+    unsafe {
+        me.ok(fmi2NewDiscreteStates(me.c, &mut info), "fmi2NewDiscreteStates");
+        me.ok(fmi2EnterContinuousTimeMode(me.c), "fmi2EnterContinuousTimeMode");
+    }
+    me
+}
+
+/// Switch on the category of the calls that answer fmi2Warning, as a master that shows warnings does.
+fn log_warnings(me: &Slave) {
+    let category = c"logStatusWarning";
+    me.ok(unsafe { fmi2SetDebugLogging(me.c, 1, 1, &category.as_ptr()) }, "fmi2SetDebugLogging(logStatusWarning)");
+}
+
+fn indicators(me: &Slave) -> [f64; 2] {
+    let mut z = [f64::NAN; 2];
+    me.ok(unsafe { fmi2GetEventIndicators(me.c, z.as_mut_ptr(), 2) }, "fmi2GetEventIndicators");
+    z
+}
+
+/// fmi2CompletedIntegratorStep's enterEventMode.
+fn completed_step(me: &Slave) -> bool {
+    let (mut enter, mut terminate) = (9, 9);
+    me.ok(unsafe { fmi2CompletedIntegratorStep(me.c, 1, &mut enter, &mut terminate) }, "fmi2CompletedIntegratorStep");
+    assert_eq!(terminate, 0);
+    enter != 0
+}
+
+#[test]
+fn set_time_past_the_stop_time_is_an_error_and_the_state_taken_then_restores() {
+    // 2.1.6: "if the environment tries to compute past stopTime the FMU has to return fmi2Status = fmi2Error."
+    let me = plant_in_continuous_time(Some(1.0));
+    me.ok(unsafe { fmi2SetTime(me.c, 1.0) }, "fmi2SetTime(stop time)");
+    me.ok(unsafe { fmi2SetTime(me.c, 1.0 + 1e-13) }, "fmi2SetTime(the stop time and a master's rounding)");
+    me.refused(unsafe { fmi2SetTime(me.c, 1.25) }, ERROR, &["fmi2SetTime", "time = 1.25 is past the stop time 1"]);
+    // Every state the FMU hands out restores (before, it handed out one at t = 1.25 that it then refused).
+    let mut state = null_mut();
+    unsafe {
+        me.ok(fmi2GetFMUstate(me.c, &mut state), "fmi2GetFMUstate");
+        me.ok(fmi2SetFMUstate(me.c, state), "fmi2SetFMUstate");
+        me.ok(fmi2FreeFMUstate(me.c, &mut state), "fmi2FreeFMUstate");
+    }
+    // Without a stop time any time after the start goes.
+    let free = plant_in_continuous_time(None);
+    free.ok(unsafe { fmi2SetTime(free.c, 1e6) }, "fmi2SetTime(1e6), no stop time");
+}
+
+#[test]
+fn the_state_reset_at_an_event_is_declared_reinit_and_no_other() {
+    // 2.2.7, reinit: "If true, state can be reinitialized at an event by the FMU. If false, state will not be
+    // reinitialized at an event by the FMU."
+    let reinit: Vec<(String, String)> = MODELS
+        .iter()
+        .flat_map(|m| {
+            let xml = (m.description)();
+            let rows: Vec<(String, String)> = xml
+                .split("<ScalarVariable")
+                .filter(|v| v.contains("reinit=\"true\""))
+                .map(|v| (m.identifier.to_string(), v[v.find("name=\"").unwrap() + 6..].split('"').next().unwrap().to_string()))
+                .collect();
+            rows
+        })
+        .collect();
+    assert_eq!(reinit, vec![(PLANT.to_string(), "omega".to_string())]);
+    // The reset: the rider takes hold of a turning rod at an event.
+    let me = plant_in_continuous_time(None);
+    let x = [0.0, 0.0, 0.2, 0.7];
+    unsafe {
+        me.ok(fmi2SetContinuousStates(me.c, x.as_ptr(), 4), "fmi2SetContinuousStates");
+        me.ok(fmi2EnterEventMode(me.c), "fmi2EnterEventMode");
+    }
+    me.ok(me.set_boolean("hold", true), "fmi2SetBoolean(hold) in Event Mode");
+    let mut info = no_event_info();
+    me.ok(unsafe { fmi2NewDiscreteStates(me.c, &mut info) }, "fmi2NewDiscreteStates");
+    assert_eq!(info.valuesOfContinuousStatesChanged, 1);
+    assert_eq!(me.get_real("omega"), 0.0);
+    assert_eq!(me.get_real("theta"), 0.2, "the tilt, declared reinit = false, is not reset");
+}
+
+#[test]
+fn an_event_restart_never_sits_on_an_event_indicators_zero() {
+    // 3.2.2: "A state event is triggered when the domain of an event indicator changes from z_j > 0 to z_j ≤ 0 or
+    // vice versa. The FMU must guarantee that at an event restart z_j ≠ 0, for example, by shifting z_j with a
+    // small value."
+    let half_turn = std::f64::consts::FRAC_PI_2;
+    let me = plant_in_continuous_time(None);
+    let x = [0.0, 0.0, half_turn, 0.0];
+    let mut info = no_event_info();
+    unsafe {
+        me.ok(fmi2SetContinuousStates(me.c, x.as_ptr(), 4), "fmi2SetContinuousStates");
+        me.ok(fmi2EnterEventMode(me.c), "fmi2EnterEventMode");
+        me.ok(fmi2NewDiscreteStates(me.c, &mut info), "fmi2NewDiscreteStates");
+        me.ok(fmi2EnterContinuousTimeMode(me.c), "fmi2EnterContinuousTimeMode");
+    }
+    let z = indicators(&me);
+    assert!(z.iter().all(|&zj| zj != 0.0), "{z:?}");
+    assert!(z[0] > 0.0 && z[0] <= 1e-8 && (z[1] - std::f64::consts::PI).abs() <= 1e-8, "{z:?}");
+    // The shift keeps each indicator on its side until the rod really crosses back.
+    let x = [0.0, 0.0, half_turn - 1e-6, 0.0];
+    me.ok(unsafe { fmi2SetContinuousStates(me.c, x.as_ptr(), 4) }, "fmi2SetContinuousStates");
+    assert!(indicators(&me)[0] < 0.0);
+
+    // The same for the torque limit of the controller: a limit equal to the law's torque at the restart puts the
+    // unsaturated law exactly on the limit, and the indicator is still not 0.
+    let unlimited = Slave::model_exchange("SegwayController");
+    unlimited.initialize(None);
+    let torque = unlimited.get_real("torque");
+    assert!(torque > 0.0, "{torque}");
+    let me = Slave::model_exchange("SegwayController");
+    me.ok(me.setup_experiment(None, 0.0, None), "fmi2SetupExperiment");
+    me.ok(me.set_real("torque_limit", torque), "torque_limit");
+    me.enter_initialization();
+    me.exit_initialization();
+    unsafe {
+        me.ok(fmi2NewDiscreteStates(me.c, &mut info), "fmi2NewDiscreteStates");
+        me.ok(fmi2EnterContinuousTimeMode(me.c), "fmi2EnterContinuousTimeMode");
+    }
+    let z = indicators(&me);
+    assert!(z[0] != 0.0 && z[0].abs() <= 1e-8, "the law on the limit: {z:?}");
+}
+
+#[test]
+fn a_discrete_input_changed_in_continuous_time_mode_takes_effect_at_the_event_the_fmu_asks_for_at_once() {
+    // 3.2.3: "Calling sequences not accepted by the state chart are not supported by the FMI. The behavior of an
+    // FMU is undefined for such a calling sequence." fmi2SetBoolean of a discrete input in Continuous-Time Mode is
+    // one: this FMU takes the change as set at the next event and asks for that event at once, with fmi2Warning;
+    // the value in force set again is taken quietly (fmpy sets every input at every evaluation).
+    let me = plant_in_continuous_time(None);
+    let derivatives = |me: &Slave| {
+        let mut dx = [f64::NAN; 4];
+        me.ok(unsafe { fmi2GetDerivatives(me.c, dx.as_mut_ptr(), 4) }, "fmi2GetDerivatives");
+        dx
+    };
+    let free = derivatives(&me);
+    me.ok(me.set_boolean("hold", false), "the value in force");
+    assert!(!completed_step(&me));
+    me.refused(me.set_boolean("hold", true), WARNING, &["'hold'", "next event", "enterEventMode"]);
+    assert!(!me.get_boolean("hold") && derivatives(&me) == free, "frozen until the event");
+    // Set back before the event, the change is undone: no event is asked for.
+    me.ok(me.set_boolean("hold", false), "set back");
+    assert!(!completed_step(&me));
+    me.refused(me.set_boolean("hold", true), WARNING, &["'hold'"]);
+    // An FMU state taken now carries the change to another instance.
+    let bytes = serialized_state(&me);
+    assert!(completed_step(&me), "the FMU asks for the event");
+    let mut info = no_event_info();
+    unsafe {
+        me.ok(fmi2EnterEventMode(me.c), "fmi2EnterEventMode");
+        me.ok(fmi2NewDiscreteStates(me.c, &mut info), "fmi2NewDiscreteStates");
+        me.ok(fmi2EnterContinuousTimeMode(me.c), "fmi2EnterContinuousTimeMode");
+    }
+    assert!(me.get_boolean("hold"));
+    let held = derivatives(&me);
+    assert_eq!((held[2], held[3]), (0.0, 0.0), "the rod is held");
+    assert!(!completed_step(&me), "once taken, no further event");
+    let other = plant_in_continuous_time(None);
+    other.ok(restore(&other, &bytes), "restore the state taken with the change pending");
+    assert!(completed_step(&other), "the restored state asks for the same event");
+}
+
+/// The plant's cross-check case run as the FMU Compliance Checker runs a Model Exchange FMU: explicit Euler at
+/// the step `h`, the inputs of `SegwayPlant_in.csv` set in Continuous-Time Mode at every step (the Boolean `hold`
+/// too, between events), an event wherever fmi2CompletedIntegratorStep asks for one. Returns the state at the
+/// stop time and the warnings logged.
+fn checker_loop(h: f64) -> ([f64; 4], Vec<Message>) {
+    use segway_fmu::cross_check::cases;
+    let case = cases().into_iter().find(|c| c.identifier == PLANT).unwrap();
+    let signals = case.inputs.as_ref().unwrap();
+    let booleans = [false, true];
+    let (start, stop) = (case.options.start_time, case.options.stop_time);
+    let me = Slave::model_exchange(PLANT);
+    log_warnings(&me);
+    let set_inputs = |t: f64| {
+        let values = signals.at(t, &booleans);
+        let torque = me.set_real("torque", values[0]);
+        let hold = me.set_boolean("hold", values[1] != 0.0);
+        assert!(torque == OK && (hold == OK || hold == WARNING), "{torque} {hold}");
+    };
+    me.ok(me.setup_experiment(None, start, Some(stop)), "fmi2SetupExperiment");
+    me.enter_initialization();
+    set_inputs(start);
+    me.exit_initialization();
+    let mut info = no_event_info();
+    let iterate = |info: &mut fmi2EventInfo| loop {
+        me.ok(unsafe { fmi2NewDiscreteStates(me.c, info) }, "fmi2NewDiscreteStates");
+        if info.newDiscreteStatesNeeded == 0 {
+            break;
+        }
+    };
+    iterate(&mut info);
+    me.ok(unsafe { fmi2EnterContinuousTimeMode(me.c) }, "fmi2EnterContinuousTimeMode");
+    let (mut x, mut dx) = ([0.0; 4], [0.0; 4]);
+    me.ok(unsafe { fmi2GetContinuousStates(me.c, x.as_mut_ptr(), 4) }, "fmi2GetContinuousStates");
+    let mut t = start;
+    while t < stop {
+        me.ok(unsafe { fmi2GetDerivatives(me.c, dx.as_mut_ptr(), 4) }, "fmi2GetDerivatives");
+        let next = if t + h > stop - h / 1e16 { stop } else { t + h };
+        let step = next - t;
+        t = next;
+        me.ok(unsafe { fmi2SetTime(me.c, t) }, "fmi2SetTime");
+        set_inputs(t);
+        for (x, dx) in x.iter_mut().zip(dx) {
+            *x += step * dx;
+        }
+        me.ok(unsafe { fmi2SetContinuousStates(me.c, x.as_ptr(), 4) }, "fmi2SetContinuousStates");
+        indicators(&me);
+        if completed_step(&me) {
+            me.ok(unsafe { fmi2EnterEventMode(me.c) }, "fmi2EnterEventMode");
+            iterate(&mut info);
+            if info.valuesOfContinuousStatesChanged != 0 {
+                me.ok(unsafe { fmi2GetContinuousStates(me.c, x.as_mut_ptr(), 4) }, "fmi2GetContinuousStates");
+            }
+            me.ok(unsafe { fmi2EnterContinuousTimeMode(me.c) }, "fmi2EnterContinuousTimeMode");
+        }
+    }
+    let warnings = me.log.messages().into_iter().filter(|m| m.status == WARNING).collect();
+    (x, warnings)
+}
+
+#[test]
+fn a_checkers_model_exchange_loop_that_sets_hold_between_events_follows_the_cross_check_reference_to_order_h() {
+    // The FMU Compliance Checker's Model Exchange loop sets the Boolean input from the input file at every step,
+    // in Continuous-Time Mode. The release at 1.5 s then takes effect at the step event the FMU asks for right
+    // after the set, within one step h of the input's time: with explicit Euler the end state is within O(h) of
+    // the cross-check reference, the error falling in proportion to h.
+    use segway_fmu::cross_check::{cases, reference_of};
+    use segway_fmu::fmi2::Interface;
+    let case = cases().into_iter().find(|c| c.identifier == PLANT).unwrap();
+    let reference = reference_of(&case, Interface::CoSimulation).unwrap();
+    let last = reference.rows.last().unwrap();
+    assert_eq!(last[0], case.options.stop_time);
+    let want = [last[1], last[2], last[3], last[4]];
+    let mut errors = Vec::new();
+    for h in [1e-2, 1e-3, 1e-4] {
+        let (got, warnings) = checker_loop(h);
+        let error = got.iter().zip(&want).map(|(g, w)| (g - w).abs()).fold(0.0, f64::max);
+        println!("checker's Euler loop at h = {h}: x(2.5) = {:.6} (reference {:.6}), largest state error {error:.3e}", got[0], want[0]);
+        // One warning, for the one change of hold between events, naming the leniency.
+        assert_eq!(warnings.len(), 1, "{warnings:#?}");
+        assert!(warnings[0].text.contains("'hold'") && warnings[0].text.contains("next event"), "{:?}", warnings[0]);
+        errors.push(error);
+    }
+    // x(2.5) was 3.7747 against 3.97815 while the set was ignored: an error of 0.2 that does not shrink with h.
+    // Here it is Euler's own, first order: about 11 h (measured 4.1 h, 8.1 h, 10.8 h at the three steps).
+    for (h, error) in [1e-2, 1e-3, 1e-4].into_iter().zip(&errors) {
+        assert!(*error <= 15.0 * h, "h = {h}: {errors:?}");
+    }
+    assert!(errors[2] < errors[1] / 5.0, "first order in h: {errors:?}");
+}

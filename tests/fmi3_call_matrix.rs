@@ -6,181 +6,19 @@
 //! these FMUs never enter (Configuration Mode, clocks, Scheduled Execution) or of a capability not offered is an
 //! fmi3Error that says why. The exports are called in-process, through a logger written here.
 
-use std::ffi::{c_char, c_void, CStr};
-use std::ptr::{null, null_mut};
-use std::sync::Mutex;
+mod fmi3_common;
 
+use std::ptr::{null, null_mut};
+
+use fmi3_common::*;
 use segway_fmu::fmi2::state::State;
 use segway_fmu::fmi3::exports::*;
 use segway_fmu::fmus::MODELS;
 
-const OK: fmi3Status = 0;
-const DISCARD: fmi3Status = 2;
-const ERROR: fmi3Status = 3;
-
-/// The messages an instance logged: (status, category, message).
-type Log = Mutex<Vec<(fmi3Status, String, String)>>;
-
-unsafe extern "C" fn collect(env: fmi3InstanceEnvironment, status: fmi3Status, category: fmi3String, message: fmi3String) {
-    let log = &*(env as *const Log);
-    let text = |p: *const c_char| CStr::from_ptr(p).to_string_lossy().into_owned();
-    log.lock().unwrap().push((status, text(category), text(message)));
-}
-
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum Kind {
-    CoSimulation,
-    /// Co-Simulation instantiated with eventModeUsed.
-    CoSimulationWithEvents,
-    ModelExchange,
-}
-
-struct Fmu3 {
-    instance: fmi3Instance,
-    identifier: &'static str,
-
-    log: Box<Log>,
-}
-
-impl Drop for Fmu3 {
-    fn drop(&mut self) {
-        unsafe { fmi3FreeInstance(self.instance) };
-    }
-}
-
-fn reference(identifier: &str, name: &str) -> u32 {
-    let description = (segway_fmu::fmus::entry(identifier).unwrap().description3)();
-    let at = description.find(&format!("name=\"{name}\"")).unwrap_or_else(|| panic!("{identifier} has no {name}"));
-    let rest = &description[at..];
-    let vr = &rest[rest.find("valueReference=\"").unwrap() + 16..];
-    vr[..vr.find('"').unwrap()].parse().unwrap()
-}
-
-/// Set the parameters and inputs of a fresh instance for a step that can only be computed in part (as tests/common's
-/// `discarding`), and return that step's size from 0.
-fn discarding(fmu: &Fmu3) -> f64 {
-    match fmu.identifier {
-        "SegwayPlant" => {
-            fmu.set("v", 1e308);
-            fmu.set("theta", 0.0);
-            2.0
-        }
-        _ => {
-            fmu.set("t_hold", 0.01);
-            fmu.set("stop_factor", 1e300);
-            0.02
-        }
-    }
-}
-
-/// The value references of `identifier`'s Float64 variables of `causality`, in the order of the description.
-fn float64s(identifier: &str, causality: &str) -> Vec<u32> {
-    let description = (segway_fmu::fmus::entry(identifier).unwrap().description3)();
-    let number = |line: &str| {
-        let vr = &line[line.find("valueReference=\"").unwrap() + 16..];
-        vr[..vr.find('"').unwrap()].parse().unwrap()
-    };
-    let wanted = format!("causality=\"{causality}\"");
-    description.lines().filter(|l| l.trim_start().starts_with("<Float64 ") && l.contains(&wanted)).map(number).collect()
-}
-
-impl Fmu3 {
-    fn new(identifier: &'static str, kind: Kind) -> Fmu3 {
-        Fmu3::with_logging(identifier, kind, true)
-    }
-
-    /// With `logging` off no call is logged, and fmi3SetFloat64 and fmi3GetFloat64 take their tight pass.
-    fn with_logging(identifier: &'static str, kind: Kind, logging: bool) -> Fmu3 {
-        let entry = segway_fmu::fmus::entry(identifier).unwrap();
-        let token = std::ffi::CString::new(entry.instantiation_token()).unwrap();
-        let log: Box<Log> = Box::default();
-        let env = &*log as *const Log as *mut c_void;
-        let instance = unsafe {
-            match kind {
-                Kind::CoSimulation | Kind::CoSimulationWithEvents => fmi3InstantiateCoSimulation(
-                    c"matrix".as_ptr(), token.as_ptr(), c"/tmp/resources/".as_ptr(), 0, logging as u8,
-                    (kind == Kind::CoSimulationWithEvents) as u8, 0, null(), 0, env, Some(collect), None,
-                ),
-                Kind::ModelExchange => fmi3InstantiateModelExchange(
-                    c"matrix".as_ptr(), token.as_ptr(), c"/tmp/resources/".as_ptr(), 0, logging as u8, env, Some(collect),
-                ),
-            }
-        };
-        assert!(!instance.is_null(), "{:?}", log.lock().unwrap());
-        Fmu3 { instance, identifier, log }
-    }
-
-    fn ok(&self, status: fmi3Status, what: &str) {
-        assert_eq!(status, OK, "{} {what}: {:#?}", self.identifier, self.log.lock().unwrap());
-    }
-
-    fn set(&self, name: &str, value: f64) {
-        let vr = reference(self.identifier, name);
-        self.ok(unsafe { fmi3SetFloat64(self.instance, &vr, 1, &value, 1) }, name);
-    }
-
-    fn time(&self) -> f64 {
-        let vr = reference(self.identifier, "time");
-        let mut t = f64::NAN;
-        unsafe { fmi3GetFloat64(self.instance, &vr, 1, &mut t, 1) };
-        t
-    }
-
-    fn step(&self, t: f64, h: f64) -> fmi3Status {
-        let (mut event, mut terminate, mut early, mut last) = (true, true, true, f64::NAN);
-        unsafe { fmi3DoStep(self.instance, t, h, 0, &mut event, &mut terminate, &mut early, &mut last) }
-    }
-
-    fn initialize(&self) {
-        self.ok(unsafe { fmi3EnterInitializationMode(self.instance, 0, 0.0, 0.0, 0, 0.0) }, "enter initialization");
-        self.ok(unsafe { fmi3ExitInitializationMode(self.instance) }, "exit initialization");
-    }
-
-    /// An instance of `identifier` in `state`, with its log emptied.
-    fn in_state(identifier: &'static str, kind: Kind, state: State) -> Fmu3 {
-        Fmu3::in_state_logging(identifier, kind, state, true)
-    }
-
-    fn in_state_logging(identifier: &'static str, kind: Kind, state: State, logging: bool) -> Fmu3 {
-        let fmu = Fmu3::with_logging(identifier, kind, logging);
-        match state {
-            State::Instantiated => {}
-            State::InitializationMode => {
-                fmu.ok(unsafe { fmi3EnterInitializationMode(fmu.instance, 0, 0.0, 0.0, 0, 0.0) }, "enter");
-            }
-            State::StepComplete if kind == Kind::CoSimulationWithEvents => {
-                fmu.initialize();
-                fmu.ok(unsafe { fmi3EnterStepMode(fmu.instance) }, "enter step mode");
-            }
-            State::StepComplete | State::EventMode => fmu.initialize(),
-            State::ContinuousTimeMode => {
-                fmu.initialize();
-                fmu.ok(unsafe { fmi3EnterContinuousTimeMode(fmu.instance) }, "enter continuous-time mode");
-            }
-            State::StepFailed => {
-                let h = discarding(&fmu);
-                fmu.initialize();
-                assert_eq!(fmu.step(0.0, h), DISCARD, "{:#?}", fmu.log.lock().unwrap());
-            }
-            State::Terminated => {
-                fmu.initialize();
-                fmu.ok(unsafe { fmi3Terminate(fmu.instance) }, "terminate");
-            }
-            State::Error => {
-                let (vr, value) = (100_000, 1.0);
-                assert_eq!(unsafe { fmi3SetFloat64(fmu.instance, &vr, 1, &value, 1) }, ERROR);
-            }
-            State::Fatal => unreachable!("no call of these tests ends in fmi3Fatal"),
-        }
-        fmu.log.lock().unwrap().clear();
-        fmu
-    }
-}
-
 /// Co-Simulation instantiated without eventModeUsed. Columns: Instantiated,
-/// Initialization Mode, Step Mode, Step Mode after fmi3Discard (where this crate leaves only reading, restoring
-/// and terminating: fmi3DoStep answered terminateSimulation = true), Terminated, the error state (values readable
-/// for debugging, reset). `x`: allowed; `.`: not.
+/// Initialization Mode, Step Mode, Step Mode after fmi3Discard (the same: a discarded step leaves the FMU "in the
+/// same state as before the call", FMI 3.0, 2.2.3), Terminated, the error state (values readable for debugging,
+/// reset). `x`: allowed; `.`: not.
 const CO_SIMULATION: &str = "
     fmi3SetDebugLogging            x x x x x x
     fmi3EnterInitializationMode    x . . . . .
@@ -195,16 +33,16 @@ const CO_SIMULATION: &str = "
     fmi3GetFloat32                 . x x x x x
     fmi3GetString                  . x x x x x
     fmi3GetBinary                  . x x x x x
-    fmi3SetFloat64                 x x x . . .
-    fmi3SetInt32                   x x x . . .
-    fmi3SetInt64                   x x x . . .
-    fmi3SetBoolean                 x x x . . .
-    fmi3SetFloat32                 x x x . . .
-    fmi3SetString                  x x x . . .
-    fmi3SetBinary                  x x x . . .
+    fmi3SetFloat64                 x x x x . .
+    fmi3SetInt32                   x x x x . .
+    fmi3SetInt64                   x x x x . .
+    fmi3SetBoolean                 x x x x . .
+    fmi3SetFloat32                 x x x x . .
+    fmi3SetString                  x x x x . .
+    fmi3SetBinary                  x x x x . .
     fmi3UpdateDiscreteStates       . . . . . .
     fmi3EnterStepMode              . . . . . .
-    fmi3DoStep                     . . x . . .
+    fmi3DoStep                     . . x x . .
 ";
 const CS_STATES: [State; 6] =
     [State::Instantiated, State::InitializationMode, State::StepComplete, State::StepFailed, State::Terminated, State::Error];
@@ -270,7 +108,7 @@ const MODEL_EXCHANGE: &str = "
     fmi3GetContinuousStateDerivatives   . x x x x x
     fmi3GetEventIndicators              . x x x x x
     fmi3GetContinuousStates             . x x x x x
-    fmi3GetNominalsOfContinuousStates   x x x x x x
+    fmi3GetNominalsOfContinuousStates   . x x x x x
     fmi3GetNumberOfEventIndicators      x x x x x x
     fmi3GetNumberOfContinuousStates     x x x x x x
 ";
@@ -409,7 +247,7 @@ fn every_fmi3_function_in_every_state_of_both_interfaces_answers_as_the_standard
                             let (_, category, text) = log.last().unwrap_or_else(|| panic!("no message: {what}"));
                             assert_eq!(category, "logStatusError", "{what}");
                             assert!(text.starts_with(&format!("{function}: ")), "{what}");
-                            let no_event_mode = kind == Kind::CoSimulation && state == State::StepComplete;
+                            let no_event_mode = kind == Kind::CoSimulation && matches!(state, State::StepComplete | State::StepFailed);
                             let why = match (cells, NEVER.iter().find(|(f, _)| *f == function)) {
                                 (_, Some((_, why))) => why.to_string(),
                                 // Allowed in Step Mode only to an instance made with eventModeUsed.
@@ -458,7 +296,7 @@ fn an_fmi2_instance_is_refused_by_fmi3_functions_and_an_fmi3_one_by_fmi2_functio
 }
 
 #[test]
-fn a_step_reports_where_it_ended_also_when_discarded() {
+fn a_step_reports_where_it_ended_and_a_discarded_one_that_it_did_not_move() {
     let fmu = Fmu3::in_state("SegwayPlant", Kind::CoSimulation, State::StepComplete);
     let (mut event, mut terminate, mut early, mut last) = (true, true, true, f64::NAN);
     let status = unsafe { fmi3DoStep(fmu.instance, 0.0, 0.25, 0, &mut event, &mut terminate, &mut early, &mut last) };
@@ -468,8 +306,8 @@ fn a_step_reports_where_it_ended_also_when_discarded() {
     fmu.set("theta", 0.0);
     fmu.initialize();
     let status = unsafe { fmi3DoStep(fmu.instance, 0.0, 2.0, 0, &mut event, &mut terminate, &mut early, &mut last) };
-    assert_eq!(status, DISCARD);
-    assert!(terminate && last > 0.0 && last < 2.0 && last == fmu.time(), "{terminate} {last}");
+    assert_eq!((status, event, terminate, early, last), (DISCARD, false, false, false, 0.0));
+    assert_eq!(fmu.time(), 0.0);
     // The null output pointers of fmi3DoStep are refused before any step is taken.
     let fmu = Fmu3::in_state("SegwayPlant", Kind::CoSimulation, State::StepComplete);
     let status = unsafe { fmi3DoStep(fmu.instance, 0.0, 0.1, 0, &mut event, null_mut(), &mut early, &mut last) };
@@ -612,7 +450,7 @@ fn fmi3_hot_calls_answer_alike_on_the_tight_pass_and_the_full_path() {
                         fmu.initialize();
                     }
                     let (a, b) = (step(&quiet, 0.0, h), step(&logged, 0.0, h));
-                    assert_eq!((a.0, a.2), (DISCARD, true), "{}", what("a discarded step"));
+                    assert_eq!((a.0, a.2), (DISCARD, false), "{}", what("a discarded step"));
                     assert_eq!(a, b, "{}", what("a discarded step"));
                     assert_eq!(readable(&quiet), readable(&logged), "{}", what("a discarded step"));
                 }
@@ -626,4 +464,78 @@ fn fmi3_hot_calls_answer_alike_on_the_tight_pass_and_the_full_path() {
         }
     }
     assert!(compared > 50, "{compared}");
+}
+
+/// The cells of the matrix whose answer depends on the arguments, for every model: in Model Exchange a discrete
+/// input set in Continuous-Time Mode (its value in force: fmi3OK, fmpy's leniency; a new value: fmi3Error), a
+/// continuous-time state set in Event Mode (reinit = false: fmi3OK; reinit = true: fmi3Error), fmi3SetTime up to
+/// and past the stop time; in Co-Simulation a step that cannot be computed (fmi3Discard, still in Step Mode).
+#[test]
+fn the_argument_dependent_cells_answer_as_the_standard_says() {
+    let mut checked = 0;
+    for model in MODELS {
+        let id = model.identifier;
+        let description = (model.description3)();
+        let lines: Vec<&str> = description.lines().collect();
+        let named = |attribute: &str, tag: &str| -> Vec<(String, bool)> {
+            lines
+                .iter()
+                .filter(|l| l.trim_start().starts_with(tag) && l.contains(attribute))
+                .map(|l| (l[l.find("name=\"").unwrap() + 6..].split('"').next().unwrap().to_string(), l.contains("reinit=\"true\"")))
+                .collect()
+        };
+        for (input, _) in named("causality=\"input\"", "<Boolean ") {
+            let fmu = Fmu3::in_state(id, Kind::ModelExchange, State::ContinuousTimeMode);
+            let vr = reference(id, &input);
+            let mut now = false;
+            fmu.ok(unsafe { fmi3GetBoolean(fmu.instance, &vr, 1, &mut now, 1) }, &input);
+            let (same, other) = (now as u8, !now as u8);
+            assert_eq!(unsafe { fmi3SetBoolean(fmu.instance, &vr, 1, &same, 1) }, OK, "{id} {input}");
+            assert_eq!(unsafe { fmi3SetBoolean(fmu.instance, &vr, 1, &other, 1) }, ERROR, "{id} {input}");
+            checked += 1;
+        }
+        let states: Vec<(String, bool)> = description
+            .lines()
+            .filter(|l| l.trim_start().starts_with("<Float64 ") && l.contains("derivative=\""))
+            .map(|l| {
+                let of: u32 = l[l.find("derivative=\"").unwrap() + 12..].split('"').next().unwrap().parse().unwrap();
+                let state = lines.iter().find(|s| s.contains(&format!("valueReference=\"{of}\""))).unwrap();
+                (state[state.find("name=\"").unwrap() + 6..].split('"').next().unwrap().to_string(), state.contains("reinit=\"true\""))
+            })
+            .collect();
+        for (state, reinit) in states {
+            let fmu = Fmu3::in_state(id, Kind::ModelExchange, State::EventMode);
+            let want = if reinit { ERROR } else { OK };
+            assert_eq!(fmu.set_float64(&state, 0.1), want, "{id}: {state} in Event Mode, reinit = {reinit}");
+            checked += 1;
+        }
+        let fmu = Fmu3::new(id, Kind::ModelExchange);
+        fmu.ok(unsafe { fmi3EnterInitializationMode(fmu.instance, 0, 0.0, 0.0, 1, 2.0) }, "enter");
+        fmu.ok(unsafe { fmi3ExitInitializationMode(fmu.instance) }, "exit");
+        let mut b = [false; 5];
+        let mut next = 0.0;
+        let [a, c, d, e, g] = &mut b;
+        fmu.ok(unsafe { fmi3UpdateDiscreteStates(fmu.instance, a, c, d, e, g, &mut next) }, "update");
+        fmu.ok(unsafe { fmi3EnterContinuousTimeMode(fmu.instance) }, "continuous-time mode");
+        assert_eq!(unsafe { fmi3SetTime(fmu.instance, 2.0) }, OK, "{id}");
+        assert_eq!(unsafe { fmi3SetTime(fmu.instance, 2.5) }, ERROR, "{id}");
+        checked += 1;
+        if id != "SegwayController" {
+            let fmu = Fmu3::new(id, Kind::CoSimulation);
+            let h = discarding(&fmu);
+            fmu.initialize();
+            assert_eq!(fmu.step(0.0, h), DISCARD, "{id}");
+            assert_eq!((fmu.time(), fmu.step(0.0, h / 1e3)), (0.0, OK), "{id}: still in Step Mode, at t = 0");
+            checked += 1;
+        }
+    }
+    assert!(checked >= 10, "{checked}");
+}
+
+impl Fmu3 {
+    /// fmi3SetFloat64 of the variable `name`: its status.
+    fn set_float64(&self, name: &str, value: f64) -> fmi3Status {
+        let vr = reference(self.identifier, name);
+        unsafe { fmi3SetFloat64(self.instance, &vr, 1, &value, 1) }
+    }
 }

@@ -117,9 +117,9 @@ fn render<M: Model>(guid: &str) -> Vec<u8> {
         &[
             ("modelIdentifier", info.identifier),
             ("needsExecutionTool", "false"),
-            // The models keep nothing to complete between integrator steps (fmi2CompletedIntegratorStep only
-            // records the time).
-            ("completedIntegratorStepNotNeeded", "true"),
+            // fmi2CompletedIntegratorStep is where the FMU asks for the event that takes in a discrete input a
+            // master set in Continuous-Time Mode (the FMU Compliance Checker does): the call is needed.
+            ("completedIntegratorStepNotNeeded", "false"),
             ("canBeInstantiatedOnlyOncePerProcess", "false"),
             ("canNotUseMemoryManagementFunctions", "true"),
             ("canGetAndSetFMUstate", flag(caps.can_get_and_set_fmu_state)),
@@ -161,7 +161,7 @@ fn render<M: Model>(guid: &str) -> Vec<u8> {
         xml.close("TypeDefinitions");
     }
 
-    write_log_categories_and_experiment::<M>(&mut xml);
+    write_log_categories_and_experiment::<M>(&mut xml, "fmi2");
 
     xml.open("ModelVariables", &[]);
     for (vr, var) in M::VARIABLES.iter().enumerate() {
@@ -177,11 +177,12 @@ fn render<M: Model>(guid: &str) -> Vec<u8> {
 /// The `generationTool` of every description.
 pub(crate) const GENERATION_TOOL: &str = concat!("segway-fmu ", env!("CARGO_PKG_VERSION"));
 
-/// `<LogCategories>` and `<DefaultExperiment>`, which both standards write alike.
-pub(crate) fn write_log_categories_and_experiment<M: Model>(xml: &mut Xml) {
+/// `<LogCategories>` and `<DefaultExperiment>`, which both standards write alike but for the names of the statuses
+/// (`status_prefix`: `fmi2`, `fmi3`).
+pub(crate) fn write_log_categories_and_experiment<M: Model>(xml: &mut Xml, status_prefix: &str) {
     xml.open("LogCategories", &[]);
     for category in LogCategory::ALL {
-        xml.empty("Category", &[("name", category.name()), ("description", category.description())]);
+        xml.empty("Category", &[("name", category.name()), ("description", &category.description(status_prefix))]);
     }
     xml.empty("Category", &[("name", LogCategory::LOG_ALL), ("description", "All of the categories above")]);
     xml.close("LogCategories");
@@ -261,6 +262,9 @@ fn write_variable<M: Model>(xml: &mut Xml, vr: usize, var: &Variable<M>) {
             }
             if let Some(state) = var.derivative_of {
                 typed.push(("derivative", index_of::<M>(state).to_string()));
+            }
+            if var.reinit {
+                typed.push(("reinit", "true".to_string()));
             }
             for (name, value) in [("min", min), ("max", max), ("start", start)] {
                 if let Some(value) = value {

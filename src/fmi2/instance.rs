@@ -66,7 +66,25 @@ struct Snapshot<M> {
     /// later point. The model's own copy of the input follows the polynomial from step to step; `fmi2GetReal`
     /// reads back the polynomial's `value`, which is what the master set.
     input_polynomials: Vec<InputPolynomial>,
+    /// FMI 2.0 Model Exchange: the discrete inputs the master changed in Continuous-Time Mode, (value reference,
+    /// value), at most one entry per input, which take effect when the next event begins (`fmi2EnterEventMode`);
+    /// `fmi2CompletedIntegratorStep` asks for that event. See [`Instance::discrete_in_continuous_time`].
+    pending_discrete: Vec<(u32, i32)>,
+    /// Model Exchange: bit j is whether event indicator j was ≥ 0 where the integration last (re)started. The
+    /// indicators are handed out shifted away from zero to that side by [`INDICATOR_SHIFT`], so that a restart
+    /// never sits on a zero (FMI 2.0, 3.2.2: "The FMU must guarantee that at an event restart z_j ≠ 0, for
+    /// example, by shifting z_j with a small value"): a hysteresis of 2·[`INDICATOR_SHIFT`] about each zero.
+    indicator_sides: u32,
 }
+
+/// How far the event indicators are shifted from zero, to the side they were on at the last restart (see
+/// `Snapshot::indicator_sides`): small beside the indicators' scale (of order one: radians, newton-metres) and
+/// beside any solver's tolerance on the time of a crossing, which it moves by this over the indicator's rate.
+pub const INDICATOR_SHIFT: f64 = 1e-9;
+
+const PENDING: &str = "pending_discrete";
+const PENDING_INPUT: &str = "pending_discrete.vr";
+const PENDING_VALUE: &str = "pending_discrete.value";
 
 /// The names of the fields of the input polynomials in a serialized state.
 const POLYNOMIALS: &str = "input_polynomials";
@@ -107,6 +125,12 @@ impl<M: Model> Snapshot<M> {
                 out.f64(d);
             }
         }
+        out.u32(self.pending_discrete.len() as u32);
+        for &(vr, value) in &self.pending_discrete {
+            out.u32(vr);
+            out.i32(value);
+        }
+        out.u32(self.indicator_sides);
         self.model.save(out)
     }
 
@@ -148,6 +172,16 @@ impl<M: Model> Snapshot<M> {
             }
             input_polynomials.push(InputPolynomial { vr, from, value, derivatives });
         }
+        let count = input.u32(PENDING)?;
+        let discrete_inputs = M::VARIABLES.iter().filter(|v| Instance::<M>::discrete_input(v).is_ok()).count();
+        if count as usize > discrete_inputs {
+            return Err(refused(PENDING, format_args!("counts {count} entries, more than the {discrete_inputs} discrete inputs")));
+        }
+        let mut pending_discrete = Vec::new();
+        for _ in 0..count {
+            pending_discrete.push((input.u32(PENDING_INPUT)?, input.i32(PENDING_VALUE)?));
+        }
+        let indicator_sides = input.u32("indicator_sides")?;
         let mut snapshot = Snapshot {
             model: M::new(),
             standard,
@@ -161,6 +195,8 @@ impl<M: Model> Snapshot<M> {
             tolerance,
             dirty,
             input_polynomials,
+            pending_discrete,
+            indicator_sides,
         };
         // The instance's fields first: what the model reads and derives depends on them (whether it was
         // initialized, the tolerance, the time).
@@ -237,6 +273,26 @@ impl<M: Model> Snapshot<M> {
         if let Some(tol) = self.tolerance.filter(|tol| !(tol.is_finite() && *tol > 0.0)) {
             // fmi2SetupExperiment keeps only a tolerance that can be one.
             return Err(refused("tolerance", format_args!("= {tol} is not a positive finite number")));
+        }
+        for (i, &(vr, value)) in self.pending_discrete.iter().enumerate() {
+            let var = M::VARIABLES.get(vr as usize).ok_or_else(|| refused(PENDING_INPUT, format_args!("names {vr}, which is no value reference")))?;
+            Instance::<M>::discrete_input(var).map_err(|fault| refused(PENDING_INPUT, fault.message))?;
+            if self.pending_discrete[..i].iter().any(|e| e.0 == vr) {
+                return Err(refused(PENDING_INPUT, format_args!("names '{}' twice", var.name)));
+            }
+            let fits = match var.value {
+                Value::Boolean { .. } => value == 0 || value == 1,
+                _ => Instance::<M>::integer_range(var).contains(&value),
+            };
+            if !fits {
+                return Err(refused(PENDING_VALUE, format_args!("of '{}' = {value} is no value it can take", var.name)));
+            }
+        }
+        if M::EVENT_INDICATORS < 32 && self.indicator_sides >> M::EVENT_INDICATORS != 0 {
+            return Err(refused(
+                "indicator_sides",
+                format_args!("= {:#b} has bits beyond the {} event indicators", self.indicator_sides, M::EVENT_INDICATORS),
+            ));
         }
         for (i, p) in self.input_polynomials.iter().enumerate() {
             let var = Instance::<M>::variable_of(p.vr, BaseType::Real)
@@ -577,6 +633,9 @@ impl<M: Model> Instance<M> {
     /// Where the rows of the model's inputs and outputs are ([`kept_rows`]).
     const INPUTS: (u32, u32) = kept_rows::<M>(Kept::Inputs);
     const OUTPUTS: (u32, u32) = kept_rows::<M>(Kept::Outputs);
+    /// The sides of the event indicators are bits of a u32 (`Snapshot::indicator_sides`): the build fails for a
+    /// model with more.
+    const FEW_INDICATORS: () = assert!(M::EVENT_INDICATORS <= 32, "at most 32 event indicators");
 
     /// `guid` is the model's GUID (the registry works it out once); serialized states carry it.
     pub fn new(
@@ -587,6 +646,7 @@ impl<M: Model> Instance<M> {
         resource_location: Option<String>,
         guid: &'static str,
     ) -> Self {
+        let () = Self::FEW_INDICATORS;
         Instance {
             logger,
             logging_on,
@@ -628,6 +688,8 @@ impl<M: Model> Instance<M> {
             tolerance: None,
             dirty: true,
             input_polynomials: Vec::new(),
+            pending_discrete: Vec::new(),
+            indicator_sides: 0,
         }
     }
 
@@ -808,34 +870,144 @@ impl<M: Model> Instance<M> {
         ))
     }
 
-    /// `fmi2SetInteger`/`fmi2SetBoolean` in Continuous-Time Mode, where the standard's table has no discrete input
-    /// set at all: fmpy's CVode sets every input at every evaluation, also past an input's step while it closes in
-    /// on it, and sets it again in the Event Mode that follows. So a value equal to the one in force is taken (it
-    /// changes nothing), and one that would change a discrete input is ignored with fmi2Warning: discrete inputs
-    /// are frozen in Continuous-Time Mode and change only in Event Mode.
-    fn unchanged_discrete(
-        &self,
+    /// `fmi2SetInteger`/`fmi2SetBoolean` (and FMI 3.0's) in Continuous-Time Mode, where the standards' tables set
+    /// no discrete input: "All discrete-time variables are fixed during this phase" (FMI 3.0, 3.2). Two masters
+    /// set them anyway:
+    ///
+    /// - fmpy's CVode sets every input at every evaluation, also past an input's step while it closes in on it,
+    ///   and sets it again in the Event Mode that follows: a value equal to the one in force changes nothing and
+    ///   is taken, in both standards;
+    /// - the FMU Compliance Checker sets a Boolean input from its input file at every step of its Euler loop,
+    ///   between events. FMI 2.0 leaves such a call undefined ("The behavior of an FMU is undefined for such a
+    ///   calling sequence", 3.2.3), so this FMU takes the new value as set at the event that follows, and asks
+    ///   for that event at once (`enterEventMode` of `fmi2CompletedIntegratorStep`), with fmi2Warning saying so:
+    ///   the value is kept frozen until then, and the result is the one of the value set at that event. FMI 3.0
+    ///   says that a call the state machine does not allow "must return fmi3Error" (2.2.4): there it is one,
+    ///   and nothing changes.
+    fn discrete_in_continuous_time(
+        &mut self,
         vr: &[u32],
         values: &[i32],
         ty: BaseType,
         same: impl Fn(&Value<M>, &M, i32) -> bool,
     ) -> FmiResult {
         Self::check_lengths(vr, values.len())?;
+        let mut changed = None;
         for (&r, &v) in vr.iter().zip(values) {
             let var = self.variable(r, ty)?;
             if var.causality != Causality::Input {
                 // Parameters are not set in Continuous-Time Mode at all.
                 var.check_settable(self.now.state, M::VARIABLES).map_err(Fault::error)?;
             }
-            if !same(&var.value, &self.now.model, v) {
-                return Err(Fault::warning(format!(
-                    "the new value of '{}' is ignored: a discrete input is frozen in Continuous-Time Mode and \
-                     changes only when set in Event Mode (fmi2EnterEventMode)",
-                    var.name
-                )));
+            if ty == BaseType::Integer && !Self::integer_range(var).contains(&v) {
+                return Err(Fault::error(format!("variable '{}': {v} is out of range", var.name)));
+            }
+            if changed.is_none() && !same(&var.value, &self.now.model, v) {
+                changed = Some(var.name);
             }
         }
-        Ok(())
+        let Some(name) = changed else {
+            // The value in force set again: any change set before in this phase is undone.
+            if !self.now.pending_discrete.is_empty() {
+                self.now.pending_discrete.retain(|(p, _)| !vr.contains(p));
+            }
+            return Ok(());
+        };
+        if self.now.standard == Standard::Fmi3 {
+            return Err(Fault::error(format!(
+                "'{name}' is a discrete input: FMI 3.0 lets a master change it in Event Mode (fmi3EnterEventMode),                  not in Continuous-Time Mode, where discrete-time variables are fixed; nothing was set (the value in                  force may be set again)"
+            )));
+        }
+        for (&r, &v) in vr.iter().zip(values) {
+            let var = &M::VARIABLES[r as usize];
+            let v = if ty == BaseType::Boolean { (v != 0) as i32 } else { v };
+            let pending = &mut self.now.pending_discrete;
+            pending.retain(|(p, _)| *p != r);
+            if !same(&var.value, &self.now.model, v) {
+                pending.push((r, v));
+            }
+        }
+        Err(Fault::warning(format!(
+            "the new value of '{name}' takes effect at the next event, which fmi2CompletedIntegratorStep asks for              at once (enterEventMode = fmi2True): FMI 2.0 sets a discrete input in Event Mode, and this FMU takes              one set in Continuous-Time Mode as set at the event that follows (until then the value in force stays)"
+        )))
+    }
+
+    /// Whether `var` is a discrete input (an Integer, enumeration or Boolean input), which
+    /// [`Instance::discrete_in_continuous_time`] may keep until the next event.
+    fn discrete_input(var: &Variable<M>) -> FmiResult {
+        if var.causality == Causality::Input && var.base_type() != BaseType::Real {
+            Ok(())
+        } else {
+            Err(Fault::error(format!("'{}' is not a discrete input", var.name)))
+        }
+    }
+
+    /// The values an Integer or enumeration variable can take.
+    fn integer_range(var: &Variable<M>) -> std::ops::RangeInclusive<i32> {
+        match var.value {
+            Value::Integer { min, max, .. } => min.unwrap_or(i32::MIN)..=max.unwrap_or(i32::MAX),
+            Value::Enumeration { type_name, .. } => {
+                let n = M::INFO.types.iter().find(|t| t.name == type_name).map_or(0, |t| t.items.len());
+                1..=n as i32
+            }
+            _ => i32::MIN..=i32::MAX,
+        }
+    }
+
+    /// The discrete inputs the master changed in Continuous-Time Mode, set now that the event has begun.
+    fn take_pending_discrete(&mut self) {
+        for (vr, value) in std::mem::take(&mut self.now.pending_discrete) {
+            match M::VARIABLES[vr as usize].value {
+                Value::Boolean { set: Some(set), .. } => set(&mut self.now.model, value != 0),
+                Value::Integer { set: Some(set), .. } | Value::Enumeration { set: Some(set), .. } => {
+                    set(&mut self.now.model, value)
+                }
+                _ => {}
+            }
+        }
+        self.now.dirty = true;
+    }
+
+    /// The event indicators as the master reads them: the model's, shifted away from zero to the side each was on
+    /// at the last restart (`Snapshot::indicator_sides`). Outside Continuous-Time Mode the restart is still to
+    /// come: the sides are taken from the indicators read now, which is where `fmi2EnterContinuousTimeMode`
+    /// restarts unless the master changes something first (then that call takes them again).
+    fn shifted_indicators(&mut self, z: &mut [f64]) {
+        self.refresh();
+        self.now.model.event_indicators(&self.context(), z);
+        if self.now.state != State::ContinuousTimeMode {
+            self.now.indicator_sides = Self::sides_of(z);
+        }
+        let sides = self.now.indicator_sides;
+        for (j, zj) in z.iter_mut().enumerate() {
+            *zj += if sides >> j & 1 != 0 { INDICATOR_SHIFT } else { -INDICATOR_SHIFT };
+        }
+    }
+
+    /// Bit j set where `z[j]` ≥ 0.
+    fn sides_of(z: &[f64]) -> u32 {
+        z.iter().enumerate().fold(0, |bits, (j, &zj)| bits | ((zj >= 0.0) as u32) << j)
+    }
+
+    /// Whether the master may set `var` now: the variable's own rule, and in FMI 3.0's Event Mode of Model
+    /// Exchange the continuous-time states the model does not reset (FMI 3.0, 2.3.5: fmi3Set{VariableType} "can
+    /// be called for variables with causality = input, causality = parameter and variability = tunable, and
+    /// continuous-time states with reinit = false").
+    fn check_settable(&self, var: &Variable<M>) -> FmiResult {
+        let fmi3_event_mode = self.now.standard == Standard::Fmi3
+            && self.now.interface == Interface::ModelExchange
+            && self.now.state == State::EventMode;
+        if fmi3_event_mode && var.is_state(M::VARIABLES) {
+            return if var.reinit {
+                Err(Fault::error(format!(
+                    "'{}' is a continuous-time state with reinit = true (the FMU resets it at events): FMI 3.0 lets a                      master set only the states with reinit = false in Event Mode",
+                    var.name
+                )))
+            } else {
+                Ok(())
+            };
+        }
+        var.check_settable(self.now.state, M::VARIABLES).map_err(Fault::error)
     }
 
     /// The length `nx` of a state vector must be the model's number of continuous states.
@@ -1139,7 +1311,25 @@ impl<M: Model> Instance<M> {
             Err(fault) if fault.status == Status::Discard => fault,
             Err(fault) => return Err(fault),
         };
-        self.finish_in_part(t, h, fault)
+        self.discarded(t, h, fault)
+    }
+
+    /// After the model discarded the whole step from `t` by `h` with `fault` (and stayed at `t`, as
+    /// [`Model::do_step`] promises), each standard's rule. FMI 2.0 computes what it can of the step
+    /// ([`Instance::finish_in_part`]). FMI 3.0, 2.2.4: fmi3Discard means "The call was not successful and the FMU
+    /// is in the same state as before the call", and 4.2.1 offers it for a step "if the FMU is in the same state
+    /// as before the call, i.e. the output argument values are undefined, but the computation may continue": the
+    /// instance stays at `t` in Step Mode, and may step again from there with a smaller step.
+    #[cold]
+    #[inline(never)]
+    fn discarded(&mut self, t: f64, h: f64, fault: Fault) -> FmiResult {
+        match self.now.standard {
+            Standard::Fmi2 => self.finish_in_part(t, h, fault),
+            Standard::Fmi3 => Err(Fault::discard(format!(
+                "{}; the step was not taken: the FMU is as it was before the call, at t = {t}, and may step again                  from there with a smaller step",
+                fault.message
+            ))),
+        }
     }
 
     #[inline(always)]
@@ -1287,7 +1477,7 @@ impl<M: Model> Instance<M> {
         Self::check_lengths(vr, values.len())?;
         for (&r, &value) in vr.iter().zip(values) {
             let var = self.variable(r, ty)?;
-            var.check_settable(self.now.state, M::VARIABLES).map_err(Fault::error)?;
+            self.check_settable(var)?;
             check(var, value).map_err(|why| Fault::error(format!("variable '{}': {why}", var.name)))?;
         }
         // Every reference is known now; handing the rows out again costs no allocation on this hot path.
@@ -1543,7 +1733,8 @@ impl<M: Model> Component for Instance<M> {
         let message = format!("{name}: {}", fault.message);
         self.logger.log(fault.status, LogCategory::for_status(fault.status), &message);
         match fault.status {
-            Status::Discard if stepping => self.now.state = State::StepFailed,
+            // FMI 3.0 leaves the instance where it was, in Step Mode (`discarded`).
+            Status::Discard if stepping && self.now.standard == Standard::Fmi2 => self.now.state = State::StepFailed,
             Status::Error if self.now.state != State::Fatal => self.now.state = State::Error,
             Status::Fatal => self.now.state = State::Fatal,
             _ => {}
@@ -1677,24 +1868,17 @@ impl<M: Model> Component for Instance<M> {
     fn set_integer(&mut self, vr: &[u32], values: &[i32]) -> FmiResult {
         self.trace(|| format!("fmi2SetInteger(vr = {vr:?}, values = {values:?})"));
         if self.now.state == State::ContinuousTimeMode {
-            return self.unchanged_discrete(vr, values, BaseType::Integer, |value, model, v| match value {
+            return self.discrete_in_continuous_time(vr, values, BaseType::Integer, |value, model, v| match value {
                 Value::Integer { get, .. } | Value::Enumeration { get, .. } => get(model) == v,
                 _ => false,
             });
         }
         let vars = self.check_all(vr, values, BaseType::Integer, |var, v: i32| {
-            let (lo, hi) = match var.value {
-                Value::Integer { min, max, .. } => (min.unwrap_or(i32::MIN), max.unwrap_or(i32::MAX)),
-                Value::Enumeration { type_name, .. } => {
-                    let n = M::INFO.types.iter().find(|t| t.name == type_name).map_or(0, |t| t.items.len());
-                    (1, n as i32)
-                }
-                _ => (i32::MIN, i32::MAX),
-            };
-            if (lo..=hi).contains(&v) {
+            let range = Self::integer_range(var);
+            if range.contains(&v) {
                 Ok(())
             } else {
-                Err(format!("{v} is out of range [{lo}, {hi}]"))
+                Err(format!("{v} is out of range [{}, {}]", range.start(), range.end()))
             }
         })?;
         for (var, &value) in vars.zip(values) {
@@ -1712,7 +1896,7 @@ impl<M: Model> Component for Instance<M> {
     fn set_boolean(&mut self, vr: &[u32], values: &[i32]) -> FmiResult {
         self.trace(|| format!("fmi2SetBoolean(vr = {vr:?}, values = {values:?})"));
         if self.now.state == State::ContinuousTimeMode {
-            return self.unchanged_discrete(vr, values, BaseType::Boolean, |value, model, v| match value {
+            return self.discrete_in_continuous_time(vr, values, BaseType::Boolean, |value, model, v| match value {
                 Value::Boolean { get, .. } => get(model) == (v != 0),
                 _ => false,
             });
@@ -1905,6 +2089,9 @@ impl<M: Model> Component for Instance<M> {
     fn enter_event_mode(&mut self) -> FmiResult {
         self.trace(|| "fmi2EnterEventMode()".into());
         self.now.state = State::EventMode;
+        if !self.now.pending_discrete.is_empty() {
+            self.take_pending_discrete();
+        }
         Ok(())
     }
 
@@ -1919,14 +2106,19 @@ impl<M: Model> Component for Instance<M> {
 
     fn enter_continuous_time_mode(&mut self) -> FmiResult {
         self.trace(|| "fmi2EnterContinuousTimeMode()".into());
+        // The integration restarts here: each event indicator is shifted to the side it is on now.
+        let mut z = [0.0; 32];
+        let z = &mut z[..M::EVENT_INDICATORS];
+        self.shifted_indicators(z);
         self.now.state = State::ContinuousTimeMode;
         Ok(())
     }
 
     fn completed_integrator_step(&mut self) -> FmiResult<(bool, bool)> {
-        // No step events and no reason to stop: the models' events are time events and zero crossings (the
-        // time reached is already recorded by fmi2SetTime).
-        Ok((false, false))
+        // The models' own events are time events and zero crossings (the time reached is already recorded by
+        // fmi2SetTime); the step event is the one that takes a discrete input the master changed in
+        // Continuous-Time Mode (`discrete_in_continuous_time`). No reason to stop.
+        Ok((!self.now.pending_discrete.is_empty(), false))
     }
 
     fn set_time(&mut self, time: f64) -> FmiResult {
@@ -1935,6 +2127,13 @@ impl<M: Model> Component for Instance<M> {
         }
         if time < self.now.start_time - time_tolerance(self.now.start_time) {
             return Err(Fault::error(format!("time = {time} lies before the start time {}", self.now.start_time)));
+        }
+        // FMI 2.0, 2.1.6 (FMI 3.0, 2.3.1 alike): "if the environment tries to compute past stopTime the FMU has to
+        // return fmi2Error". Within the tolerance of a communication point, for the master's rounding.
+        if let Some(stop) = self.now.stop_time.filter(|&stop| time > stop + time_tolerance(stop)) {
+            return Err(Fault::error(format!(
+                "time = {time} is past the stop time {stop} given at the start of the experiment: the FMU computes                  no further"
+            )));
         }
         // In Model Exchange the master's solver moves the clock; the instance has got there.
         self.now.time = time;
@@ -1997,8 +2196,7 @@ impl<M: Model> Component for Instance<M> {
                 M::EVENT_INDICATORS
             )));
         }
-        self.refresh();
-        self.now.model.event_indicators(&self.context(), z);
+        self.shifted_indicators(z);
         if let Some(i) = z.iter().position(|v| !v.is_finite()) {
             return Err(Fault::discard(format!(
                 "event indicator {i} is {} at t = {}: the states are outside what the model can evaluate",

@@ -38,14 +38,17 @@ impl LogCategory {
         }
     }
 
-    pub fn description(self) -> &'static str {
+    /// The category's description in the description of a standard whose status names begin with
+    /// `status_prefix` (`fmi2`, `fmi3`): "Calls that returned fmi3Warning".
+    pub fn description(self, status_prefix: &str) -> String {
+        let returned = |status: &str| format!("Calls that returned {status_prefix}{status}");
         match self {
-            LogCategory::Events => "Model events: mode switches, the rider's hold, the rod turning over",
-            LogCategory::Warning => "Calls that returned fmi2Warning",
-            LogCategory::Discard => "Calls that returned fmi2Discard",
-            LogCategory::Error => "Calls that returned fmi2Error",
-            LogCategory::Fatal => "Calls that returned fmi2Fatal",
-            LogCategory::Calls => "Every FMI function call with its arguments",
+            LogCategory::Events => "Model events: mode switches, the rider's hold, the rod turning over".into(),
+            LogCategory::Warning => returned("Warning"),
+            LogCategory::Discard => returned("Discard"),
+            LogCategory::Error => returned("Error"),
+            LogCategory::Fatal => returned("Fatal"),
+            LogCategory::Calls => "Every FMI function call with its arguments".into(),
         }
     }
 
@@ -94,15 +97,27 @@ pub struct Logger {
     enabled: u32,
     /// `sink.reports_steps()`.
     reports_steps: bool,
+    /// Whether errors and fatal errors reach the master whatever the categories enabled (FMI 2.0), or only where
+    /// their category is (FMI 3.0: [`Logger::respecting_settings`]).
+    errors_regardless: bool,
 }
 
 impl Logger {
     /// With `logging_on` every category is enabled; without it none is (see [`Logger::log`] for errors).
     pub fn new(sink: Box<dyn LogSink>, instance_name: String, logging_on: bool) -> Self {
         let reports_steps = sink.reports_steps();
-        let mut logger = Logger { sink, instance_name, enabled: 0, reports_steps };
+        let mut logger = Logger { sink, instance_name, enabled: 0, reports_steps, errors_regardless: true };
         logger.reset(logging_on);
         logger
+    }
+
+    /// The logger of an FMI 3.0 instance, which logs nothing, errors included, in a category that is not enabled:
+    /// FMI 3.0, 2.3.1: "If loggingOn = fmi3False, then any logging is disabled and the logMessage callback
+    /// function must not be called by the FMU", and 2.2.4 asks for a message before a non-OK status "respecting
+    /// the current logging settings".
+    pub fn respecting_settings(mut self) -> Self {
+        self.errors_regardless = false;
+        self
     }
 
     pub fn reset(&mut self, logging_on: bool) {
@@ -151,9 +166,10 @@ impl Logger {
 
     /// Send `message` to the master if its category is enabled (FMI 2.0, 2.1.5: the logger "should only be called
     /// for log categories that were enabled"). Errors and fatal errors always go: the standard expects the logger
-    /// to have shown why a call returned fmi2Error or fmi2Fatal, and the master has no other way to learn it.
+    /// to have shown why a call returned fmi2Error or fmi2Fatal, and the master has no other way to learn it. An
+    /// FMI 3.0 logger ([`Logger::respecting_settings`]) sends only the categories enabled.
     pub fn log(&self, status: Status, category: LogCategory, message: &str) {
-        if self.is_enabled(category) || matches!(status, Status::Error | Status::Fatal) {
+        if self.is_enabled(category) || (self.errors_regardless && matches!(status, Status::Error | Status::Fatal)) {
             self.sink.log(&self.instance_name, status, category.name(), message);
         }
     }

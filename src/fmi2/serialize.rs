@@ -37,7 +37,7 @@ const MAGIC: [u8; 8] = *b"SEGWAYFS";
 
 /// The layout of the frame and of every snapshot in it. Bump it whenever the instance's or any model's
 /// `save`/`load` changes: states of another version are refused, never misread.
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 
 /// Magic, version, two empty strings, the payload length and the checksum.
 const SMALLEST_FRAME: usize = 8 + 4 + 4 + 4 + 8 + 4;

@@ -159,8 +159,8 @@ functions! {
     GetString = "fmi2GetString", Scope::Common, READABLE;
     // Which variable may be set in which of these states is the variable's own rule (`Variable::check_settable`).
     SetReal = "fmi2SetReal", Scope::Common, INSTANTIATED | INIT | STEP_COMPLETE | EVENT | CONTINUOUS;
-    // In Continuous-Time Mode only a value equal to the one in force (a leniency for masters that set every input
-    // at every evaluation: `Instance::unchanged_discrete`).
+    // In Continuous-Time Mode a leniency for masters that set discrete inputs there: a value equal to the one in
+    // force is taken, a changed one waits for the next event (`Instance::discrete_in_continuous_time`).
     SetInteger = "fmi2SetInteger", Scope::Common, INSTANTIATED | INIT | STEP_COMPLETE | EVENT | CONTINUOUS;
     SetBoolean = "fmi2SetBoolean", Scope::Common, INSTANTIATED | INIT | STEP_COMPLETE | EVENT | CONTINUOUS;
     SetString = "fmi2SetString", Scope::Common, INSTANTIATED | INIT | STEP_COMPLETE | EVENT;

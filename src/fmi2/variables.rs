@@ -137,6 +137,10 @@ pub struct Variable<M> {
     /// For a Real variable the model keeps in one of its arrays ([`Variable::input`], [`Variable::output`]):
     /// which, and its index there.
     pub kept_in: Option<(Kept, usize)>,
+    /// For a continuous-time state: whether the model may reset it at an event (the description's `reinit`;
+    /// FMI 2.0, 2.2.7: "If false, state will not be reinitialized at an event by the FMU"). In FMI 3.0 a master
+    /// may set a state with `reinit = false` in Event Mode, not one the model resets itself.
+    pub reinit: bool,
 }
 
 impl<M> Variable<M> {
@@ -158,6 +162,7 @@ impl<M> Variable<M> {
             initial_depends_on: None,
             derivative_of: None,
             kept_in: None,
+            reinit: false,
         }
     }
 
@@ -218,6 +223,12 @@ impl<M> Variable<M> {
     /// Declare this (Real, calculated) variable the time derivative of the state `state`.
     pub const fn derivative_of(mut self, state: &'static str) -> Self {
         self.derivative_of = Some(state);
+        self
+    }
+
+    /// Declare this continuous-time state one the model resets at an event (`reinit = true`).
+    pub const fn reinit(mut self) -> Self {
+        self.reinit = true;
         self
     }
 

@@ -110,7 +110,7 @@ fn render<M: Model>(token: &str) -> Vec<u8> {
         xml.close("TypeDefinitions");
     }
 
-    write_log_categories_and_experiment::<M>(&mut xml);
+    write_log_categories_and_experiment::<M>(&mut xml, "fmi3");
 
     xml.open("ModelVariables", &[]);
     for (vr, var) in M::VARIABLES.iter().enumerate() {
@@ -180,6 +180,9 @@ fn write_variable<M: Model>(xml: &mut Xml, vr: usize, var: &Variable<M>) {
                 if let Some(value) = value {
                     attributes.push((name, real(*value)));
                 }
+            }
+            if var.reinit {
+                attributes.push(("reinit", "true".to_string()));
             }
             "Float64"
         }

@@ -139,7 +139,8 @@ unsafe fn instantiate(
 ) -> fmi3Instance {
     let sink = || Box::new(MasterLogger { log_message: logMessage, environment: instanceEnvironment });
     let name = (!instanceName.is_null()).then(|| CStr::from_ptr(instanceName).to_string_lossy().into_owned());
-    let reporter = Logger::new(sink(), name.clone().unwrap_or_default(), true);
+    // Respecting loggingOn from the first message on: with loggingOn = false not even a refusal is logged.
+    let reporter = Logger::new(sink(), name.clone().unwrap_or_default(), loggingOn != 0).respecting_settings();
     let refuse = |message: &str| {
         reporter.log(Status::Error, LogCategory::Error, &format!("{function}: {message}"));
         std::ptr::null_mut()
@@ -157,7 +158,7 @@ unsafe fn instantiate(
         let token = text(instantiationToken, "instantiationToken").map_err(|f| f.message)?;
         // No model reads resources: take the path whatever its encoding, as for the instance name.
         let resources = (!resourcePath.is_null()).then(|| CStr::from_ptr(resourcePath).to_string_lossy().into_owned());
-        let logger = Logger::new(sink(), name, loggingOn != 0);
+        let logger = Logger::new(sink(), name, loggingOn != 0).respecting_settings();
         crate::fmus::instantiate_through(Standard::Fmi3, token, interface, logger, loggingOn != 0, resources)
             .map(|instance| Box::into_raw(Box::new(instance)) as fmi3Instance)
             .ok_or_else(|| {
@@ -1031,9 +1032,8 @@ pub unsafe extern "C" fn fmi3DoStep(
     if let Some(i) = component(instance).filter(|_| answers) {
         let (f, (t, h)) = (Function::DoStep, (currentCommunicationPoint, communicationStepSize));
         if let Some((status, time)) = i.step_plainly(Standard::Fmi3, f.allowed(), f.name(), t, h) {
-            // As below: the master learns where the step ended, and after fmi3Discard that it cannot go on.
-            (*eventHandlingNeeded, *earlyReturn) = (false, false);
-            *terminateSimulation = status == Status::Discard;
+            // As below: the master learns where the instance is (after fmi3Discard, still at t).
+            (*eventHandlingNeeded, *earlyReturn, *terminateSimulation) = (false, false, false);
             *lastSuccessfulTime = time;
             return status as fmi3Status;
         }
@@ -1062,11 +1062,13 @@ unsafe fn do_step_otherwise(
         // master sets the inputs of that instant and the event iteration latches what depends on them.
         let before = if i.event_mode_used() { i.discrete_values() } else { Vec::new() };
         let outcome = i.do_step(currentCommunicationPoint, communicationStepSize);
-        // Also after a discarded step: the master learns where the step ended, and that this instance cannot go
-        // on from there (Step Mode after fmi3Discard allows no further step).
+        // Also after a discarded step, which leaves the instance at the communication point in Step Mode, where
+        // the master may step again with a smaller step: nothing asks to end the simulation. earlyReturn is never
+        // set: FMI 3.0, 4.2.1, "earlyReturn = fmi3True must not be used to signal that the requested step was not
+        // completed due to an error".
         *event = outcome.is_ok() && i.event_mode_used() && i.discrete_values() != before;
         *early = false;
-        *terminate = outcome.as_ref().is_err_and(|fault| fault.status == Status::Discard);
+        *terminate = false;
         *last = i.time();
         outcome
     })

@@ -220,12 +220,15 @@ pub(crate) fn enter_initialization_mode(
     experiment
 }
 
-/// The knowns the unknown `vr` depends on now (`fmi3GetVariableDependencies`): in Initialization Mode those of
-/// its `<InitialUnknown>`, after it those of its `<Output>` or `<ContinuousStateDerivative>`. The event
-/// indicators and the independent variable declare no dependencies (they may depend on every known) and a
-/// variable that is no unknown has none to give: both are refused with a message.
+/// The knowns the unknown `vr` depends on now (`fmi3GetVariableDependencies`): before
+/// `fmi3ExitInitializationMode` (Instantiated, Initialization Mode) those of its `<InitialUnknown>` (FMI 3.0,
+/// 2.2.9: "If this function is called before the fmi3ExitInitializationMode call, it returns the initial
+/// dependencies"), after it those of its `<Output>` or `<ContinuousStateDerivative>`. The event indicators and the
+/// independent variable declare no dependencies (they may depend on every known) and a variable that is no
+/// unknown has none to give: both are refused with a message.
 pub(crate) fn dependencies(i: &dyn Component, vr: u32) -> FmiResult<Vec<u32>> {
-    let initial = i.state() == crate::fmi2::state::State::InitializationMode;
+    use crate::fmi2::state::State;
+    let initial = matches!(i.state(), State::Instantiated | State::InitializationMode);
     i.dependencies(vr, initial).ok_or_else(|| {
         let what = if (vr as usize) < i.number_of_variables() {
             format!("value reference {vr} is no unknown {}", if initial { "of Initialization Mode (no <InitialUnknown>)" } else { "here (neither an output nor a state derivative)" })

@@ -1,7 +1,8 @@
 //! The FMI 3.0 state machine of Co-Simulation and Model Exchange (sections 3.2 and 4.2 of the standard, and the
 //! common states of section 2.3), in the same one-mask-per-function form as FMI 2.0's table, over the same core
-//! states: FMI 3.0's Step Mode is the core's `StepComplete`, and a step that returned `fmi3Discard` leaves the
-//! instance in `StepFailed`, where it can be read, restored or terminated but not stepped on. Configuration Mode
+//! states: FMI 3.0's Step Mode is the core's `StepComplete`; a step that returned `fmi3Discard` leaves the instance
+//! where it was, in Step Mode (the core's `StepFailed` is FMI 2.0's and never entered through FMI 3.0; its column
+//! stays in the masks for an FMU state of an older build). Configuration Mode
 //! and Reconfiguration Mode are never entered (these FMUs have no structural parameters), and Scheduled Execution
 //! is not declared: their functions are allowed in no state, and each says why.
 
@@ -108,7 +109,9 @@ functions! {
     GetContinuousStateDerivatives = "fmi3GetContinuousStateDerivatives", ME, ME_READABLE;
     GetEventIndicators = "fmi3GetEventIndicators", ME, ME_READABLE;
     GetContinuousStates = "fmi3GetContinuousStates", ME, ME_READABLE;
-    GetNominalsOfContinuousStates = "fmi3GetNominalsOfContinuousStates", ME, INSTANTIATED | ME_READABLE;
+    // FMI 3.0 lists it in Initialization Mode and the Initialized super state (2.3.3, 2.3.4), not in Instantiated,
+    // where FMI 2.0's table had it.
+    GetNominalsOfContinuousStates = "fmi3GetNominalsOfContinuousStates", ME, ME_READABLE;
     GetNumberOfEventIndicators = "fmi3GetNumberOfEventIndicators", ME, ANY_BUT_FATAL;
     GetNumberOfContinuousStates = "fmi3GetNumberOfContinuousStates", ME, ANY_BUT_FATAL;
     // Step Mode is entered from Event Mode with eventModeUsed; without it, fmi3ExitInitializationMode goes there

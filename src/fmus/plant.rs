@@ -142,9 +142,11 @@ impl Model for Plant {
             .initial(Initial::Exact)
             .depends_on(&["theta"])
             .start_real(PAPER_TILT, |m: &mut Self, v| m.state[2] = v),
+        // Reset to 0 at the event where the rider takes hold of the rod.
         Variable::output::<3>("omega", "Rod tilt rate")
             .unit("rad/s")
             .initial(Initial::Exact)
+            .reinit()
             .depends_on(&["omega"])
             .start_real(0.0, |m: &mut Self, v| m.state[3] = v),
         // The state derivatives, for fmi2GetDirectionalDerivative (the Jacobian of the plant) and for reading.
@@ -296,6 +298,21 @@ impl Model for Plant {
     }
 
     fn do_step(&mut self, ctx: &Context, t: f64, h: f64) -> FmiResult {
+        let omega = self.state[3];
+        let outcome = self.step_from(ctx, t, h);
+        if outcome.is_err() {
+            // A discarded step leaves the plant as it was at t (what `Model::do_step` promises), the rate of a rod
+            // the step began by stopping included.
+            self.state[3] = omega;
+        }
+        outcome
+    }
+}
+
+impl Plant {
+    /// [`Model::do_step`], but for putting the rod's rate back when the step fails.
+    #[inline(always)]
+    fn step_from(&mut self, ctx: &Context, t: f64, h: f64) -> FmiResult {
         let (c, dynamics, torque) = (self.coefficients, self.dynamics, self.torque);
         self.stop_the_held_rod(ctx, || format!("at t = {t}"));
         // Within the step the torque follows the polynomial of the master's derivatives, if it gave any.

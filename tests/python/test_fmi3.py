@@ -386,3 +386,39 @@ def test_the_controllers_release_is_an_event_handled_in_event_mode():
     # communication point does without Event Mode: the same loop, to the bit.
     assert evented.tobytes() == plain.tobytes()
     assert plain[-1][5] != plain[0][5], "x_target latched at the release"
+
+
+def test_a_discarded_step_leaves_the_fmu_as_it_was_and_a_smaller_step_from_the_same_time_goes_on():
+    # FMI 3.0.2, 2.2.4: fmi3Discard: "The call was not successful and the FMU is in the same state as before the
+    # call." 4.2.1: "the function can return with fmi3Discard, if the FMU is in the same state as before the call,
+    # i.e. the output argument values are undefined, but the computation may continue."
+    def fresh():
+        plant = Instance("SegwayPlant", logging=False)
+        plant.initialize(torque=1e3)
+        return plant
+
+    plant, other = fresh(), fresh()
+    try:
+        outputs = [plant.vr[n] for n in STATE] + [plant.vr["time"]]
+        before = plant.fmu.getFloat64(outputs)
+        with pytest.raises(FMICallException) as refused:
+            plant.fmu.doStep(0.0, 10.0)
+        assert refused.value.status == 2, "fmi3Discard"
+        assert plant.fmu.getFloat64(outputs) == before
+        h = 10.0
+        while True:
+            h /= 2
+            try:
+                event, terminate, early, last = plant.fmu.doStep(0.0, h)
+                break
+            except FMICallException as discarded:
+                assert discarded.status == 2 and plant.fmu.getFloat64(outputs) == before
+        assert (event, terminate, early, last) == (False, False, False, h)
+        other.fmu.doStep(0.0, h)
+        after = plant.fmu.getFloat64(outputs)
+        assert after == other.fmu.getFloat64(outputs), "the retry ends where a fresh instance's step ends"
+        report(f"FMI 3.0 plant, torque 1e3 N.m: fmi3DoStep(0, 10) discarded with every output as before; the retry "
+               f"with h = {h} ends at theta = {after[2]:.4f} rad, the bits of a fresh instance's step")
+    finally:
+        plant.close()
+        other.close()

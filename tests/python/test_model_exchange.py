@@ -13,7 +13,7 @@ from fmpy import simulate_fmu
 from fmpy.fmi2 import FMU2Model
 from scipy.integrate import solve_ivp
 
-from conftest import fmu_path, model_description, report, unzipped
+from conftest import FMU_DIR, fmu_path, model_description, report, unzipped
 from test_plant import TILT, reference
 
 STATE = ("x", "v", "theta", "omega")
@@ -231,3 +231,74 @@ def cs_loop_drift(h: float) -> float:
             plant.step(h)
         x = plant.get("x")
     return abs(x - float(segway_cs_reference([20.0])[0]["x"]))
+
+
+def checker_loop(h: float) -> tuple[np.ndarray, list[float], int]:
+    """SegwayPlant's Model Exchange cross-check case run as the FMU Compliance Checker runs it: explicit Euler at
+    the step h, the inputs of the tree's SegwayPlant_in.csv set in Continuous-Time Mode at every step (the Boolean
+    hold too, between events), an event wherever fmi2CompletedIntegratorStep asks for one. Returns the state at
+    the stop time, the reference's state there (SegwayPlant_ref.csv), and the number of step events."""
+    from fmpy.cross_check.validate_vendor_repo import read_csv
+    folder = next((FMU_DIR / "cross-check" / "fmus").glob("2.0/me/*/*/*/SegwayPlant"))
+    inputs = read_csv(folder / "SegwayPlant_in.csv")
+    ref = read_csv(folder / "SegwayPlant_ref.csv")
+    stop = float(ref["time"][-1])
+    torque_vr, hold_vr = vrs("SegwayPlant", "torque", "hold")
+    fmu = model("SegwayPlant", f"checker-{h}")
+
+    def set_inputs(t: float) -> None:
+        # As the cross-check rules read the file: the Real interpolated, the Boolean the last row at or before t.
+        last = np.nonzero(inputs["time"] <= t)[0][-1]
+        fmu.setReal([torque_vr], [float(np.interp(t, inputs["time"], inputs["torque"]))])
+        fmu.setBoolean([hold_vr], [bool(inputs["hold"][last])])
+
+    try:
+        fmu.setupExperiment(startTime=0.0, stopTime=stop)
+        fmu.enterInitializationMode()
+        set_inputs(0.0)
+        fmu.exitInitializationMode()
+        event_iteration(fmu)
+        fmu.enterContinuousTimeMode()
+        x = (c_double * 4)()
+        fmu.getContinuousStates(x, 4)
+        t, events = 0.0, 0
+        while t < stop:
+            dx = derivatives(fmu, 4)
+            next_t = stop if t + h > stop - h / 1e16 else t + h
+            step, t = next_t - t, next_t
+            fmu.setTime(t)
+            set_inputs(t)
+            for i in range(4):
+                x[i] += step * dx[i]
+            fmu.setContinuousStates(x, 4)
+            enter, terminate = fmu.completedIntegratorStep()
+            assert not terminate
+            if enter:
+                events += 1
+                fmu.enterEventMode()
+                if event_iteration(fmu)[0]:
+                    fmu.getContinuousStates(x, 4)
+                fmu.enterContinuousTimeMode()
+        want = [float(ref[n][-1]) for n in STATE]
+        return np.array(list(x)), want, events
+    finally:
+        fmu.terminate()
+        fmu.freeInstance()
+
+
+def test_a_checkers_loop_that_sets_hold_between_events_follows_the_cross_check_reference_to_order_h():
+    # FMI 2.0.4, 3.2.3: "Calling sequences not accepted by the state chart are not supported by the FMI. The
+    # behavior of an FMU is undefined for such a calling sequence." The checker sets hold between events; the FMU
+    # takes the release at 1.5 s at the step event it asks for right after the set (fmi2Warning), so the loop
+    # follows the reference to within its own first-order error.
+    errors = []
+    for h in (1e-2, 1e-3):
+        got, want, events = checker_loop(h)
+        errors.append(float(np.max(np.abs(got - want))))
+        assert events == 1, "one step event: the release"
+        report(f"FMU Compliance Checker's ME loop (Euler, hold set between events) at h = {h}: x(2.5) = "
+               f"{got[0]:.5f} against the reference {want[0]:.5f}, largest state error {errors[-1]:.2e}")
+    # Euler's own error, first order: about 11 h (tests/conformance.rs measures it down to h = 1e-4); while the set
+    # was ignored, x(2.5) was 3.7747, 0.2 off whatever the step.
+    for h, error in zip((1e-2, 1e-3), errors):
+        assert error <= 15 * h, errors
