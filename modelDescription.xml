@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="SegwayPlant" guid="{75d3ce4a-4fb9-59e7-9b09-c81b9711112f}" description="Planar two-wheeled Segway (wheel plus rod) driven by a wheel torque, with the rider&apos;s hold of the rod" generationTool="segway-fmu 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="2">
-  <ModelExchange modelIdentifier="SegwayPlant" needsExecutionTool="false" completedIntegratorStepNotNeeded="true" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="true"/>
+<fmiModelDescription fmiVersion="2.0" modelName="SegwayPlant" guid="{c8e7c058-8c59-51a5-85e0-f4a36053c04b}" description="Planar two-wheeled Segway (wheel plus rod) driven by a wheel torque, with the rider&apos;s hold of the rod" generationTool="segway-fmu 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="2">
+  <ModelExchange modelIdentifier="SegwayPlant" needsExecutionTool="false" completedIntegratorStepNotNeeded="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="true"/>
   <CoSimulation modelIdentifier="SegwayPlant" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="true" maxOutputDerivativeOrder="2" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="true"/>
   <UnitDefinitions>
     <Unit name="kg">
@@ -97,7 +97,7 @@
       <Real unit="rad" start="0.2617993877991494"/>
     </ScalarVariable>
     <ScalarVariable name="omega" valueReference="14" description="Rod tilt rate" causality="output" variability="continuous" initial="exact">
-      <Real unit="rad/s" start="0"/>
+      <Real unit="rad/s" reinit="true" start="0"/>
     </ScalarVariable>
     <ScalarVariable name="der(x)" valueReference="15" description="Time derivative of x: v" causality="local" variability="continuous" initial="calculated">
       <Real unit="m/s" derivative="12"/>
