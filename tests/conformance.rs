@@ -541,22 +541,34 @@ fn completed_step(me: &Slave) -> bool {
 }
 
 #[test]
-fn set_time_past_the_stop_time_is_an_error_and_the_state_taken_then_restores() {
+fn computing_past_the_stop_time_is_an_error_and_every_state_handed_out_restores() {
     // 2.1.6: "if the environment tries to compute past stopTime the FMU has to return fmi2Status = fmi2Error."
+    // The environment computes where it completes an integrator step or handles an event; fmi2SetTime alone may
+    // be a solver's look-ahead (fmpy's CVode, given no stop time, evaluates past it and interpolates back).
     let me = plant_in_continuous_time(Some(1.0));
-    me.ok(unsafe { fmi2SetTime(me.c, 1.0) }, "fmi2SetTime(stop time)");
     me.ok(unsafe { fmi2SetTime(me.c, 1.0 + 1e-13) }, "fmi2SetTime(the stop time and a master's rounding)");
-    me.refused(unsafe { fmi2SetTime(me.c, 1.25) }, ERROR, &["fmi2SetTime", "time = 1.25 is past the stop time 1"]);
-    // Every state the FMU hands out restores (before, it handed out one at t = 1.25 that it then refused).
-    let mut state = null_mut();
-    unsafe {
-        me.ok(fmi2GetFMUstate(me.c, &mut state), "fmi2GetFMUstate");
-        me.ok(fmi2SetFMUstate(me.c, state), "fmi2SetFMUstate");
-        me.ok(fmi2FreeFMUstate(me.c, &mut state), "fmi2FreeFMUstate");
-    }
+    assert!(!completed_step(&me));
+    me.ok(unsafe { fmi2SetTime(me.c, 1.25) }, "fmi2SetTime(1.25): a look-ahead");
+    let mut dx = [f64::NAN; 4];
+    me.ok(unsafe { fmi2GetDerivatives(me.c, dx.as_mut_ptr(), 4) }, "fmi2GetDerivatives at the look-ahead");
+    // A state taken there restores (before, the FMU handed out a state at t = 1.25 that it then refused).
+    let bytes = serialized_state(&me);
+    me.ok(restore(&me, &bytes), "restore the state at t = 1.25");
+    let (mut enter, mut terminate) = (0, 0);
+    me.refused(
+        unsafe { fmi2CompletedIntegratorStep(me.c, 1, &mut enter, &mut terminate) },
+        ERROR,
+        &["fmi2CompletedIntegratorStep", "t = 1.25, past the stop time 1"],
+    );
+    let bytes = serialized_state(&me);
+    me.ok(restore(&me, &bytes), "restore the state of the refused call");
+    let events = plant_in_continuous_time(Some(1.0));
+    events.ok(unsafe { fmi2SetTime(events.c, 1.25) }, "fmi2SetTime(1.25)");
+    events.refused(unsafe { fmi2EnterEventMode(events.c) }, ERROR, &["fmi2EnterEventMode", "an event at t = 1.25"]);
     // Without a stop time any time after the start goes.
     let free = plant_in_continuous_time(None);
     free.ok(unsafe { fmi2SetTime(free.c, 1e6) }, "fmi2SetTime(1e6), no stop time");
+    assert!(!completed_step(&free));
 }
 
 #[test]

@@ -468,8 +468,8 @@ fn fmi3_hot_calls_answer_alike_on_the_tight_pass_and_the_full_path() {
 
 /// The cells of the matrix whose answer depends on the arguments, for every model: in Model Exchange a discrete
 /// input set in Continuous-Time Mode (its value in force: fmi3OK, fmpy's leniency; a new value: fmi3Error), a
-/// continuous-time state set in Event Mode (reinit = false: fmi3OK; reinit = true: fmi3Error), fmi3SetTime up to
-/// and past the stop time; in Co-Simulation a step that cannot be computed (fmi3Discard, still in Step Mode).
+/// continuous-time state set in Event Mode (reinit = false: fmi3OK; reinit = true: fmi3Error), an integrator step
+/// completed at and past the stop time; in Co-Simulation a step that cannot be computed (fmi3Discard, still in Step Mode).
 #[test]
 fn the_argument_dependent_cells_answer_as_the_standard_says() {
     let mut checked = 0;
@@ -518,7 +518,10 @@ fn the_argument_dependent_cells_answer_as_the_standard_says() {
         fmu.ok(unsafe { fmi3UpdateDiscreteStates(fmu.instance, a, c, d, e, g, &mut next) }, "update");
         fmu.ok(unsafe { fmi3EnterContinuousTimeMode(fmu.instance) }, "continuous-time mode");
         assert_eq!(unsafe { fmi3SetTime(fmu.instance, 2.0) }, OK, "{id}");
-        assert_eq!(unsafe { fmi3SetTime(fmu.instance, 2.5) }, ERROR, "{id}");
+        let (mut enter, mut terminate) = (true, true);
+        assert_eq!(unsafe { fmi3CompletedIntegratorStep(fmu.instance, 1, &mut enter, &mut terminate) }, OK, "{id}");
+        assert_eq!(unsafe { fmi3SetTime(fmu.instance, 2.5) }, OK, "{id}: a solver's look-ahead");
+        assert_eq!(unsafe { fmi3CompletedIntegratorStep(fmu.instance, 1, &mut enter, &mut terminate) }, ERROR, "{id}");
         checked += 1;
         if id != "SegwayController" {
             let fmu = Fmu3::new(id, Kind::CoSimulation);

@@ -1,6 +1,6 @@
 //! FMI 3.0.2 read against the FMUs, through the C ABI in process: each test quotes the sentence of the standard it
 //! checks (section numbers of the 3.0.2 text), as tests/conformance.rs does for FMI 2.0. A discarded fmi3DoStep
-//! (2.2.4, 4.2.1), fmi3SetTime past the stop time (2.3.2), `reinit` (2.4.7) and the states a master may set in
+//! (2.2.4, 4.2.1), computing past the stop time (2.3.2), `reinit` (2.4.7) and the states a master may set in
 //! Event Mode (2.3.5), variable dependencies before fmi3ExitInitializationMode (2.2.9), the calls the state
 //! machine forbids (2.2.4, 3.2, 4.2), logging off (2.3.1), a restart never on an indicator's zero, and the log
 //! categories of the description.
@@ -177,25 +177,27 @@ fn a_discarded_step_leaves_the_fmu_as_before_the_call_and_the_same_instance_step
 // ------------------------------------------------------------------------------------------------------------
 
 #[test]
-fn fmi3_set_time_past_the_stop_time_is_an_error_and_every_state_handed_out_restores() {
+fn computing_past_the_stop_time_is_an_error_and_every_state_handed_out_restores() {
     // 2.3.2: "If the environment tries to compute past stopTime, the FMU has to return fmi3Status = fmi3Error."
+    // As in FMI 2.0: where the environment completes an integrator step or enters Event Mode past it; fmi3SetTime
+    // alone may be a solver's look-ahead.
     let fmu = Fmu3::new(PLANT, Kind::ModelExchange);
     fmu.ok(unsafe { fmi3EnterInitializationMode(fmu.instance, 0, 0.0, 0.0, 1, 1.0) }, "enter");
     fmu.ok(unsafe { fmi3ExitInitializationMode(fmu.instance) }, "exit");
     assert_eq!(fmu.update().0, OK);
     fmu.ok(unsafe { fmi3EnterContinuousTimeMode(fmu.instance) }, "fmi3EnterContinuousTimeMode");
-    fmu.ok(unsafe { fmi3SetTime(fmu.instance, 1.0) }, "fmi3SetTime(stop time)");
-    // A master's clock that drifted by rounding is still at the stop time.
     fmu.ok(unsafe { fmi3SetTime(fmu.instance, 1.0 + 1e-13) }, "fmi3SetTime(stop time + 1e-13)");
-    assert_eq!(unsafe { fmi3SetTime(fmu.instance, 1.5) }, ERROR);
-    let message = fmu.last_message();
-    assert!(message.contains("fmi3SetTime") && message.contains("past the stop time 1"), "{message}");
-    assert_eq!(fmu.time(), 1.0 + 1e-13, "the refused time was not taken");
-    // The state the FMU is in can be taken and put back.
+    fmu.ok(unsafe { fmi3SetTime(fmu.instance, 1.5) }, "fmi3SetTime(1.5): a look-ahead");
     let mut state: fmi3FMUState = null_mut();
     unsafe {
-        fmu.ok(fmi3GetFMUState(fmu.instance, &mut state), "fmi3GetFMUState");
+        fmu.ok(fmi3GetFMUState(fmu.instance, &mut state), "fmi3GetFMUState at the look-ahead");
         fmu.ok(fmi3SetFMUState(fmu.instance, state), "fmi3SetFMUState of the state just taken");
+        assert_eq!(fmi3EnterEventMode(fmu.instance), ERROR);
+        let message = fmu.last_message();
+        assert!(message.contains("fmi3EnterEventMode") && message.contains("past the stop time 1"), "{message}");
+        fmu.ok(fmi3SetFMUState(fmu.instance, state), "fmi3SetFMUState in the error state");
+        let (mut enter, mut terminate) = (false, false);
+        assert_eq!(fmi3CompletedIntegratorStep(fmu.instance, 1, &mut enter, &mut terminate), ERROR);
         fmu.ok(fmi3FreeFMUState(fmu.instance, &mut state), "fmi3FreeFMUState");
     }
 }

@@ -257,6 +257,9 @@ impl<M: Model> Snapshot<M> {
             None if time < start => {
                 return Err(refused("time", format_args!("= {time} is before the start time {start}")));
             }
+            // In Model Exchange fmi2SetTime may look past the stop time (`refuse_past_the_stop_time`): a state
+            // taken there restores.
+            None if self.interface == Interface::ModelExchange => {}
             None => {
                 if let Some(stop) = self.stop_time.filter(|&stop| time > stop + time_tolerance(stop)) {
                     return Err(refused("time", format_args!("= {time} is past the stop time {stop}")));
@@ -915,7 +918,9 @@ impl<M: Model> Instance<M> {
         };
         if self.now.standard == Standard::Fmi3 {
             return Err(Fault::error(format!(
-                "'{name}' is a discrete input: FMI 3.0 lets a master change it in Event Mode (fmi3EnterEventMode),                  not in Continuous-Time Mode, where discrete-time variables are fixed; nothing was set (the value in                  force may be set again)"
+                "'{name}' is a discrete input: FMI 3.0 lets a master change it in Event Mode (fmi3EnterEventMode), \
+                 not in Continuous-Time Mode, where discrete-time variables are fixed; nothing was set (the value in \
+                 force may be set again)"
             )));
         }
         for (&r, &v) in vr.iter().zip(values) {
@@ -928,7 +933,9 @@ impl<M: Model> Instance<M> {
             }
         }
         Err(Fault::warning(format!(
-            "the new value of '{name}' takes effect at the next event, which fmi2CompletedIntegratorStep asks for              at once (enterEventMode = fmi2True): FMI 2.0 sets a discrete input in Event Mode, and this FMU takes              one set in Continuous-Time Mode as set at the event that follows (until then the value in force stays)"
+            "the new value of '{name}' takes effect at the next event, which fmi2CompletedIntegratorStep asks for \
+             at once (enterEventMode = fmi2True): FMI 2.0 sets a discrete input in Event Mode, and this FMU takes \
+             one set in Continuous-Time Mode as set at the event that follows (until then the value in force stays)"
         )))
     }
 
@@ -1000,7 +1007,8 @@ impl<M: Model> Instance<M> {
         if fmi3_event_mode && var.is_state(M::VARIABLES) {
             return if var.reinit {
                 Err(Fault::error(format!(
-                    "'{}' is a continuous-time state with reinit = true (the FMU resets it at events): FMI 3.0 lets a                      master set only the states with reinit = false in Event Mode",
+                    "'{}' is a continuous-time state with reinit = true (the FMU resets it at events): FMI 3.0 lets a \
+                     master set only the states with reinit = false in Event Mode",
                     var.name
                 )))
             } else {
@@ -1008,6 +1016,21 @@ impl<M: Model> Instance<M> {
             };
         }
         var.check_settable(self.now.state, M::VARIABLES).map_err(Fault::error)
+    }
+
+    /// FMI 2.0, 2.1.6 (FMI 3.0, 2.3.2 alike): "if the environment tries to compute past stopTime the FMU has to
+    /// return fmi2Error". In Model Exchange the environment computes where an integrator step completes and where
+    /// an event is handled; `fmi2SetTime` alone may be a solver's look-ahead. Within the tolerance of a
+    /// communication point, for the master's rounding.
+    fn refuse_past_the_stop_time(&self, what: &str) -> FmiResult {
+        let time = self.now.time;
+        match self.now.stop_time.filter(|&stop| time > stop + time_tolerance(stop)) {
+            Some(stop) => Err(Fault::error(format!(
+                "{what} at t = {time}, past the stop time {stop} given at the start of the experiment: the FMU \
+                 computes no further"
+            ))),
+            None => Ok(()),
+        }
     }
 
     /// The length `nx` of a state vector must be the model's number of continuous states.
@@ -1326,7 +1349,8 @@ impl<M: Model> Instance<M> {
         match self.now.standard {
             Standard::Fmi2 => self.finish_in_part(t, h, fault),
             Standard::Fmi3 => Err(Fault::discard(format!(
-                "{}; the step was not taken: the FMU is as it was before the call, at t = {t}, and may step again                  from there with a smaller step",
+                "{}; the step was not taken: the FMU is as it was before the call, at t = {t}, and may step again \
+                 from there with a smaller step",
                 fault.message
             ))),
         }
@@ -2088,6 +2112,7 @@ impl<M: Model> Component for Instance<M> {
 
     fn enter_event_mode(&mut self) -> FmiResult {
         self.trace(|| "fmi2EnterEventMode()".into());
+        self.refuse_past_the_stop_time("an event")?;
         self.now.state = State::EventMode;
         if !self.now.pending_discrete.is_empty() {
             self.take_pending_discrete();
@@ -2115,6 +2140,7 @@ impl<M: Model> Component for Instance<M> {
     }
 
     fn completed_integrator_step(&mut self) -> FmiResult<(bool, bool)> {
+        self.refuse_past_the_stop_time("an integrator step completed")?;
         // The models' own events are time events and zero crossings (the time reached is already recorded by
         // fmi2SetTime); the step event is the one that takes a discrete input the master changed in
         // Continuous-Time Mode (`discrete_in_continuous_time`). No reason to stop.
@@ -2128,13 +2154,9 @@ impl<M: Model> Component for Instance<M> {
         if time < self.now.start_time - time_tolerance(self.now.start_time) {
             return Err(Fault::error(format!("time = {time} lies before the start time {}", self.now.start_time)));
         }
-        // FMI 2.0, 2.1.6 (FMI 3.0, 2.3.1 alike): "if the environment tries to compute past stopTime the FMU has to
-        // return fmi2Error". Within the tolerance of a communication point, for the master's rounding.
-        if let Some(stop) = self.now.stop_time.filter(|&stop| time > stop + time_tolerance(stop)) {
-            return Err(Fault::error(format!(
-                "time = {time} is past the stop time {stop} given at the start of the experiment: the FMU computes                  no further"
-            )));
-        }
+        // A time past the stop time is taken here: a solver may look ahead past it and interpolate back (fmpy's
+        // CVode, which is given no stop time, does). The environment computes past it where it completes a step
+        // or enters an event there (`refuse_past_the_stop_time`).
         // In Model Exchange the master's solver moves the clock; the instance has got there.
         self.now.time = time;
         self.now.last_successful_time = time;

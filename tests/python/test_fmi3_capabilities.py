@@ -218,6 +218,8 @@ def test_output_derivatives_and_variable_dependencies():
     for identifier in ("SegwayPlant", "SegwayController", "Segway"):
         fmu = Instance(identifier, logging=False)
         try:
+            # FMI 3.0 logs nothing with loggingOn = false, errors included: switch on the errors' category alone.
+            fmu.fmu.setDebugLogging(True, ["logStatusError"])
             fmu.initialize()
             description = description3(identifier)
             # The knowns at a communication point: the inputs and the continuous-time states.
