@@ -170,6 +170,17 @@ fn a_discarded_step_leaves_the_fmu_as_before_the_call_and_the_same_instance_step
         assert_eq!(fmu.readable(), other.readable(), "{what}: one step further");
         println!("{what}: {discarded} steps discarded from t = {t0}, then h = {h} taken, equal to a fresh instance's");
     }
+    // A step that begins by stopping a rod the rider now holds, and is then discarded: the rod's rate reads as
+    // before the call too.
+    let fmu = Fmu3::in_state(PLANT, Kind::CoSimulation, State::StepComplete);
+    assert_eq!(fmu.do_step(0.0, 0.1).0, OK);
+    let omega = fmu.get("omega");
+    assert!(omega != 0.0);
+    assert_eq!(fmu.set_bool("hold", true), OK);
+    fmu.set("torque", 1e308);
+    let before = fmu.readable();
+    assert_eq!(fmu.do_step(0.1, 1.0).0, DISCARD, "{:#?}", fmu.log.lock().unwrap());
+    assert_eq!((fmu.readable(), fmu.get("omega")), (before, omega));
 }
 
 // ------------------------------------------------------------------------------------------------------------

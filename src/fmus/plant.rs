@@ -298,23 +298,10 @@ impl Model for Plant {
     }
 
     fn do_step(&mut self, ctx: &Context, t: f64, h: f64) -> FmiResult {
-        let omega = self.state[3];
-        let outcome = self.step_from(ctx, t, h);
-        if outcome.is_err() {
-            // A discarded step leaves the plant as it was at t (what `Model::do_step` promises), the rate of a rod
-            // the step began by stopping included.
-            self.state[3] = omega;
-        }
-        outcome
-    }
-}
-
-impl Plant {
-    /// [`Model::do_step`], but for putting the rod's rate back when the step fails.
-    #[inline(always)]
-    fn step_from(&mut self, ctx: &Context, t: f64, h: f64) -> FmiResult {
         let (c, dynamics, torque) = (self.coefficients, self.dynamics, self.torque);
-        self.stop_the_held_rod(ctx, || format!("at t = {t}"));
+        // The step starts from the rod stopped if it is held; the plant's own state changes only if the step
+        // succeeds (a discarded step leaves the plant as it was at t, `Model::do_step`).
+        let start = self.held_start(ctx, || format!("at t = {t}"));
         // Within the step the torque follows the polynomial of the master's derivatives, if it gave any.
         let polynomial = ctx.input_polynomial(TORQUE).filter(|p| !p.is_constant());
         let torque_at = move |time: f64| polynomial.map_or(torque, |p| p.value_at(time));
@@ -323,9 +310,9 @@ impl Plant {
         // Every evaluation goes through the memo: the torque-free part of the derivative is the expensive one (sin,
         // cos), the torque enters after it.
         if polynomial.is_none() {
-            self.integrate(ctx, t, h, |_, s, memo| memo.rate(&c, dynamics, held, s).at(torque))
+            self.integrate(ctx, t, h, &start, |_, s, memo| memo.rate(&c, dynamics, held, s).at(torque))
         } else {
-            self.integrate(ctx, t, h, |time, s, memo| memo.rate(&c, dynamics, held, s).at(torque_at(time)))
+            self.integrate(ctx, t, h, &start, |time, s, memo| memo.rate(&c, dynamics, held, s).at(torque_at(time)))
         }
     }
 }
@@ -335,14 +322,22 @@ impl Plant {
     /// may have set it, initial = "exact"), so that the master knows why its value changed.
     /// `when` is only made when there is something to say (this runs at every step).
     fn stop_the_held_rod(&mut self, ctx: &Context, when: impl FnOnce() -> String) {
-        if self.hold && self.state[3] != 0.0 {
+        self.state = self.held_start(ctx, when);
+    }
+
+    /// The state with the rod stopped if it is held (`stop_the_held_rod`'s, without setting it), said as there.
+    #[inline(always)]
+    fn held_start(&self, ctx: &Context, when: impl FnOnce() -> String) -> State {
+        let mut start = self.state;
+        if self.hold && start[3] != 0.0 {
             ctx.logger.event(&format!(
                 "the rider holds the rod: omega = {} rad/s is set to 0 {} (a held rod does not turn)",
-                self.state[3],
+                start[3],
                 when()
             ));
-            self.state[3] = 0.0;
+            start[3] = 0.0;
         }
+        start
     }
 
     /// The rod passed the horizontal within the step from `t` by `h`: find when |θ| reached π/2 by bisection on
@@ -350,13 +345,20 @@ impl Plant {
     /// It happens once per run: out of line, so that the step's own path stays small.
     #[cold]
     #[inline(never)]
-    fn log_turning_over(&mut self, ctx: &Context, t: f64, h: f64, rhs: impl Fn(f64, &State, &mut RateMemo) -> State + Copy) {
+    fn log_turning_over(
+        &mut self,
+        ctx: &Context,
+        t: f64,
+        h: f64,
+        start: &State,
+        rhs: impl Fn(f64, &State, &mut RateMemo) -> State + Copy,
+    ) {
         let half_turn = std::f64::consts::FRAC_PI_2;
         let (mut before, mut after) = (0.0, h);
         for _ in 0..60 {
             let mid = 0.5 * (before + after);
             let mut scratch = RateMemo::default();
-            if self.stepper.advance(|time, s| rhs(time, s, &mut scratch), t, &self.state, mid).y[2].abs() > half_turn {
+            if self.stepper.advance(|time, s| rhs(time, s, &mut scratch), t, start, mid).y[2].abs() > half_turn {
                 after = mid;
             } else {
                 before = mid;
@@ -369,19 +371,20 @@ impl Plant {
         self.turned_over = true;
     }
 
-    /// Advance the state from `t` by `h` under the right-hand side `rhs`; a non-finite result is a discard that
-    /// keeps the state at `t`.
+    /// Advance from `start`, the state at `t`, by `h` under the right-hand side `rhs` into the plant's state; a
+    /// non-finite result is a discard that keeps the plant's state as it was.
     fn integrate(
         &mut self,
         ctx: &Context,
         t: f64,
         h: f64,
+        start: &State,
         rhs: impl Fn(f64, &State, &mut RateMemo) -> State + Copy,
     ) -> FmiResult {
         // A local copy: the compiler keeps it out of the model, which the stepper's state may alias.
         let mut memo = self.memo;
         memo.start();
-        let out = self.stepper.advance(|time, s| rhs(time, s, &mut memo), t, &self.state, h);
+        let out = self.stepper.advance(|time, s| rhs(time, s, &mut memo), t, start, h);
         if let Some(reason) = out.gave_up {
             return Err(Fault::discard(format!("{reason} (in the step from t = {t} by h = {h})")));
         }
@@ -392,7 +395,7 @@ impl Plant {
             )));
         }
         if !self.turned_over && next[2].abs() > std::f64::consts::FRAC_PI_2 {
-            self.log_turning_over(ctx, t, h, rhs);
+            self.log_turning_over(ctx, t, h, start, rhs);
         }
         self.state = next;
         self.memo = memo;
