@@ -2,7 +2,9 @@
 //! it checks (section numbers of the 2.0.4 text). Input derivatives (4.2.1), the stepFinished callback (2.1.5),
 //! logging with loggingOn = false (2.1.3, 2.1.5), the tolerance of fmi2SetupExperiment (2.1.6),
 //! fmi2FreeFMUstate(c, NULL) (2.1.8), what fmi2DoStep returns (4.2.2), the rider's hold of a rod the master set
-//! turning, and the capabilities and attributes each model declares (2.2.7, 4.3.1).
+//! turning, and the capabilities and attributes each model declares (2.2.7, 4.3.1); in Model Exchange, computing
+//! past the stop time (2.1.6), `reinit` (2.2.7), an event restart on an indicator's zero (3.2.2), and a discrete
+//! input set between events (3.2.3), with the FMU Compliance Checker's loop against the cross-check reference.
 #![allow(clippy::missing_safety_doc)]
 
 mod common;
