@@ -422,3 +422,27 @@ def test_a_discarded_step_leaves_the_fmu_as_it_was_and_a_smaller_step_from_the_s
     finally:
         plant.close()
         other.close()
+
+
+def test_logging_off_calls_no_callback_and_a_discrete_input_changed_in_continuous_time_mode_is_an_error():
+    # FMI 3.0.2, 2.3.1: "If loggingOn = fmi3False, then any logging is disabled and the logMessage callback function
+    # must not be called by the FMU." 2.2.4: "When detecting illegal arguments or a function call not allowed in the
+    # current state according to the respective state machine, the FMU must return fmi3Error."
+    plant = Instance("SegwayPlant", interface=FMU3Model, logging=False)
+    try:
+        plant.initialize()
+        plant.fmu.updateDiscreteStates()
+        plant.fmu.enterContinuousTimeMode()
+        hold = plant.vr["hold"]
+        plant.fmu.setBoolean([hold], [False])  # the value in force: fmpy sets every input at every evaluation
+        with pytest.raises(FMICallException) as refused:
+            plant.fmu.setBoolean([hold], [True])
+        assert refused.value.status == 3 and plant.fmu.getBoolean([hold]) == [False]
+        assert plant.messages == [], "nothing logged, not even the error"
+        plant.fmu.setDebugLogging(True, ["logStatusError"])
+        with pytest.raises(FMICallException):
+            plant.fmu.setBoolean([hold], [True])
+        # (the instance is in the error state now, which the message says)
+        assert [c for c, _, _ in plant.messages] == ["logStatusError"] and "error state" in plant.messages[0][2]
+    finally:
+        plant.close()

@@ -5,6 +5,7 @@ Co-Simulation FMUs."""
 
 from __future__ import annotations
 
+import math
 from ctypes import c_double
 
 import numpy as np
@@ -302,3 +303,31 @@ def test_a_checkers_loop_that_sets_hold_between_events_follows_the_cross_check_r
     # was ignored, x(2.5) was 3.7747, 0.2 off whatever the step.
     for h, error in zip((1e-2, 1e-3), errors):
         assert error <= 15 * h, errors
+
+
+def test_a_restart_on_an_indicators_zero_and_a_step_past_the_stop_time_as_fmpy_sees_them():
+    # (fmpy 0.3.32 reads no reinit attribute: tests/conformance.rs checks the descriptions, and fmpy's validation of
+    # them, which passes, their schema.)
+    from fmpy.fmi1 import FMICallException
+    # 3.2.2: "The FMU must guarantee that at an event restart z_j != 0": the rod exactly horizontal at a restart.
+    fmu = model("SegwayPlant", "restart")
+    try:
+        fmu.setupExperiment(startTime=0.0, stopTime=1.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        event_iteration(fmu)
+        fmu.enterContinuousTimeMode()
+        set_states(fmu, (0.0, 0.0, math.pi / 2, 0.0))
+        fmu.enterEventMode()
+        event_iteration(fmu)
+        fmu.enterContinuousTimeMode()
+        z = (c_double * 2)()
+        fmu.getEventIndicators(z, 2)
+        assert 0 < z[0] <= 1e-8 and abs(z[1] - math.pi) <= 1e-8, list(z)
+        # 2.1.6: "if the environment tries to compute past stopTime the FMU has to return fmi2Error": a step
+        # completed past it (fmi2SetTime alone may be a solver's look-ahead).
+        fmu.setTime(1.5)
+        with pytest.raises(FMICallException):
+            fmu.completedIntegratorStep()
+    finally:
+        fmu.freeInstance()
