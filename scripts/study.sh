@@ -8,7 +8,8 @@
 # runs `python -m segway_study ARGS` in the project's virtualenv (.venv at the repository root, the one
 # scripts/test.sh uses), first creating it and installing the study tool (python/requirements.txt: the package
 # and its pinned requirements) when they are missing or their pins changed, and packing the FMUs into target/fmu/
-# when Segway.fmu is not there. Its own messages go to stderr.
+# when Segway.fmu or the native engine's program (target/release/segway-fmu, which packs them) is not there. Its
+# own messages go to stderr.
 set -euo pipefail
 
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -16,7 +17,7 @@ VENV=$PWD/.venv
 
 source scripts/prerequisites.sh
 ensure_venv "$VENV" study python/requirements.txt >&2
-if ! [[ -f target/fmu/Segway.fmu ]]; then
+if ! [[ -f target/fmu/Segway.fmu && -x target/release/segway-fmu ]]; then
     echo "study.sh: packing the FMUs (cargo run --release -- pack)" >&2
     cargo run --release --quiet -- pack >&2
 fi

@@ -2,12 +2,13 @@
 //! output folder, simulates the paper's scenario by loading the packed Segway FMU through the FMI C API (as any
 //! master would), writes the trajectory as CSV and SVG, and prints the key figures beside the paper's.
 //! `analysis` prints the paper's open-loop analysis computed from the parameters; `pack` only packs;
-//! `description` prints a model description.
+//! `description` prints a model description; `runs` is the study tool's native engine (see `runs.rs`).
 
 #![deny(unsafe_code)]
 
 mod master;
 mod plot;
+mod runs;
 mod ssp;
 
 use std::f64::consts::PI;
@@ -89,6 +90,9 @@ enum Command {
         #[arg(default_value = "SegwayPlant")]
         model: String,
     },
+    /// The study tool's native engine: run the scenario for each parameter set read on stdin through the packed
+    /// Segway FMU's C API, one row of figures per run on stdout (the protocol: src/runs.rs).
+    Runs(runs::RunsArgs),
 }
 
 /// The paper's scenario, which the system file is parametrized for.
@@ -440,6 +444,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         None => reproduce(&cli.run),
         Some(Command::Pack { out }) => pack(&out),
+        Some(Command::Runs(args)) => runs::serve(&args),
         Some(Command::Analysis) => analysis().map(|text| print!("{text}")),
         Some(Command::Description { model }) => match fmus::entry(&model) {
             Some(entry) => {

@@ -38,7 +38,7 @@ pub enum MasterError {
     Description(String),
     Library { path: PathBuf, message: String },
     /// An FMI call returned a status other than fmi2OK; `log` holds what the FMU logged meanwhile.
-    Call { function: &'static str, status: fmi2Status, log: Vec<String> },
+    Call { function: &'static str, status: fmi2Status, log: Vec<Logged> },
     UnknownVariable(String),
 }
 
@@ -53,7 +53,9 @@ impl fmt::Display for MasterError {
                 let name = status_name(*status);
                 write!(f, "{function} returned {name}")?;
                 if !log.is_empty() {
-                    write!(f, "; the FMU logged: {}", log.join(" | "))?;
+                    let lines: Vec<String> =
+                        log.iter().map(|l| format!("[{} {}] {}", status_name(l.status), l.category, l.message)).collect();
+                    write!(f, "; the FMU logged: {}", lines.join(" | "))?;
                 }
                 Ok(())
             }
@@ -63,6 +65,14 @@ impl fmt::Display for MasterError {
 }
 
 impl std::error::Error for MasterError {}
+
+/// One message the FMU logged through the master's logger.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Logged {
+    pub status: fmi2Status,
+    pub category: String,
+    pub message: String,
+}
 
 fn status_name(status: fmi2Status) -> String {
     let known = [Status::Ok, Status::Warning, Status::Discard, Status::Error, Status::Fatal, Status::Pending];
@@ -200,6 +210,9 @@ type GetReal = unsafe extern "C" fn(fmi2Component, *const fmi2ValueReference, us
 type GetInteger = unsafe extern "C" fn(fmi2Component, *const fmi2ValueReference, usize, *mut fmi2Integer) -> fmi2Status;
 type SetReal = unsafe extern "C" fn(fmi2Component, *const fmi2ValueReference, usize, *const fmi2Real) -> fmi2Status;
 type SetInteger = unsafe extern "C" fn(fmi2Component, *const fmi2ValueReference, usize, *const fmi2Integer) -> fmi2Status;
+type SetBoolean = unsafe extern "C" fn(fmi2Component, *const fmi2ValueReference, usize, *const fmi2Boolean) -> fmi2Status;
+type GetRealOutputDerivatives =
+    unsafe extern "C" fn(fmi2Component, *const fmi2ValueReference, usize, *const fmi2Integer, *mut fmi2Real) -> fmi2Status;
 type DoStep = unsafe extern "C" fn(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean) -> fmi2Status;
 
 const _: Instantiate = fmu_side::fmi2Instantiate;
@@ -210,6 +223,9 @@ const _: GetReal = fmu_side::fmi2GetReal;
 const _: GetInteger = fmu_side::fmi2GetInteger;
 const _: SetReal = fmu_side::fmi2SetReal;
 const _: SetInteger = fmu_side::fmi2SetInteger;
+const _: SetBoolean = fmu_side::fmi2SetBoolean;
+const _: GetRealOutputDerivatives = fmu_side::fmi2GetRealOutputDerivatives;
+const _: Transition = fmu_side::fmi2Reset;
 const _: DoStep = fmu_side::fmi2DoStep;
 
 /// The functions of one loaded binary.
@@ -220,10 +236,13 @@ struct Functions {
     enter_initialization_mode: Transition,
     exit_initialization_mode: Transition,
     terminate: Transition,
+    reset: Transition,
     get_real: GetReal,
     get_integer: GetInteger,
     set_real: SetReal,
     set_integer: SetInteger,
+    set_boolean: SetBoolean,
+    get_real_output_derivatives: GetRealOutputDerivatives,
     do_step: DoStep,
 }
 
@@ -269,10 +288,13 @@ impl Fmu {
             enter_initialization_mode: symbol(&library, &binary, "fmi2EnterInitializationMode")?,
             exit_initialization_mode: symbol(&library, &binary, "fmi2ExitInitializationMode")?,
             terminate: symbol(&library, &binary, "fmi2Terminate")?,
+            reset: symbol(&library, &binary, "fmi2Reset")?,
             get_real: symbol(&library, &binary, "fmi2GetReal")?,
             get_integer: symbol(&library, &binary, "fmi2GetInteger")?,
             set_real: symbol(&library, &binary, "fmi2SetReal")?,
             set_integer: symbol(&library, &binary, "fmi2SetInteger")?,
+            set_boolean: symbol(&library, &binary, "fmi2SetBoolean")?,
+            get_real_output_derivatives: symbol(&library, &binary, "fmi2GetRealOutputDerivatives")?,
             do_step: symbol(&library, &binary, "fmi2DoStep")?,
         } };
         Ok(Fmu { description, functions, _library: library, unpacked })
@@ -287,7 +309,7 @@ impl Fmu {
             freeMemory: None,
             stepFinished: None,
             // The FMU hands this back to the logger: the message list of this instance.
-            componentEnvironment: &*log as *const RefCell<Vec<String>> as fmi2ComponentEnvironment,
+            componentEnvironment: &*log as *const RefCell<Vec<Logged>> as fmi2ComponentEnvironment,
         });
         let c_name = CString::new(name).map_err(|_| MasterError::Description("an instance name has a NUL byte".into()))?;
         let guid = CString::new(self.description.guid.as_str())
@@ -339,9 +361,9 @@ unsafe extern "C" fn log_message(
         if format == "%s" && fmu_side::MESSAGE_ARGUMENT_IS_READABLE { text(first_argument) } else { format };
     // SAFETY: `environment` is the `componentEnvironment` set in `Fmu::instantiate`: the instance's message
     // list, alive as long as the instance; the FMU calls the logger only from inside a call of this master.
-    if let Some(log) = unsafe { (environment as *const RefCell<Vec<String>>).as_ref() } {
+    if let Some(log) = unsafe { (environment as *const RefCell<Vec<Logged>>).as_ref() } {
         if let Ok(mut log) = log.try_borrow_mut() {
-            log.push(format!("[{} {}] {message}", status_name(status), text(category)));
+            log.push(Logged { status, category: text(category), message });
         }
     }
 }
@@ -350,7 +372,7 @@ unsafe extern "C" fn log_message(
 pub struct Slave<'a> {
     fmu: &'a Fmu,
     component: fmi2Component,
-    log: Box<RefCell<Vec<String>>>,
+    log: Box<RefCell<Vec<Logged>>>,
     _callbacks: Box<fmi2CallbackFunctions>,
 }
 
@@ -406,6 +428,21 @@ impl Slave<'_> {
         self.check("fmi2SetReal", status)
     }
 
+    /// Back to the state after instantiation, start values restored (`fmi2Reset`).
+    pub fn reset(&mut self) -> Result<(), MasterError> {
+        // SAFETY: as above.
+        let status = unsafe { (self.fmu.functions.reset)(self.component) };
+        self.check("fmi2Reset", status)
+    }
+
+    pub fn set_boolean(&mut self, name: &str, value: bool) -> Result<(), MasterError> {
+        let vr = self.reference(name, VariableType::Boolean)?;
+        let value = fmi2Boolean::from(value);
+        // SAFETY: as in `set_real`.
+        let status = unsafe { (self.fmu.functions.set_boolean)(self.component, &vr, 1, &value) };
+        self.check("fmi2SetBoolean", status)
+    }
+
     pub fn set_integer(&mut self, name: &str, value: i32) -> Result<(), MasterError> {
         let vr = self.reference(name, VariableType::Integer)?;
         // SAFETY: as in `set_real`.
@@ -419,6 +456,23 @@ impl Slave<'_> {
         // SAFETY: `vrs` and `values` have the same length, passed as the count.
         let status = unsafe { (self.fmu.functions.get_real)(self.component, vrs.as_ptr(), vrs.len(), values.as_mut_ptr()) };
         self.check("fmi2GetReal", status).map(|()| values)
+    }
+
+    /// The values of the Real variables `vrs` into `values` (the first of each, as many as the shorter has): the hot path of a study's
+    /// runs, which allocates nothing.
+    pub fn get_reals_into(&mut self, vrs: &[fmi2ValueReference], values: &mut [f64]) -> Result<(), MasterError> {
+        let n = vrs.len().min(values.len());
+        // SAFETY: `vrs` and `values` hold at least `n` elements, passed as the count.
+        let status = unsafe { (self.fmu.functions.get_real)(self.component, vrs.as_ptr(), n, values.as_mut_ptr()) };
+        self.check("fmi2GetReal", status)
+    }
+
+    /// The derivative of order `order` of the Real output `vr` (`fmi2GetRealOutputDerivatives`).
+    pub fn get_real_output_derivative(&mut self, vr: fmi2ValueReference, order: i32) -> Result<f64, MasterError> {
+        let mut value = 0.0;
+        // SAFETY: one value reference, one order and one value, all live for the call.
+        let status = unsafe { (self.fmu.functions.get_real_output_derivatives)(self.component, &vr, 1, &order, &mut value) };
+        self.check("fmi2GetRealOutputDerivatives", status).map(|()| value)
     }
 
     pub fn get_integers(&mut self, vrs: &[fmi2ValueReference]) -> Result<Vec<i32>, MasterError> {

@@ -1,17 +1,35 @@
-"""The study tool's benchmark (not a test): runs per second of the same runs in this process and on a
-LocalCluster, measured alternately in one run (so that both see the same machine load), against the ideal, the
-serial rate times the number of workers. `bash scripts/study.sh bench [--runs N] [--workers N]`."""
+"""The study tool's benchmark (not a test): runs per second of the paper's scenario, side by side in one run, so
+that all see the same machine load:
+
+- a plain C loop over the packed FMU's binary through the FMI C API (plain_loop.c, compiled here with the
+  machine's `cc -O2`): the floor a master cannot go below, on one core;
+- the native engine (`segway-fmu runs`, the default) in this process, and on a LocalCluster (its runs per
+  second per worker beside the C loop's: the aim is at least 80 % of it);
+- the fmpy engine in this process.
+
+Each is measured `--repeat` times, alternately, the best kept; the CPU time per run (this process, its workers
+and the native masters they drive) does not depend on what else the machine runs.
+`bash scripts/study.sh bench [--runs N] [--workers N]`.
+"""
 
 from __future__ import annotations
 
 import json
 import os
+import subprocess
+import tempfile
 import time
+import zipfile
+from pathlib import Path
 
 import numpy as np
+from fmpy import platform, read_model_description
 
-from . import cluster
-from .runner import FmuPackage, Scenario, run_batch
+from . import cluster, native
+from .cli import job_of
+from .runner import Scenario
+
+PLAIN_LOOP = Path(__file__).with_name("plain_loop.c")
 
 
 def runs_of(n: int) -> list[dict]:
@@ -20,55 +38,104 @@ def runs_of(n: int) -> list[dict]:
     return [{"theta_i": float(a), "t_hold": float(b)} for a, b in zip(rng.uniform(0.05, 0.6, n), rng.uniform(1, 6, n))]
 
 
+class PlainLoop:
+    """plain_loop.c compiled and pointed at the FMU's binary, unpacked in `work`."""
+
+    def __init__(self, fmu: Path, work: Path, scenario: Scenario):
+        program = work / "plain_loop"
+        subprocess.run(["cc", "-O2", "-o", str(program), str(PLAIN_LOOP), "-ldl", "-lm"], check=True)
+        unpacked = work / "fmu"
+        with zipfile.ZipFile(fmu) as archive:
+            archive.extractall(unpacked)
+        description = read_model_description(str(unpacked))
+        identifier = description.coSimulation.modelIdentifier
+        vr = {v.name: v.valueReference for v in description.modelVariables}
+        names = ("theta_i", "t_hold", "x", "v", "theta", "omega", "torque")
+        self.command = [str(program), str(unpacked / "binaries" / platform / f"{identifier}.so"), description.guid,
+                        (unpacked / "resources").as_uri(), repr(scenario.step), repr(scenario.stop_time),
+                        *(str(vr[n]) for n in names)]
+
+    def run(self, runs: list[dict]) -> tuple[float, float, float]:
+        """(wall seconds, CPU seconds, sum of the final x) of the runs."""
+        text = "".join(f"{r['theta_i']!r} {r['t_hold']!r}\n" for r in runs)
+        out = subprocess.run(self.command, input=text, capture_output=True, text=True, check=True).stdout.split()
+        assert int(out[0]) == len(runs), out
+        return float(out[1]), float(out[2]), float(out[3])
+
+
+def _cpu_with_masters() -> float:
+    """This process's CPU seconds and those of the native masters it drives."""
+    return time.process_time() + native.masters_cpu_seconds()
+
+
 def main(args, scenario: Scenario) -> int:
-    package = FmuPackage.read(args.fmu)
-    runs = runs_of(args.runs)
+    runs, fmpy_runs = runs_of(args.runs), runs_of(args.fmpy_runs)
+    args.engine = "native"
+    native_job = job_of(args, scenario)
+    args.engine = "fmpy"
+    fmpy_job = job_of(args, scenario)
     workers = args.workers or os.cpu_count() or 1
     load_before = os.getloadavg()
-    serial, parallel, serial_cpu, parallel_cpu, worker_share = [], [], [], [], []
-    with cluster.client_for(args.scheduler, workers) as client:
+    measured: dict[str, list[tuple[float, float]]] = {k: [] for k in ("plain", "native", "cluster", "fmpy")}
+    with tempfile.TemporaryDirectory(prefix="segway-bench-") as work, \
+            cluster.client_for(args.scheduler, workers) as client:
+        plain = PlainLoop(args.fmu, Path(work), scenario)
         workers = cluster.worker_count(client)
-        # Warm up: every worker extracts the FMU and loads it; this process too.
-        cluster.run_on_client(client, runs[: 2 * workers], package, scenario, size=1)
-        run_batch(package, scenario, list(enumerate(runs[:2])))
-        # CPU seconds do not depend on what else the machine runs: the cluster's (its workers' and this
-        # process's, where the LocalCluster's scheduler lives) against the serial run's say what Dask costs.
-        worker_cpu = lambda: sum(client.run(time.process_time).values())
+        # Warm up: every worker writes the FMU and the program and starts its master; this process too.
+        cluster.run_on_client(client, runs[: 2 * workers], native_job, size=1)
+        cluster.run_here(runs[:2], native_job)
+        cluster.run_here(fmpy_runs[:2], fmpy_job)
+        workers_cpu = lambda: sum(client.run(_cpu_with_masters).values())
+        check = {}
         for _ in range(args.repeat):
+            wall, cpu, check["plain"] = plain.run(runs)
+            measured["plain"].append((len(runs) / wall, cpu / len(runs)))
+
+            start, cpu = time.perf_counter(), _cpu_with_masters()
+            sums = []
+            cluster.run_here(runs, native_job, sink=lambda work, rows: sums.extend(r["x_final"] for _, r in rows))
+            measured["native"].append((len(runs) / (time.perf_counter() - start),
+                                       (_cpu_with_masters() - cpu) / len(runs)))
+            check["native"] = float(np.sum(sums))
+
+            before = workers_cpu()
             start, cpu = time.perf_counter(), time.process_time()
-            cluster.run_here(runs, package, scenario)
-            serial.append(len(runs) / (time.perf_counter() - start))
-            serial_cpu.append((time.process_time() - cpu) / len(runs))
-            before = worker_cpu()
+            cluster.run_on_client(client, runs, native_job, size=args.batch_size)
+            seconds = time.perf_counter() - start
+            spent = workers_cpu() - before + time.process_time() - cpu
+            measured["cluster"].append((len(runs) / seconds, spent / len(runs)))
+
             start, cpu = time.perf_counter(), time.process_time()
-            cluster.run_on_client(client, runs, package, scenario, size=args.batch_size)
-            parallel.append(len(runs) / (time.perf_counter() - start))
-            local = time.process_time() - cpu
-            on_workers = worker_cpu() - before
-            parallel_cpu.append((on_workers + local) / len(runs))
-            worker_share.append(on_workers / len(runs))
+            cluster.run_here(fmpy_runs, fmpy_job)
+            measured["fmpy"].append((len(fmpy_runs) / (time.perf_counter() - start),
+                                     (time.process_time() - cpu) / len(fmpy_runs)))
     load_after = os.getloadavg()
-    best_serial, best_parallel = max(serial), max(parallel)
-    ideal = best_serial * workers
+    best = {k: max(r for r, _ in v) for k, v in measured.items()}
+    cpu = {k: min(c for _, c in v) for k, v in measured.items()}
+    plain_rate = best["plain"]
     report = {
-        "runs": len(runs), "workers": workers, "cores": os.cpu_count(),
-        "batch_size": args.batch_size or cluster.batch_size(len(runs), workers),
-        "serial_runs_per_s": [round(r, 1) for r in serial], "cluster_runs_per_s": [round(r, 1) for r in parallel],
-        "best_serial": round(best_serial, 1), "best_cluster": round(best_parallel, 1), "ideal": round(ideal, 1),
-        "efficiency": round(best_parallel / ideal, 3),
-        "cpu_ms_per_run_serial": round(1e3 * min(serial_cpu), 3),
-        "cpu_ms_per_run_cluster": round(1e3 * min(parallel_cpu), 3),
-        "cpu_ms_per_run_cluster_workers_only": round(1e3 * min(worker_share), 3),
-        "cpu_overhead_of_the_cluster": round(min(parallel_cpu) / min(serial_cpu) - 1, 3),
+        "runs": len(runs), "fmpy_runs": len(fmpy_runs), "workers": workers, "cores": os.cpu_count(),
+        "batch_size": args.batch_size or cluster.batch_size(len(runs), workers, "native"),
+        "runs_per_s": {k: [round(r, 1) for r, _ in v] for k, v in measured.items()},
+        "cpu_ms_per_run": {k: round(1e3 * c, 3) for k, c in cpu.items()},
+        "native_of_plain_loop": round(best["native"] / plain_rate, 3),
+        "cluster_per_worker_of_plain_loop": round(best["cluster"] / workers / plain_rate, 3),
+        "sum_of_x_final": {"plain": check["plain"], "native": check["native"]},
         "load_average_before": [round(v, 2) for v in load_before],
         "load_average_after": [round(v, 2) for v in load_after],
     }
     print(json.dumps(report, indent=2))
-    print(f"one process: {best_serial:.1f} runs/s; {'cluster at ' + args.scheduler if args.scheduler else 'LocalCluster'}"
-          f" of {workers} workers: {best_parallel:.1f} runs/s = {100 * best_parallel / ideal:.0f} % of the ideal "
-          f"{ideal:.1f} (serial x {workers}); the aim is >= 85 %; load average {load_before[0]:.2f} before, "
-          f"{load_after[0]:.2f} after, on {os.cpu_count()} cores")
-    print(f"CPU per run: {1e3 * min(serial_cpu):.2f} ms in one process, {1e3 * min(parallel_cpu):.2f} ms on the "
-          f"cluster (workers, scheduler and client; {1e3 * min(worker_share):.2f} ms on the workers alone): Dask adds "
-          f"{100 * (min(parallel_cpu) / min(serial_cpu) - 1):.1f} %")
+    where = f"cluster at {args.scheduler}" if args.scheduler else "LocalCluster"
+    rows = [
+        ("plain C loop over the FMU's C API, one core", best["plain"], best["plain"], cpu["plain"]),
+        ("native engine, this process", best["native"], best["native"], cpu["native"]),
+        (f"native engine, {where} of {workers} workers", best["cluster"], best["cluster"] / workers, cpu["cluster"]),
+        ("fmpy engine, this process", best["fmpy"], best["fmpy"], cpu["fmpy"]),
+    ]
+    print(f"\n{'':52} {'runs/s':>9} {'per core':>9} {'of the C loop':>14} {'CPU per run':>12}")
+    for name, rate, per_core, cpu_per_run in rows:
+        print(f"{name:52} {rate:9.1f} {per_core:9.1f} {100 * per_core / plain_rate:13.0f} % {1e3 * cpu_per_run:9.3f} ms")
+    print(f"(best of {args.repeat}; {len(runs)} runs, fmpy {len(fmpy_runs)}; load average {load_before[0]:.2f} "
+          f"before, {load_after[0]:.2f} after, on {os.cpu_count()} cores; the aim: the native engine at >= 80 % of "
+          "the C loop per core)")
     return 0

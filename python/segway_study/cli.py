@@ -5,29 +5,41 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import sys
 import time
 from pathlib import Path
 
 from fmpy import read_model_description
 
-from . import cluster, plots, results, spec
-from .runner import FmuPackage, Scenario, SegwayRunner, runner_for
+from . import cluster, plots, results, spec, tasks
+from .runner import Package, Scenario
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_FMU = REPO_ROOT / "target" / "fmu" / "Segway.fmu"
+# The native engine's program: the project's binary, which the README's main command builds.
+DEFAULT_MASTER = REPO_ROOT / "target" / "release" / "segway-fmu"
 
 
 def _common(p: argparse.ArgumentParser):
     p.add_argument("--out", type=Path, required=True, help="the folder for runs.csv, study.json and the pictures")
     p.add_argument("--set", dest="fixed", action="append", default=[], metavar="NAME=VALUE",
                    help="a parameter fixed for every run (repeatable), e.g. --set t_hold=3")
+    p.add_argument("--format", choices=("csv", "parquet"), default="csv",
+                   help="the rows as DIR/runs.csv (default), or as the Parquet dataset DIR/runs.parquet/, one part "
+                        "per batch written by the worker that ran it (DIR must then be on a file system the "
+                        "workers share)")
     _execution(p)
-    p.add_argument("--no-plots", action="store_true", help="write runs.csv and study.json only")
+    p.add_argument("--no-plots", action="store_true", help="write the rows and study.json only")
 
 
 def _execution(p: argparse.ArgumentParser):
     p.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help="the packed Segway FMU (default: %(default)s)")
+    p.add_argument("--engine", choices=tasks.ENGINES, default="native",
+                   help="native (default): each batch runs in the project's own FMI master in Rust (segway-fmu "
+                        "runs), sent to the workers with the FMU; fmpy: each run stepped from Python by fmpy")
+    p.add_argument("--master", type=Path, default=DEFAULT_MASTER,
+                   help="the native engine's program (default: %(default)s, built by cargo run --release)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="an existing Dask scheduler (tcp://host:8786; its workers need this package installed); "
                         "default: a LocalCluster on this machine")
@@ -61,10 +73,14 @@ def parser() -> argparse.ArgumentParser:
     m.add_argument("--design", choices=("nominal", "plant"), default="nominal",
                    help="the controller designed for the nominal plant (default) or for each drawn one")
     _common(m)
-    b = sub.add_parser("bench", help="runs per second: a LocalCluster against one process",
-                       description="Runs per second of the same runs in this process and on a LocalCluster, side "
-                                   "by side in one run, against the ideal (the serial rate times the workers).")
-    b.add_argument("--runs", type=int, default=400, help="runs per measurement (default: %(default)s)")
+    b = sub.add_parser("bench", help="runs per second of the engines against a plain C loop over the FMU",
+                       description="Runs per second, side by side in one run: a plain C loop over the FMU's C API "
+                                   "(compiled here with cc), the native engine in this process and on a "
+                                   "LocalCluster, and the fmpy engine in this process.")
+    b.add_argument("--runs", type=int, default=2000,
+                   help="runs per measurement of the native engine and the C loop (default: %(default)s)")
+    b.add_argument("--fmpy-runs", type=int, default=200,
+                   help="runs per measurement of the fmpy engine (default: %(default)s)")
     b.add_argument("--repeat", type=int, default=3, help="measurements of each, the best kept (default: %(default)s)")
     _execution(b)
     return top
@@ -82,6 +98,9 @@ def scenario_of(args) -> Scenario:
         problems.append(f"--batch-size {args.batch_size}: must be >= 1")
     if not args.fmu.is_file():
         problems.append(f"--fmu {args.fmu}: no such file (pack the FMUs: cargo run --release -- pack)")
+    if (args.engine == "native" or args.command == "bench") and not os.access(args.master, os.X_OK):
+        problems.append(f"--master {args.master}: no such program (build it: cargo build --release; or take "
+                        "--engine fmpy)")
     if problems:
         raise spec.StudyInputError(problems)
     return Scenario(stop_time=args.stop_time, step=args.step)
@@ -108,42 +127,74 @@ def shown_path(path: Path) -> str:
         return str(path)
 
 
+def job_of(args, scenario: Scenario, study: spec.Study | None = None) -> tasks.Job:
+    program = Package.read(args.master) if args.engine == "native" else None
+    dataset = None
+    if study is not None and getattr(args, "format", "csv") == "parquet":
+        dataset = str((args.out / results.PARQUET).resolve())
+    return tasks.Job(Package.read(args.fmu), scenario, args.engine, program, dataset,
+                     tuple(study.varied) if study else ())
+
+
+def summary(outcome: cluster.Outcome, where: str) -> str:
+    t = outcome.tally
+    return (f"{t.runs} runs, {t.failed} failed, {t.toppled} toppled or not at rest, {outcome.seconds:.1f} s, "
+            f"{outcome.rate:.1f} runs/s ({where})")
+
+
 def conduct(args, study: spec.Study, scenario: Scenario, on_batch=None) -> cluster.Outcome:
-    """Runs the study and writes DIR/runs.csv, DIR/study.json and the pictures."""
-    package = FmuPackage.read(args.fmu)
+    """Runs the study and writes DIR/runs.csv (or DIR/runs.parquet/), DIR/study.json and the pictures."""
+    job = job_of(args, scenario, study)
     args.out.mkdir(parents=True, exist_ok=True)
-    outcome = cluster.run(study.runs, package, scenario, scheduler=args.scheduler, workers=args.workers,
-                          size=args.batch_size, show_progress=not args.quiet, on_batch=on_batch)
-    results.write_csv(args.out / "runs.csv", study.varied, study.rows, outcome.results)
-    line = results.summary(outcome, where(args, outcome))
+    # The rows of an earlier study in DIR would mix with these: gone first.
+    (args.out / results.CSV).unlink(missing_ok=True)
+    shutil.rmtree(args.out / results.PARQUET, ignore_errors=True)
+    writer = None
+    if job.dataset is None:
+        writer = results.CsvWriter(args.out / results.CSV, study.varied)
+
+        def sink(work, rows):
+            for index, row in rows:
+                writer.write(index, study.rows[index], row)
+    try:
+        outcome = cluster.run(study.runs, job, scheduler=args.scheduler, workers=args.workers,
+                              size=args.batch_size, show_progress=not args.quiet, on_batch=on_batch,
+                              sink=sink if writer else None)
+    finally:
+        if writer:
+            writer.close()
+    line = summary(outcome, where(args, outcome))
     results.write_json(args.out / "study.json", {
-        "command": study.kind, **study.settings, "fmu": shown_path(args.fmu), "fmu_sha256": package.digest,
+        "command": study.kind, **study.settings, "engine": args.engine, "format": args.format,
+        "fmu": shown_path(args.fmu), "fmu_sha256": job.fmu.digest,
+        "master_sha256": job.program.digest if job.program else None,
         "step": scenario.step, "stop_time": scenario.stop_time, "runs": len(study.runs), "failed": outcome.failed,
         "seconds": round(outcome.seconds, 3), "runs_per_second": round(outcome.rate, 2), "where": where(args, outcome),
         "load_average": os.getloadavg(), "summary": line,
     })
     if not args.no_plots:
-        draw(args.out, study, outcome.results, package, scenario)
+        draw(args.out, study, outcome.tally, job)
     print(line)
     return outcome
 
 
-def draw(out: Path, study: spec.Study, found: list[dict], package: FmuPackage, scenario: Scenario):
+def draw(out: Path, study: spec.Study, tally, job: tasks.Job):
+    found = results.read_columns(out / (results.PARQUET if job.dataset else results.CSV))
     if study.kind == "grid" and len(study.varied) == 2:
-        plots.heatmaps(out / "heatmaps.png", study, found)
+        plots.heatmaps(out / "heatmaps.png", study.varied, found)
     if study.kind == "montecarlo":
         plots.histograms(out / "histograms.png", found)
     plots.curves(out / ("scatter.png" if study.kind == "montecarlo" or len(study.varied) > 1 else "curves.png"),
-                 study, found)
-    best, worst = plots.best_and_worst(found)
+                 study.kind, study.varied, found)
+    best, worst = tally.best_and_worst()
     if best is None:
         return
-    # Only the figures travel back from the workers: the two trajectories are run again here (the same bits).
-    runner: SegwayRunner = runner_for(package)
+    # Only the figures travel back from the workers: the two trajectories are run again here, through the same
+    # engine (the same calls: the same bits).
     picked = []
     for label, i in (("best", best), ("worst", worst)):
         shown = ", ".join(f"{k} = {v:.4g}" for k, v in study.rows[i].items())
-        picked.append((f"{label}: run {i} ({shown})", runner.trajectory(study.runs[i], scenario)))
+        picked.append((f"{label}: run {i} ({shown})", tasks.trajectory(job, study.runs[i])))
     plots.trajectories(out / "trajectories.png", picked)
 
 

@@ -1,9 +1,11 @@
 """Where the runs go: a Dask cluster (a LocalCluster of one worker process per core by default, or an existing
 scheduler), in batches, with a progress bar; or this process alone (`workers=0`, the benchmark's baseline).
 
-Nothing is lost: the FMU travels to the workers once (scattered to all of them); the runs go in batches, each a
-task that Dask reschedules on another worker when its worker dies (and retries twice if it raises); a batch
-that still cannot complete becomes error rows that say why.
+Nothing is lost: the FMU (and the native engine's program) travel to the workers once (scattered to all of
+them); the runs go in batches, each a task that Dask reschedules on another worker when its worker dies (and
+retries twice if it raises); a batch that still cannot complete becomes error rows that say why. Memory stays
+bounded whatever the study's size: batches are made as they are submitted, at most a window of them is in
+flight, and their rows are handed on in the order of the study as soon as the batches before them are in.
 """
 
 from __future__ import annotations
@@ -14,37 +16,51 @@ import os
 import sys
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable, Iterator
 
-from .runner import FmuPackage, Scenario, failed, run_batch
+from .results import Tally, write_part
+from .runner import failed
+from .tasks import Job, run_batch
 
-# Runs per batch, by default: about eight batches per worker (so the last ones balance the load) and at most
-# this many runs (a run takes about 10 ms, so a batch stays under a few seconds and a dead worker costs little).
-MAX_BATCH = 200
+# Runs per batch, by default: about eight batches per worker (so that the last ones balance the load), within
+# bounds per engine. The fmpy engine takes about 10 ms a run: at most 200 runs keep a batch under a few seconds,
+# so a dead worker costs little. The native engine takes about 1 ms: at least 100 runs (where there are enough)
+# make Dask's cost per task (a few ms) negligible beside the batch's, and at most 2000 keep it near two seconds.
+BATCH_BOUNDS = {"fmpy": (1, 200), "native": (100, 2000)}
+MAX_BATCH = BATCH_BOUNDS["native"][1]
+
+# Batches in flight on the cluster, per worker, ahead of the first one whose rows are still to come: it bounds
+# what waits to be written in the order of the study (and what the scheduler holds) whatever the study's size.
+WINDOW_PER_WORKER = 4
+
+# Called with the batch (index, values) and its rows (index, figures), in the order of the study.
+RowSink = Callable[[list[tuple[int, dict]], list[tuple[int, dict]]], None]
 
 
 @dataclass
 class Outcome:
-    results: list[dict]  # per run, in the order of the study
+    tally: Tally
     seconds: float
     workers: int
 
     @property
     def failed(self) -> int:
-        return sum(1 for r in self.results if r["error"])
+        return self.tally.failed
 
     @property
     def rate(self) -> float:
-        return len(self.results) / self.seconds if self.seconds > 0 else math.inf
+        return self.tally.runs / self.seconds if self.seconds > 0 else math.inf
 
 
-def batch_size(runs: int, workers: int) -> int:
-    return max(1, min(MAX_BATCH, math.ceil(runs / (8 * max(1, workers)))))
+def batch_size(runs: int, workers: int, engine: str = "native") -> int:
+    least, most = BATCH_BOUNDS[engine]
+    workers = max(1, workers)
+    return max(1, min(least, math.ceil(runs / workers)), min(most, math.ceil(runs / (8 * workers))))
 
 
-def batches(runs: list[dict], size: int) -> list[list[tuple[int, dict]]]:
-    indexed = list(enumerate(runs))
-    return [indexed[i:i + size] for i in range(0, len(indexed), size)]
+def batch(runs, start: int, size: int) -> list[tuple[int, dict]]:
+    return [(i, runs[i]) for i in range(start, min(start + size, len(runs)))]
 
 
 class ProgressBar:
@@ -57,9 +73,9 @@ class ProgressBar:
         self.tty = hasattr(stream, "isatty") and stream.isatty()
         self._last_tenth = -1
 
-    def update(self, rows: list[dict]):
-        self.done += len(rows)
-        self.failed += sum(1 for r in rows if r["error"])
+    def update(self, runs: int, failed: int):
+        self.done += runs
+        self.failed += failed
         if not self.enabled:
             return
         elapsed = time.perf_counter() - self.start
@@ -101,57 +117,106 @@ def worker_count(client) -> int:
     return sum(w.get("nthreads", 1) for w in client.scheduler_info(n_workers=-1)["workers"].values())
 
 
-def run_on_client(client, runs: list[dict], package: FmuPackage, scenario: Scenario, size: int | None = None,
-                  progress: ProgressBar | None = None,
-                  on_batch: Callable[[list[tuple[int, dict]]], None] | None = None) -> list[dict]:
+class Collector:
+    """Where each batch's outcome goes, in the order of the study: its rows to the sink (and, for a Parquet study,
+    the rows of a batch that failed on the cluster to its part), its tally to the study's."""
+
+    def __init__(self, job: Job, sink: RowSink | None, progress: ProgressBar | None):
+        self.job, self.sink, self.progress = job, sink, progress
+        self.tally = Tally()
+
+    def received(self, work: list[tuple[int, dict]], done) -> Tally:
+        """A batch's outcome as it arrives: its tally (the progress bar counts it)."""
+        if isinstance(done, Tally):
+            tally = done
+        else:
+            tally = Tally()
+            for index, row in done:
+                tally.add(index, row)
+        if self.progress:
+            self.progress.update(tally.runs, tally.failed)
+        return tally
+
+    def in_order(self, work: list[tuple[int, dict]], done, tally: Tally):
+        self.tally.merge(tally)
+        if isinstance(done, Tally):
+            return
+        if self.job.dataset is not None:
+            write_part(Path(self.job.dataset), list(self.job.varied), work, done)
+        elif self.sink:
+            self.sink(work, done)
+
+
+def failed_batch(work: list[tuple[int, dict]], error: Exception) -> list[tuple[int, dict]]:
+    """The rows of a batch that could not complete even after Dask's retries: each says why."""
+    return [(index, failed(f"the batch failed on the cluster: {type(error).__name__}: {error}")) for index, _ in work]
+
+
+def run_on_client(client, runs, job: Job, size: int | None = None, progress: ProgressBar | None = None,
+                  on_batch: Callable | None = None, sink: RowSink | None = None) -> Tally:
+    """Every run on the cluster, in batches, at most a window of them in flight; the rows go to `sink` in the
+    order of the study. `on_batch` sees each batch's outcome as it arrives (rows, or a Parquet part's tally)."""
     from dask.distributed import as_completed
 
     client.wait_for_workers(1, timeout=120)  # an existing cluster may still be starting its workers
     workers = worker_count(client)
-    size = size or batch_size(len(runs), workers)
-    shipped = client.scatter(package, broadcast=True, hash=False)
-    work = batches(runs, size)
-    futures = {client.submit(run_batch, shipped, scenario, batch, retries=2, pure=False): batch for batch in work}
-    results: list[dict | None] = [None] * len(runs)
-    for future in as_completed(futures):
+    size = size or batch_size(len(runs), workers, job.engine)
+    shipped = client.scatter(job, broadcast=True, hash=False)
+    starts = range(0, len(runs), size)
+    window = WINDOW_PER_WORKER * max(1, workers)
+    collector = Collector(job, sink, progress)
+    in_flight: dict = {}  # future -> (batch number, batch)
+    arrived: dict[int, tuple] = {}  # batch number -> (batch, outcome, tally), until its turn
+    pending = as_completed()
+    submitted = written = 0
+
+    def submit_up_to(limit: int):
+        nonlocal submitted
+        while submitted < min(len(starts), limit):
+            work = batch(runs, starts[submitted], size)
+            future = client.submit(run_batch, shipped, work, retries=2, pure=False)
+            in_flight[future] = (submitted, work)
+            pending.add(future)
+            submitted += 1
+
+    submit_up_to(window)
+    for future in pending:
+        number, work = in_flight.pop(future)
         try:
             done = future.result()
-        except Exception as e:  # the batch could not complete even after Dask's retries: say so in its rows
-            done = [(index, failed(f"the batch failed on the cluster: {type(e).__name__}: {e}"))
-                    for index, _ in futures[future]]
-        for index, row in done:
-            results[index] = row
-        if progress:
-            progress.update([row for _, row in done])
+        except Exception as e:
+            done = failed_batch(work, e)
+        arrived[number] = (work, done, collector.received(work, done))
         if on_batch:
             on_batch(done)
-    missing = [i for i, r in enumerate(results) if r is None]
-    assert not missing, f"runs {missing} came back from no batch"
-    return results
+        while written in arrived:
+            collector.in_order(*arrived.pop(written))
+            written += 1
+        submit_up_to(written + window)
+    assert written == len(starts), f"{len(starts) - written} batches came back from nowhere"
+    return collector.tally
 
 
-def run_here(runs: list[dict], package: FmuPackage, scenario: Scenario, progress: ProgressBar | None = None,
-             size: int = 50) -> list[dict]:
+def run_here(runs, job: Job, progress: ProgressBar | None = None, size: int = 200,
+             sink: RowSink | None = None) -> Tally:
     """The same batches, one after another in this process."""
-    results: list[dict] = []
-    for batch in batches(runs, size):
-        done = run_batch(package, scenario, batch)
-        results += [row for _, row in done]
-        if progress:
-            progress.update([row for _, row in done])
-    return results
+    collector = Collector(job, sink, progress)
+    for start in range(0, len(runs), size):
+        work = batch(runs, start, size)
+        done = run_batch(job, work)
+        collector.in_order(work, done, collector.received(work, done))
+    return collector.tally
 
 
-def run(runs: list[dict], package: FmuPackage, scenario: Scenario, *, scheduler: str | None = None,
-        workers: int | None = None, size: int | None = None, show_progress: bool = True,
-        on_batch=None) -> Outcome:
+def run(runs, job: Job, *, scheduler: str | None = None, workers: int | None = None, size: int | None = None,
+        show_progress: bool = True, on_batch=None, sink: RowSink | None = None) -> Outcome:
     """Every run, on the cluster asked for (`workers=0`: in this process), timed from the first submission."""
     progress = ProgressBar(len(runs), enabled=show_progress)
     if workers == 0 and not scheduler:
         start = time.perf_counter()
-        results = run_here(runs, package, scenario, progress)
-        return Outcome(results, time.perf_counter() - start, 0)
+        tally = run_here(runs, job, progress, size or BATCH_BOUNDS[job.engine][1], sink)
+        return Outcome(tally, time.perf_counter() - start, 0)
     with client_for(scheduler, workers) as client:
         progress.start = start = time.perf_counter()
-        results = run_on_client(client, runs, package, scenario, size, progress, on_batch)
-        return Outcome(results, time.perf_counter() - start, worker_count(client))
+        tally = run_on_client(client, runs, job, size, progress, on_batch, sink)
+        return Outcome(tally, time.perf_counter() - start, worker_count(client))

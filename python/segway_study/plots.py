@@ -1,6 +1,7 @@
 """The study's pictures (PNG, matplotlib's Agg backend: no display needed): heat maps over a two-parameter grid,
 curves over a one-parameter grid (scatter plots for more), histograms and scatter plots of a Monte Carlo, and the
-trajectories of the best and worst runs."""
+trajectories of the best and worst runs. They are drawn from the results as columns (`results.read_columns`, of
+runs.csv or of the Parquet dataset alike)."""
 
 from __future__ import annotations
 
@@ -33,24 +34,24 @@ SHOWN = ("stop_error", "settling_time", "peak_torque", "peak_jerk", "max_abs_the
 HEATMAPS = ("x_final", "stop_error", "settling_time", "peak_torque", "peak_jerk", "toppled")
 
 
-def _values(results: list[dict], metric: str) -> np.ndarray:
+def _failed(results: dict) -> np.ndarray:
+    return np.array([bool(e) for e in results["error"]], dtype=bool)
+
+
+def _values(results: dict, metric: str) -> np.ndarray:
     """The metric per run as floats, NaN for a failed run (toppled: 1 or 0)."""
-    out = []
-    for r in results:
-        v = r[metric]
-        out.append(math.nan if r["error"] and metric != "toppled" else float(v))
-    return np.array(out)
+    values = np.asarray(results[metric], dtype=float)
+    return values if metric == "toppled" else np.where(_failed(results), math.nan, values)
 
 
-def heatmaps(path: Path, study, results: list[dict]):
-    a, b = study.varied
-    xs = sorted({row[a] for row in study.rows})
-    ys = sorted({row[b] for row in study.rows})
+def heatmaps(path: Path, varied: list[str], results: dict):
+    a, b = varied
+    xs, x_at = np.unique(np.asarray(results[a], dtype=float), return_inverse=True)
+    ys, y_at = np.unique(np.asarray(results[b], dtype=float), return_inverse=True)
     fig, axes = plt.subplots(2, 3, figsize=(13, 7), constrained_layout=True)
     for ax, metric in zip(axes.flat, HEATMAPS):
         grid = np.full((len(ys), len(xs)), math.nan)
-        for row, value in zip(study.rows, _values(results, metric)):
-            grid[ys.index(row[b]), xs.index(row[a])] = value
+        grid[y_at, x_at] = _values(results, metric)
         cmap = "Reds" if metric == "toppled" else ("coolwarm" if metric == "stop_error" else "viridis")
         kwargs = {}
         if metric == "stop_error" and np.isfinite(grid).any():
@@ -64,8 +65,8 @@ def heatmaps(path: Path, study, results: list[dict]):
         ax.set_title(LABELS[metric], fontsize=10)
         ax.set_xlabel(a)
         ax.set_ylabel(b)
-    failed = sum(1 for r in results if r["error"])
-    fig.suptitle(f"{len(results)} runs over {a} x {b}" + (f" ({failed} failed: blank)" if failed else ""))
+    failed = int(_failed(results).sum())
+    fig.suptitle(f"{len(results['run'])} runs over {a} x {b}" + (f" ({failed} failed: blank)" if failed else ""))
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
 
@@ -79,7 +80,7 @@ def _edges(values: list[float]) -> np.ndarray:
     return np.concatenate([[v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]])
 
 
-def varying(results: list[dict], metrics) -> list[str]:
+def varying(results: dict, metrics) -> list[str]:
     """The metrics that take more than one value over the runs (max |theta| is theta_i while the rider holds
     the rod, unless the rod swings farther after the release: often one value for a whole study)."""
     kept = []
@@ -91,15 +92,15 @@ def varying(results: list[dict], metrics) -> list[str]:
     return kept or list(metrics[:1])
 
 
-def curves(path: Path, study, results: list[dict]):
+def curves(path: Path, kind: str, varied: list[str], results: dict):
     """Each figure against each varied parameter: a line for a one-parameter grid, points otherwise."""
     # x_target is x_final less the stop error: not shown again.
     metrics = varying(results, ("x_final", *SHOWN))
-    fig, axes = plt.subplots(len(study.varied), len(metrics), figsize=(2.4 * len(metrics), 2.2 * len(study.varied)),
+    fig, axes = plt.subplots(len(varied), len(metrics), figsize=(2.4 * len(metrics), 2.2 * len(varied)),
                              constrained_layout=True, squeeze=False)
-    line = study.kind == "grid" and len(study.varied) == 1
-    for i, name in enumerate(study.varied):
-        x = np.array([row[name] for row in study.rows], dtype=float)
+    line = kind == "grid" and len(varied) == 1
+    for i, name in enumerate(varied):
+        x = np.asarray(results[name], dtype=float)
         for ax, metric in zip(axes[i], metrics):
             y = _values(results, metric)
             if line:
@@ -112,7 +113,7 @@ def curves(path: Path, study, results: list[dict]):
     plt.close(fig)
 
 
-def histograms(path: Path, results: list[dict]):
+def histograms(path: Path, results: dict):
     metrics = varying(results, ("x_final", "x_target", *SHOWN[:-1]))
     rows = math.ceil(len(metrics) / 3)
     fig, axes = plt.subplots(rows, 3, figsize=(12, 3 * rows), constrained_layout=True, squeeze=False)
@@ -125,9 +126,9 @@ def histograms(path: Path, results: list[dict]):
             ax.hist(y, bins=min(40, max(5, y.size // 10)))
         ax.set_title(LABELS[metric], fontsize=10)
         ax.set_ylabel("runs")
-    toppled = sum(1 for r in results if r["toppled"])
-    failed = sum(1 for r in results if r["error"])
-    fig.suptitle(f"{len(results)} runs: {toppled} toppled or not at rest, {failed} failed")
+    toppled = int(np.asarray(results["toppled"], dtype=bool).sum())
+    failed = int(_failed(results).sum())
+    fig.suptitle(f"{len(results['run'])} runs: {toppled} toppled or not at rest, {failed} failed")
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
 
@@ -146,19 +147,4 @@ def trajectories(path: Path, picked: list[tuple[str, Trajectory]]):
     plt.close(fig)
 
 
-def best_and_worst(results: list[dict]) -> tuple[int | None, int | None]:
-    """The completed run that stops closest to its target among those that move and come to rest, and the
-    worst: a toppled one (the largest tilt) or else the one that stops farthest from its target."""
-    done = [i for i, r in enumerate(results) if not r["error"]]
-    if not done:
-        return None, None
-    error = lambda i: abs(results[i]["stop_error"]) if math.isfinite(results[i]["stop_error"]) else math.inf
-    # A run that never moves (theta_i = 0) stops exactly where it is: no example of the controller's work.
-    resting = [i for i in done if not results[i]["toppled"] and results[i]["peak_torque"] > 0] or done
-    best = min(resting, key=error)
-    worst = max(done, key=lambda i: (results[i]["toppled"], results[i]["max_abs_theta"] if results[i]["toppled"]
-                                     else error(i)))
-    return best, worst
-
-
-__all__ = ["heatmaps", "curves", "histograms", "trajectories", "best_and_worst", "OUTPUTS"]
+__all__ = ["heatmaps", "curves", "histograms", "trajectories", "OUTPUTS"]

@@ -1,6 +1,7 @@
-"""One run of the paper's scenario through fmpy, on whatever process it lands: a Dask worker or this one.
+"""One run of the paper's scenario through fmpy (the fmpy engine, the reference the native engine is compared
+with), on whatever process it lands: a Dask worker or this one; and the files a study sends to its workers.
 
-A study sends the FMU itself (its bytes, `FmuPackage`) to the workers once; each worker process extracts it once
+A study sends the FMU itself (its bytes, `Package`) to the workers once; each worker process extracts it once
 and keeps one loaded instance per thread (`runner_for`), which it resets between runs (`fmi2Reset`), so that a
 run costs its 2000 steps and nothing else. A run never raises: whatever goes wrong (parameters the FMU refuses
 at initialization, an `fmi2Error` or `fmi2Discard` in a step) becomes the run's `error`, with the messages the
@@ -57,16 +58,18 @@ class Scenario:
 
 
 @dataclass(frozen=True)
-class FmuPackage:
-    """The packed FMU as bytes, named by their SHA-256 (so that a worker extracts each FMU once)."""
+class Package:
+    """A file a study sends to its workers (the packed FMU, the native master's program) as bytes, named by their
+    SHA-256 (so that a worker writes or extracts each once)."""
 
     digest: str
     data: bytes
+    name: str = "file"
 
     @staticmethod
-    def read(path: str | Path) -> "FmuPackage":
+    def read(path: str | Path) -> "Package":
         data = Path(path).read_bytes()
-        return FmuPackage(hashlib.sha256(data).hexdigest(), data)
+        return Package(hashlib.sha256(data).hexdigest(), data, Path(path).name)
 
 
 @dataclass
@@ -241,7 +244,21 @@ _TEMP = Path(tempfile.mkdtemp(prefix="segway-study-"))
 atexit.register(shutil.rmtree, _TEMP, True)
 
 
-def runner_for(package: FmuPackage) -> SegwayRunner:
+def written(package: Package, executable: bool = False) -> str:
+    """The path of `package` as a file of this process's (written on first use, under its own name)."""
+    with _LOCK:
+        path = _TEMP / "files" / package.digest / package.name
+        if not path.exists():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            partial = path.with_name(path.name + ".partial")
+            partial.write_bytes(package.data)
+            if executable:
+                partial.chmod(0o755)
+            partial.replace(path)
+        return str(path)
+
+
+def runner_for(package: Package) -> SegwayRunner:
     with _LOCK:
         unzip_dir = _EXTRACTED.get(package.digest)
         if unzip_dir is None:
@@ -258,7 +275,7 @@ def runner_for(package: FmuPackage) -> SegwayRunner:
     return runner
 
 
-def run_batch(package: FmuPackage, scenario: Scenario, batch: list[tuple[int, dict]]) -> list[tuple[int, dict]]:
-    """The task a worker runs: the runs of `batch`, each (index, values to set), into (index, figures)."""
+def run_batch(package: Package, scenario: Scenario, batch: list[tuple[int, dict]]) -> list[tuple[int, dict]]:
+    """The fmpy engine's runs of `batch`, each (index, values to set), into (index, figures)."""
     runner = runner_for(package)
     return [(index, runner.run(values, scenario)) for index, values in batch]

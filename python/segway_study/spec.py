@@ -4,8 +4,8 @@ reported at once, each naming the argument it is about (`StudyInputError`)."""
 
 from __future__ import annotations
 
-import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -117,14 +117,55 @@ def _converted(p: Parameter, values, argument: str, problems: list[str]) -> list
     return converted
 
 
+class Points(Sequence):
+    """The varied values of each run, made when asked for (a study of millions of runs holds its axes or its
+    drawn vectors, not a dict per run): `points[i]` is {name: value} of run i."""
+
+    def __init__(self, names: list[str], columns: list, product: bool):
+        # product: every combination of the columns' values, the last varying fastest (as itertools.product);
+        # otherwise the columns are parallel vectors, one value per run.
+        self.names, self.columns, self.product = names, columns, product
+        if product:
+            self.length = math.prod(len(c) for c in columns)
+        else:
+            self.length = len(columns[0]) if columns else 0
+
+    def __len__(self) -> int:
+        return self.length
+
+    def __getitem__(self, i: int) -> dict:
+        if not 0 <= i < self.length:
+            raise IndexError(i)
+        if not self.product:
+            return {name: float(column[i]) for name, column in zip(self.names, self.columns)}
+        point = {}
+        for name, column in reversed(list(zip(self.names, self.columns))):
+            i, k = divmod(i, len(column))
+            point[name] = column[k]
+        return {name: point[name] for name in self.names}
+
+
+class Runs(Sequence):
+    """Every value set on the FMU for each run: the fixed values and the design, then the run's varied values."""
+
+    def __init__(self, base: dict, points: Points):
+        self.base, self.points = base, points
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    def __getitem__(self, i: int) -> dict:
+        return {**self.base, **self.points[i]}
+
+
 @dataclass
 class Study:
     """The runs of one study and what they were made from."""
 
     kind: str  # "grid" or "montecarlo"
     varied: list[str]  # the columns of runs.csv before the figures
-    runs: list[dict]  # per run: every value set on the FMU
-    rows: list[dict]  # per run: the varied values, as runs.csv shows them
+    runs: Runs  # per run: every value set on the FMU
+    rows: Points  # per run: the varied values, as runs.csv shows them
     fixed: dict = field(default_factory=dict)
     settings: dict = field(default_factory=dict)  # what study.json records
 
@@ -224,11 +265,11 @@ def grid(ranges: list[str], fixed_args: list[str], design: str, known: dict[str,
     if problems:
         raise StudyInputError(problems)
     varied = list(axes)
-    rows = [dict(zip(varied, point)) for point in itertools.product(*axes.values())]
+    rows = Points(varied, list(axes.values()), product=True)
     # The design follows the nominal plant: fixed values over the FMU's starts (a varied physical parameter does
     # not move the design: that is what "nominal" means).
     design_values = _design(design, fixed, known, set(fixed) | set(varied))
-    runs = [{**fixed, **design_values, **row} for row in rows]
+    runs = Runs({**fixed, **design_values}, rows)
     settings = {"ranges": ranges, "set": fixed_args, "design": design}
     return Study("grid", varied, runs, rows, fixed, settings)
 
@@ -249,9 +290,9 @@ def montecarlo(samples: int, dist_args: list[str], seed: int, fixed_args: list[s
     for name, (kind, a, b) in dists.items():
         drawn[name] = rng.normal(a, b, samples) if kind == "normal" else rng.uniform(a, b, samples)
     varied = list(dists)
-    rows = [{name: float(drawn[name][i]) for name in varied} for i in range(samples)]
+    rows = Points(varied, [drawn[name] for name in varied], product=False)
     design_values = _design(design, fixed, known, set(fixed) | set(varied))
-    runs = [{**fixed, **design_values, **row} for row in rows]
+    runs = Runs({**fixed, **design_values}, rows)
     settings = {"samples": samples, "distributions": dist_args or list(DEFAULT_DISTRIBUTIONS), "seed": seed,
                 "set": fixed_args, "design": design}
     return Study("montecarlo", varied, runs, rows, fixed, settings)

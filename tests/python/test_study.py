@@ -1,7 +1,9 @@
 """The study tool (python/segway_study) against the same runs done one by one with fmpy here: a grid on a
-LocalCluster of two workers, and on a real `dask scheduler` with two `dask worker` processes, one of them killed
-mid-study; bad input refused before any run, impossible values as error rows; the Monte Carlo reproducible by
-its seed and, with the plant equal to its design, the nominal run.
+LocalCluster of two workers with either engine, and on a real `dask scheduler` with two `dask worker` processes,
+one of them killed mid-study; the native engine's rows against the fmpy engine's (the README's grid, a Monte
+Carlo); the Parquet dataset against runs.csv; bad input refused before any run, impossible values and a crashed
+native master as error rows; the Monte Carlo reproducible by its seed and, with the plant equal to its design,
+the nominal run.
 
 The reference runs below use conftest's Slave (fmpy's FMU2Slave on a fresh instance) and compute the figures
 from the README's definitions with plain loops, not with the tool's code."""
@@ -22,7 +24,7 @@ from conftest import Slave, fmu_path, report
 
 # Installed into .venv by scripts/test.sh (pip install -e python/).
 from segway_study import cli
-from segway_study.results import read_csv
+from segway_study.results import read_csv, read_parquet
 
 H, STOP = 0.01, 20.0
 FIGURES = ("x_final", "x_target", "stop_error", "settling_time", "peak_torque", "max_abs_theta", "peak_jerk",
@@ -68,11 +70,12 @@ def study(*argv: str) -> int:
     return cli.main([*argv, "--fmu", str(fmu_path("Segway")), "--quiet"])
 
 
-def test_grid_on_a_local_cluster_of_two_workers_is_bit_for_bit_the_direct_runs(tmp_path):
+@pytest.mark.parametrize("engine", ["native", "fmpy"])
+def test_grid_on_a_local_cluster_of_two_workers_is_bit_for_bit_the_direct_runs(tmp_path, engine):
     out = tmp_path / "grid"
     started = time.perf_counter()
     assert study("grid", "theta_i=0.1:0.6:3", "t_hold=2:4:2", "--workers", "2", "--batch-size", "1",
-                 "--out", str(out)) == 0
+                 "--engine", engine, "--out", str(out)) == 0
     seconds = time.perf_counter() - started
     rows = read_csv(out / "runs.csv")
     assert [(r["run"], r["theta_i"], r["t_hold"]) for r in rows] == [
@@ -85,8 +88,56 @@ def test_grid_on_a_local_cluster_of_two_workers_is_bit_for_bit_the_direct_runs(t
     assert rows[4]["peak_jerk"] > rows[2]["peak_jerk"] > rows[0]["peak_jerk"]
     for picture in ("heatmaps.png", "scatter.png", "trajectories.png"):
         assert (out / picture).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", picture
-    report(f"study grid of 6 runs on a LocalCluster of 2 workers: bit for bit the direct fmpy runs ({seconds:.1f} s "
-           "with the cluster's start and the pictures)")
+    assert read_json(out)["engine"] == engine
+    report(f"study grid of 6 runs, {engine} engine, on a LocalCluster of 2 workers: bit for bit the direct fmpy runs "
+           f"({seconds:.1f} s with the cluster's start and the pictures)")
+
+
+def read_json(out: Path) -> dict:
+    import json
+
+    return json.loads((out / "study.json").read_text())
+
+
+def test_the_engines_give_the_same_rows_for_the_readmes_grid(tmp_path):
+    """The README's tilt x hold grid (396 runs): the native engine's rows equal the fmpy engine's, bit for bit,
+    errors and all (both make the same FMI calls in the same order)."""
+    grid = ("theta_i=0:0.61:36", "t_hold=1:6:11")
+    timings = {}
+    for engine, workers in (("native", "0"), ("fmpy", "2")):
+        started = time.perf_counter()
+        assert study("grid", *grid, "--engine", engine, "--workers", workers, "--no-plots",
+                     "--out", str(tmp_path / engine)) == 0
+        timings[engine] = time.perf_counter() - started
+    native, fmpy = (read_csv(tmp_path / e / "runs.csv") for e in ("native", "fmpy"))
+    assert len(native) == 396 and native == fmpy
+    assert all(r["error"] == "" for r in native)
+    report(f"the README's grid, 396 runs: native engine (one process) == fmpy engine (2 workers), bit for bit "
+           f"({timings['native']:.1f} s against {timings['fmpy']:.1f} s)")
+
+
+def test_the_engines_give_the_same_rows_for_a_montecarlo_with_the_nominal_design(tmp_path):
+    """Booleans (design_for_plant), Reals (the design_* and the drawn plant) and the default distributions."""
+    for engine in ("native", "fmpy"):
+        assert study("montecarlo", "--samples", "40", "--engine", engine, "--workers", "0", "--no-plots",
+                     "--out", str(tmp_path / engine)) == 0
+    native, fmpy = (read_csv(tmp_path / e / "runs.csv") for e in ("native", "fmpy"))
+    assert len(native) == 40 and native == fmpy
+
+
+def test_a_parquet_study_is_written_by_the_workers_and_holds_the_csv_rows(tmp_path):
+    grid = ("theta_i=0.1:0.5:5", "t_hold=2:3:3")
+    assert study("grid", *grid, "--workers", "2", "--batch-size", "4", "--format", "parquet",
+                 "--out", str(tmp_path / "parquet")) == 0
+    assert study("grid", *grid, "--workers", "0", "--no-plots", "--out", str(tmp_path / "csv")) == 0
+    dataset = tmp_path / "parquet" / "runs.parquet"
+    parts = sorted(p.name for p in dataset.iterdir())
+    assert parts == [f"part-{i:010d}.parquet" for i in range(0, 15, 4)], "one part per batch, no partial one"
+    assert not (tmp_path / "parquet" / "runs.csv").exists()
+    assert read_parquet(dataset) == read_csv(tmp_path / "csv" / "runs.csv")
+    assert read_json(tmp_path / "parquet")["format"] == "parquet"
+    for picture in ("heatmaps.png", "scatter.png", "trajectories.png"):
+        assert (tmp_path / "parquet" / picture).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", picture
 
 
 @pytest.fixture
@@ -123,9 +174,9 @@ def test_a_worker_killed_mid_study_loses_no_run(tmp_path, dask_cluster):
     from dask.distributed import Client
 
     scheduler_file, workers = dask_cluster
-    # At communication steps of 1 ms a batch of two runs takes a good fraction of a second: the kill lands while
-    # the victim is running one (checked below, from the scheduler).
-    ranges, step = ("theta_i=0.05:0.6:6", "t_hold=1:4:2"), "0.001"
+    # At communication steps of 0.1 ms a batch of two runs takes a good fraction of a second in the native engine:
+    # the kill lands while the victim is running one (checked below, from the scheduler).
+    ranges, step = ("theta_i=0.05:0.6:6", "t_hold=1:4:2"), "0.0001"
     with Client(scheduler_file=str(scheduler_file), timeout=60) as observer:
         observer.wait_for_workers(2, timeout=60)
         pids = observer.run(os.getpid)
@@ -149,10 +200,12 @@ def test_a_worker_killed_mid_study_loses_no_run(tmp_path, dask_cluster):
     on_cluster, here = read_csv(tmp_path / "cluster" / "runs.csv"), read_csv(tmp_path / "here" / "runs.csv")
     assert len(on_cluster) == 12 and on_cluster == here, "every row present, bit for bit the runs in one process"
     assert all(r["error"] == "" for r in on_cluster)
+    assert read_json(tmp_path / "cluster")["engine"] == "native"
     row = on_cluster[-1]
-    assert same(row, direct(h=0.001, theta_i=row["theta_i"], t_hold=row["t_hold"]))
-    report(f"study on a dask scheduler + 2 workers, one killed while running {len(killed['running'])} batch(es): "
-           f"12 of 12 rows, bit for bit the runs in one process ({outcome.seconds:.1f} s)")
+    assert same(row, direct(h=0.0001, theta_i=row["theta_i"], t_hold=row["t_hold"]))
+    report(f"study (native engine) on a dask scheduler + 2 workers, one killed while running "
+           f"{len(killed['running'])} batch(es): 12 of 12 rows, bit for bit the runs in one process "
+           f"({outcome.seconds:.1f} s)")
 
 
 @pytest.mark.parametrize("argv, words", [
@@ -172,6 +225,7 @@ def test_a_worker_killed_mid_study_loses_no_run(tmp_path, dask_cluster):
     (["montecarlo", "--samples", "3", "--dist", "rod_mass=uniform:2:1"], ["LOW must not exceed HIGH"]),
     (["montecarlo", "--samples", "3", "--dist", "wheel=normal:2:1"], ["unknown parameter 'wheel'"]),
     (["grid", "theta_i=0:1:3", "--step", "-0.01"], ["--step -0.01"]),
+    (["grid", "theta_i=0:1:3", "--master", "/nonexistent/segway-fmu"], ["--master /nonexistent", "--engine fmpy"]),
 ])
 def test_bad_input_is_refused_before_any_run_naming_it(tmp_path, capsys, argv, words):
     out = tmp_path / "never"
@@ -183,14 +237,54 @@ def test_bad_input_is_refused_before_any_run_naming_it(tmp_path, capsys, argv, w
     assert not out.exists(), "nothing was run or written"
 
 
-def test_impossible_values_are_error_rows_and_the_study_completes(tmp_path):
-    assert study("grid", "rod_mass=-1:1:3", "--workers", "0", "--no-plots", "--out", str(tmp_path)) == 0
+@pytest.mark.parametrize("engine", ["native", "fmpy"])
+def test_impossible_values_are_error_rows_and_the_study_completes(tmp_path, engine):
+    assert study("grid", "rod_mass=-1:1:3", "--engine", engine, "--workers", "0", "--no-plots",
+                 "--out", str(tmp_path)) == 0
     rows = read_csv(tmp_path / "runs.csv")
     assert len(rows) == 3
     for row, value in zip(rows[:2], ("-1", "0")):
-        assert f"rod_mass = {value} is not allowed" in row["error"] and "fmi2ExitInitializationMode" in row["error"]
+        assert row["error"].startswith("fmi2ExitInitializationMode failed with status 3 (error). [logStatusError]")
+        assert f"rod_mass = {value} is not allowed" in row["error"]
         assert math.isnan(row["x_final"])
     assert rows[2]["error"] == "" and same(rows[2], direct(rod_mass=1.0))
+
+
+def test_a_crashed_native_master_is_a_row_with_its_reason_and_the_study_goes_on(tmp_path):
+    """A master that dies (here a stand-in program that kills itself with SIGSEGV on its third run): the run it
+    was running is a row saying so, with what it wrote on stderr; a new master takes the others."""
+    real = cli.DEFAULT_MASTER
+    crashing = tmp_path / "crashing-master"
+    crashing.write_text(f"""#!{sys.executable}
+import os, signal, subprocess, sys
+lines = []
+for line in sys.stdin:
+    lines.append(line)
+    if line == "end\\n":
+        break
+runs = [l for l in lines if l.startswith("run\\t")]
+crash_at = next((k for k, l in enumerate(runs) if l.split("\\t")[1] == "2"), None)
+names = [l for l in lines if l.startswith("names")][-1]
+served = subprocess.run([{str(real)!r}, *sys.argv[1:]], input=names + "".join(runs[:crash_at]) + "end\\n",
+                        capture_output=True, text=True).stdout
+if crash_at is None:
+    sys.stdout.write(served)
+    sys.stdout.flush()
+    sys.exit(0)
+sys.stdout.write(served.removesuffix("end\\n"))
+sys.stdout.flush()
+print("stand-in master: crashing now", file=sys.stderr, flush=True)
+os.kill(os.getpid(), signal.SIGSEGV)
+""")
+    crashing.chmod(0o755)
+    assert study("grid", "theta_i=0.1:0.5:5", "--master", str(crashing), "--workers", "0", "--no-plots",
+                 "--out", str(tmp_path / "out")) == 0
+    rows = read_csv(tmp_path / "out" / "runs.csv")
+    assert [r["run"] for r in rows] == [0, 1, 2, 3, 4], "every row present"
+    assert "killed by signal SIGSEGV" in rows[2]["error"] and "stand-in master: crashing now" in rows[2]["error"]
+    assert math.isnan(rows[2]["x_final"])
+    for row in rows[:2] + rows[3:]:
+        assert row["error"] == "" and same(row, direct(theta_i=row["theta_i"])), row
 
 
 def montecarlo(out: Path, *argv: str) -> list[dict]:

@@ -1,0 +1,55 @@
+"""The task a worker runs: one batch of runs through the study's engine, its rows returned to the client or, for
+a Parquet study, written by the worker as its own part of the dataset (only the batch's tally travels back)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import native, results
+from .runner import Package, Scenario, Trajectory, run_batch as run_with_fmpy, runner_for, written
+
+ENGINES = ("native", "fmpy")
+
+
+@dataclass(frozen=True)
+class Job:
+    """What every batch of a study shares (scattered to the workers once): the FMU, the scenario, the engine and,
+    for the native engine, the program that runs it (`segway-fmu`, built by `cargo run --release`); for a Parquet
+    study, where the parts go and the varied parameters they hold."""
+
+    fmu: Package
+    scenario: Scenario
+    engine: str = "native"
+    program: Package | None = None
+    dataset: str | None = None
+    varied: tuple[str, ...] = ()
+
+
+def _master(job: Job, trajectory: bool = False) -> native.NativeMaster:
+    return native.master_for(written(job.program, executable=True), written(job.fmu), job.scenario, trajectory)
+
+
+def rows_of(job: Job, batch: list[tuple[int, dict]]) -> list[tuple[int, dict]]:
+    """The runs of `batch`, each (index, values to set), into (index, figures)."""
+    if job.engine == "fmpy":
+        return run_with_fmpy(job.fmu, job.scenario, batch)
+    return _master(job).run(batch)
+
+
+def run_batch(job: Job, batch: list[tuple[int, dict]]) -> list[tuple[int, dict]] | results.Tally:
+    rows = rows_of(job, batch)
+    if job.dataset is None:
+        return rows
+    results.write_part(Path(job.dataset), list(job.varied), batch, rows)
+    tally = results.Tally()
+    for index, row in rows:
+        tally.add(index, row)
+    return tally
+
+
+def trajectory(job: Job, values: dict) -> Trajectory:
+    """One run's trajectory, through the study's engine (the same calls as its row: the same bits)."""
+    if job.engine == "fmpy":
+        return runner_for(job.fmu).trajectory(values, job.scenario)
+    return _master(job, trajectory=True).trajectory(values, job.scenario)
