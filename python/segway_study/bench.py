@@ -20,6 +20,7 @@ import subprocess
 import tempfile
 import time
 import zipfile
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -71,9 +72,10 @@ def _cpu_with_masters() -> float:
 def main(args, scenario: Scenario) -> int:
     runs, fmpy_runs = runs_of(args.runs), runs_of(args.fmpy_runs)
     args.engine = "native"
-    native_job = job_of(args, scenario)
+    native_job = job_of(args, scenario, runs)
     args.engine = "fmpy"
-    fmpy_job = job_of(args, scenario)
+    fmpy_job = job_of(args, scenario, fmpy_runs)
+    warm_up = lambda job, n: replace(job, runs=job.runs[:n])
     workers = args.workers or os.cpu_count() or 1
     load_before = os.getloadavg()
     measured: dict[str, list[tuple[float, float]]] = {k: [] for k in ("plain", "native", "cluster", "fmpy")}
@@ -82,9 +84,9 @@ def main(args, scenario: Scenario) -> int:
         plain = PlainLoop(args.fmu, Path(work), scenario)
         workers = cluster.worker_count(client)
         # Warm up: every worker writes the FMU and the program and starts its master; this process too.
-        cluster.run_on_client(client, runs[: 2 * workers], native_job, size=1)
-        cluster.run_here(runs[:2], native_job)
-        cluster.run_here(fmpy_runs[:2], fmpy_job)
+        cluster.run_on_client(client, warm_up(native_job, 2 * workers), size=1)
+        cluster.run_here(warm_up(native_job, 2))
+        cluster.run_here(warm_up(fmpy_job, 2))
         workers_cpu = lambda: sum(client.run(_cpu_with_masters).values())
         check = {}
         for _ in range(args.repeat):
@@ -93,20 +95,20 @@ def main(args, scenario: Scenario) -> int:
 
             start, cpu = time.perf_counter(), _cpu_with_masters()
             sums = []
-            cluster.run_here(runs, native_job, sink=lambda work, rows: sums.extend(r["x_final"] for _, r in rows))
+            cluster.run_here(native_job, sink=lambda work, rows: sums.extend(r["x_final"] for _, r in rows))
             measured["native"].append((len(runs) / (time.perf_counter() - start),
                                        (_cpu_with_masters() - cpu) / len(runs)))
-            check["native"] = float(np.sum(sums))
+            check["native"] = sum(sums)  # in the order of the runs, as the C loop adds them
 
             before = workers_cpu()
             start, cpu = time.perf_counter(), time.process_time()
-            cluster.run_on_client(client, runs, native_job, size=args.batch_size)
+            cluster.run_on_client(client, native_job, size=args.batch_size)
             seconds = time.perf_counter() - start
             spent = workers_cpu() - before + time.process_time() - cpu
             measured["cluster"].append((len(runs) / seconds, spent / len(runs)))
 
             start, cpu = time.perf_counter(), time.process_time()
-            cluster.run_here(fmpy_runs, fmpy_job)
+            cluster.run_here(fmpy_job)
             measured["fmpy"].append((len(fmpy_runs) / (time.perf_counter() - start),
                                      (time.process_time() - cpu) / len(fmpy_runs)))
     load_after = os.getloadavg()

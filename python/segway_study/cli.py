@@ -127,12 +127,12 @@ def shown_path(path: Path) -> str:
         return str(path)
 
 
-def job_of(args, scenario: Scenario, study: spec.Study | None = None) -> tasks.Job:
+def job_of(args, scenario: Scenario, runs, study: spec.Study | None = None) -> tasks.Job:
     program = Package.read(args.master) if args.engine == "native" else None
     dataset = None
     if study is not None and getattr(args, "format", "csv") == "parquet":
         dataset = str((args.out / results.PARQUET).resolve())
-    return tasks.Job(Package.read(args.fmu), scenario, args.engine, program, dataset,
+    return tasks.Job(runs, Package.read(args.fmu), scenario, args.engine, program, dataset,
                      tuple(study.varied) if study else ())
 
 
@@ -144,7 +144,7 @@ def summary(outcome: cluster.Outcome, where: str) -> str:
 
 def conduct(args, study: spec.Study, scenario: Scenario, on_batch=None) -> cluster.Outcome:
     """Runs the study and writes DIR/runs.csv (or DIR/runs.parquet/), DIR/study.json and the pictures."""
-    job = job_of(args, scenario, study)
+    job = job_of(args, scenario, study.runs, study)
     args.out.mkdir(parents=True, exist_ok=True)
     # The rows of an earlier study in DIR would mix with these: gone first.
     (args.out / results.CSV).unlink(missing_ok=True)
@@ -157,7 +157,7 @@ def conduct(args, study: spec.Study, scenario: Scenario, on_batch=None) -> clust
             for index, row in rows:
                 writer.write(index, study.rows[index], row)
     try:
-        outcome = cluster.run(study.runs, job, scheduler=args.scheduler, workers=args.workers,
+        outcome = cluster.run(job, scheduler=args.scheduler, workers=args.workers,
                               size=args.batch_size, show_progress=not args.quiet, on_batch=on_batch,
                               sink=sink if writer else None)
     finally:

@@ -59,10 +59,6 @@ def batch_size(runs: int, workers: int, engine: str = "native") -> int:
     return max(1, min(least, math.ceil(runs / workers)), min(most, math.ceil(runs / (8 * workers))))
 
 
-def batch(runs, start: int, size: int) -> list[tuple[int, dict]]:
-    return [(i, runs[i]) for i in range(start, min(start + size, len(runs)))]
-
-
 class ProgressBar:
     """A one-line progress bar on stderr (a line per tenth when stderr is not a terminal)."""
 
@@ -152,17 +148,18 @@ def failed_batch(work: list[tuple[int, dict]], error: Exception) -> list[tuple[i
     return [(index, failed(f"the batch failed on the cluster: {type(error).__name__}: {error}")) for index, _ in work]
 
 
-def run_on_client(client, runs, job: Job, size: int | None = None, progress: ProgressBar | None = None,
+def run_on_client(client, job: Job, size: int | None = None, progress: ProgressBar | None = None,
                   on_batch: Callable | None = None, sink: RowSink | None = None) -> Tally:
-    """Every run on the cluster, in batches, at most a window of them in flight; the rows go to `sink` in the
-    order of the study. `on_batch` sees each batch's outcome as it arrives (rows, or a Parquet part's tally)."""
+    """Every run of the job on the cluster, in batches, at most a window of them in flight; the rows go to `sink`
+    in the order of the study. `on_batch` sees each batch's outcome as it arrives (rows, or a Parquet part's
+    tally). A task is the job (scattered once) and its range of runs: nothing per run travels to the scheduler."""
     from dask.distributed import as_completed
 
     client.wait_for_workers(1, timeout=120)  # an existing cluster may still be starting its workers
     workers = worker_count(client)
-    size = size or batch_size(len(runs), workers, job.engine)
+    size = size or batch_size(len(job.runs), workers, job.engine)
     shipped = client.scatter(job, broadcast=True, hash=False)
-    starts = range(0, len(runs), size)
+    starts = range(0, len(job.runs), size)
     window = WINDOW_PER_WORKER * max(1, workers)
     collector = Collector(job, sink, progress)
     in_flight: dict = {}  # future -> (batch number, batch)
@@ -173,15 +170,16 @@ def run_on_client(client, runs, job: Job, size: int | None = None, progress: Pro
     def submit_up_to(limit: int):
         nonlocal submitted
         while submitted < min(len(starts), limit):
-            work = batch(runs, starts[submitted], size)
-            future = client.submit(run_batch, shipped, work, retries=2, pure=False)
-            in_flight[future] = (submitted, work)
+            start = starts[submitted]
+            future = client.submit(run_batch, shipped, start, start + size, retries=2, pure=False)
+            in_flight[future] = (submitted, start)
             pending.add(future)
             submitted += 1
 
     submit_up_to(window)
     for future in pending:
-        number, work = in_flight.pop(future)
+        number, start = in_flight.pop(future)
+        work = job.batch(start, start + size)
         try:
             done = future.result()
         except Exception as e:
@@ -197,26 +195,26 @@ def run_on_client(client, runs, job: Job, size: int | None = None, progress: Pro
     return collector.tally
 
 
-def run_here(runs, job: Job, progress: ProgressBar | None = None, size: int = 200,
+def run_here(job: Job, progress: ProgressBar | None = None, size: int = 200,
              sink: RowSink | None = None) -> Tally:
     """The same batches, one after another in this process."""
     collector = Collector(job, sink, progress)
-    for start in range(0, len(runs), size):
-        work = batch(runs, start, size)
-        done = run_batch(job, work)
+    for start in range(0, len(job.runs), size):
+        work = job.batch(start, start + size)
+        done = run_batch(job, start, start + size)
         collector.in_order(work, done, collector.received(work, done))
     return collector.tally
 
 
-def run(runs, job: Job, *, scheduler: str | None = None, workers: int | None = None, size: int | None = None,
+def run(job: Job, *, scheduler: str | None = None, workers: int | None = None, size: int | None = None,
         show_progress: bool = True, on_batch=None, sink: RowSink | None = None) -> Outcome:
     """Every run, on the cluster asked for (`workers=0`: in this process), timed from the first submission."""
-    progress = ProgressBar(len(runs), enabled=show_progress)
+    progress = ProgressBar(len(job.runs), enabled=show_progress)
     if workers == 0 and not scheduler:
         start = time.perf_counter()
-        tally = run_here(runs, job, progress, size or BATCH_BOUNDS[job.engine][1], sink)
+        tally = run_here(job, progress, size or BATCH_BOUNDS[job.engine][1], sink)
         return Outcome(tally, time.perf_counter() - start, 0)
     with client_for(scheduler, workers) as client:
         progress.start = start = time.perf_counter()
-        tally = run_on_client(client, runs, job, size, progress, on_batch, sink)
+        tally = run_on_client(client, job, size, progress, on_batch, sink)
         return Outcome(tally, time.perf_counter() - start, worker_count(client))

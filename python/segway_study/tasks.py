@@ -3,6 +3,7 @@ a Parquet study, written by the worker as its own part of the dataset (only the 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -14,16 +15,22 @@ ENGINES = ("native", "fmpy")
 
 @dataclass(frozen=True)
 class Job:
-    """What every batch of a study shares (scattered to the workers once): the FMU, the scenario, the engine and,
-    for the native engine, the program that runs it (`segway-fmu`, built by `cargo run --release`); for a Parquet
-    study, where the parts go and the varied parameters they hold."""
+    """What every batch of a study shares (scattered to the workers once): the runs (a study's are made when asked
+    for, from its axes or drawn vectors, so a task is only its range of runs, whatever the study's size), the FMU,
+    the scenario, the engine and, for the native engine, the program that runs it (`segway-fmu`, built by
+    `cargo run --release`); for a Parquet study, where the parts go and the varied parameters they hold."""
 
+    runs: Sequence[dict]
     fmu: Package
     scenario: Scenario
     engine: str = "native"
     program: Package | None = None
     dataset: str | None = None
     varied: tuple[str, ...] = ()
+
+    def batch(self, start: int, stop: int) -> list[tuple[int, dict]]:
+        """Runs start to stop (excluded), each (index, values to set)."""
+        return [(i, self.runs[i]) for i in range(start, min(stop, len(self.runs)))]
 
 
 def _master(job: Job, trajectory: bool = False) -> native.NativeMaster:
@@ -37,7 +44,9 @@ def rows_of(job: Job, batch: list[tuple[int, dict]]) -> list[tuple[int, dict]]:
     return _master(job).run(batch)
 
 
-def run_batch(job: Job, batch: list[tuple[int, dict]]) -> list[tuple[int, dict]] | results.Tally:
+def run_batch(job: Job, start: int, stop: int) -> list[tuple[int, dict]] | results.Tally:
+    """Runs start to stop (excluded): their rows, or for a Parquet study the tally of the part written."""
+    batch = job.batch(start, stop)
     rows = rows_of(job, batch)
     if job.dataset is None:
         return rows
