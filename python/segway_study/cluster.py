@@ -25,9 +25,10 @@ from .tasks import Job, run_batch
 
 # Runs per batch, by default: about eight batches per worker (so that the last ones balance the load), within
 # bounds per engine. The fmpy engine takes about 10 ms a run: at most 200 runs keep a batch under a few seconds,
-# so a dead worker costs little. The native engine takes about 1 ms: at least 100 runs (where there are enough)
-# make Dask's cost per task (a few ms) negligible beside the batch's, and at most 2000 keep it near two seconds.
-BATCH_BOUNDS = {"fmpy": (1, 200), "native": (100, 2000)}
+# so a dead worker costs little. The native engine takes about 1 ms: at least 250 runs (where there are enough)
+# make Dask's cost per task (measured: some 9 ms of a worker's CPU on this machine under load) a few per cent of
+# the batch's, and at most 2000 keep a batch near two seconds.
+BATCH_BOUNDS = {"fmpy": (1, 200), "native": (250, 2000)}
 MAX_BATCH = BATCH_BOUNDS["native"][1]
 
 # Batches in flight on the cluster, per worker, ahead of the first one whose rows are still to come: it bounds
