@@ -7,8 +7,10 @@ that all see the same machine load:
   second per worker beside the C loop's: the aim is at least 80 % of it);
 - the fmpy engine in this process.
 
-Each is measured `--repeat` times, alternately, the best kept; the CPU time per run (this process, its workers
-and the native masters they drive) does not depend on what else the machine runs.
+Each is measured `--repeat` times, in rounds (the four one after the other in each round); the ratios to the C
+loop are taken within each round, which saw one machine load, and their median is reported, with the median
+rates. The CPU time per run (this process, its workers and the native masters they drive) depends far less on
+what else the machine runs.
 `bash scripts/study.sh bench [--runs N] [--workers N]`.
 """
 
@@ -112,16 +114,20 @@ def main(args, scenario: Scenario) -> int:
             measured["fmpy"].append((len(fmpy_runs) / (time.perf_counter() - start),
                                      (time.process_time() - cpu) / len(fmpy_runs)))
     load_after = os.getloadavg()
-    best = {k: max(r for r, _ in v) for k, v in measured.items()}
-    cpu = {k: min(c for _, c in v) for k, v in measured.items()}
+    median = lambda values: float(np.median(values))
+    best = {k: median([r for r, _ in v]) for k, v in measured.items()}
+    cpu = {k: median([c for _, c in v]) for k, v in measured.items()}
     plain_rate = best["plain"]
+    # Per round, each engine's runs per second per core against the C loop's of the same round.
+    of_plain = {k: median([r / p / (workers if k == "cluster" else 1)
+                           for (r, _), (p, _) in zip(v, measured["plain"])]) for k, v in measured.items()}
     report = {
         "runs": len(runs), "fmpy_runs": len(fmpy_runs), "workers": workers, "cores": os.cpu_count(),
         "batch_size": args.batch_size or cluster.batch_size(len(runs), workers, "native"),
         "runs_per_s": {k: [round(r, 1) for r, _ in v] for k, v in measured.items()},
         "cpu_ms_per_run": {k: round(1e3 * c, 3) for k, c in cpu.items()},
-        "native_of_plain_loop": round(best["native"] / plain_rate, 3),
-        "cluster_per_worker_of_plain_loop": round(best["cluster"] / workers / plain_rate, 3),
+        "per_core_of_plain_loop_median_of_rounds": {k: round(v, 3) for k, v in of_plain.items()},
+        "cpu_of_plain_loop": {k: round(cpu["plain"] / c, 3) for k, c in cpu.items()},
         "sum_of_x_final": {"plain": check["plain"], "native": check["native"]},
         "load_average_before": [round(v, 2) for v in load_before],
         "load_average_after": [round(v, 2) for v in load_after],
@@ -134,10 +140,11 @@ def main(args, scenario: Scenario) -> int:
         (f"native engine, {where} of {workers} workers", best["cluster"], best["cluster"] / workers, cpu["cluster"]),
         ("fmpy engine, this process", best["fmpy"], best["fmpy"], cpu["fmpy"]),
     ]
-    print(f"\n{'':52} {'runs/s':>9} {'per core':>9} {'of the C loop':>14} {'CPU per run':>12}")
-    for name, rate, per_core, cpu_per_run in rows:
-        print(f"{name:52} {rate:9.1f} {per_core:9.1f} {100 * per_core / plain_rate:13.0f} % {1e3 * cpu_per_run:9.3f} ms")
-    print(f"(best of {args.repeat}; {len(runs)} runs, fmpy {len(fmpy_runs)}; load average {load_before[0]:.2f} "
-          f"before, {load_after[0]:.2f} after, on {os.cpu_count()} cores; the aim: the native engine at >= 80 % of "
-          "the C loop per core)")
+    print(f"\n{'':52} {'runs/s':>9} {'per core':>9} {'of the C loop':>14} {'CPU per run':>12} {'C loop CPU':>11}")
+    for key, (name, rate, per_core, cpu_per_run) in zip(("plain", "native", "cluster", "fmpy"), rows):
+        print(f"{name:52} {rate:9.1f} {per_core:9.1f} {100 * of_plain[key]:12.0f} % {1e3 * cpu_per_run:9.3f} ms "
+              f"{100 * cpu['plain'] / cpu_per_run:9.0f} %")
+    print(f"(medians of {args.repeat} rounds, the ratio to the C loop per round; {len(runs)} runs, fmpy "
+          f"{len(fmpy_runs)}; load average {load_before[0]:.2f} before, {load_after[0]:.2f} after, on "
+          f"{os.cpu_count()} cores; the aim: the native engine at >= 80 % of the C loop per core)")
     return 0

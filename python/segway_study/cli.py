@@ -81,7 +81,8 @@ def parser() -> argparse.ArgumentParser:
                    help="runs per measurement of the native engine and the C loop (default: %(default)s)")
     b.add_argument("--fmpy-runs", type=int, default=200,
                    help="runs per measurement of the fmpy engine (default: %(default)s)")
-    b.add_argument("--repeat", type=int, default=3, help="measurements of each, the best kept (default: %(default)s)")
+    b.add_argument("--repeat", type=int, default=5,
+                   help="rounds of measurements, the medians reported (default: %(default)s)")
     _execution(b)
     return top
 

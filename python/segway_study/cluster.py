@@ -104,9 +104,14 @@ def client_for(scheduler: str | None, workers: int | None) -> Iterator:
         return
     import logging
 
+    import dask
+
     n = workers or os.cpu_count() or 1
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                      silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+    # The workers' statistical profiler samples their threads' stacks every 10 ms for the dashboard, which this
+    # cluster does not have: measured, it is a third of what a worker spends beside the native engine's runs.
+    with dask.config.set({"distributed.worker.profile.enabled": False}), \
+            LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                         silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
         yield client
 
 
