@@ -174,7 +174,10 @@ class NativeMaster:
             self._stderr_path = ""
 
     def __del__(self):
-        self.close()
+        try:
+            self.close()
+        except Exception:  # at interpreter exit the modules close needs may be gone; the process ends anyway
+            pass
 
 
 # This thread's native masters, by what they run; and every live one of this process (the benchmark counts their

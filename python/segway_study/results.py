@@ -49,13 +49,6 @@ class CsvWriter:
         self.file.close()
 
 
-def write_csv(path: Path, varied: list[str], rows, results):
-    writer = CsvWriter(path, varied)
-    for i, (row, result) in enumerate(zip(rows, results)):
-        writer.write(i, row, result)
-    writer.close()
-
-
 def _value(text: str):
     if text in ("true", "false"):
         return text == "true"
