@@ -1,7 +1,8 @@
 //! A minimal FMI 2.0 Co-Simulation master: it unpacks a `.fmu`, reads the GUID, the model identifier and the
 //! variables from its `modelDescription.xml`, loads the binary for this platform and drives one instance through
 //! the standard C functions, as any master would. It is the other side of the C boundary whose FMU side is
-//! `segway_fmu::fmi2::exports`; the command line uses it to simulate the packed Segway FMU.
+//! `segway_fmu::fmi2::exports`; the command line uses it to simulate the packed Segway FMU, and `runs.rs` (the
+//! study tool's native engine) to run studies of it.
 //!
 //! Errors are typed ([`MasterError`]); every `fmi2Status` other than `fmi2OK` is an error here, because the FMUs
 //! this master runs never warn, and the messages the FMU logged are kept in the error.

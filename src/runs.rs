@@ -10,7 +10,8 @@
 //! fmi2ExitInitializationMode, fmi2GetReal of t_hold, then at each communication point k·h fmi2GetReal of
 //! x, v, θ, ω and the torque, fmi2GetRealOutputDerivatives of v (order 2) inside the jerk window, and fmi2DoStep
 //! but after the last; fmi2GetReal of x_target at the end. A run that fails frees its instance; the next one
-//! makes a new instance.
+//! makes a new instance. Where the engines would part: a status of fmi2Warning fails the run here (the
+//! master takes every status but fmi2OK as a failure) and not in fmpy; the FMUs of this project never warn.
 //!
 //! The protocol, lines of UTF-8 with fields separated by tabs:
 //!
