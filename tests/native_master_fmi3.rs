@@ -4,10 +4,9 @@
 //! importer (the same bits); every model in Model Exchange under a fixed-step RK4 loop written here, with its time
 //! events handled in Event Mode, against the Co-Simulation results and model.md's figures.
 //!
-//! The test packs the archives itself, from the cdylib cargo built for this very test run. The `fmi` crate's
-//! schema (fmi-schema 0.8) parses FMI 3.0 descriptions strictly and does not know the `unit` attribute of
-//! `Float64` variables (fmi3RealVariableAttributes of the FMI 3.0 schema, which fmpy validates): the FMI 3.0
-//! archives this test gives it carry their description without those attributes, everything else as packed.
+//! The test packs the archives itself, from the cdylib cargo built for this very test run, and hands them over as
+//! they ship: the `fmi` crate's schema (fmi-schema 0.8) parses FMI 3.0 descriptions strictly, and reads the units
+//! the descriptions declare through `<TypeDefinitions>` (`Float64Type` and the variables' `declaredType`).
 
 mod common;
 
@@ -29,41 +28,8 @@ fn packed(identifier: &str, standard: u32) -> PathBuf {
     let cdylib = find_cdylib(&exe).expect("cargo builds the crate's cdylib beside the integration tests");
     let binary = std::fs::read(&cdylib).unwrap_or_else(|e| panic!("reading {}: {e}", cdylib.display()));
     let entry = segway_fmu::fmus::entry(identifier).expect("a registered model");
-    let bytes = if standard == 3 { fmu3_bytes(entry, &binary) } else { fmu_bytes(entry, &binary) };
-    let mut bytes = bytes.expect("packing");
-    if standard == 3 {
-        bytes = without_float64_units(&bytes);
-    }
+    let bytes = if standard == 3 { fmu3_bytes(entry, &binary) } else { fmu_bytes(entry, &binary) }.expect("packing");
     common::scratch_fmu(&format!("native_master_fmi{standard}"), identifier, &bytes)
-}
-
-/// The archive `fmu` with the `unit` attributes of its description's `Float64` elements left out (see above).
-fn without_float64_units(fmu: &[u8]) -> Vec<u8> {
-    use std::io::Read;
-    let mut archive = zip::ZipArchive::new(std::io::Cursor::new(fmu)).expect("an archive");
-    let mut files: Vec<(String, Vec<u8>, u32)> = Vec::new();
-    for i in 0..archive.len() {
-        let mut file = archive.by_index(i).expect("an entry");
-        let mut bytes = Vec::new();
-        file.read_to_end(&mut bytes).expect("reading an entry");
-        if file.name() == "modelDescription.xml" {
-            let text = String::from_utf8(bytes).expect("UTF-8");
-            let lines: Vec<String> = text
-                .lines()
-                .map(|line| match (line.trim_start().starts_with("<Float64 "), line.find(" unit=\"")) {
-                    (true, Some(at)) => {
-                        let end = at + 7 + line[at + 7..].find('"').expect("a closed attribute") + 1;
-                        format!("{}{}", &line[..at], &line[end..])
-                    }
-                    _ => line.to_string(),
-                })
-                .collect();
-            bytes = (lines.join("\n") + "\n").into_bytes();
-        }
-        files.push((file.name().to_string(), bytes, file.unix_mode().unwrap_or(0o644)));
-    }
-    let entries: Vec<(&str, &[u8], u32)> = files.iter().map(|(n, b, m)| (n.as_str(), b.as_slice(), *m)).collect();
-    segway_fmu::package::archive_bytes(&entries).expect("repacking")
 }
 
 /// The value reference of `name` in the FMI 3.0 description the master parsed.
@@ -254,4 +220,61 @@ fn every_fmi3_fmu_in_model_exchange_under_a_native_rk4_loop() {
     assert_eq!(events.len(), 1);
     assert!((events[0] - 3.0).abs() < 1e-9, "{events:?}");
     let _ = import;
+}
+
+/// (name, unit) of every `Real` with a unit in the FMI 2.0 description text of `identifier`, read here with a plain
+/// XML reader (the `fmi` crate's FMI 2.0 schema does not keep the `unit` attribute of a variable).
+fn fmi2_units(identifier: &str) -> Vec<(String, String)> {
+    use quick_xml::events::Event;
+    let text = (segway_fmu::fmus::entry(identifier).unwrap().description)();
+    let mut reader = quick_xml::Reader::from_str(&text);
+    let (mut name, mut units) = (String::new(), Vec::new());
+    loop {
+        match reader.read_event().expect("the FMI 2.0 description is XML") {
+            Event::Start(e) | Event::Empty(e) => {
+                let attribute = |key: &[u8]| {
+                    let found = e.attributes().flatten().find(|a| a.key.as_ref() == key);
+                    found.map(|a| a.unescape_value().unwrap().into_owned())
+                };
+                match e.name().as_ref() {
+                    b"ScalarVariable" => name = attribute(b"name").unwrap(),
+                    b"Real" => units.extend(attribute(b"unit").map(|unit| (name.clone(), unit))),
+                    _ => {}
+                }
+            }
+            Event::Eof => return units,
+            _ => {}
+        }
+    }
+}
+
+#[test]
+fn the_fmi3_descriptions_declare_their_units_through_type_definitions_the_fmi_crate_reads() {
+    use fmi::schema::fmi3::TypeDefinition;
+    for identifier in MODELS {
+        let import: Fmi3Import = fmi::import::from_path(packed(identifier, 3)).expect("the fmi crate imports the FMU");
+        let description = import.model_description();
+        let types = description.type_definitions.as_ref().expect("<TypeDefinitions>");
+        let unit_of_type = |name: &str| {
+            let found = types.type_definitions.iter().find_map(|t| match t {
+                TypeDefinition::Float64(t) if t.name == name => Some(t.unit.clone()),
+                _ => None,
+            });
+            found.unwrap_or_else(|| panic!("{identifier}: no Float64Type {name}"))
+        };
+        let declared: Vec<&str> = description.unit_definitions.as_ref().unwrap().units.iter().map(|u| u.name.as_str()).collect();
+        let float64s = description.model_variables.float64();
+        let mut with_units = 0;
+        for (name, unit) in fmi2_units(identifier) {
+            let variable = float64s.iter().find(|v| v.name == name).unwrap_or_else(|| panic!("{identifier}: no Float64 {name}"));
+            let declared_type = variable.declared_type.as_deref().unwrap_or_else(|| panic!("{identifier}.{name} has no declaredType"));
+            assert_eq!(unit_of_type(declared_type).as_deref(), Some(unit.as_str()), "{identifier}.{name}");
+            assert!(declared.contains(&unit.as_str()), "{identifier}: unit {unit} is in <UnitDefinitions>");
+            with_units += 1;
+        }
+        let time = float64s.iter().find(|v| v.name == "time").unwrap();
+        assert_eq!(unit_of_type(time.declared_type.as_deref().unwrap()).as_deref(), Some("s"));
+        assert!(with_units >= 6, "{identifier}: {with_units} variables with units");
+        println!("{identifier}: the units of {with_units} variables through declaredType, as in FMI 2.0");
+    }
 }

@@ -39,6 +39,50 @@ pub fn model_description<M: Model>() -> String {
     String::from_utf8(render::<M>(&instantiation_token::<M>())).expect("the description is UTF-8")
 }
 
+/// The unit of the independent variable `time`.
+const TIME_UNIT: &str = "s";
+
+/// The name of the `Float64Type` that carries `unit`: the unit's own name (type and unit names live in separate
+/// name spaces, and the unit is all a type here says).
+fn float64_type_name(unit: &str) -> &str {
+    unit
+}
+
+/// The units of the table's Real variables and of `time`, each once, in the order they first appear.
+fn float64_units<M: Model>() -> Vec<&'static str> {
+    let mut units: Vec<&'static str> = Vec::new();
+    let table_units = M::VARIABLES.iter().filter_map(|v| match v.value {
+        Value::Real { unit, .. } => unit,
+        _ => None,
+    });
+    for unit in table_units.chain([TIME_UNIT]) {
+        if !units.contains(&unit) {
+            units.push(unit);
+        }
+    }
+    units
+}
+
+/// `<TypeDefinitions>` as Reference-FMUs write them: one `Float64Type` per unit of the table (and of `time`), which the
+/// variables name in `declaredType` instead of carrying a `unit` attribute of their own, then the enumerations.
+/// FMI 3.0 allows both forms; this one is also read by the importers whose schema knows no `unit` on a `Float64`
+/// variable (fmi-schema, the `fmi` crate's parser).
+fn write_type_definitions<M: Model>(xml: &mut Xml) {
+    xml.open("TypeDefinitions", &[]);
+    for unit in float64_units::<M>() {
+        xml.empty("Float64Type", &[("name", float64_type_name(unit)), ("unit", unit)]);
+    }
+    for ty in M::INFO.types {
+        xml.open("EnumerationType", &[("name", ty.name), ("description", ty.description)]);
+        for (i, (item, description)) in ty.items.iter().enumerate() {
+            let value = (i + 1).to_string();
+            xml.empty("Item", &[("name", item), ("value", &value), ("description", description)]);
+        }
+        xml.close("EnumerationType");
+    }
+    xml.close("TypeDefinitions");
+}
+
 fn flag(b: bool) -> &'static str {
     if b {
         "true"
@@ -95,20 +139,8 @@ fn render<M: Model>(token: &str) -> Vec<u8> {
     ]);
     xml.empty("CoSimulation", &co_simulation);
 
-    write_units::<M>(&mut xml, &["s"]);
-
-    if !info.types.is_empty() {
-        xml.open("TypeDefinitions", &[]);
-        for ty in info.types {
-            xml.open("EnumerationType", &[("name", ty.name), ("description", ty.description)]);
-            for (i, (item, description)) in ty.items.iter().enumerate() {
-                let value = (i + 1).to_string();
-                xml.empty("Item", &[("name", item), ("value", &value), ("description", description)]);
-            }
-            xml.close("EnumerationType");
-        }
-        xml.close("TypeDefinitions");
-    }
+    write_units::<M>(&mut xml, &[TIME_UNIT]);
+    write_type_definitions::<M>(&mut xml);
 
     write_log_categories_and_experiment::<M>(&mut xml);
 
@@ -125,7 +157,7 @@ fn render<M: Model>(token: &str) -> Vec<u8> {
             ("description", "Simulation time"),
             ("causality", "independent"),
             ("variability", "continuous"),
-            ("unit", "s"),
+            ("declaredType", float64_type_name(TIME_UNIT)),
         ],
     );
     for k in 0..M::EVENT_INDICATORS {
@@ -171,7 +203,7 @@ fn write_variable<M: Model>(xml: &mut Xml, vr: usize, var: &Variable<M>) {
     let element = match &var.value {
         Value::Real { unit, start, min, max, .. } => {
             if let Some(unit) = unit {
-                attributes.push(("unit", unit.to_string()));
+                attributes.push(("declaredType", float64_type_name(unit).to_string()));
             }
             if let Some(state) = var.derivative_of {
                 attributes.push(("derivative", reference_of::<M>(state).to_string()));

@@ -85,8 +85,12 @@ def test_the_fmi3_description_is_the_fmi2_one_in_fmi3_terms(identifier):
     by_vr = {v.valueReference: v for v in three.modelVariables}
     for v in two.modelVariables:
         w = by_vr[v.valueReference]
-        assert (w.name, w.causality, w.variability, w.initial, w.unit) == (v.name, v.causality, v.variability,
-                                                                          v.initial, v.unit), v.name
+        # FMI 3.0 declares a unit as Reference-FMUs do, through the variable's declaredType (a Float64Type), not with
+        # a unit attribute of its own, which some importers' schemas do not know (fmi-schema, the fmi crate's).
+        assert w.unit is None, v.name
+        unit = w.declaredType.unit if w.type == "Float64" and w.declaredType is not None else None
+        assert (w.name, w.causality, w.variability, w.initial, unit) == (v.name, v.causality, v.variability,
+                                                                        v.initial, v.unit), v.name
         assert w.type == FMI3_TYPE[v.type], v.name
         assert w.start == v.start or str(w.start).lower() == str(v.start).lower(), v.name
     rows = len(two.modelVariables)
