@@ -39,6 +39,24 @@ impl Coupling {
             Coupling::ModelExchange => "SegwayME.ssp",
         }
     }
+
+    /// The interface each component is run through (SSP 1.0's `implementation` of a component), the same as the
+    /// system's kind: OMSimulator's Python API reads it and runs a component marked "CoSimulation" as
+    /// co-simulation whatever the system says.
+    fn implementation(self) -> &'static str {
+        match self {
+            Coupling::CoSimulation => "CoSimulation",
+            Coupling::ModelExchange => "ModelExchange",
+        }
+    }
+
+    /// The result file OMSimulator writes unless told another (`--resultFile`): named after the system file.
+    fn result_file(self) -> &'static str {
+        match self {
+            Coupling::CoSimulation => "Segway_res.mat",
+            Coupling::ModelExchange => "SegwayME_res.mat",
+        }
+    }
 }
 
 /// The scenario the system file is parametrized for.
@@ -142,10 +160,14 @@ fn write_parameter_bindings(w: &mut Writer<Vec<u8>>, components: &[Component]) -
     Ok(())
 }
 
-fn write_component(w: &mut Writer<Vec<u8>>, c: &Component) -> io::Result<()> {
+fn write_component(w: &mut Writer<Vec<u8>>, c: &Component, coupling: Coupling) -> io::Result<()> {
     let source = format!("resources/{}.fmu", c.identifier);
-    let attributes =
-        [("name", c.name), ("type", "application/x-fmu-sharedlibrary"), ("source", &source), ("implementation", "CoSimulation")];
+    let attributes = [
+        ("name", c.name),
+        ("type", "application/x-fmu-sharedlibrary"),
+        ("source", &source),
+        ("implementation", coupling.implementation()),
+    ];
     w.create_element("ssd:Component").with_attributes(attributes).write_inner_content(|w| {
         w.create_element("ssd:Connectors").write_inner_content(|w| {
             for &(name, causality, ty) in &c.connectors {
@@ -175,7 +197,7 @@ fn write_system(w: &mut Writer<Vec<u8>>, scenario: &Scenario, coupling: Coupling
         w.create_element("ssd:System").with_attributes(system).write_inner_content(|w| {
             // The schema puts the bindings of an element before its elements.
             write_parameter_bindings(w, &components)?;
-            w.create_element("ssd:Elements").write_inner_content(|w| components.iter().try_for_each(|c| write_component(w, c)))?;
+            w.create_element("ssd:Elements").write_inner_content(|w| components.iter().try_for_each(|c| write_component(w, c, coupling)))?;
             w.create_element("ssd:Connections").write_inner_content(|w| {
                 for (from, output, to, input) in connections(&components) {
                     let ends = [("startElement", from), ("startConnector", output), ("endElement", to), ("endConnector", input)];
@@ -187,50 +209,86 @@ fn write_system(w: &mut Writer<Vec<u8>>, scenario: &Scenario, coupling: Coupling
             Ok(())
         })?;
         let stop = scenario.stop_time.to_string();
-        w.create_element("ssd:DefaultExperiment").with_attributes([("startTime", "0"), ("stopTime", &stop)]).write_empty()?;
+        let experiment = w.create_element("ssd:DefaultExperiment").with_attributes([("startTime", "0"), ("stopTime", &stop)]);
+        experiment.write_inner_content(|w| {
+            // OMSimulator's importer reads its result settings from its annotation here, and warns of
+            // "deprecated content" when the annotation is missing.
+            let results = [("resultFile", coupling.result_file()), ("loggingInterval", LOGGING_INTERVAL), ("bufferSize", "10")];
+            write_oms_annotation(w, |w| w.create_element("oms:SimulationInformation").with_attributes(results).write_empty().map(drop))
+        })?;
         Ok(())
     })?;
     Ok(())
 }
 
-/// The communication step the system is meant to run at (1 ms: the two-FMU loop's drift from the continuous one is
-/// then about a millimetre), for the tools that take it from the file.
+/// The communication step of `Segway.ssp` (1 ms: the two-FMU loop's drift from the continuous one is then about a
+/// millimetre), for the tools that take it from the file.
 pub const STEP_SIZE: f64 = 1e-3;
 
-/// Vendor annotations (SSP 1.0 allows `ssc:Annotation` for exactly this; SSP 1.0 itself has no field for the kind
-/// of a system). OMSimulator, the reference SSP tool, takes a system's kind only from its own annotation, and
-/// without one refuses the file: for [`Coupling::CoSimulation`] a weakly coupled co-simulation system
-/// (`oms:FixedStepMaster`, its fixed-step master algorithm "oms-ma") at [`STEP_SIZE`]; for
-/// [`Coupling::ModelExchange`] a strongly coupled system (`oms:VariableStepSolver`, whose importer takes the FMUs
-/// as Model Exchange), solved by CVODE at a relative tolerance of 1e-8 with substeps of at most [`STEP_SIZE`].
-fn write_tool_annotations(w: &mut Writer<Vec<u8>>, coupling: Coupling) -> io::Result<()> {
-    let step = STEP_SIZE.to_string();
+/// The largest step of the solver of `SegwayME.ssp`. OMSimulator's strongly coupled system before its commit
+/// 1ffcd849 (July 2026; acb56d9d is such a version) passes the connections between the FMUs once per step of at
+/// most this size and holds them over it, so that the torque is sampled as in a co-simulation: at 1 ms that loop
+/// ended 1.8e-3 m from the continuous one, further than `Segway.ssp` at 1 ms (1.2e-3 m), and at 1e-5 s within
+/// 2.6e-6 m. Later versions pass them at every evaluation of the right-hand side, where the bound only costs steps.
+pub const MAXIMUM_STEP_SIZE: f64 = 1e-5;
+
+/// How often OMSimulator writes the results (s): every 10 ms, rather than at every solver step.
+const LOGGING_INTERVAL: &str = "0.01";
+
+/// The relative tolerance of `SegwayME.ssp`'s solver. OMSimulator's command line replaces it with its own
+/// `--tolerance` (1e-4 unless given).
+const RELATIVE_TOLERANCE: &str = "1e-08";
+
+/// `ssd:Annotations` holding one `ssc:Annotation` of OMSimulator's (SSP 1.0 allows `ssc:Annotation` with any
+/// content for exactly this), whose `oms:Annotations` element `content` writes.
+fn write_oms_annotation(w: &mut Writer<Vec<u8>>, content: impl FnOnce(&mut Writer<Vec<u8>>) -> io::Result<()>) -> io::Result<()> {
     w.create_element("ssd:Annotations").write_inner_content(|w| {
         w.create_element("ssc:Annotation").with_attribute(("type", "org.openmodelica")).write_inner_content(|w| {
-            w.create_element("oms:Annotations").with_attribute(("xmlns:oms", OMS)).write_inner_content(|w| {
-                w.create_element("oms:SimulationInformation").write_inner_content(|w| match coupling {
-                    Coupling::CoSimulation => {
-                        let master = [("description", "oms-ma"), ("stepSize", step.as_str()), ("relativeTolerance", "1e-06")];
-                        w.create_element("oms:FixedStepMaster").with_attributes(master).write_empty().map(drop)
-                    }
-                    Coupling::ModelExchange => {
-                        let solver = [
-                            ("description", "cvode"),
-                            ("relativeTolerance", "1e-08"),
-                            ("minimumStepSize", "1e-12"),
-                            ("maximumStepSize", step.as_str()),
-                            ("initialStepSize", "1e-06"),
-                        ];
-                        w.create_element("oms:VariableStepSolver").with_attributes(solver).write_empty().map(drop)
-                    }
-                })?;
-                Ok(())
-            })?;
+            w.create_element("oms:Annotations").with_attribute(("xmlns:oms", OMS)).write_inner_content(content)?;
             Ok(())
         })?;
         Ok(())
     })?;
     Ok(())
+}
+
+/// The system's vendor annotation (SSP 1.0 itself has no field for the kind of a system). OMSimulator, the
+/// reference SSP tool, takes a system's kind from it and without one refuses the file. It has two readers, and
+/// the solver is written where each looks:
+///
+/// - the library's importer (the command line, `oms_importFile`) reads the kind and the settings from a child
+///   element of `oms:SimulationInformation`: `oms:FixedStepMaster` (a weakly coupled co-simulation system, its
+///   master algorithm "oms-ma") or `oms:VariableStepSolver` (a strongly coupled system, whose FMUs it imports as
+///   Model Exchange);
+/// - its Python API reads only the attributes of `oms:SimulationInformation` (`name`, `method` and the step and
+///   tolerance settings), and gives each component whose own annotation names no solver the solver it names
+///   `oms_ma_default` (a co-simulation component) or `oms_me_solver` (a Model Exchange one) when the system
+///   declares one of that name. The library's importer refuses annotations on a component, so the system's
+///   solver carries that name.
+fn write_tool_annotations(w: &mut Writer<Vec<u8>>, coupling: Coupling) -> io::Result<()> {
+    write_oms_annotation(w, |w| {
+        let step = STEP_SIZE.to_string();
+        let maximum_step = MAXIMUM_STEP_SIZE.to_string();
+        let (information, solver_element, solver): (Vec<(&str, &str)>, &str, Vec<(&str, &str)>) = match coupling {
+            Coupling::CoSimulation => (
+                vec![("name", "oms_ma_default"), ("method", "oms_ma"), ("fixedStepSize", &step)],
+                "oms:FixedStepMaster",
+                vec![("description", "oms-ma"), ("stepSize", &step), ("relativeTolerance", "1e-06")],
+            ),
+            Coupling::ModelExchange => {
+                let steps = [("initialStepSize", "1e-06"), ("minimumStepSize", "1e-12"), ("maximumStepSize", maximum_step.as_str())];
+                let mut information = vec![("name", "oms_me_solver"), ("method", "cvode"), ("relativeTolerance", RELATIVE_TOLERANCE)];
+                information.extend(steps);
+                let mut solver = vec![("description", "cvode"), ("relativeTolerance", RELATIVE_TOLERANCE)];
+                solver.extend(steps);
+                (information, "oms:VariableStepSolver", solver)
+            }
+        };
+        w.create_element("oms:SimulationInformation").with_attributes(information).write_inner_content(|w| {
+            w.create_element(solver_element).with_attributes(solver).write_empty().map(drop)
+        })?;
+        Ok(())
+    })
 }
 
 /// `SystemStructure.ssd` for `scenario`. Reals are written in Rust's shortest round-trip form.
@@ -294,13 +352,16 @@ mod tests {
     }
 
     #[test]
-    fn the_two_couplings_differ_only_in_the_annotation() {
+    fn the_two_couplings_differ_only_in_the_kind_the_solver_and_the_result_file() {
         let (cs, me) = (system_structure(&PAPER, Coupling::CoSimulation), system_structure(&PAPER, Coupling::ModelExchange));
         assert!(cs.contains(r#"<oms:FixedStepMaster description="oms-ma" stepSize="0.001""#) && !cs.contains("VariableStepSolver"));
         assert!(me.contains(r#"<oms:VariableStepSolver description="cvode" relativeTolerance="1e-08""#) && !me.contains("FixedStepMaster"));
-        fn without_the_solver(text: &str) -> Vec<&str> {
-            text.lines().filter(|l| !l.contains("oms:FixedStepMaster") && !l.contains("oms:VariableStepSolver")).collect()
-        }
-        assert_eq!(without_the_solver(&cs), without_the_solver(&me));
+        assert_eq!(cs.matches(r#"implementation="CoSimulation""#).count(), 2);
+        assert_eq!(me.matches(r#"implementation="ModelExchange""#).count(), 2);
+        let differing = ["oms:FixedStepMaster", "oms:VariableStepSolver", "oms:SimulationInformation", "ssd:Component "];
+        let without_them = |text: &str| -> Vec<String> {
+            text.lines().filter(|l| !differing.iter().any(|d| l.contains(d))).map(str::to_string).collect()
+        };
+        assert_eq!(without_them(&cs), without_them(&me));
     }
 }

@@ -121,13 +121,74 @@ def test_the_system_carries_the_annotation_omsimulator_takes_its_kind_from(ssd, 
 def test_the_model_exchange_system_is_strongly_coupled_under_cvode():
     """SegwayME.ssp: the same system, FMUs, wiring and parameters, with OMSimulator's annotation of a strongly
     coupled system (its importer then takes the FMUs as Model Exchange and integrates both with one solver),
-    CVODE at a relative tolerance of 1e-8 and substeps of at most 1 ms. It validates as SSP 1.0 as well."""
+    CVODE at a relative tolerance of 1e-8 and steps of at most 1e-5 s (see test_the_solver_settings_...). It
+    validates as SSP 1.0 as well."""
     read_ssd(str(existing(SSP_ME)))
     (solver,) = oms_simulation_information(SSP_ME)
     assert solver.tag.endswith("}VariableStepSolver")
     assert solver.get("description") == "cvode"
-    assert float(solver.get("relativeTolerance")) == 1e-8 and float(solver.get("maximumStepSize")) == 1e-3
+    assert float(solver.get("relativeTolerance")) == 1e-8 and float(solver.get("maximumStepSize")) == 1e-5
+    differing = ("oms:FixedStepMaster", "oms:VariableStepSolver", "oms:SimulationInformation", "ssd:Component ")
     with zipfile.ZipFile(SSP) as cs, zipfile.ZipFile(SSP_ME) as me:
-        strip = lambda text: [l for l in text.decode().splitlines() if "oms:FixedStepMaster" not in l
-                              and "oms:VariableStepSolver" not in l]
+        strip = lambda text: [l for l in text.decode().splitlines() if not any(d in l for d in differing)]
         assert strip(cs.read("SystemStructure.ssd")) == strip(me.read("SystemStructure.ssd"))
+
+
+def ssd_root(path):
+    import xml.etree.ElementTree as ET
+    return ET.fromstring(zipfile.ZipFile(path).read("SystemStructure.ssd"))
+
+
+def oms_annotations(node):
+    """The oms:Annotations of node's ssd:Annotations/ssc:Annotation of type org.openmodelica, as both of
+    OMSimulator's readers look them up (its library's Model.cpp and System.cpp; its Python API's utils.py)."""
+    found = [a.find("oms:Annotations", OMS_NS) for a in node.findall("ssd:Annotations/ssc:Annotation", OMS_NS)
+             if a.get("type") == "org.openmodelica"]
+    return [f for f in found if f is not None]
+
+
+def test_the_default_experiment_carries_omsimulators_result_settings(either_path):
+    """OMSimulator's importer reads the result file, logging interval and buffer size from its annotation inside
+    ssd:DefaultExperiment and, without one, warns "Wrong/deprecated content detected but successfully loaded"
+    (Model::importFromSnapshot); an empty result file would write no results. The SSP 1.0 schema allows
+    ssd:Annotations there (TDefaultExperiment), and the file still validates (read_ssd)."""
+    read_ssd(str(either_path))
+    (experiment,) = ssd_root(either_path).findall("ssd:DefaultExperiment", OMS_NS)
+    assert (float(experiment.get("startTime")), float(experiment.get("stopTime"))) == (0.0, 20.0)
+    (annotations,) = oms_annotations(experiment)
+    (information,) = annotations.findall("oms:SimulationInformation", OMS_NS)
+    assert information.get("resultFile") == either_path.stem + "_res.mat"
+    assert float(information.get("loggingInterval")) == 0.01 and int(information.get("bufferSize")) > 0
+
+
+@pytest.mark.parametrize("path, kind, solver_name, method", [
+    (SSP, "CoSimulation", "oms_ma_default", "oms_ma"), (SSP_ME, "ModelExchange", "oms_me_solver", "cvode")],
+    ids=["Segway.ssp", "SegwayME.ssp"])
+def test_the_solver_settings_are_where_both_of_omsimulators_readers_look(path, kind, solver_name, method):
+    """OMSimulator's library (its command line) takes the system's kind and settings from the child element of the
+    system's oms:SimulationInformation, and refuses any child of a component but its connectors, geometry and
+    parameter bindings; its Python API takes a component's interface from `implementation` and its solver from
+    the attributes of oms:SimulationInformation, the one named `oms_ma_default` for a co-simulation component and
+    `oms_me_solver` for a Model Exchange one (System.processElements) when no annotation of the component names
+    another."""
+    root = ssd_root(existing(path))
+    components = root.findall("ssd:System/ssd:Elements/ssd:Component", OMS_NS)
+    assert [c.get("implementation") for c in components] == [kind, kind]
+    allowed = {f"{{{OMS_NS['ssd']}}}{tag}" for tag in ("Connectors", "ElementGeometry", "ParameterBindings")}
+    assert all(child.tag in allowed for c in components for child in c)
+    (annotations,) = oms_annotations(root.find("ssd:System", OMS_NS))
+    (information,) = annotations.findall("oms:SimulationInformation", OMS_NS)
+    assert (information.get("name"), information.get("method")) == (solver_name, method)
+    (element,) = information
+    if kind == "CoSimulation":
+        assert element.tag.endswith("}FixedStepMaster") and element.get("description") == "oms-ma"
+        assert float(information.get("fixedStepSize")) == float(element.get("stepSize")) == 1e-3
+    else:
+        assert element.tag.endswith("}VariableStepSolver") and element.get("description") == "cvode"
+        for setting in ("relativeTolerance", "initialStepSize", "minimumStepSize", "maximumStepSize"):
+            assert float(information.get(setting)) == float(element.get(setting)), setting
+        # OMSimulator before its commit 1ffcd849 holds the connections over each step of at most this size: run
+        # with acb56d9d, x(20) ends 2.6e-6 m from the continuous loop at 1e-5 s and 1.8e-3 m at 1 ms, where
+        # Segway.ssp's co-simulation at 1 ms ends 1.2e-3 m from it (figures of a run of OMSimulator, which the
+        # tests here cannot install).
+        assert float(information.get("maximumStepSize")) <= 1e-5
