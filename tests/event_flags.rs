@@ -233,6 +233,7 @@ fn the_plants_hold_reports_exactly_the_state_it_resets<I: ModelExchangeInstance>
     me.enter_continuous_time_mode();
     let released = me.derivatives();
     assert!(released[3] > 0.1, "{standard}: released, the rod falls (der(omega) jumps from 0): {released:?}");
+    assert!((released[1] - while_held[1]).abs() <= 1e-12, "{standard}: der(v) is the same equation at omega = 0");
 
     me.set_states(&[0.5, 1.0, 0.2, 0.0]);
     me.enter_event_mode();
