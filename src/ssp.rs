@@ -239,6 +239,9 @@ const LOGGING_INTERVAL: &str = "0.01";
 /// `--tolerance` (1e-4 unless given).
 const RELATIVE_TOLERANCE: &str = "1e-08";
 
+/// An element's attributes, (name, value) in order.
+type Attributes<'a> = Vec<(&'a str, &'a str)>;
+
 /// `ssd:Annotations` holding one `ssc:Annotation` of OMSimulator's (SSP 1.0 allows `ssc:Annotation` with any
 /// content for exactly this), whose `oms:Annotations` element `content` writes.
 fn write_oms_annotation(w: &mut Writer<Vec<u8>>, content: impl FnOnce(&mut Writer<Vec<u8>>) -> io::Result<()>) -> io::Result<()> {
@@ -269,7 +272,7 @@ fn write_tool_annotations(w: &mut Writer<Vec<u8>>, coupling: Coupling) -> io::Re
     write_oms_annotation(w, |w| {
         let step = STEP_SIZE.to_string();
         let maximum_step = MAXIMUM_STEP_SIZE.to_string();
-        let (information, solver_element, solver): (Vec<(&str, &str)>, &str, Vec<(&str, &str)>) = match coupling {
+        let (information, solver_element, solver): (Attributes, &str, Attributes) = match coupling {
             Coupling::CoSimulation => (
                 vec![("name", "oms_ma_default"), ("method", "oms_ma"), ("fixedStepSize", &step)],
                 "oms:FixedStepMaster",

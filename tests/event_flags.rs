@@ -219,7 +219,7 @@ fn the_plants_hold_reports_exactly_the_state_it_resets<I: ModelExchangeInstance>
     me.set_states(&turning);
     me.enter_event_mode();
     me.set_hold(true);
-    assert_eq!(me.update().0, true, "{standard}: hold stops the turning rod: a state reset");
+    assert!(me.update().0, "{standard}: hold stops the turning rod: a state reset");
     let held = me.states();
     assert_eq!(held, [0.5, 1.0, 0.2, 0.0], "{standard}");
     me.enter_continuous_time_mode();
@@ -238,7 +238,7 @@ fn the_plants_hold_reports_exactly_the_state_it_resets<I: ModelExchangeInstance>
     me.set_states(&[0.5, 1.0, 0.2, 0.0]);
     me.enter_event_mode();
     me.set_hold(true);
-    assert_eq!(me.update().0, false, "{standard}: holding a rod that does not turn resets nothing");
+    assert!(!me.update().0, "{standard}: holding a rod that does not turn resets nothing");
 }
 
 /// The controller has no states: its release changes none.
