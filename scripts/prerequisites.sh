@@ -3,6 +3,12 @@
 #
 #   require libclang c-compiler python-venv valgrind    check each, install what is missing, check again
 #
+# The cross toolchains of scripts/platforms.sh and the platform tests: rust-cross (Debian's rustc and cargo with
+# their standard library's source, which -Zbuild-std compiles for each target), mingw-w64 (the Windows linker),
+# aarch64-gcc (the Linux ARM linker and libc), wine (runs the Windows binaries), qemu-aarch64 (runs the ARM ones),
+# llvm-tools (llvm-objdump, llvm-nm and llvm-lipo: the Mach-O checks and the universal darwin64 binary). The
+# macOS linker (zig, through cargo-zigbuild) comes from PyPI: `ensure_zig` puts it in a virtualenv of the cache.
+#
 # After `require python-venv`, $PYTHON names a Python whose `-m venv` gives a working pip.
 
 # --- the checks -------------------------------------------------------------------------------------------------
@@ -100,6 +106,105 @@ check_valgrind() {
     echo "valgrind: $(valgrind --version)"
 }
 
+# Debian's rustc 1.96 and cargo (rustup's stable toolchain stays the default: these are called by their full
+# path, for the cross builds only) with the standard library's source and its vendored crates, which
+# `-Zbuild-std=std,panic_unwind` compiles for each target.
+DEBIAN_RUSTC=/usr/bin/rustc
+DEBIAN_CARGO=/usr/bin/cargo
+check_rust_cross() {
+    [[ -x $DEBIAN_RUSTC && -x $DEBIAN_CARGO ]] || return 1
+    local sysroot targets
+    sysroot=$("$DEBIAN_RUSTC" --print sysroot 2>/dev/null) || return 1
+    [[ -f $sysroot/lib/rustlib/src/rust/library/Cargo.lock && -d $sysroot/lib/rustlib/src/rust/library/std ]] || return 1
+    targets=$("$DEBIAN_RUSTC" --print target-list 2>/dev/null) || return 1
+    local target
+    for target in x86_64-pc-windows-gnu aarch64-unknown-linux-gnu x86_64-apple-darwin aarch64-apple-darwin; do
+        grep -qx "$target" <<<"$targets" || return 1
+    done
+    echo "rust for cross builds: $("$DEBIAN_RUSTC" --version), $("$DEBIAN_CARGO" --version), std source in $sysroot/lib/rustlib/src"
+}
+
+# `probe_c_program CC OUT [FLAGS...]`: compile the probe program with CC into OUT, as the cross builds link.
+probe_c_program() {
+    local cc=$1 out=$2
+    shift 2
+    printf '#include <stdio.h>\nint main(void) { return puts("ok") < 0; }\n' >"$out.c"
+    "$cc" "$out.c" -o "$out" "$@" 2>/dev/null
+}
+
+# The MinGW-w64 gcc that links Windows DLLs and programs (rustc's linker for x86_64-pc-windows-gnu).
+check_mingw_w64() {
+    local work status=1
+    command -v x86_64-w64-mingw32-gcc >/dev/null || return 1
+    work=$(mktemp -d)
+    if probe_c_program x86_64-w64-mingw32-gcc "$work/probe.exe" && printf 'int f(void) { return 1; }\n' >"$work/f.c" \
+        && x86_64-w64-mingw32-gcc -shared "$work/f.c" -o "$work/f.dll" 2>/dev/null; then
+        echo "MinGW-w64: $(command -v x86_64-w64-mingw32-gcc)"
+        status=0
+    fi
+    rm -rf "$work"
+    return $status
+}
+
+# The aarch64 Linux gcc with its libc (rustc's linker for aarch64-unknown-linux-gnu, and the ARM probe's compiler).
+check_aarch64_gcc() {
+    local work status=1
+    command -v aarch64-linux-gnu-gcc >/dev/null || return 1
+    work=$(mktemp -d)
+    if probe_c_program aarch64-linux-gnu-gcc "$work/probe" -ldl; then
+        echo "aarch64 gcc: $(command -v aarch64-linux-gnu-gcc)"
+        status=0
+    fi
+    rm -rf "$work"
+    return $status
+}
+
+# wine's 64-bit loader, which runs a Windows program (the platform tests run theirs with it). Sets $WINE64.
+check_wine() {
+    local candidate
+    for candidate in /usr/lib/wine/wine64 "$(command -v wine64 2>/dev/null)" "$(command -v wine 2>/dev/null)"; do
+        [[ -n $candidate && -x $candidate ]] || continue
+        if "$candidate" --version >/dev/null 2>&1; then
+            WINE64=$candidate
+            echo "wine: $WINE64 ($("$WINE64" --version))"
+            return 0
+        fi
+    done
+    return 1
+}
+
+# qemu-user's aarch64 emulator, which runs an aarch64 Linux program (with the ARM libc of aarch64-gcc).
+check_qemu_aarch64() {
+    local work status=1
+    command -v qemu-aarch64 >/dev/null || return 1
+    work=$(mktemp -d)
+    if ! command -v aarch64-linux-gnu-gcc >/dev/null; then
+        qemu-aarch64 -version >/dev/null 2>&1 && status=0
+    elif probe_c_program aarch64-linux-gnu-gcc "$work/probe" \
+        && [[ $(qemu-aarch64 -L /usr/aarch64-linux-gnu "$work/probe" 2>/dev/null) == ok ]]; then
+        status=0
+    fi
+    rm -rf "$work"
+    [[ $status -eq 0 ]] && echo "qemu-user: $(command -v qemu-aarch64) ($(qemu-aarch64 -version | head -n 1))"
+    return $status
+}
+
+# LLVM's object tools: llvm-objdump and llvm-nm read Mach-O files (the macOS checks), llvm-lipo makes the
+# universal darwin64 binary. Sets $LLVM_LIPO.
+check_llvm_tools() {
+    local lipo
+    command -v llvm-objdump >/dev/null && command -v llvm-nm >/dev/null || return 1
+    llvm-objdump --help 2>/dev/null | grep -q -- --macho || return 1
+    for lipo in llvm-lipo llvm-lipo-{20,19,18,17,16,15,14}; do
+        if command -v "$lipo" >/dev/null; then
+            LLVM_LIPO=$(command -v "$lipo")
+            echo "llvm tools: $(command -v llvm-objdump), $LLVM_LIPO"
+            return 0
+        fi
+    done
+    return 1
+}
+
 # --- installing -------------------------------------------------------------------------------------------------
 
 # The Debian packages that provide each prerequisite.
@@ -109,6 +214,12 @@ packages_for() {
         c-compiler) echo gcc libc6-dev ;;
         python-venv) echo python3 python3-venv python3-pip ;;
         valgrind) echo valgrind ;;
+        rust-cross) echo rustc-web cargo-web rust-web-src ;;
+        mingw-w64) echo gcc-mingw-w64-x86-64 ;;
+        aarch64-gcc) echo gcc-aarch64-linux-gnu libc6-dev-arm64-cross ;;
+        wine) echo wine64 ;;
+        qemu-aarch64) echo qemu-user ;;
+        llvm-tools) echo llvm ;;
         *) echo "unknown prerequisite $1" >&2; return 1 ;;
     esac
 }
@@ -174,4 +285,18 @@ ensure_venv() {
     done
     echo "$wanted" >"$stamp"
     echo "installed into $venv: $*"
+}
+
+# --- the macOS linker ---------------------------------------------------------------------------------------------
+
+# `ensure_zig VENV`: zig and cargo-zigbuild (pinned in scripts/zig-requirements.txt) in the virtualenv VENV, which
+# the cross builds put first on their PATH. No Apple SDK is needed: zig links against its own stubs of libSystem.
+ensure_zig() {
+    local venv=$1
+    ensure_venv "$venv" zig scripts/zig-requirements.txt
+    if ! "$venv/bin/python" -m ziglang version >/dev/null 2>&1 || ! [[ -x $venv/bin/cargo-zigbuild ]]; then
+        echo "error: zig or cargo-zigbuild does not run from $venv (pip install -r scripts/zig-requirements.txt)" >&2
+        exit 1
+    fi
+    echo "zig $("$venv/bin/python" -m ziglang version), $("$venv/bin/cargo-zigbuild" --version 2>/dev/null | head -n 1) in $venv"
 }

@@ -5,6 +5,12 @@
 #
 #   bash scripts/test.sh                  everything
 #   bash scripts/test.sh -k plant         extra arguments go to pytest
+#   SEGWAY_PLATFORMS=host bash scripts/test.sh   the host platform only: no cross builds, no platform tests
+#                                                (the hosted CI runners, which test their own platform natively)
+#
+# Every platform: scripts/platforms.sh builds the Windows, Linux ARM and macOS binaries (cached outside the clone,
+# in ${XDG_CACHE_HOME:-~/.cache}/segway-fmu) and packs them all; tests/python/test_platforms.py runs the Windows
+# binary under wine and the ARM one under qemu-user, and checks the macOS ones by structure.
 #
 # Exit status: that of the first step that fails. The fmpy suite fails too when pytest collects no test (5), or
 # when a full run (no extra arguments) passes fewer tests than the floor kept in tests/python/MIN_TESTS (1): the
@@ -53,6 +59,11 @@ section "system packages"
 # libclang for bindgen (the `fmi` crate, a native FMI master of the tests, runs it at build time) and a C compiler
 # that links; a Python with venv and pip is checked (and installed) when .venv has to be made.
 require libclang c-compiler
+PLATFORMS=${SEGWAY_PLATFORMS:-all}
+if [[ $PLATFORMS != host ]]; then
+    # The cross toolchains (scripts/platforms.sh checks its own again), and what runs the binaries they make.
+    require rust-cross mingw-w64 aarch64-gcc llvm-tools wine qemu-aarch64
+fi
 
 # --- Python virtualenv ------------------------------------------------------------------------------------------
 
@@ -67,6 +78,11 @@ mkdir -p "$LOG_DIR"
 
 section "cargo build --release"
 cargo build --release
+
+if [[ $PLATFORMS != host ]]; then
+    section "every platform's binary (scripts/platforms.sh; cached in ${XDG_CACHE_HOME:-~/.cache}/segway-fmu)"
+    bash scripts/platforms.sh
+fi
 
 section "pack the FMUs (cargo run --release)"
 cargo run --release --quiet

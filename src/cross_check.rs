@@ -24,8 +24,9 @@ use crate::segway::{ClosedLoop, ControllerParams, Dynamics, Params};
 /// The tool name of the cross-check tree, and its version.
 pub const TOOL: &str = "segway-fmu";
 pub const TOOL_VERSION: &str = env!("CARGO_PKG_VERSION");
-/// The cross-check name of the platform the FMUs are built for.
-pub const PLATFORM: &str = "linux64";
+/// The platform folders the cross-check rules know (fmpy's validator refuses any other): an archive's FMI 2.0
+/// binary folders among these get a folder of the tree each; `aarch64-linux` has no cross-check name and none.
+pub const PLATFORMS: [&str; 5] = ["darwin64", "linux32", "linux64", "win32", "win64"];
 
 /// The simulation options of `<model>_ref.opt`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -309,15 +310,29 @@ pub fn reference_of(case: &Case, interface: Interface) -> FmiResult<Reference> {
     (entry.cross_check_reference)(case, interface)
 }
 
-/// The folder of one FMU in the cross-check tree under `root`: `fmus/2.0/<interface>/linux64/segway-fmu/<version>/
-/// <model>`.
-pub fn fmu_folder(root: &Path, interface: &str, identifier: &str) -> PathBuf {
-    root.join("fmus").join("2.0").join(interface).join(PLATFORM).join(TOOL).join(TOOL_VERSION).join(identifier)
+/// The folder of one FMU in the cross-check tree under `root`: `fmus/2.0/<interface>/<platform>/segway-fmu/
+/// <version>/<model>`.
+pub fn fmu_folder(root: &Path, interface: &str, platform: &str, identifier: &str) -> PathBuf {
+    root.join("fmus").join("2.0").join(interface).join(platform).join(TOOL).join(TOOL_VERSION).join(identifier)
 }
 
-/// Write the cross-check tree under `root` for every case, each beside a copy of its packed FMU from `fmu_dir`;
-/// returns the folders written.
-pub fn write(root: &Path, fmu_dir: &Path) -> io::Result<Vec<PathBuf>> {
+/// Write the cross-check tree under `root` for every case and every platform of `platforms` (the FMI 2.0 binary
+/// folders of the packed archives) that the cross-check rules name, each beside a copy of its packed FMU from
+/// `fmu_dir` (one archive serves every platform); returns the folders written.
+pub fn write(root: &Path, fmu_dir: &Path, platforms: &[&str]) -> io::Result<Vec<PathBuf>> {
+    // A platform packed before and not now must not keep its folder (with an FMU of other sources).
+    match fs::remove_dir_all(root.join("fmus")) {
+        Err(e) if e.kind() != io::ErrorKind::NotFound => return Err(e),
+        _ => {}
+    }
+    let mut written = Vec::new();
+    for platform in platforms.iter().filter(|p| PLATFORMS.contains(p)) {
+        written.extend(write_platform(root, fmu_dir, platform)?);
+    }
+    Ok(written)
+}
+
+fn write_platform(root: &Path, fmu_dir: &Path, platform: &str) -> io::Result<Vec<PathBuf>> {
     let mut written = Vec::new();
     for case in cases() {
         // One FMU serves both interfaces, with the same inputs and options.
@@ -327,7 +342,7 @@ pub fn write(root: &Path, fmu_dir: &Path) -> io::Result<Vec<PathBuf>> {
         ] {
             let reference = reference_of(&case, kind)
                 .map_err(|f| io::Error::other(format!("{} ({how}): {}", case.identifier, f.message)))?;
-            let folder = fmu_folder(root, interface, case.identifier);
+            let folder = fmu_folder(root, interface, platform, case.identifier);
             fs::create_dir_all(&folder)?;
             let name = case.identifier;
             fs::copy(fmu_dir.join(format!("{name}.fmu")), folder.join(format!("{name}.fmu")))?;

@@ -1,7 +1,8 @@
 //! The command line. Without a subcommand it reproduces the paper: it packs every FMU and the system file into the
 //! output folder, simulates the paper's scenario by loading the packed Segway FMU through the FMI C API (as any
 //! master would), writes the trajectory as CSV and SVG, and prints the key figures beside the paper's.
-//! `analysis` prints the paper's open-loop analysis computed from the parameters; `pack` only packs;
+//! `analysis` prints the paper's open-loop analysis computed from the parameters; `pack` only packs (`--all-platforms`:
+//! every platform's binary, or an error);
 //! `description` prints a model description.
 
 #![deny(unsafe_code)]
@@ -79,7 +80,14 @@ enum Command {
         /// Output folder.
         #[arg(long, default_value = "target/fmu")]
         out: PathBuf,
+        /// Fail unless every platform's binary of these sources is in the cache (`bash scripts/platforms.sh`
+        /// builds them all and packs with this flag).
+        #[arg(long)]
+        all_platforms: bool,
     },
+    /// Print the folder the cross-built binaries of these sources go to (for `scripts/platforms.sh`).
+    #[command(hide = true)]
+    CacheFolder,
     /// Print the paper's open-loop analysis and the gain design, computed from the parameters, beside the paper's
     /// values.
     Analysis,
@@ -94,14 +102,30 @@ enum Command {
 /// The paper's scenario, which the system file is parametrized for.
 const PAPER_SCENARIO: ssp::Scenario = ssp::Scenario { theta_i: PI / 12.0, t_hold: 3.0, stop_time: 20.0 };
 
-fn pack(out: &Path) -> Result<(), String> {
+/// Pack with the host's binary and every cross-built binary of the same sources in the cache; with
+/// `all_platforms`, refuse when one is missing.
+fn pack(out: &Path, all_platforms: bool) -> Result<(), String> {
     let exe = std::env::current_exe().map_err(|e| format!("cannot locate this program: {e}"))?;
     let binary = package::find_cdylib(&exe).ok_or_else(|| {
         format!("the FMU binary was not found beside {}; build it with `cargo build --release`", exe.display())
     })?;
-    let mut written = package::pack_all(fmus::MODELS, &binary, out).map_err(|e| format!("packing failed: {e}"))?;
-    let written3 = package::pack_all_fmi3(fmus::MODELS, &binary, out).map_err(|e| format!("packing failed: {e}"))?;
-    written.extend(written3);
+    let host = fs::read(&binary).map_err(|e| format!("{}: {e}", binary.display()))?;
+    let cache = package::cache_root();
+    let binaries = package::binaries_with_cache(&host, cache.as_deref()).map_err(|e| format!("reading the cache: {e}"))?;
+    let missing = binaries.missing();
+    if !missing.is_empty() {
+        let folder = cache.as_deref().map(package::cached_binaries_folder);
+        let place = folder.map_or("no cache folder (neither XDG_CACHE_HOME nor HOME is set)".into(), |f| f.display().to_string());
+        let text = format!("no binary of these sources for {} in {place}", missing.join(", "));
+        if all_platforms {
+            return Err(format!("{text}; `bash scripts/platforms.sh` builds them"));
+        }
+        println!("not packed: {text} (`bash scripts/platforms.sh` builds and packs every platform)");
+    }
+    let fmi2_folders: Vec<&str> = binaries.fmi2.iter().map(|(f, _, _)| f.as_str()).collect();
+    let fmi3_folders: Vec<&str> = binaries.fmi3.iter().map(|(f, _, _)| f.as_str()).collect();
+    println!("binaries: FMI 2.0 {}; FMI 3.0 {}", fmi2_folders.join(", "), fmi3_folders.join(", "));
+    let written = package::pack_platforms(fmus::MODELS, &binaries, out).map_err(|e| format!("packing failed: {e}"))?;
     let read = |identifier: &str| {
         let path = out.join(format!("{identifier}.fmu"));
         fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))
@@ -120,7 +144,7 @@ fn pack(out: &Path) -> Result<(), String> {
         println!("wrote {} ({} KiB)", path.display(), size.div_ceil(1024));
     }
     let cross_check = out.join("cross-check");
-    let folders = segway_fmu::cross_check::write(&cross_check, out)
+    let folders = segway_fmu::cross_check::write(&cross_check, out, &fmi2_folders)
         .map_err(|e| format!("writing the cross-check files failed: {e}"))?;
     println!("wrote {} (the FMI cross-check files of {} FMUs)", cross_check.display(), folders.len());
     Ok(())
@@ -315,7 +339,7 @@ fn reproduce(args: &RunArgs) -> Result<(), String> {
     if !(args.stop_time > 0.0 && args.stop_time.is_finite()) {
         return Err(format!("--stop-time {} must be positive", args.stop_time));
     }
-    pack(&args.out)?;
+    pack(&args.out, false)?;
     let fmu = args.out.join("Segway.fmu");
     let trajectory = simulate(&fmu, args).map_err(|e| format!("simulating {}: {e}", fmu.display()))?;
     let csv_path = args.out.join("trajectory.csv");
@@ -439,7 +463,14 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         None => reproduce(&cli.run),
-        Some(Command::Pack { out }) => pack(&out),
+        Some(Command::Pack { out, all_platforms }) => pack(&out, all_platforms),
+        Some(Command::CacheFolder) => match package::cache_root() {
+            Some(cache) => {
+                println!("{}", package::cached_binaries_folder(&cache).display());
+                Ok(())
+            }
+            None => Err("no cache folder: neither XDG_CACHE_HOME nor HOME is set".into()),
+        },
         Some(Command::Analysis) => analysis().map(|text| print!("{text}")),
         Some(Command::Description { model }) => match fmus::entry(&model) {
             Some(entry) => {

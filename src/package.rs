@@ -1,5 +1,6 @@
-//! Writes `.fmu` archives: the generated model description, the shared binary under the model's identifier, and
-//! the documentation. Entries are written in a fixed order with fixed timestamps and permissions, so that packing
+//! Writes `.fmu` archives: the generated model description, the shared binary of every platform at hand under the
+//! model's identifier (the host's, and the cross-built ones of the same sources from the cache outside the clone,
+//! see `scripts/platforms.sh`), and the documentation. Entries are written in a fixed order with fixed timestamps and permissions, so that packing
 //! the same sources twice gives byte-identical archives.
 
 use std::fs;
@@ -166,23 +167,154 @@ pub fn archive_bytes<N: AsRef<str>>(files: &[(N, &[u8], u32)]) -> io::Result<Vec
     Ok(zip.finish()?.into_inner())
 }
 
-/// The archive of `entry` as bytes: description, binary and documentation.
+/// One platform an archive can carry a binary for: its FMI 3.0 platform tuple (section 2.5.1.1 of FMI 3.0), the
+/// FMI 2.0 folder that serves it (section 2.4 of FMI 2.0), the Rust target that builds it, and the file suffix of
+/// a shared library there.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Platform {
+    pub tuple: &'static str,
+    /// The FMI 2.0 folder, when this platform has one of its own. Both macOS architectures share `darwin64`:
+    /// fmpy and the FMI Library look there on Intel and on Apple silicon alike, so it holds one universal binary
+    /// of the two (see [`DARWIN64`]).
+    pub fmi2: Option<&'static str>,
+    pub rust_target: &'static str,
+    pub suffix: &'static str,
+}
+
+/// Every platform the archives carry, in the order of their folders in an archive.
+pub const PLATFORMS: [Platform; 5] = [
+    Platform { tuple: "aarch64-darwin", fmi2: None, rust_target: "aarch64-apple-darwin", suffix: ".dylib" },
+    // FMI 2.0 names no folder for Linux on ARM (its `linux64` is x86_64 in every importer's eyes); FMI 2.0.4 lets an
+    // archive carry FMI 3.0's platform tuples beside the classic folders, which is the only place that cannot clash.
+    Platform { tuple: "aarch64-linux", fmi2: Some("aarch64-linux"), rust_target: "aarch64-unknown-linux-gnu", suffix: ".so" },
+    Platform { tuple: "x86_64-darwin", fmi2: None, rust_target: "x86_64-apple-darwin", suffix: ".dylib" },
+    Platform { tuple: "x86_64-linux", fmi2: Some("linux64"), rust_target: "x86_64-unknown-linux-gnu", suffix: ".so" },
+    Platform { tuple: "x86_64-windows", fmi2: Some("win64"), rust_target: "x86_64-pc-windows-gnu", suffix: ".dll" },
+];
+
+/// The FMI 2.0 macOS folder: one universal (fat) Mach-O binary of `x86_64-darwin` and `aarch64-darwin`.
+pub const DARWIN64: &str = "darwin64";
+
+/// The binaries one packing puts into the archives: per FMI 2.0 folder and per FMI 3.0 tuple, the bytes of the
+/// crate's shared library and its file suffix. Folders are kept sorted, so the archives' entry order is fixed.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Binaries {
+    pub fmi2: Vec<(String, Vec<u8>, &'static str)>,
+    pub fmi3: Vec<(String, Vec<u8>, &'static str)>,
+}
+
+impl Binaries {
+    /// The binary of the platform this crate is built for, alone (what the main command packs without a cache).
+    pub fn host(binary: &[u8]) -> Binaries {
+        Binaries {
+            fmi2: vec![(PLATFORM.to_string(), binary.to_vec(), std::env::consts::DLL_SUFFIX)],
+            fmi3: vec![(platform_tuple(), binary.to_vec(), std::env::consts::DLL_SUFFIX)],
+        }
+    }
+
+    /// Add the binary of `folder` (an FMI 3.0 tuple of [`PLATFORMS`], or [`DARWIN64`]) where it belongs: the FMI
+    /// 3.0 archives take every tuple, the FMI 2.0 archives the platforms that have an FMI 2.0 folder and
+    /// `darwin64`. A folder already present (the host's) is kept.
+    pub fn add(&mut self, folder: &str, binary: Vec<u8>) {
+        let insert = |list: &mut Vec<(String, Vec<u8>, &'static str)>, name: &str, suffix: &'static str, bytes: Vec<u8>| {
+            if !list.iter().any(|(present, _, _)| present == name) {
+                list.push((name.to_string(), bytes, suffix));
+                list.sort_by(|a, b| a.0.cmp(&b.0));
+            }
+        };
+        if folder == DARWIN64 {
+            insert(&mut self.fmi2, DARWIN64, ".dylib", binary);
+        } else if let Some(platform) = PLATFORMS.iter().find(|p| p.tuple == folder) {
+            if let Some(fmi2) = platform.fmi2 {
+                insert(&mut self.fmi2, fmi2, platform.suffix, binary.clone());
+            }
+            insert(&mut self.fmi3, platform.tuple, platform.suffix, binary);
+        }
+    }
+
+    /// Every folder that an all-platforms archive holds and this set lacks, FMI 2.0's and FMI 3.0's.
+    pub fn missing(&self) -> Vec<String> {
+        let mut wanted: Vec<&str> = PLATFORMS.iter().filter_map(|p| p.fmi2).chain([DARWIN64]).collect();
+        wanted.sort();
+        let mut missing: Vec<String> = wanted
+            .into_iter()
+            .filter(|f| !self.fmi2.iter().any(|(present, _, _)| present == f))
+            .map(|f| format!("FMI 2.0 {f}"))
+            .collect();
+        missing.extend(
+            PLATFORMS
+                .iter()
+                .filter(|p| !self.fmi3.iter().any(|(present, _, _)| present == p.tuple))
+                .map(|p| format!("FMI 3.0 {}", p.tuple)),
+        );
+        missing
+    }
+}
+
+/// The cache of the cross-built binaries: outside the clone, so that every clone on the machine shares it.
+pub fn cache_root() -> Option<PathBuf> {
+    let cache = std::env::var_os("XDG_CACHE_HOME")
+        .filter(|v| !v.is_empty())
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").filter(|v| !v.is_empty()).map(|home| PathBuf::from(home).join(".cache")))?;
+    Some(cache.join("segway-fmu"))
+}
+
+/// A key of the sources this crate was built from (set by `build.rs`: a hash of `Cargo.toml` with its release
+/// profile, `Cargo.lock`, `build.rs` and every file under `src/`). The cross-built binaries are filed under it, so
+/// a binary of other sources is never packed.
+pub const SOURCE_KEY: &str = env!("SEGWAY_SOURCE_KEY");
+
+/// The folder of the cross-built binaries of these sources: `<cache>/binaries/<source key>/<folder>/`.
+pub fn cached_binaries_folder(cache: &Path) -> PathBuf {
+    cache.join("binaries").join(SOURCE_KEY)
+}
+
+/// The host's binary and every cross-built binary of the same sources found under `cache`; the folders of
+/// platforms that are not there are simply left out (no empty folder, no stale binary).
+pub fn binaries_with_cache(host: &[u8], cache: Option<&Path>) -> io::Result<Binaries> {
+    let mut binaries = Binaries::host(host);
+    let Some(folder) = cache.map(cached_binaries_folder) else { return Ok(binaries) };
+    let folders = PLATFORMS.iter().map(|p| (p.tuple, p.suffix)).chain([(DARWIN64, ".dylib")]);
+    for (name, suffix) in folders {
+        let path = folder.join(name).join(format!("segway_fmu{suffix}"));
+        match fs::read(&path) {
+            Ok(bytes) => binaries.add(name, bytes),
+            Err(e) if e.kind() == io::ErrorKind::NotFound => {}
+            Err(e) => return Err(io::Error::new(e.kind(), format!("{}: {e}", path.display()))),
+        }
+    }
+    Ok(binaries)
+}
+
+/// The archive of `entry` as bytes: description, the host's binary and documentation.
 pub fn fmu_bytes(entry: &ModelEntry, binary: &[u8]) -> io::Result<Vec<u8>> {
-    archive_with(entry, (entry.description)(), PLATFORM, binary)
+    fmu_bytes_for(entry, &Binaries::host(binary))
 }
 
-/// The FMI 3.0 archive of `entry` as bytes: its FMI 3.0 description, the same binary and documentation.
+/// The FMI 3.0 archive of `entry` as bytes: its FMI 3.0 description, the host's binary and documentation.
 pub fn fmu3_bytes(entry: &ModelEntry, binary: &[u8]) -> io::Result<Vec<u8>> {
-    archive_with(entry, (entry.description3)(), &platform_tuple(), binary)
+    fmu3_bytes_for(entry, &Binaries::host(binary))
 }
 
-fn archive_with(entry: &ModelEntry, description: String, platform: &str, binary: &[u8]) -> io::Result<Vec<u8>> {
+/// The FMI 2.0 archive of `entry` with every FMI 2.0 binary of `binaries`.
+pub fn fmu_bytes_for(entry: &ModelEntry, binaries: &Binaries) -> io::Result<Vec<u8>> {
+    archive_with(entry, (entry.description)(), &binaries.fmi2)
+}
+
+/// The FMI 3.0 archive of `entry` with every FMI 3.0 binary of `binaries`.
+pub fn fmu3_bytes_for(entry: &ModelEntry, binaries: &Binaries) -> io::Result<Vec<u8>> {
+    archive_with(entry, (entry.description3)(), &binaries.fmi3)
+}
+
+fn archive_with(entry: &ModelEntry, description: String, binaries: &[(String, Vec<u8>, &'static str)]) -> io::Result<Vec<u8>> {
     let page = documentation_page(entry);
-    archive_bytes(&[
-        ("modelDescription.xml".into(), description.as_bytes(), 0o644),
-        (format!("binaries/{platform}/{}", binary_name(entry.identifier)), binary, 0o755),
-        ("documentation/index.html".into(), page.as_bytes(), 0o644),
-    ])
+    let mut files: Vec<(String, &[u8], u32)> = vec![("modelDescription.xml".into(), description.as_bytes(), 0o644)];
+    for (folder, bytes, suffix) in binaries {
+        files.push((format!("binaries/{folder}/{}{suffix}", entry.identifier), bytes, 0o755));
+    }
+    files.push(("documentation/index.html".into(), page.as_bytes(), 0o644));
+    archive_bytes(&files)
 }
 
 /// The folder under the output folder that holds the FMI 3.0 archives.
@@ -190,26 +322,32 @@ pub const FMI3_FOLDER: &str = "fmi3";
 
 /// Write `<out>/<identifier>.fmu` (FMI 2.0) for each model; returns the paths written.
 pub fn pack_all(models: &[ModelEntry], binary: &Path, out: &Path) -> io::Result<Vec<PathBuf>> {
-    pack_with(models, binary, out, fmu_bytes)
+    pack_with(models, &Binaries::host(&fs::read(binary)?), out, fmu_bytes_for)
 }
 
 /// Write `<out>/fmi3/<identifier>.fmu` (FMI 3.0) for each model; returns the paths written.
 pub fn pack_all_fmi3(models: &[ModelEntry], binary: &Path, out: &Path) -> io::Result<Vec<PathBuf>> {
-    pack_with(models, binary, &out.join(FMI3_FOLDER), fmu3_bytes)
+    pack_with(models, &Binaries::host(&fs::read(binary)?), &out.join(FMI3_FOLDER), fmu3_bytes_for)
+}
+
+/// Write both standards' archives of each model with every binary of `binaries`; returns the paths written.
+pub fn pack_platforms(models: &[ModelEntry], binaries: &Binaries, out: &Path) -> io::Result<Vec<PathBuf>> {
+    let mut written = pack_with(models, binaries, out, fmu_bytes_for)?;
+    written.extend(pack_with(models, binaries, &out.join(FMI3_FOLDER), fmu3_bytes_for)?);
+    Ok(written)
 }
 
 fn pack_with(
     models: &[ModelEntry],
-    binary: &Path,
+    binaries: &Binaries,
     out: &Path,
-    archive: fn(&ModelEntry, &[u8]) -> io::Result<Vec<u8>>,
+    archive: fn(&ModelEntry, &Binaries) -> io::Result<Vec<u8>>,
 ) -> io::Result<Vec<PathBuf>> {
-    let binary = fs::read(binary)?;
     fs::create_dir_all(out)?;
     let mut written = Vec::new();
     for entry in models {
         let path = out.join(format!("{}.fmu", entry.identifier));
-        fs::write(&path, archive(entry, &binary)?)?;
+        fs::write(&path, archive(entry, binaries)?)?;
         written.push(path);
     }
     Ok(written)

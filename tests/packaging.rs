@@ -137,3 +137,76 @@ fn segway_plant_archive_layout() {
     }
     assert_eq!(archive.len(), 3);
 }
+
+/// Every platform's binary, each a distinct fake so that a binary put into the wrong folder shows.
+fn every_platform() -> segway_fmu::package::Binaries {
+    use segway_fmu::package::{Binaries, DARWIN64, PLATFORMS};
+    let mut binaries = Binaries::host(FAKE_BINARY);
+    for platform in PLATFORMS {
+        binaries.add(platform.tuple, format!("binary of {}", platform.tuple).into_bytes());
+    }
+    binaries.add(DARWIN64, b"universal binary of both darwin tuples".to_vec());
+    binaries
+}
+
+#[test]
+fn an_all_platforms_archive_holds_each_binary_once_under_its_folder_and_is_reproducible() {
+    use segway_fmu::package::{fmu3_bytes_for, fmu_bytes_for};
+    let binaries = every_platform();
+    assert!(binaries.missing().is_empty(), "{:?}", binaries.missing());
+    for entry in MODELS {
+        let id = entry.identifier;
+        let fmi2 = fmu_bytes_for(entry, &binaries).unwrap();
+        assert!(fmi2 == fmu_bytes_for(entry, &every_platform()).unwrap(), "{id}: packing twice differs");
+        let archive = entries(&fmi2);
+        let host = format!("binaries/{}/{id}{}", platform_folder(), std::env::consts::DLL_SUFFIX);
+        let mut expected = vec![
+            format!("binaries/aarch64-linux/{id}.so"),
+            format!("binaries/darwin64/{id}.dylib"),
+            host.clone(),
+            format!("binaries/win64/{id}.dll"),
+            "documentation/index.html".into(),
+            "modelDescription.xml".into(),
+        ];
+        expected.sort();
+        expected.dedup();
+        assert_eq!(archive.keys().cloned().collect::<Vec<_>>(), expected, "{id}: FMI 2.0 entries");
+        assert_eq!(archive[&host].bytes, FAKE_BINARY, "the host's own binary wins over a cached one");
+        assert_eq!(archive[&format!("binaries/win64/{id}.dll")].bytes, b"binary of x86_64-windows");
+        assert_eq!(archive[&format!("binaries/darwin64/{id}.dylib")].bytes, b"universal binary of both darwin tuples");
+        assert_eq!(archive["modelDescription.xml"].bytes, (entry.description)().as_bytes(), "the same description");
+
+        let archive = entries(&fmu3_bytes_for(entry, &binaries).unwrap());
+        let names: Vec<&str> = archive.keys().map(String::as_str).filter(|n| n.starts_with("binaries/")).collect();
+        let tuples = ["aarch64-darwin", "aarch64-linux", "x86_64-darwin", "x86_64-linux", "x86_64-windows"];
+        assert_eq!(names.len(), tuples.len(), "{id}: FMI 3.0 entries {names:?}");
+        for tuple in tuples {
+            assert!(names.iter().any(|n| n.starts_with(&format!("binaries/{tuple}/{id}."))), "{id}: no {tuple}");
+        }
+        assert_eq!(archive[&format!("binaries/aarch64-darwin/{id}.dylib")].bytes, b"binary of aarch64-darwin");
+        assert_eq!(archive["modelDescription.xml"].bytes, (entry.description3)().as_bytes());
+    }
+}
+
+#[test]
+fn the_cache_gives_only_binaries_of_these_sources_and_what_is_missing_is_named() {
+    use segway_fmu::package::{binaries_with_cache, cached_binaries_folder, Binaries};
+    let cache = TempDir::new("cache");
+    // A binary of other sources (another key) is never taken.
+    let stale = cache.0.join("binaries").join("0123456789abcdef").join("x86_64-windows");
+    fs::create_dir_all(&stale).unwrap();
+    fs::write(stale.join("segway_fmu.dll"), b"stale").unwrap();
+    let found = binaries_with_cache(FAKE_BINARY, Some(&cache.0)).unwrap();
+    assert_eq!(found, Binaries::host(FAKE_BINARY));
+    let missing = found.missing();
+    assert!(missing.contains(&"FMI 2.0 win64".to_string()) && missing.contains(&"FMI 3.0 aarch64-darwin".to_string()), "{missing:?}");
+    // One of these sources is.
+    let fresh = cached_binaries_folder(&cache.0).join("x86_64-windows");
+    fs::create_dir_all(&fresh).unwrap();
+    fs::write(fresh.join("segway_fmu.dll"), b"fresh").unwrap();
+    let found = binaries_with_cache(FAKE_BINARY, Some(&cache.0)).unwrap();
+    assert!(found.fmi2.iter().any(|(f, b, s)| f == "win64" && b == b"fresh" && *s == ".dll"));
+    assert!(found.fmi3.iter().any(|(f, b, _)| f == "x86_64-windows" && b == b"fresh"));
+    assert!(!found.missing().iter().any(|m| m.contains("win")), "{:?}", found.missing());
+    assert_eq!(binaries_with_cache(FAKE_BINARY, None).unwrap(), Binaries::host(FAKE_BINARY));
+}

@@ -27,9 +27,11 @@ INTERFACES = {"cs": "CoSimulation", "me": "ModelExchange"}
 COMMAND = "python tests/python/cross_check_import.py target/fmu/cross-check"
 
 
-def model_folders(root: Path) -> list[Path]:
-    """Every FMU folder of the tree: fmus/<FMI version>/<interface>/<platform>/<tool>/<version>/<model>."""
-    return sorted(p for p in (root / "fmus").glob("*/*/*/*/*/*") if (p / f"{p.name}.fmu").is_file())
+def model_folders(root: Path, platform: str | None = None) -> list[Path]:
+    """Every FMU folder of the tree: fmus/<FMI version>/<interface>/<platform>/<tool>/<version>/<model>; only
+    those of `platform` when it is given."""
+    return sorted(p for p in (root / "fmus").glob("*/*/*/*/*/*")
+                  if (p / f"{p.name}.fmu").is_file() and platform in (None, p.parts[-4]))
 
 
 def write_csv(path: Path, result: np.ndarray) -> None:
@@ -74,7 +76,9 @@ def import_one(folder: Path, root: Path) -> tuple[Path, str | None]:
 
 
 def import_all(root: Path) -> list[tuple[Path, str | None]]:
-    folders = model_folders(root)
+    """Import the FMUs of this machine's platform (fmpy.platform): an importer reports results for the platform
+    it ran on, so the folders of the other platforms wait for a tool there."""
+    folders = model_folders(root, fmpy.platform)
     if not folders:
         raise SystemExit(f"no cross-check FMU under {root / 'fmus'}: run `cargo run --release` first")
     return [import_one(folder, root) for folder in folders]

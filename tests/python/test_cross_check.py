@@ -17,6 +17,8 @@ pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
 ROOT = FMU_DIR / "cross-check"
 MODELS = {"SegwayPlant", "SegwayController", "Segway"}
+# The cross-check platforms an archive's FMI 2.0 folders can have (the only ones fmpy's validator accepts).
+PLATFORMS = {"darwin64", "linux64", "win64"}
 # fmpy's CVode at RelTol = 1e-8 against the references, ten times what was measured (the controller has no
 # states: its outputs are its inputs' law, exact).
 ME_BAR = {"SegwayPlant": 5e-6, "SegwayController": 1e-12, "Segway": 5e-6}
@@ -30,10 +32,11 @@ def imported():
 
 
 def test_every_fmu_has_its_folders_with_the_packed_fmu():
-    folders = model_folders(ROOT)
+    folders = model_folders(ROOT, "linux64")
     assert sorted((f.parts[-5], f.name) for f in folders) == sorted((i, m) for i in ("cs", "me") for m in MODELS)
-    for folder in folders:
-        assert folder.parts[-6:-1] == ("2.0", folder.parts[-5], "linux64", "segway-fmu", folder.parts[-2])
+    for folder in model_folders(ROOT):
+        assert folder.parts[-6:-1] == ("2.0", folder.parts[-5], folder.parts[-4], "segway-fmu", folder.parts[-2])
+        assert folder.parts[-4] in PLATFORMS
         assert (folder / f"{folder.name}.fmu").read_bytes() == fmu_path(folder.name).read_bytes()
         assert (folder / "ReadMe.txt").read_text().strip()
         # A model with inputs ships them; the closed loop has none.
@@ -49,13 +52,15 @@ def test_fmpy_reproduces_every_reference(imported):
 def test_the_tree_validates_under_fmpys_cross_check_rules(imported):
     fmu_count, result_count, problems = validate_repo(str(ROOT))
     assert problems == []
-    assert (fmu_count, result_count) == (6, 6)
+    # Six FMU folders per platform packed (see test_platforms.py for which), fmpy's six results of linux64.
+    platforms = {f.parts[-4] for f in model_folders(ROOT)}
+    assert (fmu_count, result_count) == (6 * len(platforms), 6)
 
 
 def test_fmpy_results_equal_the_references(imported):
     for out, _ in imported:
         model, interface = out.name, out.parts[-7]
-        (folder,) = [f for f in model_folders(ROOT) if f.name == model and f.parts[-5] == interface]
+        (folder,) = [f for f in model_folders(ROOT, "linux64") if f.name == model and f.parts[-5] == interface]
         reference = read_csv(str(folder / f"{model}_ref.csv"))
         result = read_csv(str(out / f"{model}_out.csv"))
         if interface == "me":
@@ -79,7 +84,7 @@ def test_fmpy_results_equal_the_references(imported):
 
 
 def test_the_references_are_the_papers_scenario():
-    folders = {f.name: f for f in model_folders(ROOT) if f.parts[-5] == "cs"}
+    folders = {f.name: f for f in model_folders(ROOT, "linux64") if f.parts[-5] == "cs"}
     segway = read_csv(str(folders["Segway"] / "Segway_ref.csv"))
     at = lambda t: segway[np.argmin(np.abs(segway["time"] - t))]
     # model.md's reference table (tight-tolerance integration, exact switch).

@@ -1,0 +1,94 @@
+#!/usr/bin/env bash
+# Every platform's binary, and the archives that carry them all: builds the crate's shared library for Windows
+# (x86_64-pc-windows-gnu), Linux on ARM (aarch64-unknown-linux-gnu) and macOS (x86_64-apple-darwin and
+# aarch64-apple-darwin, and the universal darwin64 of the two), files them in the cache under the key of the
+# sources, then packs every archive with every platform (`cargo run --release -- pack --all-platforms`).
+#
+#   bash scripts/platforms.sh                  build what is not built yet, pack into target/fmu/
+#   bash scripts/platforms.sh --out DIR        pack into DIR
+#
+# The toolchains are installed when missing (Debian's rustc-web, cargo-web, rust-web-src, gcc-mingw-w64-x86-64,
+# gcc-aarch64-linux-gnu, libc6-dev-arm64-cross, llvm; zig and cargo-zigbuild from PyPI into a virtualenv of the
+# cache). Debian's rustc builds the standard library for each target from its source (RUSTC_BOOTSTRAP=1,
+# -Zbuild-std=std,panic_unwind) with the crate's own release profile; rustup's toolchain stays the default and
+# builds the host.
+#
+# The cache lives outside the clone, so every clone on the machine shares it (${XDG_CACHE_HOME:-~/.cache}/segway-fmu):
+#   cross-target/                  cargo's target folder of the cross builds (std and the dependencies, per target)
+#   binaries/<source key>/<tuple>/ the stripped binaries of the sources with that key, which the packer takes
+#   zig-venv/                      zig and cargo-zigbuild
+# A second run rebuilds nothing that is up to date; a changed source gives a new key, so no stale binary is ever
+# packed.
+set -euo pipefail
+
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+OUT=target/fmu
+while [[ $# -gt 0 ]]; do
+    case $1 in
+        --out) OUT=$2; shift 2 ;;
+        *) echo "usage: bash scripts/platforms.sh [--out DIR]" >&2; exit 2 ;;
+    esac
+done
+
+source scripts/prerequisites.sh
+require c-compiler python-venv rust-cross mingw-w64 aarch64-gcc llvm-tools
+
+CACHE=${XDG_CACHE_HOME:-$HOME/.cache}
+CACHE=${CACHE:-/tmp}/segway-fmu
+ensure_zig "$CACHE/zig-venv"
+
+# The host build gives the key of these sources (and the folder of their cross-built binaries).
+cargo build --release --quiet
+host=target/release/segway-fmu
+folder=$("$host" cache-folder)
+echo "binaries of these sources: $folder"
+
+export RUSTC_BOOTSTRAP=1 RUSTC=$DEBIAN_RUSTC CARGO_TARGET_DIR=$CACHE/cross-target
+export CARGO_TARGET_X86_64_PC_WINDOWS_GNU_LINKER=x86_64-w64-mingw32-gcc
+export CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_LINKER=aarch64-linux-gnu-gcc
+# The install name of a macOS library is by default the path it was linked at (here, the cache's); an archive
+# must not ship that: it names the library by its own folder instead.
+for darwin in X86_64_APPLE_DARWIN AARCH64_APPLE_DARWIN; do
+    export "CARGO_TARGET_${darwin}_RUSTFLAGS=-C link-arg=-Wl,-install_name,@rpath/libsegway_fmu.dylib"
+done
+BUILD_STD=(-Zbuild-std=std,panic_unwind)
+
+start=$(date +%s)
+echo "==> Windows and Linux ARM (Debian's cargo, -Zbuild-std)"
+"$DEBIAN_CARGO" build --release --lib --target x86_64-pc-windows-gnu --target aarch64-unknown-linux-gnu "${BUILD_STD[@]}"
+echo "==> macOS, Intel and Apple silicon (cargo-zigbuild: zig links without Apple's SDK)"
+PATH="$CACHE/zig-venv/bin:$(dirname "$DEBIAN_CARGO"):$PATH" CARGO=$DEBIAN_CARGO \
+    "$CACHE/zig-venv/bin/cargo-zigbuild" build --release --lib --target x86_64-apple-darwin \
+    --target aarch64-apple-darwin "${BUILD_STD[@]}"
+echo "cross builds: $(( $(date +%s) - start ))s"
+
+# The sources must not have changed under the builds: the binaries are filed under the key read before them.
+if [[ $("$host" cache-folder) != "$folder" ]]; then
+    cargo build --release --quiet
+    if [[ $(target/release/segway-fmu cache-folder) != "$folder" ]]; then
+        echo "error: the sources changed during the cross builds; run scripts/platforms.sh again" >&2
+        exit 1
+    fi
+fi
+
+# File each binary (written beside, then renamed: a folder holds a whole binary or none).
+file_binary() {
+    local from=$1 tuple=$2 name=$3
+    mkdir -p "$folder/$tuple"
+    cp "$from" "$folder/$tuple/.$name.partial"
+    mv "$folder/$tuple/.$name.partial" "$folder/$tuple/$name"
+}
+release=$CARGO_TARGET_DIR
+file_binary "$release/x86_64-pc-windows-gnu/release/segway_fmu.dll" x86_64-windows segway_fmu.dll
+file_binary "$release/aarch64-unknown-linux-gnu/release/libsegway_fmu.so" aarch64-linux segway_fmu.so
+file_binary "$release/x86_64-apple-darwin/release/libsegway_fmu.dylib" x86_64-darwin segway_fmu.dylib
+file_binary "$release/aarch64-apple-darwin/release/libsegway_fmu.dylib" aarch64-darwin segway_fmu.dylib
+# FMI 2.0's darwin64 serves Intel and Apple silicon alike: one universal binary of both, each slice as linked (the
+# arm64 slice keeps its ad-hoc code signature).
+"$LLVM_LIPO" -create "$folder/x86_64-darwin/segway_fmu.dylib" "$folder/aarch64-darwin/segway_fmu.dylib" \
+    -output "$folder/.darwin64.partial"
+mkdir -p "$folder/darwin64"
+mv "$folder/.darwin64.partial" "$folder/darwin64/segway_fmu.dylib"
+ls -l "$folder"/*/
+
+cargo run --release --quiet -- pack --all-platforms --out "$OUT"

@@ -1,0 +1,485 @@
+"""Every platform's binary in the archives, each run where it can run here: the Windows DLL under wine, the Linux
+ARM library under qemu-user, both through the C master tests/platform/probe.c built for their platform, and their
+transcripts compared with the same master's run of the x86_64 Linux library (itself held to the standard's tables
+and the reference integrations by the Rust tests); the macOS libraries, which cannot run here, checked by their
+structure with LLVM's Mach-O tools (llvm-objdump, llvm-nm, llvm-lipo: LLVM's own readers of the format, rather
+than a parser written here that would share the packer's assumptions).
+
+`bash scripts/platforms.sh` (the test command runs it) builds and packs every platform first. With
+SEGWAY_PLATFORMS=host (the hosted CI runners that test their own platform natively), these tests are skipped.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+import zipfile
+from functools import lru_cache
+from pathlib import Path
+
+import pytest
+from fmpy import read_model_description, supported_platforms
+from fmpy.validation import validate_fmu
+
+from conftest import FMU_DIR, REPO_ROOT, fmu_path, report
+
+pytestmark = pytest.mark.skipif(os.environ.get("SEGWAY_PLATFORMS") == "host",
+                                reason="SEGWAY_PLATFORMS=host: only the host platform is built and tested")
+
+PROBE = REPO_ROOT / "tests" / "platform" / "probe.c"
+SHIM = REPO_ROOT / "tests" / "platform" / "process_prng.c"
+CACHE = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "segway-fmu"
+MODELS = ("SegwayPlant", "SegwayController", "Segway")
+FMI2_FOLDERS = {"aarch64-linux": ".so", "darwin64": ".dylib", "linux64": ".so", "win64": ".dll"}
+FMI3_FOLDERS = {"aarch64-darwin": ".dylib", "aarch64-linux": ".so", "x86_64-darwin": ".dylib",
+                "x86_64-linux": ".so", "x86_64-windows": ".dll"}
+# The closest a Real of another platform may come to x86_64 Linux's, relative to max(1, |value|).
+TOLERANCE = 1e-12
+# The paper's scenario through the FMI 2.0 C API on x86_64 Linux (model.md: 14.27733).
+X_END = 14.277329940820522
+
+
+def tool(name: str, package: str) -> str:
+    path = shutil.which(name)
+    if path is None:
+        pytest.fail(f"{name} is missing: install the Debian package {package} (scripts/platforms.sh does)",
+                    pytrace=False)
+    return path
+
+
+def wine() -> str:
+    for candidate in ("/usr/lib/wine/wine64", shutil.which("wine64"), shutil.which("wine")):
+        if candidate and os.access(candidate, os.X_OK):
+            return candidate
+    pytest.fail("wine is missing: install the Debian package wine64", pytrace=False)
+
+
+def members(identifier: str, fmi3: bool = False) -> list[str]:
+    path = FMU_DIR / "fmi3" / f"{identifier}.fmu" if fmi3 else fmu_path(identifier)
+    with zipfile.ZipFile(path) as archive:
+        return archive.namelist()
+
+
+@pytest.fixture(scope="session")
+def unpacked(tmp_path_factory) -> Path:
+    """Every archive unpacked: <root>/fmi2/<model>/ and <root>/fmi3/<model>/."""
+    root = tmp_path_factory.mktemp("platforms")
+    for identifier in MODELS:
+        for standard, path in (("fmi2", fmu_path(identifier)), ("fmi3", FMU_DIR / "fmi3" / f"{identifier}.fmu")):
+            with zipfile.ZipFile(path) as archive:
+                archive.extractall(root / standard / identifier)
+    return root
+
+
+def binary(unpacked: Path, standard: str, identifier: str, folder: str) -> Path:
+    suffix = (FMI2_FOLDERS if standard == "fmi2" else FMI3_FOLDERS)[folder]
+    path = unpacked / standard / identifier / "binaries" / folder / f"{identifier}{suffix}"
+    if not path.is_file():
+        pytest.fail(f"{path.relative_to(unpacked)} is not in the archive: run `bash scripts/platforms.sh`",
+                    pytrace=False)
+    return path
+
+
+class Runner:
+    """The probe built for one platform, and how to run it there."""
+
+    def __init__(self, name: str, command: list[str], env: dict[str, str] | None = None, windows: bool = False):
+        self.name, self.command, self.env, self.windows = name, command, env, windows
+
+    def path(self, path: Path) -> str:
+        """A path as the probe on this platform reads it (wine maps the Unix root to drive Z:)."""
+        return "Z:" + str(path).replace("/", "\\") if self.windows else str(path)
+
+    def run(self, library: Path, script: str) -> list[str]:
+        result = subprocess.run(self.command + [self.path(library)], input=script, capture_output=True,
+                                text=True, timeout=600, env=self.env)
+        assert result.returncode == 0, f"{self.name}: probe failed ({result.returncode}):\n{result.stdout}\n{result.stderr}"
+        return result.stdout.splitlines()
+
+
+@pytest.fixture(scope="session")
+def runners(tmp_path_factory) -> dict[str, Runner]:
+    out = tmp_path_factory.mktemp("probes")
+    cc = os.environ.get("CC", "cc")
+    mingw = tool("x86_64-w64-mingw32-gcc", "gcc-mingw-w64-x86-64")
+    arm = tool("aarch64-linux-gnu-gcc", "gcc-aarch64-linux-gnu and libc6-dev-arm64-cross")
+    qemu = tool("qemu-aarch64", "qemu-user")
+    flags = ["-std=c99", "-O1", "-Wall", "-Werror"]
+    windows = out / "windows"
+    windows.mkdir()
+    for command in ([cc, *flags, "-o", str(out / "probe"), str(PROBE), "-ldl"],
+                    [mingw, *flags, "-o", str(windows / "probe.exe"), str(PROBE)],
+                    # The test-only ProcessPrng stand-in, beside the probe executable (and nowhere else).
+                    [mingw, "-O1", "-shared", "-o", str(windows / "bcryptprimitives.dll"), str(SHIM), "-ladvapi32"],
+                    [arm, *flags, "-o", str(out / "probe-aarch64"), str(PROBE), "-ldl"]):
+        subprocess.run(command, check=True)
+    prefix = CACHE / "wine-prefix"
+    env = dict(os.environ, WINEPREFIX=str(prefix), WINEDEBUG="-all", WINEDLLOVERRIDES="bcryptprimitives=n,b")
+    return {
+        "x86_64-linux": Runner("x86_64-linux", [str(out / "probe")]),
+        "x86_64-windows": Runner("x86_64-windows", [wine(), str(windows / "probe.exe")], env, windows=True),
+        "aarch64-linux": Runner("aarch64-linux", [qemu, "-L", "/usr/aarch64-linux-gnu", str(out / "probe-aarch64")]),
+    }
+
+
+# The library each platform's probe loads from the unpacked archives, per standard.
+FOLDER = {"fmi2": {"x86_64-linux": "linux64", "x86_64-windows": "win64", "aarch64-linux": "aarch64-linux"},
+          "fmi3": {"x86_64-linux": "x86_64-linux", "x86_64-windows": "x86_64-windows", "aarch64-linux": "aarch64-linux"}}
+CROSS = ("x86_64-windows", "aarch64-linux")
+
+
+@lru_cache(maxsize=None)
+def references(identifier: str, fmi3: bool = False) -> dict[str, int]:
+    path = FMU_DIR / "fmi3" / f"{identifier}.fmu" if fmi3 else fmu_path(identifier)
+    return {v.name: v.valueReference for v in read_model_description(str(path)).modelVariables}
+
+
+def guid(identifier: str, fmi3: bool = False) -> str:
+    path = FMU_DIR / "fmi3" / f"{identifier}.fmu" if fmi3 else fmu_path(identifier)
+    description = read_model_description(str(path))
+    return description.instantiationToken if fmi3 else description.guid
+
+
+REAL = re.compile(r"^(-?0x[0-9a-fA-F.]+p[+-]?\d+|-?0x0p\+0|-?inf|-?nan)=(\S+)$")
+
+
+def compare(reference: list[str], other: list[str], platform: str, what: str) -> tuple[int, int, float]:
+    """Assert that `other` says what `reference` says, line by line: the same calls, statuses and log
+    messages, and every Real within TOLERANCE. Returns (Reals, bit-identical Reals, largest difference)."""
+    assert len(other) == len(reference), f"{what} on {platform}: {len(other)} lines, x86_64 Linux {len(reference)}"
+    count = identical = 0
+    largest = 0.0
+    for ours, theirs in zip(reference, other):
+        a, b = ours.split(), theirs.split()
+        assert len(a) == len(b), f"{what} on {platform}:\n  x86_64-linux: {ours}\n  {platform}: {theirs}"
+        for x, y in zip(a, b):
+            mx, my = REAL.match(x), REAL.match(y)
+            if mx and my:
+                vx, vy = float(mx.group(2)), float(my.group(2))
+                bits_x, bits_y = float.fromhex(mx.group(1)), float.fromhex(my.group(1))
+                count += 1
+                identical += bits_x == bits_y or (bits_x != bits_x and bits_y != bits_y)
+                difference = abs(vx - vy)
+                largest = max(largest, difference)
+                assert difference <= TOLERANCE * max(1.0, abs(vx)), \
+                    f"{what} on {platform}: {vy!r}, x86_64 Linux {vx!r}:\n  {ours}\n  {theirs}"
+            else:
+                assert x == y, f"{what} on {platform}:\n  x86_64-linux: {ours}\n  {platform}: {theirs}"
+    return count, identical, largest
+
+
+def run_everywhere(runners, unpacked, standard: str, identifier: str, script: str, what: str) -> list[str]:
+    """Run `script` against the library of every platform that runs here, compare each with x86_64 Linux and
+    report the differences; returns x86_64 Linux's transcript."""
+    reference = runners["x86_64-linux"].run(binary(unpacked, standard, identifier, FOLDER[standard]["x86_64-linux"]),
+                                            script)
+    for platform in CROSS:
+        transcript = runners[platform].run(binary(unpacked, standard, identifier, FOLDER[standard][platform]), script)
+        count, identical, largest = compare(reference, transcript, platform, what)
+        report(f"{what} ({standard}) on {platform}: {identical} of {count} Reals bit-identical to x86_64 Linux, "
+               f"largest difference {largest:.3g}")
+    return reference
+
+
+def all_ok(transcript: list[str]) -> bool:
+    """Every call of the transcript answered OK (0); instantiations and frees answer with no status."""
+    calls = [line for line in transcript if " -> " in line and not line.startswith(("instantiate", "free"))]
+    return bool(calls) and all(line.split(" -> ")[1].split()[0] == "0" for line in calls)
+
+
+def closed_loop_script(standard: str) -> str:
+    fmi3 = standard == "fmi3"
+    vr = references("Segway", fmi3)
+    outputs = " ".join(str(vr[n]) for n in ("x", "v", "theta", "omega", "torque", "x_target"))
+    make = f"instantiate3cs segway {guid('Segway', True)}" if fmi3 else f"instantiate2 segway {guid('Segway')} 1"
+    lines = [make, "init3 0 0 20" if fmi3 else "setup2 0 0 20", *([] if fmi3 else ["init2 0"]),
+             "exit3 0" if fmi3 else "exit2 0", f"getreal 0 {outputs}"]
+    for second in range(20):
+        lines += [f"steps 0 {second} 0.01 100", f"getreal 0 {outputs}"]
+    return "\n".join(lines + ["terminate 0", "free 0"]) + "\n"
+
+
+@pytest.mark.parametrize("standard", ["fmi2", "fmi3"])
+def test_the_papers_closed_loop_runs_alike_on_every_platform(runners, unpacked, standard):
+    transcript = run_everywhere(runners, unpacked, standard, "Segway", closed_loop_script(standard), "closed loop")
+    last = [line for line in transcript if line.startswith("getreal")][-1].split()
+    x_end = float(REAL.match(last[last.index("->") + 2]).group(2))
+    assert all_ok(transcript), "\n".join(transcript)
+    assert abs(x_end - X_END) <= 1e-9, f"x(20) = {x_end!r} on x86_64 Linux"
+    assert sum(line.startswith("getreal") for line in transcript) == 21
+
+
+@pytest.mark.parametrize("standard", ["fmi2", "fmi3"])
+def test_the_plant_in_open_loop_runs_alike_on_every_platform(runners, unpacked, standard):
+    """SegwayPlant driven by a torque: held while the torque steps up, then released to fall (open-loop
+    unstable, so a difference in the last bit would grow: a stringent check)."""
+    fmi3 = standard == "fmi3"
+    vr = references("SegwayPlant", fmi3)
+    outputs = " ".join(str(vr[n]) for n in ("x", "v", "theta", "omega"))
+    make = f"instantiate3cs plant {guid('SegwayPlant', True)}" if fmi3 else f"instantiate2 plant {guid('SegwayPlant')} 1"
+    lines = [make, "init3 0 0 3" if fmi3 else "setup2 0 0 3", *([] if fmi3 else ["init2 0"]),
+             "exit3 0" if fmi3 else "exit2 0", f"setbool 0 {vr['hold']} 1"]
+    for k, (torque, hold) in enumerate([(0.0, 1), (0.5, 1), (1.0, 1), (1.0, 0), (0.2, 0), (-0.4, 0)]):
+        lines += [f"setbool 0 {vr['hold']} {hold}", f"setreal 0 {vr['torque']} {torque}",
+                  f"steps 0 {k * 0.5} 0.01 50", f"getreal 0 {outputs}"]
+    script = "\n".join(lines + ["terminate 0", "free 0"]) + "\n"
+    transcript = run_everywhere(runners, unpacked, standard, "SegwayPlant", script, "open loop")
+    assert all_ok(transcript), "\n".join(transcript)
+
+
+def test_every_export_is_in_every_binary(runners, unpacked):
+    names = exported_names()
+    script = "".join(f"symbol {name}\n" for name in names)
+    for platform, runner in runners.items():
+        for standard in ("fmi2", "fmi3"):
+            transcript = runner.run(binary(unpacked, standard, "SegwayPlant", FOLDER[standard][platform]), script)
+            missing = [line.split()[1] for line in transcript if not line.endswith("-> found")]
+            assert missing == [], f"{platform} ({standard}) lacks {missing}"
+
+
+@lru_cache(maxsize=None)
+def exported_names() -> tuple[str, ...]:
+    """The FMI functions the x86_64 Linux library exports: the 44 of FMI 2.0 and the 75 of FMI 3.0 (the Rust
+    tests hold that library to the standards' lists)."""
+    with zipfile.ZipFile(fmu_path("SegwayPlant")) as archive, tempfile.TemporaryDirectory() as work:
+        path = Path(work) / "SegwayPlant.so"
+        path.write_bytes(archive.read("binaries/linux64/SegwayPlant.so"))
+        out = symbols(path, dynamic=True)
+    names = tuple(sorted(n for n in out if n.startswith(("fmi2", "fmi3"))))
+    assert sum(n.startswith("fmi2") for n in names) == 44 and sum(n.startswith("fmi3") for n in names) == 75
+    return names
+
+
+def symbols(path: Path, dynamic: bool = False, arch: str | None = None) -> list[str]:
+    """The defined external symbols of a library, as llvm-nm reads them (Mach-O names lose their leading _)."""
+    command = [tool("llvm-nm", "llvm"), "--extern-only", "--defined-only", "--just-symbol-name"]
+    command += ["--dynamic"] if dynamic else []
+    command += ["--arch", arch] if arch else []
+    out = subprocess.run(command + [str(path)], check=True, capture_output=True, text=True).stdout.split()
+    return [n[1:] if arch and n.startswith("_") else n for n in out if not n.endswith(":")]
+
+
+def fresh(standard: str, identifier: str, name: str) -> str:
+    """The line that makes one instance of `identifier` (Co-Simulation)."""
+    if standard == "fmi3":
+        return f"instantiate3cs {name} {guid(identifier, True)}"
+    return f"instantiate2 {name} {guid(identifier)} 1"
+
+
+def to_state(standard: str, i: int, state: str) -> list[str]:
+    """The calls that bring instance `i` (just made) into `state` of the standard's state machine."""
+    init = [f"init3 {i} 0 10"] if standard == "fmi3" else [f"setup2 {i} 0 10", f"init2 {i}"]
+    steps = {"instantiated": [], "initialization": init, "stepping": init + [f"exit{standard[-1]} {i}"]}
+    steps["stepped"] = steps["stepping"] + [f"steps {i} 0 0.1 3"]
+    steps["terminated"] = steps["stepped"] + [f"terminate {i}"]
+    return steps[state]
+
+
+def test_refusals_and_the_call_sequence_matrix_answer_alike_on_every_platform(runners, unpacked):
+    """Every call of the probe in every state of the state machine, on a fresh instance each, and the refusals of
+    a bad GUID or token, an unknown value reference and a NULL instance: the same status and the same log
+    message on every platform as on x86_64 Linux (whose answers the Rust call-matrix tests hold to the
+    standards' tables)."""
+    for standard in ("fmi2", "fmi3"):
+        vr = references("SegwayPlant", standard == "fmi3")
+        d = standard[-1]
+        calls = [f"exit{d} {{i}}", f"steps {{i}} 0.3 0.1 1", "terminate {i}", "reset {i}",
+                 f"getreal {{i}} {vr['x']} {vr['theta']}", f"setreal {{i}} {vr['torque']} 0.5",
+                 f"setreal {{i}} {vr['theta']} 0.1", f"setbool {{i}} {vr['hold']} 0"]
+        calls.append("init3 {i} 0 10" if standard == "fmi3" else "init2 {i}")
+        if standard == "fmi2":
+            calls.append("setup2 {i} 0 10")
+        lines, i = [], 0
+        for state in ("instantiated", "initialization", "stepping", "stepped", "terminated"):
+            for call in calls:
+                lines += [fresh(standard, "SegwayPlant", f"p{i}"), *to_state(standard, i, state),
+                          call.format(i=i), f"free {i}"]
+                i += 1
+        # Refusals: a description of another model, an unknown value reference, NULL.
+        wrong = f"instantiate3cs bad {guid('Segway', True)[::-1]}" if standard == "fmi3" else \
+            f"instantiate2 bad {{{'0' * 8}-0000-0000-0000-{'0' * 12}}} 1"
+        lines += [wrong, f"setreal {i} 0 1.0", f"getreal {i} 0", f"steps {i} 0 0.1 1",
+                  fresh(standard, "SegwayPlant", "unknown"), *to_state(standard, i + 1, "stepping"),
+                  f"getreal {i + 1} 999", f"free {i + 1}"]
+        transcript = run_everywhere(runners, unpacked, standard, "SegwayPlant", "\n".join(lines) + "\n",
+                                    "call-sequence matrix and refusals")
+        statuses = [line for line in transcript if " -> " in line and not line.startswith(("instantiate", "free"))]
+        assert any(line.endswith(" -> 0") for line in statuses) and any(line.endswith(" -> 3") for line in statuses)
+        refusals = transcript[next(k for k, line in enumerate(transcript) if line.startswith("instantiate bad")
+                                   or line.startswith("instantiate2 bad") or line.startswith("instantiate3cs bad")):]
+        assert refusals[0].endswith("NULL") or any(line.endswith("-> instance %d NULL" % i) for line in refusals), \
+            "\n".join(refusals)
+        on_null = [line for line in refusals if line.startswith(("setreal", "getreal", "steps"))
+                   and line.split()[1] == str(i)]
+        assert len(on_null) == 3 and all(line.split(" -> ")[1].split()[0] == "3" for line in on_null), on_null
+        assert any("999" in line for line in refusals if line.startswith("  log")), "an unknown vr is named in the log"
+
+
+def state_script(standard: str, first_half: bool, file: str) -> str:
+    """The closed loop to t = 10, its outputs read every second, its state saved there, and on to t = 20
+    (first_half); or a fresh instance given that state and run from t = 10 to 20 with the same calls."""
+    fmi3 = standard == "fmi3"
+    vr = references("Segway", fmi3)
+    outputs = " ".join(str(vr[n]) for n in ("x", "v", "theta", "omega", "torque"))
+    lines = [fresh(standard, "Segway", "segway")] + (["init3 0 0 20"] if fmi3 else ["setup2 0 0 20", "init2 0"])
+    lines += [f"exit{standard[-1]} 0"]
+    if first_half:
+        for second in range(10):
+            lines += [f"steps 0 {second} 0.01 100", f"getreal 0 {outputs}"]
+        lines += [f"save 0 {file}"]
+    else:
+        lines += [f"restore 0 {file}", f"getreal 0 {outputs}"]
+    for second in range(10, 20):
+        lines += [f"steps 0 {second} 0.01 100", f"getreal 0 {outputs}"]
+    return "\n".join(lines + ["terminate 0", "free 0"]) + "\n"
+
+
+@pytest.mark.parametrize("standard", ["fmi2", "fmi3"])
+def test_fmu_states_travel_between_platforms_both_ways(runners, unpacked, tmp_path, standard):
+    """A state serialized at t = 10 on one platform restores on another, which runs on to t = 20 as the first
+    platform does without the interruption; x86_64 Linux to Windows and to ARM, and back."""
+    for platform in CROSS:
+        for source, target in (("x86_64-linux", platform), (platform, "x86_64-linux")):
+            file = tmp_path / f"{standard}-{source}-to-{target}.state"
+            lib = lambda p: binary(unpacked, standard, "Segway", FOLDER[standard][p])
+            whole = runners[source].run(lib(source), state_script(standard, True, runners[source].path(file)))
+            resumed = runners[target].run(lib(target), state_script(standard, False, runners[target].path(file)))
+            assert any(line.startswith("save") and line.split(" -> ")[1].startswith("0 ") for line in whole), whole
+            assert any(line.startswith("restore") and line.endswith(" -> 0") for line in resumed), resumed
+            # From t = 10 on: the source's own run on, and the target's run from the state (eleven reads each).
+            after = lambda transcript: [line for line in transcript if line.startswith("getreal")][-11:]
+            count, identical, largest = compare(after(whole), after(resumed), target, f"a state from {source}")
+            report(f"FMU state ({standard}) {source} -> {target}: {identical} of {count} Reals after the restore "
+                   f"bit-identical to {source}'s uninterrupted run, largest difference {largest:.3g}")
+
+
+def test_a_state_of_another_standard_or_interface_is_refused_with_a_message(runners, unpacked, tmp_path):
+    for platform in CROSS:
+        runner = runners[platform]
+        file2, file3 = tmp_path / f"{platform}.fmi2", tmp_path / f"{platform}.fmi3"
+        lib2 = binary(unpacked, "fmi2", "Segway", FOLDER["fmi2"][platform])
+        lib3 = binary(unpacked, "fmi3", "Segway", FOLDER["fmi3"][platform])
+        runners["x86_64-linux"].run(binary(unpacked, "fmi2", "Segway", "linux64"),
+                                    f"{fresh('fmi2', 'Segway', 's')}\nsetup2 0 0 20\ninit2 0\nexit2 0\n"
+                                    f"steps 0 0 0.01 10\nsave 0 {file2}\nfree 0\n")
+        runners["x86_64-linux"].run(binary(unpacked, "fmi3", "Segway", "x86_64-linux"),
+                                    f"{fresh('fmi3', 'Segway', 's')}\ninit3 0 0 20\nexit3 0\n"
+                                    f"steps 0 0 0.01 10\nsave 0 {file3}\nfree 0\n")
+        me = f"instantiate2 me {guid('Segway')} 0\nsetup2 0 0 20\ninit2 0\nexit2 0\nrestore 0 {runner.path(file2)}\n"
+        other = f"{fresh('fmi2', 'Segway', 'cs')}\nsetup2 0 0 20\ninit2 0\nexit2 0\nrestore 0 {runner.path(file3)}\n"
+        into3 = f"{fresh('fmi3', 'Segway', 'cs3')}\ninit3 0 0 20\nexit3 0\nrestore 0 {runner.path(file2)}\n"
+        for library, script, what, named in ((lib2, me, "Co-Simulation state into Model Exchange", "model exchange"),
+                                             (lib2, other, "FMI 3.0 state into FMI 2.0", "fmi 3"),
+                                             (lib3, into3, "FMI 2.0 state into FMI 3.0", "fmi 2")):
+            transcript = runner.run(library, script)
+            restore = next(k for k, line in enumerate(transcript) if line.startswith("restore"))
+            assert transcript[restore].split(" -> ")[1] == "3", f"{what} on {platform}: {transcript}"
+            logged = [line.strip() for line in transcript[restore + 1:] if line.startswith("  log")]
+            assert any(named in line.lower() for line in logged), f"{what} on {platform}: not named: {transcript}"
+            report(f"{what} on {platform}: refused, {logged[0].strip()}")
+
+
+# --- structure: what each binary is and depends on -----------------------------------------------------------
+
+
+def extracted(tmp_path: Path, standard: str, identifier: str, folder: str) -> Path:
+    suffix = (FMI2_FOLDERS if standard == "fmi2" else FMI3_FOLDERS)[folder]
+    archive = fmu_path(identifier) if standard == "fmi2" else FMU_DIR / "fmi3" / f"{identifier}.fmu"
+    name = f"binaries/{folder}/{identifier}{suffix}"
+    with zipfile.ZipFile(archive) as zipped:
+        if name not in zipped.namelist():
+            pytest.fail(f"{archive.name} ({standard}) has no {name}: run `bash scripts/platforms.sh`", pytrace=False)
+        path = tmp_path / standard / folder / f"{identifier}{suffix}"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(zipped.read(name))
+    return path
+
+
+@pytest.mark.parametrize("identifier", MODELS)
+def test_every_archive_holds_every_platform_and_the_same_binary_per_platform(identifier, tmp_path):
+    expected2 = sorted(f"binaries/{f}/{identifier}{s}" for f, s in FMI2_FOLDERS.items())
+    expected3 = sorted(f"binaries/{f}/{identifier}{s}" for f, s in FMI3_FOLDERS.items())
+    assert sorted(n for n in members(identifier) if n.startswith("binaries/")) == expected2
+    assert sorted(n for n in members(identifier, fmi3=True) if n.startswith("binaries/")) == expected3
+    for folder in ("linux64", "win64", "aarch64-linux"):
+        tuple_ = {"linux64": "x86_64-linux", "win64": "x86_64-windows"}.get(folder, folder)
+        same = extracted(tmp_path, "fmi2", identifier, folder).read_bytes() == \
+            extracted(tmp_path, "fmi3", identifier, tuple_).read_bytes()
+        assert same, f"{identifier}: FMI 2.0 {folder} and FMI 3.0 {tuple_} differ"
+    assert validate_fmu(str(fmu_path(identifier))) == []
+    assert validate_fmu(str(FMU_DIR / "fmi3" / f"{identifier}.fmu")) == []
+    assert {"win64", "linux64", "darwin64"} <= set(supported_platforms(str(fmu_path(identifier))))
+
+
+@pytest.mark.parametrize("tuple_, arch", [("x86_64-darwin", "x86_64"), ("aarch64-darwin", "arm64")])
+def test_the_macos_libraries_are_well_formed_for_a_mac(tuple_, arch, tmp_path):
+    """Checked by structure (no Mac here): the architecture; every FMI function exported; no dependency but the
+    system's; an install name that is not a path of the build machine; on arm64 (which refuses unsigned code) a
+    code signature; no local symbols left (stripped); and the universal darwin64 holding exactly both."""
+    objdump = tool("llvm-objdump", "llvm")
+    for path, arch_flag in ((extracted(tmp_path, "fmi3", "Segway", tuple_), None),
+                            (extracted(tmp_path, "fmi2", "Segway", "darwin64"), arch)):
+        label = f"{path.parent.name} ({arch})"
+        lipo = [shutil.which(n) for n in ("llvm-lipo", "llvm-lipo-14", "llvm-lipo-15", "llvm-lipo-16") if shutil.which(n)]
+        assert lipo, "llvm-lipo is missing: install the Debian package llvm"
+        archs = subprocess.run([lipo[0], "-archs", str(path)], check=True, capture_output=True, text=True).stdout.split()
+        assert archs == [arch] if arch_flag is None else sorted(archs) == ["arm64", "x86_64"], f"{label}: {archs}"
+        macho = ["--macho"] + ([f"--arch={arch}"] if arch_flag else [])
+        run = lambda *flags: subprocess.run([objdump, *macho, *flags, str(path)], check=True, capture_output=True,
+                                            text=True).stdout
+        assert sorted(n for n in symbols(path, arch=arch) if n.startswith(("fmi2", "fmi3"))) == list(exported_names())
+        used = [line.split(" (")[0].strip() for line in run("--dylibs-used").splitlines()[1:] if line.strip()]
+        assert used and all(u.startswith(("/usr/lib/", "/System/Library/")) for u in used), f"{label}: {used}"
+        identity = [line.strip() for line in run("--dylib-id").splitlines()[1:] if line.strip()]
+        assert identity == ["@rpath/libsegway_fmu.dylib"], f"{label}: install name {identity}"
+        headers = run("--private-headers")
+        assert "LC_ID_DYLIB" in headers
+        if arch == "arm64":
+            assert "LC_CODE_SIGNATURE" in headers, f"{label}: no code signature"
+        local = subprocess.run([tool("llvm-nm", "llvm"), "--arch", arch, "--defined-only", str(path)],
+                               check=True, capture_output=True, text=True).stdout.splitlines()
+        local = [line for line in local if re.match(r"^[0-9a-f]+ [a-z] ", line)]
+        report(f"macOS {label}: {len(archs)} architecture(s), dependencies {used}, install name {identity[0]}, "
+               f"{len(local)} local symbols")
+
+
+def test_the_windows_dll_needs_only_what_windows_has(tmp_path):
+    """No MinGW runtime (libgcc_s_seh-1.dll, libwinpthread-1.dll): only the system's DLLs; and stripped."""
+    objdump = tool("x86_64-w64-mingw32-objdump", "binutils-mingw-w64-x86-64")
+    dll = extracted(tmp_path, "fmi2", "Segway", "win64")
+    headers = subprocess.run([objdump, "-p", str(dll)], check=True, capture_output=True, text=True).stdout
+    needed = sorted({m.lower() for m in re.findall(r"DLL Name: (\S+)", headers)})
+    system = re.compile(r"^(kernel32|ntdll|advapi32|bcrypt|bcryptprimitives|ws2_32|userenv|msvcrt|ucrtbase|"
+                        r"api-ms-win-[a-z0-9-]+)\.dll$")
+    assert needed and all(system.match(n) for n in needed), needed
+    assert re.search(r"NumberOfSymbols\s+0\b", subprocess.run([objdump, "-x", str(dll)], capture_output=True,
+                                                              text=True).stdout) or "SYMBOL TABLE:\nno symbols" in \
+        subprocess.run([objdump, "-t", str(dll)], capture_output=True, text=True).stdout
+    report(f"Windows DLL imports: {', '.join(needed)}")
+
+
+def test_the_linux_arm_library_is_aarch64_stripped_and_needs_only_libc(tmp_path):
+    so = extracted(tmp_path, "fmi2", "Segway", "aarch64-linux")
+    readelf = tool("readelf", "binutils")
+    header = subprocess.run([readelf, "-h", str(so)], check=True, capture_output=True, text=True).stdout
+    assert "AArch64" in header
+    sections = subprocess.run([readelf, "-S", "-W", str(so)], check=True, capture_output=True, text=True).stdout
+    assert ".symtab" not in sections and ".debug_" not in sections, "not stripped"
+    dynamic = subprocess.run([readelf, "-d", str(so)], check=True, capture_output=True, text=True).stdout
+    needed = sorted(re.findall(r"\(NEEDED\).*\[(.+)\]", dynamic))
+    assert needed and all(re.match(r"^(libc|libm|libgcc_s|libdl|libpthread|ld-linux-aarch64)\.so\.\d+$", n)
+                          for n in needed), needed
+
+
+def test_the_cross_check_tree_has_every_platforms_folder():
+    root = FMU_DIR / "cross-check" / "fmus" / "2.0"
+    for interface in ("cs", "me"):
+        assert sorted(p.name for p in (root / interface).iterdir()) == ["darwin64", "linux64", "win64"]
+        for platform in ("darwin64", "linux64", "win64"):
+            for identifier in MODELS:
+                folder = root / interface / platform / "segway-fmu"
+                (version,) = folder.iterdir()
+                assert (version / identifier / f"{identifier}.fmu").read_bytes() == fmu_path(identifier).read_bytes()
