@@ -16,7 +16,7 @@
 # The cache lives outside the clone, so every clone on the machine shares it (${XDG_CACHE_HOME:-~/.cache}/segway-fmu):
 #   cross-target/                  cargo's target folder of the cross builds (std and the dependencies, per target)
 #   binaries/<source key>/<tuple>/ the stripped binaries of the sources with that key, which the packer takes
-#   zig-venv/                      zig and cargo-zigbuild
+#   zig-venv/, tools/              zig and cargo-zigbuild; rust-objcopy (LLVM's objcopy, for rustc's strip)
 # A second run rebuilds nothing that is up to date; a changed source gives a new key, so no stale binary is ever
 # packed.
 set -euo pipefail
@@ -52,12 +52,18 @@ for darwin in X86_64_APPLE_DARWIN AARCH64_APPLE_DARWIN; do
     export "CARGO_TARGET_${darwin}_RUSTFLAGS=-C link-arg=-Wl,-install_name,@rpath/libsegway_fmu.dylib"
 done
 BUILD_STD=(-Zbuild-std=std,panic_unwind)
+# rustc strips a macOS library (the release profile's strip = "symbols") with `rust-objcopy -x`, the LLVM objcopy
+# that rustup ships and Debian's rustc does not: LLVM's own llvm-objcopy under that name does the same (and keeps
+# the ad-hoc code signature valid: the platform tests check every page's hash).
+mkdir -p "$CACHE/tools"
+printf '#!/bin/sh\nexec llvm-objcopy "$@"\n' >"$CACHE/tools/rust-objcopy"
+chmod +x "$CACHE/tools/rust-objcopy"
 
 start=$(date +%s)
 echo "==> Windows and Linux ARM (Debian's cargo, -Zbuild-std)"
 "$DEBIAN_CARGO" build --release --lib --target x86_64-pc-windows-gnu --target aarch64-unknown-linux-gnu "${BUILD_STD[@]}"
 echo "==> macOS, Intel and Apple silicon (cargo-zigbuild: zig links without Apple's SDK)"
-PATH="$CACHE/zig-venv/bin:$(dirname "$DEBIAN_CARGO"):$PATH" CARGO=$DEBIAN_CARGO \
+PATH="$CACHE/tools:$CACHE/zig-venv/bin:$(dirname "$DEBIAN_CARGO"):$PATH" CARGO=$DEBIAN_CARGO \
     "$CACHE/zig-venv/bin/cargo-zigbuild" build --release --lib --target x86_64-apple-darwin \
     --target aarch64-apple-darwin "${BUILD_STD[@]}"
 echo "cross builds: $(( $(date +%s) - start ))s"

@@ -190,10 +190,10 @@ check_qemu_aarch64() {
 }
 
 # LLVM's object tools: llvm-objdump and llvm-nm read Mach-O files (the macOS checks), llvm-lipo makes the
-# universal darwin64 binary. Sets $LLVM_LIPO.
+# universal darwin64 binary, llvm-objcopy strips the macOS libraries (as rustc's rust-objcopy). Sets $LLVM_LIPO.
 check_llvm_tools() {
     local lipo
-    command -v llvm-objdump >/dev/null && command -v llvm-nm >/dev/null || return 1
+    command -v llvm-objdump >/dev/null && command -v llvm-nm >/dev/null && command -v llvm-objcopy >/dev/null || return 1
     llvm-objdump --help 2>/dev/null | grep -q -- --macho || return 1
     for lipo in llvm-lipo llvm-lipo-{20,19,18,17,16,15,14}; do
         if command -v "$lipo" >/dev/null; then

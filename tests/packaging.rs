@@ -1,5 +1,6 @@
 //! The `.fmu` archives: packing the same sources twice gives the same bytes, and each archive holds exactly the
-//! description, the binary under the model's identifier, and the documentation page.
+//! description, the binary of each platform at hand under the model's identifier (the host's, and the cached
+//! cross-built ones of the same sources only), and the documentation page.
 
 use std::collections::BTreeMap;
 use std::fs;
@@ -207,6 +208,8 @@ fn the_cache_gives_only_binaries_of_these_sources_and_what_is_missing_is_named()
     let found = binaries_with_cache(FAKE_BINARY, Some(&cache.0)).unwrap();
     assert!(found.fmi2.iter().any(|(f, b, s)| f == "win64" && b == b"fresh" && *s == ".dll"));
     assert!(found.fmi3.iter().any(|(f, b, _)| f == "x86_64-windows" && b == b"fresh"));
-    assert!(!found.missing().iter().any(|m| m.contains("win")), "{:?}", found.missing());
+    let missing = found.missing();
+    assert!(!missing.iter().any(|m| m.ends_with(" win64") || m.ends_with(" x86_64-windows")), "{missing:?}");
+    assert_eq!(missing.len(), 5, "{missing:?}");
     assert_eq!(binaries_with_cache(FAKE_BINARY, None).unwrap(), Binaries::host(FAKE_BINARY));
 }

@@ -431,19 +431,57 @@ def test_the_macos_libraries_are_well_formed_for_a_mac(tuple_, arch, tmp_path):
         run = lambda *flags: subprocess.run([objdump, *macho, *flags, str(path)], check=True, capture_output=True,
                                             text=True).stdout
         assert sorted(n for n in symbols(path, arch=arch) if n.startswith(("fmi2", "fmi3"))) == list(exported_names())
-        used = [line.split(" (")[0].strip() for line in run("--dylibs-used").splitlines()[1:] if line.strip()]
-        assert used and all(u.startswith(("/usr/lib/", "/System/Library/")) for u in used), f"{label}: {used}"
         identity = [line.strip() for line in run("--dylib-id").splitlines()[1:] if line.strip()]
+        # llvm-objdump lists the library's own LC_ID_DYLIB among the libraries used: leave it out.
+        used = [line.split(" (")[0].strip() for line in run("--dylibs-used").splitlines()[1:] if line.strip()]
+        used = [u for u in used if u not in identity]
+        assert used and all(u.startswith(("/usr/lib/", "/System/Library/")) for u in used), f"{label}: {used}"
         assert identity == ["@rpath/libsegway_fmu.dylib"], f"{label}: install name {identity}"
         headers = run("--private-headers")
         assert "LC_ID_DYLIB" in headers
-        if arch == "arm64":
+        if arch == "arm64" and arch_flag is None:
             assert "LC_CODE_SIGNATURE" in headers, f"{label}: no code signature"
+            pages = verify_code_signature(path.read_bytes(), headers)
+            report(f"macOS {label}: ad-hoc code signature, SHA-256 of all {pages} pages match the file")
+        if arch_flag:
+            thin = tmp_path / f"thin-{arch}.dylib"
+            subprocess.run([lipo[0], str(path), "-thin", arch, "-output", str(thin)], check=True)
+            tuple_file = extracted(tmp_path, "fmi3", "Segway", tuple_)
+            assert thin.read_bytes() == tuple_file.read_bytes(), f"darwin64's {arch} slice is not {tuple_}'s binary"
         local = subprocess.run([tool("llvm-nm", "llvm"), "--arch", arch, "--defined-only", str(path)],
                                check=True, capture_output=True, text=True).stdout.splitlines()
         local = [line for line in local if re.match(r"^[0-9a-f]+ [a-z] ", line)]
         report(f"macOS {label}: {len(archs)} architecture(s), dependencies {used}, install name {identity[0]}, "
                f"{len(local)} local symbols")
+
+
+def verify_code_signature(data: bytes, headers: str) -> int:
+    """The ad-hoc code signature of a thin Mach-O file covers its bytes as they are: every page's SHA-256 in the
+    CodeDirectory equals that of the page (a file changed after signing, by a strip say, is refused by macOS).
+    LC_CODE_SIGNATURE's place comes from llvm-objdump; the blobs are read as Apple's cs_blobs.h lays them out
+    (big-endian). Returns the number of pages checked."""
+    import hashlib
+    import struct
+    match = re.search(r"cmd LC_CODE_SIGNATURE\s+cmdsize \d+\s+dataoff (\d+)\s+datasize (\d+)", headers)
+    assert match, "no LC_CODE_SIGNATURE data"
+    offset, size = int(match.group(1)), int(match.group(2))
+    blob = data[offset:offset + size]
+    magic, _, count = struct.unpack_from(">III", blob, 0)
+    assert magic == 0xFADE0CC0, f"not an embedded signature: {magic:#x}"
+    directories = [struct.unpack_from(">II", blob, 12 + 8 * k)[1] for k in range(count)
+                   if struct.unpack_from(">II", blob, 12 + 8 * k)[0] == 0]
+    assert directories, "no CodeDirectory"
+    at = directories[0]
+    (cd_magic, _, _, _, hash_offset, _, _, code_slots, code_limit, hash_size, hash_type, _, page_log) = \
+        struct.unpack_from(">IIIIIIIIIBBBB", blob, at)
+    assert cd_magic == 0xFADE0C02 and hash_type == 2 and hash_size == 32, (cd_magic, hash_type, hash_size)
+    page = 1 << page_log
+    assert code_limit == offset and code_slots == -(-code_limit // page), (code_limit, offset, code_slots)
+    for k in range(code_slots):
+        expected = blob[at + hash_offset + 32 * k:at + hash_offset + 32 * (k + 1)]
+        chunk = data[k * page:min((k + 1) * page, code_limit)]
+        assert hashlib.sha256(chunk).digest() == expected, f"page {k} does not match its signed hash"
+    return code_slots
 
 
 def test_the_windows_dll_needs_only_what_windows_has(tmp_path):
