@@ -184,8 +184,8 @@ pub struct Platform {
 /// Every platform the archives carry, in the order of their folders in an archive.
 pub const PLATFORMS: [Platform; 5] = [
     Platform { tuple: "aarch64-darwin", fmi2: None, rust_target: "aarch64-apple-darwin", suffix: ".dylib" },
-    // FMI 2.0 names no folder for Linux on ARM (its `linux64` is x86_64 in every importer's eyes); FMI 2.0.4 lets an
-    // archive carry FMI 3.0's platform tuples beside the classic folders, which is the only place that cannot clash.
+    // FMI 2.0 names no folder for Linux on ARM (fmpy and the FMI Library look for `linux64` there too, which holds
+    // the x86_64 binary): FMI 3.0's tuple is the one name that cannot clash with an FMI 2.0 folder.
     Platform { tuple: "aarch64-linux", fmi2: Some("aarch64-linux"), rust_target: "aarch64-unknown-linux-gnu", suffix: ".so" },
     Platform { tuple: "x86_64-darwin", fmi2: None, rust_target: "x86_64-apple-darwin", suffix: ".dylib" },
     Platform { tuple: "x86_64-linux", fmi2: Some("linux64"), rust_target: "x86_64-unknown-linux-gnu", suffix: ".so" },

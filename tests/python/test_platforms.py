@@ -286,17 +286,19 @@ def test_refusals_and_the_call_sequence_matrix_answer_alike_on_every_platform(ru
     for standard in ("fmi2", "fmi3"):
         vr = references("SegwayPlant", standard == "fmi3")
         d = standard[-1]
-        calls = [f"exit{d} {{i}}", f"steps {{i}} 0.3 0.1 1", "terminate {i}", "reset {i}",
+        # A step from the instance's own time: 0, or 0.3 after the three steps of "stepped".
+        calls = [f"exit{d} {{i}}", "steps {i} {t} 0.1 1", "terminate {i}", "reset {i}",
                  f"getreal {{i}} {vr['x']} {vr['theta']}", f"setreal {{i}} {vr['torque']} 0.5",
                  f"setreal {{i}} {vr['theta']} 0.1", f"setbool {{i}} {vr['hold']} 0"]
         calls.append("init3 {i} 0 10" if standard == "fmi3" else "init2 {i}")
         if standard == "fmi2":
             calls.append("setup2 {i} 0 10")
         lines, i = [], 0
-        for state in ("instantiated", "initialization", "stepping", "stepped", "terminated"):
+        states = ("instantiated", "initialization", "stepping", "stepped", "terminated")
+        for state in states:
             for call in calls:
                 lines += [fresh(standard, "SegwayPlant", f"p{i}"), *to_state(standard, i, state),
-                          call.format(i=i), f"free {i}"]
+                          call.format(i=i, t=0.3 if state == "stepped" else 0), f"free {i}"]
                 i += 1
         # Refusals: a description of another model, an unknown value reference, NULL.
         wrong = f"instantiate3cs bad {guid('Segway', True)[::-1]}" if standard == "fmi3" else \
@@ -306,6 +308,18 @@ def test_refusals_and_the_call_sequence_matrix_answer_alike_on_every_platform(ru
                   f"getreal {i + 1} 999", f"free {i + 1}"]
         transcript = run_everywhere(runners, unpacked, standard, "SegwayPlant", "\n".join(lines) + "\n",
                                     "call-sequence matrix and refusals")
+        # The standards themselves, for one function: a step is taken in Step Mode (stepComplete) only.
+        blocks = [[]]
+        for line in transcript:
+            if line.startswith("instantiate") and blocks[-1]:
+                blocks.append([])
+            blocks[-1].append(line)
+        for b, block in enumerate(blocks[:len(states) * len(calls)]):
+            state, call = states[b // len(calls)], calls[b % len(calls)]
+            if call.startswith("steps"):
+                (answer,) = [line for line in block if line.startswith(f"steps {b} ") and line.split()[4] == "1"]
+                wanted = "0" if state in ("stepping", "stepped") else "3"
+                assert answer.split(" -> ")[1].split()[0] == wanted, f"{standard} in {state}: {answer}"
         statuses = [line for line in transcript if " -> " in line and not line.startswith(("instantiate", "free"))]
         assert any(line.endswith(" -> 0") for line in statuses) and any(line.endswith(" -> 3") for line in statuses)
         refusals = transcript[next(k for k, line in enumerate(transcript) if line.startswith("instantiate bad")
