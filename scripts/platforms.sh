@@ -44,7 +44,6 @@ folder=$("$host" cache-folder)
 echo "binaries of these sources: $folder"
 
 export RUSTC_BOOTSTRAP=1 RUSTC=$DEBIAN_RUSTC CARGO_TARGET_DIR=$CACHE/cross-target
-export CARGO_TARGET_X86_64_PC_WINDOWS_GNU_LINKER=x86_64-w64-mingw32-gcc
 export CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_LINKER=aarch64-linux-gnu-gcc
 # The install name of a macOS library is by default the path it was linked at (here, the cache's); an archive
 # must not ship that: it names the library by its own folder instead.
@@ -57,7 +56,11 @@ BUILD_STD=(-Zbuild-std=std,panic_unwind)
 # the ad-hoc code signature valid: the platform tests check every page's hash).
 mkdir -p "$CACHE/tools"
 printf '#!/bin/sh\nexec llvm-objcopy "$@"\n' >"$CACHE/tools/rust-objcopy"
-chmod +x "$CACHE/tools/rust-objcopy"
+# MinGW's linker stamps a DLL with the time it was linked (twice, and the checksum with it): without the stamp the
+# same sources give the same DLL, and so the same archives, whenever they are built.
+printf '#!/bin/sh\nexec x86_64-w64-mingw32-gcc "$@" -Wl,--no-insert-timestamp\n' >"$CACHE/tools/mingw-gcc-reproducible"
+chmod +x "$CACHE/tools/rust-objcopy" "$CACHE/tools/mingw-gcc-reproducible"
+export CARGO_TARGET_X86_64_PC_WINDOWS_GNU_LINKER=$CACHE/tools/mingw-gcc-reproducible
 
 start=$(date +%s)
 echo "==> Windows and Linux ARM (Debian's cargo, -Zbuild-std)"
