@@ -185,7 +185,7 @@ check_qemu_aarch64() {
         status=0
     fi
     rm -rf "$work"
-    [[ $status -eq 0 ]] && echo "qemu-user: $(command -v qemu-aarch64) ($(qemu-aarch64 -version | head -n 1))"
+    [[ $status -eq 0 ]] && echo "qemu-user: $(command -v qemu-aarch64) ($(qemu-aarch64 -version | sed -n 1p))"
     return $status
 }
 
@@ -194,7 +194,9 @@ check_qemu_aarch64() {
 check_llvm_tools() {
     local lipo
     command -v llvm-objdump >/dev/null && command -v llvm-nm >/dev/null && command -v llvm-objcopy >/dev/null || return 1
-    llvm-objdump --help 2>/dev/null | grep -q -- --macho || return 1
+    # Read the whole help text first: `| grep -q` would close the pipe at the first match, and under the scripts'
+    # pipefail llvm-objdump's SIGPIPE would then fail the check at random.
+    [[ $(llvm-objdump --help 2>/dev/null) == *--macho* ]] || return 1
     for lipo in llvm-lipo llvm-lipo-{20,19,18,17,16,15,14}; do
         if command -v "$lipo" >/dev/null; then
             LLVM_LIPO=$(command -v "$lipo")
@@ -298,5 +300,5 @@ ensure_zig() {
         echo "error: zig or cargo-zigbuild does not run from $venv (pip install -r scripts/zig-requirements.txt)" >&2
         exit 1
     fi
-    echo "zig $("$venv/bin/python" -m ziglang version), $("$venv/bin/cargo-zigbuild" --version 2>/dev/null | head -n 1) in $venv"
+    echo "zig $("$venv/bin/python" -m ziglang version), $("$venv/bin/cargo-zigbuild" --version 2>/dev/null | sed -n 1p) in $venv"
 }
