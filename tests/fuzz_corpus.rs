@@ -125,17 +125,14 @@ fn write_seeds() {
     for (i, uri) in SEED_URIS.iter().enumerate() {
         fs::write(corpus("uri").join(format!("seed-{i}")), uri).unwrap();
     }
-    // For the call sequences (see harness::calls::decode): per model, initialize, step, keep a state, alter one of
-    // its fields and restore it, restore the kept state, step on.
-    // The same as Model Exchange (byte 0 past the models), with Euler steps of about 50 ms.
-    for m in 0..MODELS.len() as u8 {
-        let alter = [114, 0, 5, 3, 0, 0, 0, 0, 0, 0, 0, 0];
-        let identifier = MODELS[m as usize].identifier;
-        let step = [200, 0, 0, 20];
-        let sequence = [&[m, 0][..], &step, &[94], &alter, &[100, 0], &step].concat();
-        fs::write(corpus("calls").join(format!("seed-{identifier}")), sequence).unwrap();
-        let euler = [255, 200, 0, 255];
-        let sequence = [&[m + MODELS.len() as u8, 0][..], &euler, &euler, &[94], &alter, &[100, 0], &euler].concat();
-        fs::write(corpus("calls").join(format!("seed-{identifier}-me")), sequence).unwrap();
+    // For the call sequences (harness::calls::check_sequence, which decodes as it runs): per model and interface
+    // (byte 0), bytes that pick mostly legal calls (every first byte below 224) through initialization, steps
+    // and restores; the fuzzer grows the rest from them.
+    for pick in 0..2 * MODELS.len() {
+        let identifier = MODELS[pick % MODELS.len()].identifier;
+        let interface = if pick < MODELS.len() { "" } else { "-me" };
+        let mut sequence = vec![pick as u8];
+        sequence.extend((0..8 * harness::calls::MAX_CALLS).map(|k| ((k * 37 + pick * 11) % 224) as u8));
+        fs::write(corpus("calls").join(format!("seed-{identifier}{interface}")), sequence).unwrap();
     }
 }

@@ -5,8 +5,8 @@
 //!
 //! - [`deserialize`]: serialized FMU states through `fmi2DeSerializeFMUstate`, `fmi2SetFMUstate` and a step;
 //! - [`uri`]: the resource-location URI (`fmi2::uri`, and `fmi2Instantiate`, which reads it);
-//! - [`calls`]: a call sequence decoded from the bytes ([`calls::decode`]) through the C exports, checked as the
-//!   proptest fuzzer (tests/fuzz.rs) checks its own sequences.
+//! - [`calls`]: a call sequence decoded from the bytes as it runs ([`calls::check_sequence`]) through the C
+//!   exports, by the same generator and checks as the proptest fuzzer (tests/fuzz.rs).
 #![allow(dead_code)] // each user takes its own part
 #![allow(clippy::missing_safety_doc)]
 
@@ -146,10 +146,10 @@ pub fn uri(data: &[u8]) {
     unsafe { fmi2FreeInstance(c) };
 }
 
-/// A call sequence: the bytes decoded by [`calls::decode`], run by [`calls::check_sequence`].
+/// A call sequence decoded from the bytes as it runs, by the generator the proptest fuzzer uses too
+/// ([`calls::check_sequence`]).
 pub fn calls(data: &[u8]) {
-    let (model, model_exchange, ops) = calls::decode(data);
-    if let Err(finding) = calls::check_sequence(model, model_exchange, &ops) {
+    if let Err(finding) = calls::check_sequence(data) {
         panic!("{finding}");
     }
 }
