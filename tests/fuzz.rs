@@ -39,59 +39,34 @@ fn random_call_sequences_never_crash_and_always_answer_a_standard_status() {
     // The bytes a call sequence is decoded from: enough for MAX_CALLS calls of a few bytes each.
     let strategy = prop::collection::vec(any::<u8>(), 1..8 * MAX_CALLS);
     runner.run(&strategy, |data| check_sequence(&data).map_err(TestCaseError::fail)).unwrap();
-    let per_phase: Vec<String> = Phase::ALL.iter().map(|p| format!("{p:?} {}", count(&OK_IN[p.index()]))).collect();
-    println!(
-        "fuzzed {} call sequences ({} calls) over {} models: answered fmi2OK {} steps, {} event iterations, {} \
-         restores, {} serialized states read back, {} releases of the rod; {} altered states refused and {} \
-         accepted; {} calls legal by the model of the state machine, {} of them refused; calls answered fmi2OK by \
-         phase: {}",
-        count(&SEQUENCES),
-        count(&CALLS),
-        MODELS.len(),
-        count(&STEPS),
-        count(&EVENTS),
-        count(&RESTORES),
-        count(&SERIALIZED),
-        count(&RELEASES),
-        count(&ALTERED[0]),
-        count(&ALTERED[1]),
-        count(&LEGAL[0]),
-        count(&LEGAL[1]),
-        per_phase.join(", ")
-    );
     assert!(count(&SEQUENCES) >= cases as usize);
-    if cases >= DEFAULT_CASES {
-        // About half the least of a dozen runs at the default case count (the README quotes one run), scaled to
-        // the cases.
-        let scale = |floor: usize| floor * cases as usize / DEFAULT_CASES as usize;
-        for (what, counter, floor) in [
-            ("steps", &STEPS, 25_000),
-            ("event iterations", &EVENTS, 250),
-            ("restores", &RESTORES, 1700),
+    // The floors: about half the least of a dozen runs at the default case count (the README quotes one run). A
+    // discarded step needs parameters or inputs far from the ordinary ones: it comes from the one call in eight
+    // that is any call, a few dozen times at most, and has no floor.
+    let per_phase = [
+        (Phase::Instantiated, 3500),
+        (Phase::InitializationMode, 600),
+        (Phase::StepComplete, 11_000),
+        (Phase::StepFailed, 0),
+        (Phase::EventMode, 1500),
+        (Phase::ContinuousTimeMode, 9000),
+        (Phase::Terminated, 1000),
+        (Phase::Error, 2500),
+        (Phase::Unknown, 400),
+    ];
+    harness::report_and_assert_floors(
+        &format!("fuzzed {} call sequences ({} calls) over {} models", count(&SEQUENCES), count(&CALLS), MODELS.len()),
+        (cases, DEFAULT_CASES),
+        &[
+            ("steps completed", &STEPS, 25_000),
+            ("event iterations completed", &EVENTS, 250),
+            ("states restored", &RESTORES, 1700),
             ("serialized states read back", &SERIALIZED, 400),
             ("releases of the rod", &RELEASES, 50),
+            ("altered states refused", &ALTERED[0], 250),
             ("altered states accepted", &ALTERED[1], 200),
-        ] {
-            assert!(count(counter) >= scale(floor), "{} {what} answered fmi2OK, fewer than {}", count(counter), scale(floor));
-        }
-        // A discarded step needs parameters or inputs far from the ordinary ones: it comes from the one call in
-        // eight that is any call, a few dozen times at most, and has no floor.
-        for (phase, floor) in [
-            (Phase::Instantiated, 3500),
-            (Phase::InitializationMode, 600),
-            (Phase::StepComplete, 11_000),
-            (Phase::EventMode, 1500),
-            (Phase::ContinuousTimeMode, 9000),
-            (Phase::Terminated, 1000),
-            (Phase::Error, 2500),
-            (Phase::Unknown, 400),
-        ] {
-            let n = count(&OK_IN[phase.index()]);
-            assert!(n >= scale(floor), "{n} calls answered fmi2OK in {phase:?}, fewer than {}", scale(floor));
-        }
-        // The model of the state machine agrees with the FMU: what it has legal is refused only where an
-        // ordinary value happens to make parameters the FMU refuses (a mass of 0) or a step too small to advance
-        // the time.
-        assert!(count(&LEGAL[1]) * 100 <= count(&LEGAL[0]), "{} of {} legal calls refused", count(&LEGAL[1]), count(&LEGAL[0]));
-    }
+        ],
+        per_phase.map(|(p, floor)| (format!("calls answered OK in {p:?}"), count(&OK_IN[p.index()]), floor)),
+        (count(&LEGAL[0]), count(&LEGAL[1])),
+    );
 }

@@ -156,13 +156,7 @@ impl Spec {
         };
         for chunk in description.split("<ScalarVariable").skip(1) {
             let chunk = &chunk[..chunk.find("</ScalarVariable>").unwrap_or(chunk.len())];
-            let attribute = |name: &str| {
-                let mark = format!(" {name}=\"");
-                chunk.find(&mark).map(|at| {
-                    let rest = &chunk[at + mark.len()..];
-                    rest[..rest.find('"').unwrap_or(rest.len())].to_string()
-                })
-            };
+            let attribute = |name: &str| super::attribute(chunk, name);
             let Some(vr) = attribute("valueReference").and_then(|v| v.parse::<u32>().ok()) else { continue };
             let causality = attribute("causality").unwrap_or_else(|| "local".into());
             let variability = attribute("variability").unwrap_or_else(|| "continuous".into());

@@ -15,6 +15,7 @@ pub mod guest;
 
 use std::ffi::CString;
 use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use guest::*;
 use segway_fmu::fmi2::exports::*;
@@ -144,6 +145,46 @@ pub fn uri(data: &[u8]) {
     let c = unsafe { instantiate_raw(&log, name.as_ptr(), fmi2CoSimulation, guid.as_ptr(), location.as_ptr(), true) };
     assert!(!c.is_null(), "fmi2Instantiate refused the resource location {text:?}: {:#?}", log.messages());
     unsafe { fmi2FreeInstance(c) };
+}
+
+/// What a call-sequence fuzzer reached at `cases` sequences, printed after `title`, and its floors: each
+/// `(what, count, floor)` must reach its floor, given for `default` cases and scaled to `cases` (none below
+/// `default`, which the test command never runs under), and of the `legal` calls (made, refused) at most one in a
+/// hundred may be refused: the model of the state machine agrees with the FMU but where ordinary values happen to
+/// make parameters it refuses.
+pub fn report_and_assert_floors(
+    title: &str,
+    (cases, default): (u32, u32),
+    counters: &[(&str, &AtomicUsize, usize)],
+    per_phase: impl IntoIterator<Item = (String, usize, usize)>,
+    legal: (usize, usize),
+) {
+    let counts: Vec<(String, usize, usize)> = counters
+        .iter()
+        .map(|(what, counter, floor)| (what.to_string(), counter.load(Ordering::Relaxed), *floor))
+        .chain(per_phase)
+        .collect();
+    let shown: Vec<String> = counts.iter().map(|(what, n, _)| format!("{n} {what}")).collect();
+    println!("{title}: {}; {} calls legal by the model of the state machine, {} of them refused", shown.join(", "), legal.0, legal.1);
+    if cases < default {
+        return;
+    }
+    let short: Vec<String> = counts
+        .iter()
+        .filter_map(|(what, n, floor)| {
+            let floor = floor * cases as usize / default as usize;
+            (*n < floor).then(|| format!("{n} {what}, fewer than {floor}"))
+        })
+        .collect();
+    assert!(short.is_empty(), "{}", short.join("; "));
+    assert!(legal.1 * 100 <= legal.0, "{} of {} legal calls refused", legal.1, legal.0);
+}
+
+/// The value of the first attribute `name` in `element` (the text of a model description's element), as written.
+pub fn attribute(element: &str, name: &str) -> Option<String> {
+    let mark = format!(" {name}=\"");
+    let rest = &element[element.find(&mark)? + mark.len()..];
+    Some(rest[..rest.find('"').unwrap_or(rest.len())].to_string())
 }
 
 /// A call sequence decoded from the bytes as it runs, by the generator the proptest fuzzer uses too
