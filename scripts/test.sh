@@ -73,7 +73,21 @@ cargo run --release --quiet
 ls -l target/fmu/*.fmu
 
 section "cargo test --release"
+# The fuzzers' floors (tests/fuzz.rs, tests/fmi3_fuzz.rs) hold from their default case counts on (1500 and 600),
+# so the test command never runs them with fewer; cargo's passed count over every test binary must not drop
+# below the floor kept in tests/MIN_RUST_TESTS (raise it when tests are added; lower it only with the reason).
+if [[ -n ${SEGWAY_FUZZ_CASES:-} ]] && ! [[ $SEGWAY_FUZZ_CASES =~ ^[0-9]+$ && $SEGWAY_FUZZ_CASES -ge 1500 ]]; then
+    echo "FAILED: SEGWAY_FUZZ_CASES=$SEGWAY_FUZZ_CASES is below the fuzzers' default of 1500 (unset it, or raise it)" >&2
+    exit 2
+fi
 cargo test --release 2>&1 | tee "$LOG_DIR/cargo-test.log"
+rust_floor=$(grep -v '^#' tests/MIN_RUST_TESTS | tr -d '[:space:]')
+rust_count=$(grep -Eo 'test result: ok\. [0-9]+ passed' "$LOG_DIR/cargo-test.log" | awk '{p += $4} END {print p + 0}')
+if [[ $rust_count -lt $rust_floor ]]; then
+    echo "FAILED: cargo test passed $rust_count tests, fewer than the floor of $rust_floor in tests/MIN_RUST_TESTS" >&2
+    exit 1
+fi
+echo "cargo test passed $rust_count tests (floor: $rust_floor, tests/MIN_RUST_TESTS)"
 
 # --- fmpy -------------------------------------------------------------------------------------------------------
 

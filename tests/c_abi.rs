@@ -92,7 +92,7 @@ fn any_instance_name_is_accepted_and_reported_intact() {
         };
         assert!(!c.is_null(), "instance name {name:?} refused: {:#?}", log.messages());
         let slave = Slave::adopt(PLANT, c, log);
-        let message = slave.refused(slave.step(0.0, 1e-3), ERROR, &["fmi2DoStep"]);
+        let message = slave.refused(|| slave.step(0.0, 1e-3), ERROR, &["fmi2DoStep"]);
         assert_eq!(message.instance, name);
     }
 }
@@ -156,10 +156,10 @@ fn calls_in_a_forbidden_state_are_errors_naming_function_and_state() {
             let slave = Slave::in_state(PLANT, state);
             let calls = every_function(slave.vr("torque"), slave.vr("dynamics"), slave.vr("hold"));
             let call = calls.iter().find(|c| c.name == function).unwrap();
-            let message = slave.refused((call.call)(slave.c), ERROR, &[function, "not allowed", state.name()]);
+            let message = slave.refused(|| (call.call)(slave.c), ERROR, &[function, "not allowed", state.name()]);
             assert!(message.text.starts_with(function), "{message:?}");
             // The refusal escalates: the instance is now in the Error state, where stepping is refused too.
-            slave.refused(slave.step(0.0, 1e-3), ERROR, &["fmi2DoStep", "state Error"]);
+            slave.refused(|| slave.step(0.0, 1e-3), ERROR, &["fmi2DoStep", "state Error"]);
         }
     }
 }
@@ -168,7 +168,7 @@ fn calls_in_a_forbidden_state_are_errors_naming_function_and_state() {
 fn exit_initialization_twice_is_an_error() {
     let slave = initialized();
     let status = unsafe { fmi2ExitInitializationMode(slave.c) };
-    slave.refused(status, ERROR, &["fmi2ExitInitializationMode", "StepComplete"]);
+    slave.refused_status(status, ERROR, &["fmi2ExitInitializationMode", "StepComplete"]);
 }
 
 #[test]
@@ -181,11 +181,11 @@ fn after_an_error_values_can_be_read_and_reset_restores_the_start_values() {
     let before = slave.real_values();
 
     let status = slave.setup_experiment(None, 0.0, None);
-    slave.refused(status, ERROR, &["fmi2SetupExperiment", "StepComplete"]);
+    slave.refused_status(status, ERROR, &["fmi2SetupExperiment", "StepComplete"]);
     // In the Error state the values are still there to read, unchanged by the refused call.
     assert_eq!(slave.real_values(), before);
     assert_eq!(slave.get_integer("dynamics"), 3);
-    slave.refused(slave.step(0.2, 0.05), ERROR, &["fmi2DoStep", "Error"]);
+    slave.refused(|| slave.step(0.2, 0.05), ERROR, &["fmi2DoStep", "Error"]);
 
     slave.ok(unsafe { fmi2Reset(slave.c) }, "fmi2Reset");
     // Back in Instantiated: fmi2SetupExperiment is allowed again (it is only allowed there), and the start values
@@ -223,7 +223,7 @@ fn null_arrays_with_a_length_are_errors() {
     ];
     for (function, call, needle) in cases {
         let slave = initialized();
-        slave.refused(call(&slave), ERROR, &[function, needle]);
+        slave.refused(|| call(&slave), ERROR, &[function, needle]);
     }
 }
 
@@ -264,7 +264,7 @@ fn unknown_and_wrongly_typed_value_references_are_errors_naming_them() {
     for (function, call, needles) in cases {
         let slave = initialized();
         let torque = slave.get_real("torque");
-        let message = slave.refused(call(&slave), ERROR, needles);
+        let message = slave.refused(|| call(&slave), ERROR, needles);
         assert!(message.text.starts_with(function), "{message:?}");
         // A refused call changes nothing, not even its valid entries.
         assert_eq!(slave.get_real("torque"), torque);
@@ -276,11 +276,11 @@ fn parameters_and_outputs_cannot_be_set_after_initialization() {
     for (name, value) in [("rod_mass", 3.0), ("gravity", 1.6), ("x", 1.0), ("omega", 0.1)] {
         let slave = initialized();
         let before = slave.get_real(name);
-        slave.refused(slave.set_real(name, value), ERROR, &["fmi2SetReal", &format!("'{name}'"), "StepComplete"]);
+        slave.refused(|| slave.set_real(name, value), ERROR, &["fmi2SetReal", &format!("'{name}'"), "StepComplete"]);
         assert_eq!(slave.get_real(name), before);
     }
     let slave = initialized();
-    slave.refused(slave.set_integer("dynamics", 2), ERROR, &["fmi2SetInteger", "'dynamics'", "StepComplete"]);
+    slave.refused(|| slave.set_integer("dynamics", 2), ERROR, &["fmi2SetInteger", "'dynamics'", "StepComplete"]);
     // Inputs can be set between steps.
     let slave = initialized();
     slave.ok(slave.set_real("torque", 1.0), "fmi2SetReal(torque)");
@@ -295,7 +295,7 @@ fn non_finite_reals_are_refused_and_change_nothing() {
         slave.ok(slave.setup_experiment(None, 0.0, None), "fmi2SetupExperiment");
         slave.enter_initialization();
         let status = slave.set_reals(&[("torque", 2.0), ("rod_mass", 4.0), ("theta", bad)]);
-        slave.refused(status, ERROR, &["fmi2SetReal", "'theta'", "not a finite number"]);
+        slave.refused_status(status, ERROR, &["fmi2SetReal", "'theta'", "not a finite number"]);
         assert_eq!(slave.get_real("torque"), 0.0);
         assert_eq!(slave.get_real("rod_mass"), 2.0);
         assert_eq!(slave.get_real("theta"), PAPER_TILT);
@@ -303,18 +303,18 @@ fn non_finite_reals_are_refused_and_change_nothing() {
         // Between steps.
         let slave = initialized();
         slave.ok(slave.set_real("torque", 0.5), "fmi2SetReal(torque)");
-        slave.refused(slave.set_real("torque", bad), ERROR, &["'torque'", &format!("{bad}")]);
+        slave.refused(|| slave.set_real("torque", bad), ERROR, &["'torque'", &format!("{bad}")]);
         assert_eq!(slave.get_real("torque"), 0.5);
     }
     let slave = plant();
-    slave.refused(slave.set_real("gravity", f64::NAN), ERROR, &["'gravity'", "NaN"]);
+    slave.refused(|| slave.set_real("gravity", f64::NAN), ERROR, &["'gravity'", "NaN"]);
 }
 
 #[test]
 fn enumeration_values_out_of_range_are_refused() {
     for bad in [0, 4, -1, i32::MAX] {
         let slave = plant();
-        slave.refused(slave.set_integer("dynamics", bad), ERROR, &["'dynamics'", &format!("{bad}"), "[1, 3]"]);
+        slave.refused(|| slave.set_integer("dynamics", bad), ERROR, &["'dynamics'", &format!("{bad}"), "[1, 3]"]);
         assert_eq!(slave.get_integer("dynamics"), 1);
     }
     for good in 1..=3 {
@@ -338,15 +338,15 @@ fn set_debug_logging(slave: &Slave, on: bool, categories: &[&CStr]) -> fmi2Statu
 fn debug_logging_refuses_unknown_categories_and_bytes_that_are_not_utf8() {
     let slave = plant();
     let status = set_debug_logging(&slave, true, &[c"logEvents", c"log\xffCalls"]);
-    slave.refused(status, ERROR, &["fmi2SetDebugLogging", "categories[1]", "UTF-8"]);
+    slave.refused_status(status, ERROR, &["fmi2SetDebugLogging", "categories[1]", "UTF-8"]);
 
     let slave = plant();
     let status = set_debug_logging(&slave, true, &[c"logEverything"]);
-    slave.refused(status, ERROR, &["fmi2SetDebugLogging", "unknown log category 'logEverything'", "logEvents"]);
+    slave.refused_status(status, ERROR, &["fmi2SetDebugLogging", "unknown log category 'logEverything'", "logEvents"]);
 
     let slave = plant();
     let status = unsafe { fmi2SetDebugLogging(slave.c, 1, 1, &null()) };
-    slave.refused(status, ERROR, &["categories[0] is NULL"]);
+    slave.refused_status(status, ERROR, &["categories[0] is NULL"]);
 }
 
 /// Steps an instance whose rod starts near the horizontal through its turning over (an event), returning the
@@ -396,7 +396,7 @@ fn messages_arrive_through_a_percent_s_format_intact() {
     let slave = Slave::with_logging(PLANT, true);
     let tricky = c"100% %s %n %x %%";
     let status = set_debug_logging(&slave, true, &[tricky]);
-    slave.refused(status, ERROR, &[tricky.to_str().unwrap()]);
+    slave.refused_status(status, ERROR, &[tricky.to_str().unwrap()]);
     slave.ok(unsafe { fmi2Reset(slave.c) }, "fmi2Reset");
     categories_while_the_rod_turns_over(&slave);
     slave.step(0.0, -1.0);
@@ -427,14 +427,14 @@ fn bad_step_sizes_and_communication_points_are_errors() {
     for (t, h, needles) in cases {
         let slave = initialized();
         let before = slave.real_values();
-        let message = slave.refused(slave.step(t, h), ERROR, needles);
+        let message = slave.refused(|| slave.step(t, h), ERROR, needles);
         assert!(message.text.starts_with("fmi2DoStep"), "{message:?}");
         assert_eq!(slave.real_values(), before, "a refused step changes nothing");
     }
     // After some steps the instance's time is where they ended, not where they began.
     let slave = initialized();
     slave.ok(slave.step(0.0, 0.1), "fmi2DoStep");
-    slave.refused(slave.step(0.0, 0.1), ERROR, &["t = 0", "time 0.1"]);
+    slave.refused(|| slave.step(0.0, 0.1), ERROR, &["t = 0", "time 0.1"]);
 }
 
 #[test]
@@ -443,7 +443,7 @@ fn a_step_too_small_to_move_the_clock_is_an_error() {
     let slave = initialized();
     slave.ok(slave.step(0.0, 1.0), "fmi2DoStep to 1 s");
     let before = slave.real_values();
-    slave.refused(slave.step(1.0, 1e-17), ERROR, &["h = 0.00000000000000001", "too small", "t = 1"]);
+    slave.refused(|| slave.step(1.0, 1e-17), ERROR, &["h = 0.00000000000000001", "too small", "t = 1"]);
     assert_eq!(slave.real_values(), before, "a refused step changes nothing");
 }
 
@@ -472,7 +472,7 @@ fn steps_past_a_defined_stop_time_are_errors() {
     let t = slave.step_to(0.0, 0.5, 0.1);
     assert!((slave.last_successful_time() - 0.5).abs() < 1e-12);
     let before = slave.real_values();
-    let message = slave.refused(slave.step(t, 0.1), ERROR, &["fmi2DoStep", "stop time 0.5"]);
+    let message = slave.refused(|| slave.step(t, 0.1), ERROR, &["fmi2DoStep", "stop time 0.5"]);
     assert!(message.text.contains("h = 0.1"), "{message:?}");
     assert_eq!(slave.real_values(), before, "a refused step changes nothing");
 
@@ -506,7 +506,7 @@ fn impossible_experiments_are_refused_naming_the_argument() {
     for (tolerance, start, stop, needles) in cases {
         let slave = plant();
         let status = slave.setup_experiment(tolerance, start, stop);
-        let message = slave.refused(status, ERROR, needles);
+        let message = slave.refused_status(status, ERROR, needles);
         assert!(message.text.starts_with("fmi2SetupExperiment"), "{message:?}");
     }
 }
@@ -524,7 +524,7 @@ fn what_real_masters_send_to_setup_experiment_works() {
     slave.ok(slave.setup_experiment(Some(1e-4), 2.0, Some(3.0)), "fmi2SetupExperiment");
     slave.enter_initialization();
     slave.exit_initialization();
-    slave.refused(slave.step(0.0, 0.1), ERROR, &["t = 0", "time 2"]);
+    slave.refused(|| slave.step(0.0, 0.1), ERROR, &["t = 0", "time 2"]);
     let slave = Slave::new(PLANT);
     slave.ok(slave.setup_experiment(Some(1e-4), 2.0, Some(3.0)), "fmi2SetupExperiment");
     slave.enter_initialization();
@@ -585,8 +585,8 @@ fn impossible_parameters_are_refused_at_exit_initialization_naming_them() {
         slave.ok(slave.setup_experiment(None, 0.0, None), "fmi2SetupExperiment");
         slave.enter_initialization();
         let status = unsafe { fmi2ExitInitializationMode(slave.c) };
-        slave.refused(status, ERROR, &["fmi2ExitInitializationMode", name]);
-        slave.refused(slave.step(0.0, 1e-3), ERROR, &["fmi2DoStep"]);
+        slave.refused_status(status, ERROR, &["fmi2ExitInitializationMode", name]);
+        slave.refused(|| slave.step(0.0, 1e-3), ERROR, &["fmi2DoStep"]);
         // A reset brings the paper's values back, and they initialize.
         slave.ok(unsafe { fmi2Reset(slave.c) }, "fmi2Reset");
         slave.initialize(None);
@@ -601,7 +601,7 @@ fn impossible_parameters_are_refused_at_exit_initialization_naming_them() {
 #[test]
 fn cancel_step_is_an_error_because_no_step_is_ever_in_progress() {
     let slave = initialized();
-    slave.refused(unsafe { fmi2CancelStep(slave.c) }, ERROR, &["fmi2CancelStep", "asynchronous step"]);
+    slave.refused(|| unsafe { fmi2CancelStep(slave.c) }, ERROR, &["fmi2CancelStep", "asynchronous step"]);
 }
 
 #[test]
@@ -613,18 +613,18 @@ fn status_queries_answer_as_the_standard_says() {
     // fmi2DoStep never returns fmi2Pending, so there is no asynchronous status to report: fmi2Discard, the
     // standard's answer when the slave cannot provide the status asked for.
     let mut status = -1;
-    slave.refused(unsafe { fmi2GetStatus(slave.c, DO_STEP_STATUS, &mut status) }, DISCARD, &["fmi2GetStatus", "pending"]);
-    slave.refused(unsafe { fmi2GetStatus(slave.c, PENDING_STATUS, &mut status) }, DISCARD, &["fmi2GetStatus"]);
-    slave.refused(unsafe { fmi2GetStringStatus(slave.c, PENDING_STATUS, &mut null()) }, DISCARD, &["fmi2GetStringStatus"]);
+    slave.refused(|| unsafe { fmi2GetStatus(slave.c, DO_STEP_STATUS, &mut status) }, DISCARD, &["fmi2GetStatus", "pending"]);
+    slave.refused(|| unsafe { fmi2GetStatus(slave.c, PENDING_STATUS, &mut status) }, DISCARD, &["fmi2GetStatus"]);
+    slave.refused(|| unsafe { fmi2GetStringStatus(slave.c, PENDING_STATUS, &mut null()) }, DISCARD, &["fmi2GetStringStatus"]);
     let mut terminated = -1;
     slave.ok(unsafe { fmi2GetBooleanStatus(slave.c, TERMINATED, &mut terminated) }, "fmi2GetBooleanStatus");
     assert_eq!(terminated, 0);
     assert_eq!(slave.last_successful_time(), 0.25);
     // A kind of the wrong type is a status the slave cannot give (fmi2Discard); a number that is no kind at all is
     // an error.
-    slave.refused(unsafe { fmi2GetRealStatus(slave.c, TERMINATED, &mut 0.0) }, DISCARD, &["fmi2Terminated", "fmi2Real"]);
+    slave.refused(|| unsafe { fmi2GetRealStatus(slave.c, TERMINATED, &mut 0.0) }, DISCARD, &["fmi2Terminated", "fmi2Real"]);
     let slave = initialized();
-    slave.refused(unsafe { fmi2GetRealStatus(slave.c, 42, &mut 0.0) }, ERROR, &["42"]);
+    slave.refused(|| unsafe { fmi2GetRealStatus(slave.c, 42, &mut 0.0) }, ERROR, &["42"]);
     // A discarded query leaves the instance stepping.
     let slave = Slave::with_logging(PLANT, true);
     slave.initialize(None);
@@ -660,7 +660,7 @@ fn a_restored_fmu_state_continues_bit_for_bit() {
     // Wander off: another torque, more steps, then an error.
     slave.ok(slave.set_real("torque", -3.0), "fmi2SetReal(torque)");
     trajectory(&slave, t + 0.5, 0.02, 10);
-    slave.refused(slave.step(0.0, 0.0), ERROR, &["fmi2DoStep"]);
+    slave.refused(|| slave.step(0.0, 0.0), ERROR, &["fmi2DoStep"]);
 
     // Restoring leaves the Error state too (the standard's way to continue after an fmi2Error).
     slave.ok(unsafe { fmi2SetFMUstate(slave.c, state) }, "fmi2SetFMUstate");
@@ -690,7 +690,7 @@ fn fmu_state_calls_with_null_arguments() {
     // No slot at all: "If a null pointer is provided, the call is ignored." (FMI 2.0, 2.1.8)
     slave.ok(unsafe { fmi2FreeFMUstate(slave.c, null_mut()) }, "fmi2FreeFMUstate(NULL)");
     let slave = initialized();
-    slave.refused(unsafe { fmi2GetFMUstate(slave.c, null_mut()) }, ERROR, &["fmi2GetFMUstate", "NULL"]);
+    slave.refused(|| unsafe { fmi2GetFMUstate(slave.c, null_mut()) }, ERROR, &["fmi2GetFMUstate", "NULL"]);
     let slave = initialized();
-    slave.refused(unsafe { fmi2SetFMUstate(slave.c, null_mut()) }, ERROR, &["fmi2SetFMUstate", "NULL"]);
+    slave.refused(|| unsafe { fmi2SetFMUstate(slave.c, null_mut()) }, ERROR, &["fmi2SetFMUstate", "NULL"]);
 }

@@ -111,7 +111,7 @@ fn every_function_in_every_state_answers_as_the_standard_says() {
                         slave.log.messages()
                     );
                 } else {
-                    let message = slave.refused(status, ERROR, &[function]);
+                    let message = slave.refused_status(status, ERROR, &[function]);
                     let named = message.text.contains(state.name()) || function == "fmi2CancelStep";
                     assert!(named, "{what}: the refusal does not name the state: {}", message.text);
                 }
@@ -232,9 +232,9 @@ fn setting_each_variable_in_each_state_follows_the_conditions_of_the_table() {
                 if settable(v, state) {
                     slave.ok(status, &what);
                 } else if allowed(setter_name(v), state) {
-                    slave.refused(status, ERROR, &[&format!("'{}'", v.name), "cannot be set", state.name()]);
+                    slave.refused_status(status, ERROR, &[&format!("'{}'", v.name), "cannot be set", state.name()]);
                 } else {
-                    slave.refused(status, ERROR, &[setter_name(v), "not allowed", state.name()]);
+                    slave.refused_status(status, ERROR, &[setter_name(v), "not allowed", state.name()]);
                 }
                 cells += 1;
             }
@@ -255,7 +255,7 @@ fn reading_each_variable_in_each_state_follows_the_table() {
             for v in &description(id).model_variables.variables {
                 let status = unsafe { get_one(&slave, v) };
                 if state == State::Instantiated {
-                    slave.refused(status, ERROR, &["not allowed", "Instantiated"]);
+                    slave.refused_status(status, ERROR, &["not allowed", "Instantiated"]);
                     // The refusal put that instance in the Error state: the next cell needs a fresh one.
                     slave = in_state(id, state);
                 } else {
@@ -281,7 +281,7 @@ fn input_derivatives_of_each_input_in_each_state_follow_the_table() {
                 if allowed("fmi2SetRealInputDerivatives", state) {
                     slave.ok(status, &format!("{id}: derivative of '{}' in {state:?}", v.name));
                 } else {
-                    slave.refused(status, ERROR, &["fmi2SetRealInputDerivatives", state.name()]);
+                    slave.refused_status(status, ERROR, &["fmi2SetRealInputDerivatives", state.name()]);
                 }
             }
             // No input at all: refused in every state, saying why.
@@ -289,7 +289,7 @@ fn input_derivatives_of_each_input_in_each_state_follow_the_table() {
                 let slave = in_state(id, state);
                 let status = unsafe { fmi2SetRealInputDerivatives(slave.c, &0, 1, &1, &0.5) };
                 let why = if allowed("fmi2SetRealInputDerivatives", state) { "no continuous-time Real input" } else { "not allowed" };
-                slave.refused(status, ERROR, &["fmi2SetRealInputDerivatives", why]);
+                slave.refused_status(status, ERROR, &["fmi2SetRealInputDerivatives", why]);
             }
         }
     }
@@ -318,7 +318,7 @@ fn output_derivatives_of_each_output_in_each_state_follow_the_table() {
                         slave.ok(status, &format!("{id}: derivative {order} of '{}' in {state:?}", v.name));
                         assert!(value.is_finite() || state == State::StepFailed, "{id} '{}': {value}", v.name);
                     } else {
-                        slave.refused(status, ERROR, &["fmi2GetRealOutputDerivatives", state.name()]);
+                        slave.refused_status(status, ERROR, &["fmi2GetRealOutputDerivatives", state.name()]);
                         slave = in_state(id, state);
                     }
                 }

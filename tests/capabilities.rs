@@ -69,7 +69,7 @@ fn a_restored_state_enforces_its_stop_time_and_applies_its_input_derivatives() {
     assert_ne!(trajectory(&held, 0.0, 0.1, 1)[0], ramped[0]);
     let past_stop = |slave: &Slave| {
         let status = slave.step(0.2, 0.1);
-        slave.refused(status, ERROR, &["stop time"]);
+        slave.refused_status(status, ERROR, &["stop time"]);
     };
 
     // Serialized and restored in another instance, and restored in place after stepping on.
@@ -109,7 +109,7 @@ fn a_state_restores_its_place_in_the_state_machine() {
 /// Serialized bytes that `copy` must refuse with fmi2Error and a message containing `needle`; the instance is
 /// reset afterwards so that the next case starts from Instantiated.
 fn refused(copy: &Slave, bytes: &[u8], needle: &str) {
-    copy.refused(restore(copy, bytes), ERROR, &["fmi2DeSerializeFMUstate", needle]);
+    copy.refused(|| restore(copy, bytes), ERROR, &["fmi2DeSerializeFMUstate", needle]);
     copy.ok(unsafe { fmi2Reset(copy.c) }, "fmi2Reset");
 }
 
@@ -163,13 +163,13 @@ fn a_state_of_one_model_is_refused_by_every_other() {
         let bytes = serialized(&stepped(a));
         for b in ids.iter().filter(|b| *b != a) {
             let other = Slave::new(b);
-            other.refused(restore(&other, &bytes), ERROR, &["belongs to the model", a]);
+            other.refused(|| restore(&other, &bytes), ERROR, &["belongs to the model", a]);
             // An unserialized FMU state of another model is refused too.
             let source = stepped(a);
             let mut state: fmi2FMUstate = null_mut();
             source.ok(unsafe { fmi2GetFMUstate(source.c, &mut state) }, "fmi2GetFMUstate");
             let other = Slave::new(b);
-            other.refused(unsafe { fmi2SetFMUstate(other.c, state) }, ERROR, &["not made by a", b]);
+            other.refused(|| unsafe { fmi2SetFMUstate(other.c, state) }, ERROR, &["not made by a", b]);
             source.ok(unsafe { fmi2FreeFMUstate(source.c, &mut state) }, "fmi2FreeFMUstate");
         }
     }
@@ -184,7 +184,7 @@ fn a_buffer_smaller_than_the_state_is_refused() {
     slave.ok(unsafe { fmi2SerializedFMUstateSize(slave.c, state, &mut size) }, "fmi2SerializedFMUstateSize");
     let mut short = vec![0u8; size - 1];
     let status = unsafe { fmi2SerializeFMUstate(slave.c, state, short.as_mut_ptr() as *mut fmi2Byte, size - 1) };
-    slave.refused(status, ERROR, &["fmi2SerializeFMUstate", "buffer"]);
+    slave.refused_status(status, ERROR, &["fmi2SerializeFMUstate", "buffer"]);
     unsafe { fmi2FreeFMUstate(slave.c, &mut state) };
 }
 
@@ -205,7 +205,7 @@ fn reset_returns_to_instantiated_with_every_start_value() {
         assert_ne!(used.real_values(), start_values, "{id}: the run changed nothing");
         used.ok(unsafe { fmi2Reset(used.c) }, "fmi2Reset");
         // Instantiated again: no stepping, but a new experiment (start 0, no stop time).
-        used.refused(used.step(2.3, 0.1), ERROR, &["fmi2DoStep", "Instantiated"]);
+        used.refused(|| used.step(2.3, 0.1), ERROR, &["fmi2DoStep", "Instantiated"]);
         used.ok(unsafe { fmi2Reset(used.c) }, "fmi2Reset");
         used.ok(used.setup_experiment(None, 0.0, None), "fmi2SetupExperiment after reset");
         used.enter_initialization();
@@ -369,20 +369,20 @@ fn at_a_communication_point_the_jacobian_holds_and_outputs_are_their_states() {
 fn directional_derivatives_of_what_is_not_an_unknown_or_by_what_is_not_a_known_are_refused() {
     let slave = Slave::initialized("SegwayPlant");
     let (status, _) = directional(&slave, &["rod_mass"], &["torque"], &[1.0]);
-    slave.refused(status, ERROR, &["fmi2GetDirectionalDerivative", "rod_mass", "not an unknown"]);
+    slave.refused_status(status, ERROR, &["fmi2GetDirectionalDerivative", "rod_mass", "not an unknown"]);
     let slave = Slave::initialized("SegwayPlant");
     let (status, _) = directional(&slave, &["der(v)"], &["rod_mass"], &[1.0]);
-    slave.refused(status, ERROR, &["rod_mass", "not a known", "inputs and the continuous-time states"]);
+    slave.refused_status(status, ERROR, &["rod_mass", "not a known", "inputs and the continuous-time states"]);
     let slave = Slave::initialized("SegwayPlant");
     let (status, _) = directional(&slave, &["der(v)"], &["torque"], &[f64::NAN]);
-    slave.refused(status, ERROR, &["seed", "torque", "NaN"]);
+    slave.refused_status(status, ERROR, &["seed", "torque", "NaN"]);
     let slave = Slave::initialized("SegwayPlant");
     let (status, _) = directional(&slave, &["der(v)"], &["hold"], &[1.0]);
-    slave.refused(status, ERROR, &["hold", "not a Real"]);
+    slave.refused_status(status, ERROR, &["hold", "not a Real"]);
     // In Initialization Mode the outputs x.. are knowns (initial = exact), not unknowns.
     let slave = Slave::in_state("SegwayPlant", State::InitializationMode);
     let (status, _) = directional(&slave, &["x"], &["torque"], &[1.0]);
-    slave.refused(status, ERROR, &["'x'", "not an unknown at Initialization Mode"]);
+    slave.refused_status(status, ERROR, &["'x'", "not an unknown at Initialization Mode"]);
     // Nothing asked, nothing computed.
     let slave = Slave::initialized("SegwayPlant");
     let status = unsafe { fmi2GetDirectionalDerivative(slave.c, null(), 0, null(), 0, null(), null_mut()) };
@@ -499,17 +499,17 @@ fn bad_input_and_output_derivative_calls_are_refused() {
         let slave = Slave::initialized("SegwayPlant");
         let vr = slave.vr(name);
         let status = unsafe { fmi2SetRealInputDerivatives(slave.c, &vr, 1, &order, &value) };
-        slave.refused(status, ERROR, needles);
+        slave.refused_status(status, ERROR, needles);
     }
     let slave = Slave::initialized("SegwayPlant");
     let vr = slave.vr("hold");
     let status = unsafe { fmi2SetRealInputDerivatives(slave.c, &vr, 1, &1, &1.0) };
-    slave.refused(status, ERROR, &["'hold'", "not a Real"]);
+    slave.refused_status(status, ERROR, &["'hold'", "not a Real"]);
     for (name, order, needles) in [("x", 3, &["order 3", "maxOutputDerivativeOrder = 2"][..]), ("torque", 1, &["'torque'", "not an output"][..])] {
         let slave = Slave::initialized("SegwayPlant");
         let vr = slave.vr(name);
         let status = unsafe { fmi2GetRealOutputDerivatives(slave.c, &vr, 1, &order, &mut 0.0) };
-        slave.refused(status, ERROR, needles);
+        slave.refused_status(status, ERROR, needles);
     }
 }
 

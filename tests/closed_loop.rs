@@ -238,7 +238,7 @@ fn impossible_scenarios_are_refused_naming_the_parameter() {
         // In initialization mode the outputs of an impossible scenario read as not-a-number.
         assert!(slave.get_real("x").is_nan(), "{name} = {value}");
         let status = unsafe { segway_fmu::fmi2::exports::fmi2ExitInitializationMode(slave.c) };
-        slave.refused(status, common::ERROR, &[name]);
+        slave.refused_status(status, common::ERROR, &[name]);
     }
 }
 
@@ -347,6 +347,6 @@ fn an_impossible_design_is_refused_naming_its_parameter() {
         slave.enter_initialization();
         assert!(slave.get_real("K2_x").is_nan(), "design_{name} = {value}: the gains of no design read as NaN");
         let status = unsafe { segway_fmu::fmi2::exports::fmi2ExitInitializationMode(slave.c) };
-        slave.refused(status, common::ERROR, &[&format!("design_{name}")]);
+        slave.refused_status(status, common::ERROR, &[&format!("design_{name}")]);
     }
 }

@@ -99,7 +99,7 @@ fn derivatives_of_any_order_are_taken_and_followed() {
     assert_eq!(with_high_order(Some(400)), with_high_order(None));
     // "1 means the first derivative, 0 is not allowed."
     let slave = Slave::initialized(PLANT);
-    slave.refused(set_derivatives(&slave, &[("torque", 0, 1.0)]), ERROR, &["order 0", "torque"]);
+    slave.refused(|| set_derivatives(&slave, &[("torque", 0, 1.0)]), ERROR, &["order 0", "torque"]);
 }
 
 #[test]
@@ -223,7 +223,7 @@ fn with_logging_off_only_errors_reach_the_logger_until_categories_are_enabled() 
     assert_eq!(slave.step(0.0, 2.0), DISCARD);
     assert_eq!(slave.log.take(), [], "neither the warning nor the discard was enabled");
     // An error always arrives.
-    slave.refused(unsafe { fmi2GetStatus(slave.c, 42, &mut 0) }, ERROR, &["42", "fmi2StatusKind"]);
+    slave.refused(|| unsafe { fmi2GetStatus(slave.c, 42, &mut 0) }, ERROR, &["42", "fmi2StatusKind"]);
     // Enabled, the discard arrives (and nothing else).
     slave.ok(unsafe { fmi2SetFMUstate(slave.c, state) }, "fmi2SetFMUstate");
     let category = c"logStatusDiscard";
@@ -236,7 +236,7 @@ fn with_logging_off_only_errors_reach_the_logger_until_categories_are_enabled() 
     let slave = Slave::with_logging(PLANT, true);
     slave.ok(unsafe { fmi2SetDebugLogging(slave.c, 0, 0, std::ptr::null()) }, "fmi2SetDebugLogging(off)");
     slave.log.take();
-    slave.refused(slave.step(0.0, 0.1), ERROR, &["fmi2DoStep", "Instantiated"]);
+    slave.refused(|| slave.step(0.0, 0.1), ERROR, &["fmi2DoStep", "Instantiated"]);
 }
 
 #[test]
@@ -250,7 +250,7 @@ fn a_tolerance_that_cannot_be_used_is_ignored_with_a_warning() {
     for tolerance in [f64::NAN, -1e-4, 0.0, f64::INFINITY] {
         let slave = Slave::with_logging(PLANT, true);
         let status = slave.setup_experiment(Some(tolerance), 0.0, None);
-        let message = slave.refused(status, WARNING, &["fmi2SetupExperiment", &format!("tolerance = {tolerance}"), "ignored"]);
+        let message = slave.refused_status(status, WARNING, &["fmi2SetupExperiment", &format!("tolerance = {tolerance}"), "ignored"]);
         assert_eq!(message.category, "logStatusWarning");
         slave.enter_initialization();
         slave.exit_initialization();
@@ -288,7 +288,7 @@ fn a_step_computed_in_part_is_discarded_and_one_computed_not_at_all_is_an_error(
     // "Returns the end time of the last successfully completed communication step."
     // The plant upright at rest with v = 1e308: x = 1e308·t, which overflows at t* = f64::MAX/1e308.
     let (slave, t, h) = discarding(PLANT).unwrap();
-    let message = slave.refused(slave.step(t, h), DISCARD, &["fmi2DoStep", "singular", "computed until"]);
+    let message = slave.refused(|| slave.step(t, h), DISCARD, &["fmi2DoStep", "singular", "computed until"]);
     let reached = slave.last_successful_time();
     let overflow = f64::MAX / 1e308;
     println!("SegwayPlant, v = 1e308: discarded at t = {reached} (x overflows at {overflow}): {}", message.text);
@@ -298,11 +298,11 @@ fn a_step_computed_in_part_is_discarded_and_one_computed_not_at_all_is_an_error(
     let mut terminated = 1;
     slave.ok(unsafe { fmi2GetBooleanStatus(slave.c, TERMINATED, &mut terminated) }, "fmi2Terminated");
     assert_eq!(terminated, 0);
-    slave.refused(slave.step(reached, 0.1), ERROR, &["fmi2DoStep", "StepFailed"]);
+    slave.refused(|| slave.step(reached, 0.1), ERROR, &["fmi2DoStep", "StepFailed"]);
 
     // The closed loop: the first 10 ms up to t_hold are computed, the rest overflows.
     let (slave, t, h) = discarding("Segway").unwrap();
-    slave.refused(slave.step(t, h), DISCARD, &["fmi2DoStep", "computed until"]);
+    slave.refused(|| slave.step(t, h), DISCARD, &["fmi2DoStep", "computed until"]);
     assert_eq!(slave.last_successful_time(), 0.01);
     assert_eq!(slave.get_integer("mode"), 2, "the loop is at the release");
 
@@ -315,7 +315,7 @@ fn a_step_computed_in_part_is_discarded_and_one_computed_not_at_all_is_an_error(
     slave.ok(unsafe { fmi2GetFMUstate(slave.c, &mut good) }, "fmi2GetFMUstate");
     let before = slave.real_values();
     slave.log.take();
-    slave.refused(slave.step(t, 0.1), ERROR, &["fmi2DoStep", "no part of the step", &format!("t = {t}")]);
+    slave.refused(|| slave.step(t, 0.1), ERROR, &["fmi2DoStep", "no part of the step", &format!("t = {t}")]);
     assert_eq!(slave.real_values(), before, "the state at t is kept");
     slave.ok(unsafe { fmi2SetFMUstate(slave.c, good) }, "fmi2SetFMUstate after the error");
     assert_eq!(slave.last_successful_time(), t);
@@ -325,7 +325,7 @@ fn a_step_computed_in_part_is_discarded_and_one_computed_not_at_all_is_an_error(
     let slave = Slave::initialized("SegwayController");
     let inputs: Vec<(&str, f64)> = STATE.iter().map(|&n| (n, f64::MAX)).collect();
     slave.ok(slave.set_reals(&inputs), "fmi2SetReal(inputs)");
-    slave.refused(slave.step(0.0, 0.01), ERROR, &["fmi2DoStep", "not finite", "no part of the step"]);
+    slave.refused(|| slave.step(0.0, 0.01), ERROR, &["fmi2DoStep", "not finite", "no part of the step"]);
 }
 
 // ------------------------------------------------------------------------------------------------------------
@@ -378,7 +378,7 @@ fn each_model_declares_input_interpolation_only_where_it_has_inputs() {
     let slave = Slave::initialized("Segway");
     let x = slave.vr("x");
     let status = unsafe { fmi2SetRealInputDerivatives(slave.c, &x, 1, &1, &1.0) };
-    slave.refused(status, ERROR, &["Segway has no continuous-time Real input", "canInterpolateInputs = false"]);
+    slave.refused_status(status, ERROR, &["Segway has no continuous-time Real input", "canInterpolateInputs = false"]);
 }
 
 #[test]
@@ -409,11 +409,11 @@ fn string_calls_check_every_value_reference() {
         let vr = [0, 999, slave.vr("hold")];
         let mut out = [std::ptr::null(); 3];
         let status = unsafe { fmi2GetString(slave.c, vr.as_ptr(), 3, out.as_mut_ptr()) };
-        slave.refused(status, ERROR, &["value reference 0", "value reference 999", "'hold'"]);
+        slave.refused_status(status, ERROR, &["value reference 0", "value reference 999", "'hold'"]);
         let slave = Slave::in_state(PLANT, state);
         let text = [c"a".as_ptr(); 3];
         let status = unsafe { fmi2SetString(slave.c, vr.as_ptr(), 3, text.as_ptr()) };
-        slave.refused(status, ERROR, &["value reference 0", "value reference 999", "'hold'"]);
+        slave.refused_status(status, ERROR, &["value reference 0", "value reference 999", "'hold'"]);
     }
 }
 
@@ -557,8 +557,7 @@ fn computing_past_the_stop_time_is_an_error_and_every_state_handed_out_restores(
     let bytes = serialized_state(&me);
     me.ok(restore(&me, &bytes), "restore the state at t = 1.25");
     let (mut enter, mut terminate) = (0, 0);
-    me.refused(
-        unsafe { fmi2CompletedIntegratorStep(me.c, 1, &mut enter, &mut terminate) },
+    me.refused(|| unsafe { fmi2CompletedIntegratorStep(me.c, 1, &mut enter, &mut terminate) },
         ERROR,
         &["fmi2CompletedIntegratorStep", "t = 1.25, past the stop time 1"],
     );
@@ -566,7 +565,7 @@ fn computing_past_the_stop_time_is_an_error_and_every_state_handed_out_restores(
     me.ok(restore(&me, &bytes), "restore the state of the refused call");
     let events = plant_in_continuous_time(Some(1.0));
     events.ok(unsafe { fmi2SetTime(events.c, 1.25) }, "fmi2SetTime(1.25)");
-    events.refused(unsafe { fmi2EnterEventMode(events.c) }, ERROR, &["fmi2EnterEventMode", "an event at t = 1.25"]);
+    events.refused(|| unsafe { fmi2EnterEventMode(events.c) }, ERROR, &["fmi2EnterEventMode", "an event at t = 1.25"]);
     // Without a stop time any time after the start goes.
     let free = plant_in_continuous_time(None);
     free.ok(unsafe { fmi2SetTime(free.c, 1e6) }, "fmi2SetTime(1e6), no stop time");
@@ -662,12 +661,12 @@ fn a_discrete_input_changed_in_continuous_time_mode_takes_effect_at_the_event_th
     let free = derivatives(&me);
     me.ok(me.set_boolean("hold", false), "the value in force");
     assert!(!completed_step(&me));
-    me.refused(me.set_boolean("hold", true), WARNING, &["'hold'", "next event", "enterEventMode"]);
+    me.refused(|| me.set_boolean("hold", true), WARNING, &["'hold'", "next event", "enterEventMode"]);
     assert!(!me.get_boolean("hold") && derivatives(&me) == free, "frozen until the event");
     // Set back before the event, the change is undone: no event is asked for.
     me.ok(me.set_boolean("hold", false), "set back");
     assert!(!completed_step(&me));
-    me.refused(me.set_boolean("hold", true), WARNING, &["'hold'"]);
+    me.refused(|| me.set_boolean("hold", true), WARNING, &["'hold'"]);
     // An FMU state taken now carries the change to another instance.
     let bytes = serialized_state(&me);
     assert!(completed_step(&me), "the FMU asks for the event");

@@ -123,11 +123,11 @@ fn every_function_in_every_state_answers_as_the_standard_says() {
                 let status = unsafe { call(&me, function) };
                 let what = format!("{} (ME) {function} in {state:?}", model.identifier);
                 if CO_SIMULATION_ONLY.contains(&function) {
-                    me.refused(status, ERROR, &[function, "Co-Simulation function", "Model Exchange"]);
+                    me.refused_status(status, ERROR, &[function, "Co-Simulation function", "Model Exchange"]);
                 } else if allowed(function, state) {
                     assert_eq!(status_name(status), "fmi2OK", "{what}: {:#?}", me.log.messages());
                 } else {
-                    let message = me.refused(status, ERROR, &[function]);
+                    let message = me.refused_status(status, ERROR, &[function]);
                     assert!(message.text.contains(state.name()), "{what}: the refusal does not name the state: {}", message.text);
                 }
                 checked += 1;
@@ -143,7 +143,7 @@ fn a_co_simulation_instance_refuses_the_model_exchange_functions() {
         let cs = Slave::initialized(model.identifier);
         for function in ["fmi2EnterEventMode", "fmi2GetDerivatives", "fmi2SetTime", "fmi2GetEventIndicators"] {
             let status = unsafe { call(&cs, function) };
-            cs.refused(status, ERROR, &[function, "Model Exchange function", "Co-Simulation"]);
+            cs.refused_status(status, ERROR, &[function, "Model Exchange function", "Co-Simulation"]);
             unsafe { fmi2Reset(cs.c) };
             cs.initialize(None);
         }
@@ -157,29 +157,29 @@ fn bad_vectors_and_times_are_refused_with_a_message() {
         let fresh = || in_state(model.identifier, State::ContinuousTimeMode);
         unsafe {
             let me = fresh();
-            me.refused(fmi2GetDerivatives(me.c, null_mut(), nx + 1), ERROR, &["derivatives is NULL"]);
+            me.refused(|| fmi2GetDerivatives(me.c, null_mut(), nx + 1), ERROR, &["derivatives is NULL"]);
             let me = fresh();
             let mut buffer = vec![0.0; nx + 2];
-            me.refused(fmi2GetDerivatives(me.c, buffer.as_mut_ptr(), nx + 1), ERROR, &["nx = ", "continuous states"]);
+            me.refused(|| fmi2GetDerivatives(me.c, buffer.as_mut_ptr(), nx + 1), ERROR, &["nx = ", "continuous states"]);
             let me = fresh();
             let mut z = vec![0.0; nz + 2];
-            me.refused(fmi2GetEventIndicators(me.c, z.as_mut_ptr(), nz + 1), ERROR, &["ni = ", "event indicators"]);
+            me.refused(|| fmi2GetEventIndicators(me.c, z.as_mut_ptr(), nz + 1), ERROR, &["ni = ", "event indicators"]);
             let me = fresh();
-            me.refused(fmi2SetTime(me.c, f64::NAN), ERROR, &["time = NaN"]);
+            me.refused(|| fmi2SetTime(me.c, f64::NAN), ERROR, &["time = NaN"]);
             let me = fresh();
-            me.refused(fmi2SetTime(me.c, -1.0), ERROR, &["before the start time"]);
+            me.refused(|| fmi2SetTime(me.c, -1.0), ERROR, &["before the start time"]);
             let me = fresh();
-            me.refused(fmi2NewDiscreteStates(me.c, null_mut()), ERROR, &["fmi2NewDiscreteStates"]);
+            me.refused(|| fmi2NewDiscreteStates(me.c, null_mut()), ERROR, &["fmi2NewDiscreteStates"]);
             if nx > 0 {
                 let me = fresh();
                 let mut x = vec![0.0; nx];
                 x[nx - 1] = f64::INFINITY;
-                me.refused(fmi2SetContinuousStates(me.c, x.as_ptr(), nx), ERROR, &["is not a finite number"]);
+                me.refused(|| fmi2SetContinuousStates(me.c, x.as_ptr(), nx), ERROR, &["is not a finite number"]);
                 let me = fresh();
-                me.refused(fmi2SetContinuousStates(me.c, null(), nx), ERROR, &["x is NULL"]);
+                me.refused(|| fmi2SetContinuousStates(me.c, null(), nx), ERROR, &["x is NULL"]);
             }
             let me = fresh();
-            me.refused(fmi2CompletedIntegratorStep(me.c, 1, null_mut(), &mut 0), ERROR, &["enterEventMode"]);
+            me.refused(|| fmi2CompletedIntegratorStep(me.c, 1, null_mut(), &mut 0), ERROR, &["enterEventMode"]);
         }
     }
 }
@@ -199,7 +199,7 @@ fn derivatives_that_are_not_finite_are_discarded_and_the_instance_goes_on() {
             me.ok(fmi2GetContinuousStates(me.c, x.as_mut_ptr(), 4), "fmi2GetContinuousStates");
             let spinning = [x[0], x[1], x[2], 1e200];
             me.ok(fmi2SetContinuousStates(me.c, spinning.as_ptr(), 4), "fmi2SetContinuousStates");
-            me.refused(fmi2GetDerivatives(me.c, dx.as_mut_ptr(), 4), DISCARD, &["fmi2GetDerivatives", "derivative of state", "outside what the model can evaluate"]);
+            me.refused(|| fmi2GetDerivatives(me.c, dx.as_mut_ptr(), 4), DISCARD, &["fmi2GetDerivatives", "derivative of state", "outside what the model can evaluate"]);
             // The solver retries from the states it had: the instance answers as before.
             me.ok(fmi2SetContinuousStates(me.c, x.as_ptr(), 4), "fmi2SetContinuousStates");
             me.ok(fmi2GetDerivatives(me.c, dx.as_mut_ptr(), 4), "fmi2GetDerivatives after the discard");
@@ -221,7 +221,7 @@ fn states_that_are_not_finite_are_discarded() {
     me.enter_initialization();
     let mut x = [0.0; 4];
     let status = unsafe { fmi2GetContinuousStates(me.c, x.as_mut_ptr(), 4) };
-    me.refused(status, DISCARD, &["fmi2GetContinuousStates", "state 0 ('x')", "make no model"]);
+    me.refused_status(status, DISCARD, &["fmi2GetContinuousStates", "state 0 ('x')", "make no model"]);
     me.ok(me.set_real("rod_length", 2.0), "fmi2SetReal(rod_length)");
     me.ok(me.set_real("theta_i", 0.5), "fmi2SetReal(theta_i)");
     me.ok(unsafe { fmi2GetContinuousStates(me.c, x.as_mut_ptr(), 4) }, "fmi2GetContinuousStates");
@@ -242,7 +242,7 @@ fn outputs_that_are_not_finite_are_discarded() {
         let vr = slave.vr("torque");
         let mut torque = 0.0;
         let status = unsafe { fmi2GetReal(slave.c, &vr, 1, &mut torque) };
-        slave.refused(status, DISCARD, &["fmi2GetReal", "'torque'", "outside what the model can evaluate"]);
+        slave.refused_status(status, DISCARD, &["fmi2GetReal", "'torque'", "outside what the model can evaluate"]);
         assert!(!torque.is_finite(), "the value computed is handed out with the status: {torque}");
         slave.ok(slave.set_reals(&[("x", 0.0), ("v", 0.0), ("theta", 0.0), ("omega", 0.0)]), "fmi2SetReal");
         assert!(slave.get_real("torque").is_finite());
@@ -306,7 +306,7 @@ fn a_discrete_input_changes_only_in_event_mode() {
     assert_eq!(me.set_boolean("hold", true), WARNING, "a change in Continuous-Time Mode is ignored, with a warning");
     assert!(!me.get_boolean("hold"), "hold is frozen until Event Mode");
     let me = in_state("SegwayPlant", State::ContinuousTimeMode);
-    me.refused(me.set_integer("dynamics", 1), ERROR, &["dynamics", "cannot be set"]);
+    me.refused(|| me.set_integer("dynamics", 1), ERROR, &["dynamics", "cannot be set"]);
 }
 
 #[test]
@@ -317,12 +317,12 @@ fn fmu_states_carry_their_interface() {
         unsafe {
             let mut state = null_mut();
             let status = fmi2DeSerializeFMUstate(cs.c, me_bytes.as_ptr() as *const fmi2Byte, me_bytes.len(), &mut state);
-            cs.refused(status, ERROR, &["Model Exchange", "Co-Simulation"]);
+            cs.refused_status(status, ERROR, &["Model Exchange", "Co-Simulation"]);
             let me = model(entry.identifier);
             let mut cs_state = null_mut();
             let donor = Slave::new(entry.identifier);
             donor.ok(fmi2GetFMUstate(donor.c, &mut cs_state), "fmi2GetFMUstate");
-            me.refused(fmi2SetFMUstate(me.c, cs_state), ERROR, &["Co-Simulation", "Model Exchange"]);
+            me.refused(|| fmi2SetFMUstate(me.c, cs_state), ERROR, &["Co-Simulation", "Model Exchange"]);
             fmi2FreeFMUstate(donor.c, &mut cs_state);
         }
     }

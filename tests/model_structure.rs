@@ -119,7 +119,7 @@ fn check_mode(
             if let Some((_, _, words)) = missing.iter().find(|(mu, mk, _)| *mu == unknown && *mk == known) {
                 let fresh = fresh();
                 let (status, _) = directional(&fresh, unknown, known);
-                fresh.refused(status, ERROR, words);
+                fresh.refused_status(status, ERROR, words);
                 continue;
             }
             let (status, got) = directional(slave, unknown, known);
@@ -254,7 +254,7 @@ fn the_segways_knowns_at_a_communication_point_are_its_states() {
     let slave = Slave::initialized("Segway");
     slave.ok(slave.step(0.0, 0.5), "fmi2DoStep");
     let (status, _) = directional(&slave, "torque", "theta_i");
-    slave.refused(status, ERROR, &["theta_i", "not a known"]);
+    slave.refused_status(status, ERROR, &["theta_i", "not a known"]);
 }
 
 /// The pairs the issue measured through fmpy (then answered fmi2OK with 0), against their central differences.

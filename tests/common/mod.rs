@@ -20,6 +20,7 @@ use std::str::FromStr;
 
 use fmi::fmi2::schema::{Fmi2ModelDescription, ScalarVariableElement};
 use segway_fmu::fmi2::exports::*;
+use segway_fmu::fmi2::serialize::FieldKind;
 use segway_fmu::fmi2::state::State;
 
 #[path = "../harness/guest.rs"]
@@ -165,8 +166,63 @@ impl Slave {
         assert_eq!(status, OK, "{what} returned {}: {:#?}", status_name(status), self.log.messages());
     }
 
-    /// Assert the call returned `want` and that a message with that status containing every needle arrived.
-    pub fn refused(&self, got: fmi2Status, want: fmi2Status, needles: &[&str]) -> Message {
+    /// Assert that `call` returns `want` (fmi2Error or fmi2Discard, as the standard says for it; fmi2Warning for a
+    /// call that did what it says and warns), that a message
+    /// with that status containing every needle arrived, and that nothing the call could have touched changed:
+    /// every field of the instance's FMU state (the variables it keeps, the time, the experiment, the input
+    /// polynomials) reads as before but the state word, which an error moves to Error. A step that returned
+    /// fmi2Discard keeps the part it computed (FMI 2.0, 4.2.2: the FMU "computed until" its last successful time),
+    /// so only there may the fields differ.
+    pub fn refused(&self, call: impl FnOnce() -> fmi2Status, want: fmi2Status, needles: &[&str]) -> Message {
+        let before = self.state_fields();
+        let got = call();
+        let message = self.refused_status(got, want, needles);
+        let after = self.state_fields();
+        let partial_step = want == DISCARD && after.as_ref().is_some_and(|fields| {
+            fields.iter().any(|(name, value)| name == "state" && value[..] == (State::StepFailed as u32).to_le_bytes())
+        });
+        // A warning is no refusal: the call did what it says (a discrete input kept for the next event).
+        if let (Some(before), Some(after), false) = (&before, &after, partial_step || want == WARNING) {
+            let changed: Vec<&str> = before
+                .iter()
+                .chain(after)
+                // The state word, and whether what derives from the states must be evaluated again (a cache
+                // that a read fills), are no values the call could have changed.
+                .filter(|(name, _)| name != "state" && name != "dirty")
+                .filter(|(name, _)| before.iter().find(|f| &f.0 == name) != after.iter().find(|f| &f.0 == name))
+                .map(|(name, _)| name.as_str())
+                .collect::<std::collections::BTreeSet<_>>()
+                .into_iter()
+                .collect();
+            assert!(changed.is_empty(), "the refused call changed {changed:?}: {}", message.text);
+        }
+        message
+    }
+
+    /// The fields of the instance's FMU state as it is now, by name (`fmi2GetFMUstate`, serialized, read by the
+    /// model's own layout); None where no state can be taken (after fmi2Fatal) or the layout differs.
+    pub fn state_fields(&self) -> Option<Vec<(String, Vec<u8>)>> {
+        let mut state: fmi2FMUstate = std::ptr::null_mut();
+        if unsafe { fmi2GetFMUstate(self.c, &mut state) } != OK {
+            self.log.take();
+            return None;
+        }
+        let bytes = unsafe { self.serialize(state) };
+        unsafe { fmi2FreeFMUstate(self.c, &mut state) };
+        let bytes = bytes.ok()?;
+        let fields = segway_fmu::fmus::entry(self.identifier)?.payload_fields(&bytes).ok()?;
+        let size = |kind: &FieldKind| match kind {
+            FieldKind::Real => 8,
+            FieldKind::Word => 4,
+            FieldKind::Boolean => 1,
+        };
+        Some(fields.iter().map(|f| (f.name.clone(), bytes[f.offset..f.offset + size(&f.kind)].to_vec())).collect())
+    }
+
+    /// Assert the call, already made, returned `want` and that a message with that status containing every
+    /// needle arrived: for the tests that make the call by itself (its arguments built around it) and check what
+    /// it left themselves; the others go through [`Slave::refused`].
+    pub fn refused_status(&self, got: fmi2Status, want: fmi2Status, needles: &[&str]) -> Message {
         assert_eq!(
             got,
             want,
