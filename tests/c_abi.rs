@@ -690,7 +690,7 @@ fn fmu_state_calls_with_null_arguments() {
     // No slot at all: "If a null pointer is provided, the call is ignored." (FMI 2.0, 2.1.8)
     slave.ok(unsafe { fmi2FreeFMUstate(slave.c, null_mut()) }, "fmi2FreeFMUstate(NULL)");
     let slave = initialized();
-    slave.refused(|| unsafe { fmi2GetFMUstate(slave.c, null_mut()) }, ERROR, &["fmi2GetFMUstate", "NULL"]);
+    slave.refused(|| unsafe { fmi2GetFMUstate(slave.c, null_mut()) }, ERROR, &["fmi2GetFMUstate", "the FMUstate argument is NULL"]);
     let slave = initialized();
-    slave.refused(|| unsafe { fmi2SetFMUstate(slave.c, null_mut()) }, ERROR, &["fmi2SetFMUstate", "NULL"]);
+    slave.refused(|| unsafe { fmi2SetFMUstate(slave.c, null_mut()) }, ERROR, &["fmi2SetFMUstate", "FMUstate is NULL"]);
 }

@@ -309,7 +309,7 @@ fn a_controller_designed_for_the_plant_itself_runs_bit_for_bit_as_before() {
 }
 
 #[test]
-fn a_controller_designed_for_another_plant_has_that_plants_gains() {
+fn a_controller_designed_for_another_plant_has_the_gains_the_crates_design_makes_for_it() {
     use segway_fmu::segway::{design_gains, ControllerParams, Params};
     // The real plant is the paper's; the controller is designed for OTHER_PLANT.
     let slave = Slave::new(ID);
@@ -323,6 +323,8 @@ fn a_controller_designed_for_another_plant_has_that_plants_gains() {
     let (status, got) = slave.get_reals(&COMPUTED[7..]);
     slave.ok(status, "fmi2GetReal(gains)");
     let want: Vec<f64> = want.mode1.iter().chain(want.mode2.iter()).copied().collect();
+    // The crate's own design_gains: a consistency check between the FMU and the library; the gains' independent
+    // reference is the paper's (paper_k1, paper_k2 below, and the closed loop's own tests against model.md).
     assert_eq!(got, want, "the gains are design_gains of the design_ parameters");
     let (paper_k1, paper_k2) = gains();
     assert!((got[1] - paper_k1[1]).abs() > 0.05 && (got[6] - paper_k2[2]).abs() > 0.5, "{got:?}: the paper's gains");

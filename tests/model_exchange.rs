@@ -168,8 +168,9 @@ fn bad_vectors_and_times_are_refused_with_a_message() {
             me.refused(|| fmi2SetTime(me.c, f64::NAN), ERROR, &["time = NaN"]);
             let me = fresh();
             me.refused(|| fmi2SetTime(me.c, -1.0), ERROR, &["before the start time"]);
-            let me = fresh();
-            me.refused(|| fmi2NewDiscreteStates(me.c, null_mut()), ERROR, &["fmi2NewDiscreteStates"]);
+            // In Event Mode, where the call is allowed: the refusal comes from the argument check, not the state's.
+            let me = in_state(model.identifier, State::EventMode);
+            me.refused(|| fmi2NewDiscreteStates(me.c, null_mut()), ERROR, &["fmi2NewDiscreteStates", "the eventInfo argument is NULL"]);
             if nx > 0 {
                 let me = fresh();
                 let mut x = vec![0.0; nx];
@@ -179,7 +180,9 @@ fn bad_vectors_and_times_are_refused_with_a_message() {
                 me.refused(|| fmi2SetContinuousStates(me.c, null(), nx), ERROR, &["x is NULL"]);
             }
             let me = fresh();
-            me.refused(|| fmi2CompletedIntegratorStep(me.c, 1, null_mut(), &mut 0), ERROR, &["enterEventMode"]);
+            me.refused(|| fmi2CompletedIntegratorStep(me.c, 1, null_mut(), &mut 0), ERROR, &["the enterEventMode argument is NULL"]);
+            let me = fresh();
+            me.refused(|| fmi2CompletedIntegratorStep(me.c, 1, &mut 0, null_mut()), ERROR, &["the terminateSimulation argument is NULL"]);
         }
     }
 }

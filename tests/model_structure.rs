@@ -259,7 +259,7 @@ fn the_segways_knowns_at_a_communication_point_are_its_states() {
 
 /// The pairs the issue measured through fmpy (then answered fmi2OK with 0), against their central differences.
 #[test]
-fn the_derivatives_once_answered_zero_are_the_central_differences() {
+fn the_derivatives_once_answered_zero_are_the_central_differences_and_the_figures_measured_before() {
     let pairs = [
         ("Segway", "v_ref", "theta_i", 9.7449),
         ("SegwayController", "v_ref", "theta_i", 9.7449),
@@ -275,7 +275,8 @@ fn the_derivatives_once_answered_zero_are_the_central_differences() {
         let (fd, noise) = central_difference(&slave, unknown, known);
         println!("{identifier}: d {unknown} / d {known} = {got:.6e} (central difference {fd:.6e}, measured before {measured})");
         assert!((got - fd).abs() <= 1e-6 * fd.abs() + noise, "{identifier}: {got} vs {fd}");
-        // The issue's figures were rounded to the digits shown.
+        // The figures measured before through fmpy, rounded to the digits shown: a regression check, not a
+        // reference (the central difference above is the reference).
         assert!((got - measured).abs() <= 0.01 * measured.abs(), "{identifier}: {got} vs {measured}");
     }
 }

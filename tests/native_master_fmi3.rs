@@ -238,7 +238,8 @@ fn every_fmi3_fmu_in_model_exchange_under_a_native_rk4_loop() {
     }
     let gap = x.iter().zip(reference).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
     println!("FMI 3.0 plant, ME under native RK4 (h = 1 ms) vs CS after the Figure 2 step: {gap:.1e}");
-    assert!(gap <= 1e-9, "{x:?} vs {reference:?}");
+    // Ten times the measured 2.0e-12.
+    assert!(gap <= 2e-11, "{x:?} vs {reference:?}");
     let rounded: Vec<f64> = x.iter().map(|v| (v * 1e4).round() / 1e4).collect();
     assert_eq!(rounded, [1.8473, 3.6751, -0.6582, -2.4942]);
 

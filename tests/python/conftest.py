@@ -10,8 +10,9 @@ Helpers for test files (import them with `from conftest import ...`):
 - `unzipped(identifier)`: the folder it was extracted to, once per session.
 - `Slave(identifier, ...)`: one instance through fmpy's FMU2Slave, whose log messages are collected in
   `slave.messages` and the statuses its stepFinished callback received in `slave.steps_finished`; `slave.set(name=value)`, `slave.get("x", "v")`, `slave.initialize()`, `slave.step(h)`.
-- `refused(slave, call, *words)`: assert that an FMI call fails with an exception and logs a message naming
-  the problem.
+- `refused(instance, call, *words, status="error")`: assert that an FMI call fails with the status the
+  standard gives it, logs a message naming the problem, and leaves every readable variable and the time as
+  they were.
 - `report(text)`: a measured figure, printed in a "measured figures" section at the end of the run.
 
 Logging: fmpy formats the FMU's printf-like messages through one process-wide native proxy that forwards to one
@@ -44,6 +45,9 @@ from fmpy.fmi2 import (
     printLogMessage,
 )
 from fmpy.logging import addLoggerProxy
+
+# fmi2StatusKind fmi2LastSuccessfulTime, from the standard's header.
+LAST_SUCCESSFUL_TIME = 2
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 FMU_DIR = REPO_ROOT / "target" / "fmu"
@@ -262,17 +266,74 @@ class Slave:
     def log_text(self) -> str:
         return "\n".join(str(m) for m in self.messages)
 
+    def texts(self, since: int = 0) -> list[str]:
+        """The text of every message logged from the `since`-th on."""
+        return [m.message for m in self.messages[since:]]
 
-def refused(slave: Slave, call: Callable[[], object], *words: str) -> FMICallException:
-    """Assert that `call()` fails through fmpy with an exception and that a message logged during the call
-    contains every one of `words` (case-insensitive). Returns the exception."""
-    before = len(slave.messages)
+    def snapshot(self) -> dict[str, list] | None:
+        """Every variable's value by type, and the last successful time where the instance tells it, as it reads
+        them now; None where it cannot be read (before initialization)."""
+        by_type: dict[str, list[int]] = {}
+        for v in self.description.modelVariables:
+            by_type.setdefault("Integer" if v.type == "Enumeration" else v.type, []).append(v.valueReference)
+        values = probe(self, lambda: {
+            "Real": list(self.fmu.getReal(by_type.get("Real", []))),
+            "Integer": list(self.fmu.getInteger(by_type.get("Integer", []))),
+            "Boolean": list(self.fmu.getBoolean(by_type.get("Boolean", []))),
+        })
+        time = probe(self, lambda: self.fmu.getRealStatus(LAST_SUCCESSFUL_TIME))
+        if values is not None and time is not None:
+            values["time"] = [time]
+        return values
+
+
+def probe(instance, read):
+    """`read()` on an instance that may refuse it (a read before initialization): None for a refusal, which
+    would have put the instance in the error state, so the FMU state taken first is restored; what the probe
+    logged is dropped. `instance` has `fmu` (fmpy's FMU2Slave or FMU3Slave) and `messages`."""
+    fmu = instance.fmu
+    get, put, free = ((fmu.getFMUstate, fmu.setFMUstate, fmu.freeFMUstate) if hasattr(fmu, "getFMUstate")
+                      else (fmu.getFMUState, fmu.setFMUState, fmu.freeFMUState))
+    count = len(instance.messages)
+    state = get()
+    try:
+        return read()
+    except FMICallException:
+        put(state)
+        return None
+    finally:
+        free(state)
+        del instance.messages[count:]
+
+
+def _same(a, b) -> bool:
+    """Equal value lists, a NaN equal to a NaN."""
+    return len(a) == len(b) and all(x == y or (x != x and y != y) for x, y in zip(a, b))
+
+
+def refused(instance, call: Callable[[], object], *words: str, status: str = "error") -> FMICallException:
+    """Assert that `call()` fails through fmpy with an exception of the status `status` ("error" or "discard", as
+    the standard says for the call), that a message logged during the call contains every one of `words`
+    (case-insensitive), and that nothing the call could have touched changed: every variable the instance can
+    read, and its time, read as before (`instance.snapshot()`; where the instance could not be read before the
+    call, as before initialization, there is nothing to compare). A discarded FMI 2.0 step keeps the part of the
+    step it computed (FMI 2.0, 4.2.2), so only there the values may differ. `instance` is a `Slave` or an FMI 3.0
+    `Instance` (test_fmi3.py). Returns the exception."""
+    want = {"error": 3, "discard": 2}[status]
+    before = instance.snapshot()
+    count = len(instance.messages)
     with pytest.raises(FMICallException) as failure:
         call()
-    new = slave.messages[before:]
+    new = instance.texts(count)
+    assert failure.value.status == want, f"{failure.value}: status {failure.value.status}, expected {status}; {new}"
     assert new, f"{failure.value}: the FMU logged nothing"
     wanted = [w.lower() for w in words]
-    assert any(all(w in m.message.lower() for w in wanted) for m in new), (
-        f"{failure.value}: no message names {words}; the FMU logged:\n" + "\n".join(map(str, new))
+    assert any(all(w in m.lower() for w in wanted) for m in new), (
+        f"{failure.value}: no message names {words}; the FMU logged:\n" + "\n".join(new)
     )
+    after = instance.snapshot()
+    partial_step = status == "discard" and isinstance(instance, Slave) and "doStep" in str(failure.value)
+    if before is not None and after is not None and not partial_step:
+        changed = [name for name in before if not _same(before[name], after.get(name, []))]
+        assert not changed, f"{failure.value}: the refused call changed {changed}"
     return failure.value

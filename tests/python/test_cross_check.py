@@ -52,7 +52,9 @@ def test_the_tree_validates_under_fmpys_cross_check_rules(imported):
     assert (fmu_count, result_count) == (6, 6)
 
 
-def test_fmpy_results_equal_the_references(imported):
+def test_fmpy_results_equal_the_exporters_own_references(imported):
+    # The references are the exporter's own runs of these FMUs: this checks that fmpy and the exporter agree,
+    # and is no independent reference; test_the_references_are_the_papers_scenario holds them to model.md.
     for out, _ in imported:
         model, interface = out.name, out.parts[-7]
         (folder,) = [f for f in model_folders(ROOT) if f.name == model and f.parts[-5] == interface]

@@ -18,7 +18,7 @@ from fmpy.fmi3 import (FMU3Model, FMU3Slave, fmi3ClockUpdateCallback, fmi3Interm
                        fmi3LockPreemptionCallback, fmi3LogMessageCallback, fmi3UnlockPreemptionCallback)
 from fmpy.validation import validate_fmu
 
-from conftest import FMU_DIR, PACK_HINT, fmu_path, model_description, report
+from conftest import FMU_DIR, PACK_HINT, fmu_path, model_description, probe, refused, report
 from test_controller import REFERENCE_ROWS
 from test_model_exchange import SAMPLE_ROWS
 from test_plant import STATE, TILT, reference, relative_error
@@ -125,7 +125,8 @@ def test_segway_cs_is_the_fmi2_trajectory_to_the_bit_and_meets_the_reference(h):
             worst = max(worst, abs(row[name] - w))
     report(f"FMI 3.0 Segway CS at h = {h}: the FMI 2.0 trajectory to the bit ({len(three)} rows, "
            f"{len(names)} outputs); max |diff| to model.md's sample rows {worst:.1e}")
-    assert worst < 1e-6
+    # Ten times the measured 3.3e-9.
+    assert worst < 3.3e-8
 
 
 def test_plant_open_loop_step_meets_the_dop853_reference():
@@ -137,7 +138,8 @@ def test_plant_open_loop_step_meets_the_dop853_reference():
     got = np.array([result[name] for name in STATE])
     along = relative_error(got, ref.y)
     report(f"FMI 3.0 plant, Figure 2 open-loop step (h = 1e-3) vs DOP853: {along:.1e} relative along the run")
-    assert along <= 1e-8
+    # Ten times the measured 5.1e-12.
+    assert along <= 5e-11
 
 
 def test_segway_me_under_cvode_meets_the_reference_table():
@@ -151,7 +153,8 @@ def test_segway_me_under_cvode_meets_the_reference_table():
             worst = max(worst, abs(at(t)[name] - want) / max(abs(want), 1.0))
     assert at(20.0)["mode"] == 2
     report(f"FMI 3.0 Segway ME under fmpy's CVode (rtol 1e-10): model.md's table within {worst:.1e} relative")
-    assert worst <= 1e-5
+    # Ten times the measured 8.4e-9.
+    assert worst <= 8.4e-8
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -183,14 +186,28 @@ class Instance:
         self.fmu.enterInitializationMode(startTime=0.0)
         self.fmu.exitInitializationMode()
 
-    def refused(self, call, *words):
-        before = len(self.messages)
-        with pytest.raises(FMICallException):
-            call()
-        text = " ".join(m for _, _, m in self.messages[before:])
-        for word in words:
-            assert word in text, f"{word!r} not in {text!r}"
-        return text
+    def refused(self, call, *words, status="error"):
+        """conftest's `refused` on this instance: the status, the message, nothing changed."""
+        count = len(self.messages)
+        refused(self, call, *words, status=status)
+        return " ".join(self.texts(count))
+
+    def texts(self, since=0):
+        """The text of every message logged from the `since`-th on."""
+        return [m for _, _, m in self.messages[since:]]
+
+    def snapshot(self):
+        """Every variable's value by type (the time among the Float64s), as the instance reads them now; None
+        where it cannot be read (before initialization)."""
+        by_type = {}
+        for v in self.description.modelVariables:
+            by_type.setdefault(v.type, []).append(v.valueReference)
+        return probe(self, lambda: {
+            "Float64": list(self.fmu.getFloat64(by_type.get("Float64", []))),
+            "Int32": list(self.fmu.getInt32(by_type.get("Int32", []))),
+            "Enumeration": list(self.fmu.getInt64(by_type.get("Enumeration", []))),
+            "Boolean": list(self.fmu.getBoolean(by_type.get("Boolean", []))),
+        })
 
     def close(self):
         self.fmu.freeInstance()
@@ -252,11 +269,11 @@ def test_bad_arguments_are_refused_with_a_message_and_change_nothing():
             (lambda: fmu.doStep(0.0, -0.1), ("step size", "-0.1")),
             (lambda: fmu.doStep(0.0, float("nan")), ("step size", "NaN")),
             (lambda: fmu.doStep(0.5, 0.1), ("communication point",)),
-            (lambda: fmu.fmi3DoStep(fmu.component, 0.0, 0.1, False, None, None, None, None), ("NULL",)),
+            (lambda: fmu.fmi3DoStep(fmu.component, 0.0, 0.1, False, None, None, None, None), ("the eventHandlingNeeded argument is NULL",)),
             (lambda: fmu.enterInitializationMode(), ("not allowed in Step Mode",)),
             (lambda: fmu.fmi3EnterConfigurationMode(fmu.component), ("structural parameters",)),
             (lambda: fmu.getFloat32([x]), ("no Float32 variable",)),
-            (lambda: fmu.fmi3GetFloat64(fmu.component, None, 1, None, 1), ("NULL",)),
+            (lambda: fmu.fmi3GetFloat64(fmu.component, None, 1, None, 1), ("valueReferences is NULL",)),
             (lambda: fmu.fmi3EnterContinuousTimeMode(fmu.component), ("Model Exchange function",)),
             (lambda: fmu.fmi3EnterEventMode(fmu.component), ("eventModeUsed = false",)),
         ):

@@ -50,8 +50,11 @@ def test_every_fmu_offers_both_interfaces_under_one_identifier():
         assert description.numberOfEventIndicators == indicators
 
 
-def segway_cs_reference(times):
-    """The Co-Simulation Segway (exact switch; 1e-12 against an independent integration, tests/closed_loop.rs)."""
+def segway_cs_trajectory(times):
+    """The Co-Simulation Segway (exact switch; 1e-12 against an independent integration, tests/closed_loop.rs).
+    It is this crate's own FMU: a comparison with it checks that the two interfaces agree, and is no independent
+    reference; those are model.md's table (test_segway_under_cvode_reproduces_the_reference_table) and the paper's
+    pair of equations (test_plant_under_scipy_dop853_follows_the_paper_pair)."""
     result = simulate_fmu(str(fmu_path("Segway")), fmi_type="CoSimulation", stop_time=20.0, output_interval=0.01,
                           output=list(STATE) + ["torque"])
     index = [int(round(t / 0.01)) for t in times]
@@ -73,7 +76,7 @@ def test_segway_under_cvode_reproduces_the_reference_table():
     assert at(20.0)["mode"] == 2
     # Against the Co-Simulation FMU at every output point after the release.
     times = [t for t in np.arange(3.1, 20.0, 0.1)]
-    cs = segway_cs_reference(times)
+    cs = segway_cs_trajectory(times)
     # fmpy records the event at t_hold twice (before and after): the row of a time is its last.
     me = result[[int(np.searchsorted(result["time"], t + 1e-9)) - 1 for t in times]]
     gap = max(float(np.max(np.abs(me[n] - cs[n]))) for n in STATE)
@@ -83,13 +86,13 @@ def test_segway_under_cvode_reproduces_the_reference_table():
     assert gap <= 5e-8
 
 
-def test_segway_under_euler_converges_at_first_order():
+def test_segway_under_euler_converges_at_first_order_to_the_co_simulation_segway():
     errors = []
     for h in (2e-3, 1e-3):
         # fmpy's Euler takes one step per output interval, whatever step_size says.
         result = simulate_fmu(str(fmu_path("Segway")), fmi_type="ModelExchange", solver="Euler", step_size=h,
                               stop_time=6.0, output_interval=h, output=list(STATE))
-        cs = segway_cs_reference([6.0])[0]
+        cs = segway_cs_trajectory([6.0])[0]
         errors.append(max(abs(result[-1][n] - cs[n]) for n in STATE))
     ratio = errors[0] / errors[1]
     report(f"Segway as ME under fmpy's Euler: error at t = 6 s {errors[0]:.2e} (h = 2 ms), {errors[1]:.2e} "
@@ -148,10 +151,11 @@ def test_plant_under_scipy_dop853_follows_the_paper_pair(s0, torque, t_end):
     worst = float(np.max(np.abs(sol.y[:, -1] - want) / np.maximum(np.abs(want), 1.0)))
     report(f"SegwayPlant as ME under scipy DOP853 from {s0}, T = {torque}: {worst:.1e} from the paper pair at "
            f"t = {t_end}")
-    assert worst <= 1e-8
+    # Ten times the measured 2.5e-15.
+    assert worst <= 2.5e-14
 
 
-def test_plant_and_controller_in_one_solver_have_no_sampling_error():
+def test_plant_and_controller_in_one_solver_agree_with_the_co_simulation_segway_without_sampling_error():
     """The two FMUs as Model Exchange in one loop written here: scipy's DOP853 integrates the plant, the
     controller's torque is evaluated at every derivative evaluation (direct feed-through), the release is the
     controller's time event, and the controller's hold reaches the plant in Event Mode."""
@@ -209,7 +213,7 @@ def test_plant_and_controller_in_one_solver_have_no_sampling_error():
             fmu.terminate()
             fmu.freeInstance()
     me = np.array(rows)
-    cs = segway_cs_reference(me[:, 0])
+    cs = segway_cs_trajectory(me[:, 0])
     worst = max(float(np.max(np.abs(me[:, 1 + i] - cs[name]))) for i, name in enumerate(STATE))
     # The same two FMUs in Co-Simulation at h = 10 ms: the controller samples, the torque is held.
     drift = cs_loop_drift(0.01)
@@ -231,7 +235,7 @@ def cs_loop_drift(h: float) -> float:
             controller.step(h)
             plant.step(h)
         x = plant.get("x")
-    return abs(x - float(segway_cs_reference([20.0])[0]["x"]))
+    return abs(x - float(segway_cs_trajectory([20.0])[0]["x"]))
 
 
 def checker_loop(h: float) -> tuple[np.ndarray, list[float], int]:
