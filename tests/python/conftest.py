@@ -334,6 +334,7 @@ def refused(instance, call: Callable[[], object], *words: str, status: str = "er
     after = instance.snapshot()
     partial_step = status == "discard" and isinstance(instance, Slave) and "doStep" in str(failure.value)
     if before is not None and after is not None and not partial_step:
-        changed = [name for name in before if not _same(before[name], after.get(name, []))]
-        assert not changed, f"{failure.value}: the refused call changed {changed}"
+        # What both could read: the error state tells no time (fmi2GetRealStatus is not allowed there).
+        changed = [name for name in before if name in after and not _same(before[name], after[name])]
+        assert not changed, f"{failure.value}: the refused call changed {changed}: {[(before[n], after.get(n)) for n in changed]}"
     return failure.value

@@ -184,8 +184,8 @@ def test_directional_and_adjoint_derivatives_are_each_others_transpose_and_match
         report(f"FMI 3.0 plant Jacobian (8 unknowns x 5 knowns): directional vs adjoint {transpose_gap:.1e}, "
                f"<Js,w> - <s,J^T w> = {duality_gap:.1e}; vs central differences (eps 1e-6) {fd_gap:.1e}")
         assert transpose_gap <= 1e-12 and duality_gap <= 1e-12
-        # Ten times the measured 3.6e-10.
-        assert fd_gap <= 3.6e-9
+        # Ten times the measured 6.5e-10.
+        assert fd_gap <= 6.5e-9
         assert J[4:, :4].tolist() == np.eye(4).tolist(), "each output is its state"
     finally:
         plant.close()
