@@ -167,8 +167,7 @@ fn calls_in_a_forbidden_state_are_errors_naming_function_and_state() {
 #[test]
 fn exit_initialization_twice_is_an_error() {
     let slave = initialized();
-    let status = unsafe { fmi2ExitInitializationMode(slave.c) };
-    slave.refused_status(status, ERROR, &["fmi2ExitInitializationMode", "StepComplete"]);
+    slave.refused(|| unsafe { fmi2ExitInitializationMode(slave.c) }, ERROR, &["fmi2ExitInitializationMode", "StepComplete"]);
 }
 
 #[test]
@@ -180,8 +179,7 @@ fn after_an_error_values_can_be_read_and_reset_restores_the_start_values() {
     slave.step_to(0.0, 0.2, 0.05);
     let before = slave.real_values();
 
-    let status = slave.setup_experiment(None, 0.0, None);
-    slave.refused_status(status, ERROR, &["fmi2SetupExperiment", "StepComplete"]);
+    slave.refused(|| slave.setup_experiment(None, 0.0, None), ERROR, &["fmi2SetupExperiment", "StepComplete"]);
     // In the Error state the values are still there to read, unchanged by the refused call.
     assert_eq!(slave.real_values(), before);
     assert_eq!(slave.get_integer("dynamics"), 3);
@@ -294,8 +292,7 @@ fn non_finite_reals_are_refused_and_change_nothing() {
         let slave = plant();
         slave.ok(slave.setup_experiment(None, 0.0, None), "fmi2SetupExperiment");
         slave.enter_initialization();
-        let status = slave.set_reals(&[("torque", 2.0), ("rod_mass", 4.0), ("theta", bad)]);
-        slave.refused_status(status, ERROR, &["fmi2SetReal", "'theta'", "not a finite number"]);
+        slave.refused(|| slave.set_reals(&[("torque", 2.0), ("rod_mass", 4.0), ("theta", bad)]), ERROR, &["fmi2SetReal", "'theta'", "not a finite number"]);
         assert_eq!(slave.get_real("torque"), 0.0);
         assert_eq!(slave.get_real("rod_mass"), 2.0);
         assert_eq!(slave.get_real("theta"), PAPER_TILT);
@@ -337,16 +334,13 @@ fn set_debug_logging(slave: &Slave, on: bool, categories: &[&CStr]) -> fmi2Statu
 #[test]
 fn debug_logging_refuses_unknown_categories_and_bytes_that_are_not_utf8() {
     let slave = plant();
-    let status = set_debug_logging(&slave, true, &[c"logEvents", c"log\xffCalls"]);
-    slave.refused_status(status, ERROR, &["fmi2SetDebugLogging", "categories[1]", "UTF-8"]);
+    slave.refused(|| set_debug_logging(&slave, true, &[c"logEvents", c"log\xffCalls"]), ERROR, &["fmi2SetDebugLogging", "categories[1]", "UTF-8"]);
 
     let slave = plant();
-    let status = set_debug_logging(&slave, true, &[c"logEverything"]);
-    slave.refused_status(status, ERROR, &["fmi2SetDebugLogging", "unknown log category 'logEverything'", "logEvents"]);
+    slave.refused(|| set_debug_logging(&slave, true, &[c"logEverything"]), ERROR, &["fmi2SetDebugLogging", "unknown log category 'logEverything'", "logEvents"]);
 
     let slave = plant();
-    let status = unsafe { fmi2SetDebugLogging(slave.c, 1, 1, &null()) };
-    slave.refused_status(status, ERROR, &["categories[0] is NULL"]);
+    slave.refused(|| unsafe { fmi2SetDebugLogging(slave.c, 1, 1, &null()) }, ERROR, &["categories[0] is NULL"]);
 }
 
 /// Steps an instance whose rod starts near the horizontal through its turning over (an event), returning the
@@ -395,8 +389,7 @@ fn debug_logging_filters_by_category() {
 fn messages_arrive_through_a_percent_s_format_intact() {
     let slave = Slave::with_logging(PLANT, true);
     let tricky = c"100% %s %n %x %%";
-    let status = set_debug_logging(&slave, true, &[tricky]);
-    slave.refused_status(status, ERROR, &[tricky.to_str().unwrap()]);
+    slave.refused(|| set_debug_logging(&slave, true, &[tricky]), ERROR, &[tricky.to_str().unwrap()]);
     slave.ok(unsafe { fmi2Reset(slave.c) }, "fmi2Reset");
     categories_while_the_rod_turns_over(&slave);
     slave.step(0.0, -1.0);
@@ -584,8 +577,7 @@ fn impossible_parameters_are_refused_at_exit_initialization_naming_them() {
         slave.ok(slave.set_real(name, value), &format!("fmi2SetReal({name} = {value})"));
         slave.ok(slave.setup_experiment(None, 0.0, None), "fmi2SetupExperiment");
         slave.enter_initialization();
-        let status = unsafe { fmi2ExitInitializationMode(slave.c) };
-        slave.refused_status(status, ERROR, &["fmi2ExitInitializationMode", name]);
+        slave.refused(|| unsafe { fmi2ExitInitializationMode(slave.c) }, ERROR, &["fmi2ExitInitializationMode", name]);
         slave.refused(|| slave.step(0.0, 1e-3), ERROR, &["fmi2DoStep"]);
         // A reset brings the paper's values back, and they initialize.
         slave.ok(unsafe { fmi2Reset(slave.c) }, "fmi2Reset");

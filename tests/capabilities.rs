@@ -68,8 +68,7 @@ fn a_restored_state_enforces_its_stop_time_and_applies_its_input_derivatives() {
     held.ok(held.set_real("torque", 1.0), "fmi2SetReal(torque)");
     assert_ne!(trajectory(&held, 0.0, 0.1, 1)[0], ramped[0]);
     let past_stop = |slave: &Slave| {
-        let status = slave.step(0.2, 0.1);
-        slave.refused_status(status, ERROR, &["stop time"]);
+        slave.refused(|| slave.step(0.2, 0.1), ERROR, &["stop time"]);
     };
 
     // Serialized and restored in another instance, and restored in place after stepping on.
@@ -183,8 +182,7 @@ fn a_buffer_smaller_than_the_state_is_refused() {
     let mut size = 0;
     slave.ok(unsafe { fmi2SerializedFMUstateSize(slave.c, state, &mut size) }, "fmi2SerializedFMUstateSize");
     let mut short = vec![0u8; size - 1];
-    let status = unsafe { fmi2SerializeFMUstate(slave.c, state, short.as_mut_ptr() as *mut fmi2Byte, size - 1) };
-    slave.refused_status(status, ERROR, &["fmi2SerializeFMUstate", "buffer"]);
+    slave.refused(|| unsafe { fmi2SerializeFMUstate(slave.c, state, short.as_mut_ptr() as *mut fmi2Byte, size - 1) }, ERROR, &["fmi2SerializeFMUstate", "buffer"]);
     unsafe { fmi2FreeFMUstate(slave.c, &mut state) };
 }
 
@@ -498,18 +496,15 @@ fn bad_input_and_output_derivative_calls_are_refused() {
     for (name, order, value, needles) in cases {
         let slave = Slave::initialized("SegwayPlant");
         let vr = slave.vr(name);
-        let status = unsafe { fmi2SetRealInputDerivatives(slave.c, &vr, 1, &order, &value) };
-        slave.refused_status(status, ERROR, needles);
+        slave.refused(|| unsafe { fmi2SetRealInputDerivatives(slave.c, &vr, 1, &order, &value) }, ERROR, needles);
     }
     let slave = Slave::initialized("SegwayPlant");
     let vr = slave.vr("hold");
-    let status = unsafe { fmi2SetRealInputDerivatives(slave.c, &vr, 1, &1, &1.0) };
-    slave.refused_status(status, ERROR, &["'hold'", "not a Real"]);
+    slave.refused(|| unsafe { fmi2SetRealInputDerivatives(slave.c, &vr, 1, &1, &1.0) }, ERROR, &["'hold'", "not a Real"]);
     for (name, order, needles) in [("x", 3, &["order 3", "maxOutputDerivativeOrder = 2"][..]), ("torque", 1, &["'torque'", "not an output"][..])] {
         let slave = Slave::initialized("SegwayPlant");
         let vr = slave.vr(name);
-        let status = unsafe { fmi2GetRealOutputDerivatives(slave.c, &vr, 1, &order, &mut 0.0) };
-        slave.refused_status(status, ERROR, needles);
+        slave.refused(|| unsafe { fmi2GetRealOutputDerivatives(slave.c, &vr, 1, &order, &mut 0.0) }, ERROR, needles);
     }
 }
 

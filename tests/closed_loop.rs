@@ -237,8 +237,7 @@ fn impossible_scenarios_are_refused_naming_the_parameter() {
         slave.enter_initialization();
         // In initialization mode the outputs of an impossible scenario read as not-a-number.
         assert!(slave.get_real("x").is_nan(), "{name} = {value}");
-        let status = unsafe { segway_fmu::fmi2::exports::fmi2ExitInitializationMode(slave.c) };
-        slave.refused_status(status, common::ERROR, &[name]);
+        slave.refused(|| unsafe { segway_fmu::fmi2::exports::fmi2ExitInitializationMode(slave.c) }, common::ERROR, &[name]);
     }
 }
 
@@ -348,7 +347,6 @@ fn an_impossible_design_is_refused_naming_its_parameter() {
         slave.ok(slave.setup_experiment(None, 0.0, None), "fmi2SetupExperiment");
         slave.enter_initialization();
         assert!(slave.get_real("K2_x").is_nan(), "design_{name} = {value}: the gains of no design read as NaN");
-        let status = unsafe { segway_fmu::fmi2::exports::fmi2ExitInitializationMode(slave.c) };
-        slave.refused_status(status, common::ERROR, &[&format!("design_{name}")]);
+        slave.refused(|| unsafe { segway_fmu::fmi2::exports::fmi2ExitInitializationMode(slave.c) }, common::ERROR, &[&format!("design_{name}")]);
     }
 }

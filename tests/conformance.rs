@@ -377,8 +377,7 @@ fn each_model_declares_input_interpolation_only_where_it_has_inputs() {
     }
     let slave = Slave::initialized("Segway");
     let x = slave.vr("x");
-    let status = unsafe { fmi2SetRealInputDerivatives(slave.c, &x, 1, &1, &1.0) };
-    slave.refused_status(status, ERROR, &["Segway has no continuous-time Real input", "canInterpolateInputs = false"]);
+    slave.refused(|| unsafe { fmi2SetRealInputDerivatives(slave.c, &x, 1, &1, &1.0) }, ERROR, &["Segway has no continuous-time Real input", "canInterpolateInputs = false"]);
 }
 
 #[test]
@@ -408,12 +407,10 @@ fn string_calls_check_every_value_reference() {
         let slave = Slave::in_state(PLANT, state);
         let vr = [0, 999, slave.vr("hold")];
         let mut out = [std::ptr::null(); 3];
-        let status = unsafe { fmi2GetString(slave.c, vr.as_ptr(), 3, out.as_mut_ptr()) };
-        slave.refused_status(status, ERROR, &["value reference 0", "value reference 999", "'hold'"]);
+        slave.refused(|| unsafe { fmi2GetString(slave.c, vr.as_ptr(), 3, out.as_mut_ptr()) }, ERROR, &["value reference 0", "value reference 999", "'hold'"]);
         let slave = Slave::in_state(PLANT, state);
         let text = [c"a".as_ptr(); 3];
-        let status = unsafe { fmi2SetString(slave.c, vr.as_ptr(), 3, text.as_ptr()) };
-        slave.refused_status(status, ERROR, &["value reference 0", "value reference 999", "'hold'"]);
+        slave.refused(|| unsafe { fmi2SetString(slave.c, vr.as_ptr(), 3, text.as_ptr()) }, ERROR, &["value reference 0", "value reference 999", "'hold'"]);
     }
 }
 

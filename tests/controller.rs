@@ -253,8 +253,7 @@ fn impossible_parameters_are_refused_naming_them() {
     slave.ok(slave.set_real("torque_ratio", -4.0 / 0.3625), "fmi2SetReal(torque_ratio)");
     slave.ok(slave.setup_experiment(None, 0.0, None), "fmi2SetupExperiment");
     slave.enter_initialization();
-    let status = unsafe { fmi2ExitInitializationMode(slave.c) };
-    slave.refused_status(status, ERROR, &["not controllable"]);
+    slave.refused(|| unsafe { fmi2ExitInitializationMode(slave.c) }, ERROR, &["not controllable"]);
 
     for (name, value, needle) in [("t_hold", -1.0, "t_hold"), ("rod_mass", 0.0, "rod_mass"), ("torque_limit", -1.0, "torque_limit")] {
         let slave = Slave::new(ID);
@@ -265,7 +264,6 @@ fn impossible_parameters_are_refused_naming_them() {
         }
         slave.ok(slave.setup_experiment(None, 0.0, None), "fmi2SetupExperiment");
         slave.enter_initialization();
-        let status = unsafe { fmi2ExitInitializationMode(slave.c) };
-        slave.refused_status(status, ERROR, &[needle]);
+        slave.refused(|| unsafe { fmi2ExitInitializationMode(slave.c) }, ERROR, &[needle]);
     }
 }

@@ -142,8 +142,7 @@ fn a_co_simulation_instance_refuses_the_model_exchange_functions() {
     for model in MODELS {
         let cs = Slave::initialized(model.identifier);
         for function in ["fmi2EnterEventMode", "fmi2GetDerivatives", "fmi2SetTime", "fmi2GetEventIndicators"] {
-            let status = unsafe { call(&cs, function) };
-            cs.refused_status(status, ERROR, &[function, "Model Exchange function", "Co-Simulation"]);
+            cs.refused(|| unsafe { call(&cs, function) }, ERROR, &[function, "Model Exchange function", "Co-Simulation"]);
             unsafe { fmi2Reset(cs.c) };
             cs.initialize(None);
         }
@@ -223,8 +222,7 @@ fn states_that_are_not_finite_are_discarded() {
     me.ok(me.setup_experiment(None, 0.0, None), "fmi2SetupExperiment");
     me.enter_initialization();
     let mut x = [0.0; 4];
-    let status = unsafe { fmi2GetContinuousStates(me.c, x.as_mut_ptr(), 4) };
-    me.refused_status(status, DISCARD, &["fmi2GetContinuousStates", "state 0 ('x')", "make no model"]);
+    me.refused(|| unsafe { fmi2GetContinuousStates(me.c, x.as_mut_ptr(), 4) }, DISCARD, &["fmi2GetContinuousStates", "state 0 ('x')", "make no model"]);
     me.ok(me.set_real("rod_length", 2.0), "fmi2SetReal(rod_length)");
     me.ok(me.set_real("theta_i", 0.5), "fmi2SetReal(theta_i)");
     me.ok(unsafe { fmi2GetContinuousStates(me.c, x.as_mut_ptr(), 4) }, "fmi2GetContinuousStates");
@@ -319,8 +317,7 @@ fn fmu_states_carry_their_interface() {
         let cs = Slave::new(entry.identifier);
         unsafe {
             let mut state = null_mut();
-            let status = fmi2DeSerializeFMUstate(cs.c, me_bytes.as_ptr() as *const fmi2Byte, me_bytes.len(), &mut state);
-            cs.refused_status(status, ERROR, &["Model Exchange", "Co-Simulation"]);
+            cs.refused(|| fmi2DeSerializeFMUstate(cs.c, me_bytes.as_ptr() as *const fmi2Byte, me_bytes.len(), &mut state), ERROR, &["Model Exchange", "Co-Simulation"]);
             let me = model(entry.identifier);
             let mut cs_state = null_mut();
             let donor = Slave::new(entry.identifier);
