@@ -385,7 +385,7 @@ fn fmu_states_derivatives_and_model_exchange_through_the_fmi3_exports() {
             assert!(!event && !terminate);
         }
         assert_eq!(fmu.time(), 1e-2);
-        assert_eq!(fmi3GetContinuousStates(fmu.instance, x.as_mut_ptr(), 3), ERROR, "nx must be 4");
+        fmu.refused(|| fmi3GetContinuousStates(fmu.instance, x.as_mut_ptr(), 3), ERROR, &["fmi3GetContinuousStates"]);
     }
 }
 
@@ -491,7 +491,7 @@ fn the_argument_dependent_cells_answer_as_the_standard_says() {
             fmu.ok(unsafe { fmi3GetBoolean(fmu.instance, &vr, 1, &mut now, 1) }, &input);
             let (same, other) = (now as u8, !now as u8);
             assert_eq!(unsafe { fmi3SetBoolean(fmu.instance, &vr, 1, &same, 1) }, OK, "{id} {input}");
-            assert_eq!(unsafe { fmi3SetBoolean(fmu.instance, &vr, 1, &other, 1) }, ERROR, "{id} {input}");
+            fmu.refused(|| unsafe { fmi3SetBoolean(fmu.instance, &vr, 1, &other, 1) }, ERROR, &["fmi3SetBoolean"]);
             checked += 1;
         }
         let states: Vec<(String, bool)> = description
@@ -521,13 +521,13 @@ fn the_argument_dependent_cells_answer_as_the_standard_says() {
         let (mut enter, mut terminate) = (true, true);
         assert_eq!(unsafe { fmi3CompletedIntegratorStep(fmu.instance, 1, &mut enter, &mut terminate) }, OK, "{id}");
         assert_eq!(unsafe { fmi3SetTime(fmu.instance, 2.5) }, OK, "{id}: a solver's look-ahead");
-        assert_eq!(unsafe { fmi3CompletedIntegratorStep(fmu.instance, 1, &mut enter, &mut terminate) }, ERROR, "{id}");
+        fmu.refused(|| unsafe { fmi3CompletedIntegratorStep(fmu.instance, 1, &mut enter, &mut terminate) }, ERROR, &["fmi3CompletedIntegratorStep"]);
         checked += 1;
         if id != "SegwayController" {
             let fmu = Fmu3::new(id, Kind::CoSimulation);
             let h = discarding(&fmu);
             fmu.initialize();
-            assert_eq!(fmu.step(0.0, h), DISCARD, "{id}");
+            fmu.refused(|| fmu.step(0.0, h), DISCARD, &["fmi3DoStep"]);
             assert_eq!((fmu.time(), fmu.step(0.0, h / 1e3)), (0.0, OK), "{id}: still in Step Mode, at t = 0");
             checked += 1;
         }

@@ -91,10 +91,6 @@ trait Fmu3Ext {
         self.me().ok(unsafe { fmi3GetEventIndicators(self.me().instance, z.as_mut_ptr(), 2) }, "fmi3GetEventIndicators");
         z
     }
-
-    fn last_message(&self) -> String {
-        self.me().log.lock().unwrap().last().map(|(_, _, m)| m.clone()).unwrap_or_default()
-    }
 }
 
 impl Fmu3Ext for Fmu3 {
@@ -179,7 +175,7 @@ fn a_discarded_step_leaves_the_fmu_as_before_the_call_and_the_same_instance_step
     assert_eq!(fmu.set_bool("hold", true), OK);
     fmu.set("torque", 1e308);
     let before = fmu.readable();
-    assert_eq!(fmu.do_step(0.1, 1.0).0, DISCARD, "{:#?}", fmu.log.lock().unwrap());
+    fmu.refused(|| fmu.do_step(0.1, 1.0).0, DISCARD, &["fmi3DoStep"]);
     assert_eq!((fmu.readable(), fmu.get("omega")), (before, omega));
 }
 
@@ -203,12 +199,10 @@ fn computing_past_the_stop_time_is_an_error_and_every_state_handed_out_restores(
     unsafe {
         fmu.ok(fmi3GetFMUState(fmu.instance, &mut state), "fmi3GetFMUState at the look-ahead");
         fmu.ok(fmi3SetFMUState(fmu.instance, state), "fmi3SetFMUState of the state just taken");
-        assert_eq!(fmi3EnterEventMode(fmu.instance), ERROR);
-        let message = fmu.last_message();
-        assert!(message.contains("fmi3EnterEventMode") && message.contains("past the stop time 1"), "{message}");
+        fmu.refused(|| fmi3EnterEventMode(fmu.instance), ERROR, &["fmi3EnterEventMode", "past the stop time 1"]);
         fmu.ok(fmi3SetFMUState(fmu.instance, state), "fmi3SetFMUState in the error state");
         let (mut enter, mut terminate) = (false, false);
-        assert_eq!(fmi3CompletedIntegratorStep(fmu.instance, 1, &mut enter, &mut terminate), ERROR);
+        fmu.refused(|| fmi3CompletedIntegratorStep(fmu.instance, 1, &mut enter, &mut terminate), ERROR, &["fmi3CompletedIntegratorStep"]);
         fmu.ok(fmi3FreeFMUState(fmu.instance, &mut state), "fmi3FreeFMUState");
     }
 }
@@ -247,12 +241,10 @@ fn the_state_the_plant_resets_at_an_event_is_declared_reinit_and_the_others_can_
     let mut states = [f64::NAN; 4];
     fmu.ok(unsafe { fmi3GetContinuousStates(fmu.instance, states.as_mut_ptr(), 4) }, "states");
     assert_eq!(states, [2.0, 0.0, 0.3, 0.0]);
-    assert_eq!(fmu.set_float64("omega", 1.0), ERROR);
-    let message = fmu.last_message();
-    assert!(message.contains("'omega'") && message.contains("reinit = true"), "{message}");
+    fmu.refused(|| fmu.set_float64("omega", 1.0), ERROR, &["'omega'", "reinit = true"]);
     // Not in Co-Simulation's Event Mode, where the plant's outputs are no continuous-time states of the importer.
     let cs = Fmu3::in_state(PLANT, Kind::CoSimulationWithEvents, State::EventMode);
-    assert_eq!(cs.set_float64("theta", 0.3), ERROR);
+    cs.refused(|| cs.set_float64("theta", 0.3), ERROR, &["fmi3SetFloat64", "'theta'"]);
 }
 
 // ------------------------------------------------------------------------------------------------------------
@@ -299,9 +291,7 @@ fn a_discrete_input_changed_in_continuous_time_mode_is_an_error_and_the_value_in
     let before = derivatives(&fmu);
     // The leniency fmpy needs: it sets every input at every evaluation, the value in force included.
     assert_eq!(fmu.set_bool("hold", false), OK);
-    assert_eq!(fmu.set_bool("hold", true), ERROR);
-    let message = fmu.last_message();
-    assert!(message.contains("fmi3SetBoolean") && message.contains("'hold'") && message.contains("Event Mode"), "{message}");
+    fmu.refused(|| fmu.set_bool("hold", true), ERROR, &["fmi3SetBoolean", "'hold'", "Event Mode"]);
     assert!(!fmu.get_bool("hold"), "nothing was set");
     assert_eq!(derivatives(&fmu), before);
 }
@@ -312,8 +302,7 @@ fn nominals_are_refused_before_initialization_mode_and_a_get_after_a_set_in_step
     // state, not in Instantiated.
     let fmu = Fmu3::in_state(PLANT, Kind::ModelExchange, State::Instantiated);
     let mut nominals = [f64::NAN; 4];
-    assert_eq!(unsafe { fmi3GetNominalsOfContinuousStates(fmu.instance, nominals.as_mut_ptr(), 4) }, ERROR);
-    assert!(fmu.last_message().contains("not allowed in Instantiated"), "{}", fmu.last_message());
+    fmu.refused(|| unsafe { fmi3GetNominalsOfContinuousStates(fmu.instance, nominals.as_mut_ptr(), 4) }, ERROR, &["not allowed in Instantiated"]);
     let fmu = Fmu3::in_state(PLANT, Kind::ModelExchange, State::InitializationMode);
     fmu.ok(unsafe { fmi3GetNominalsOfContinuousStates(fmu.instance, nominals.as_mut_ptr(), 4) }, "nominals");
     assert_eq!(nominals, [1.0; 4]);

@@ -7,6 +7,7 @@ use std::ffi::{c_char, c_void, CStr};
 use std::ptr::null;
 use std::sync::Mutex;
 
+use segway_fmu::fmi2::serialize::FieldKind;
 use segway_fmu::fmi2::state::State;
 use segway_fmu::fmi3::exports::*;
 
@@ -107,6 +108,74 @@ impl Fmu3 {
 
     pub fn ok(&self, status: fmi3Status, what: &str) {
         assert_eq!(status, OK, "{} {what}: {:#?}", self.identifier, self.log.lock().unwrap());
+    }
+
+    /// Assert that `call` returns `want` (fmi3Error or fmi3Discard, as the standard says for it), that a message
+    /// containing every needle was logged during it, and that nothing the call could have touched changed: every
+    /// field of the instance's FMU state (the variables it keeps, the time, the experiment) reads as before but
+    /// the state word, which an error moves to the error state, and the derivative cache. A discarded FMI 3.0
+    /// step leaves the FMU "in the same state as before the call" (4.2.1), so it is checked as a whole too.
+    pub fn refused(&self, call: impl FnOnce() -> fmi3Status, want: fmi3Status, needles: &[&str]) -> String {
+        let before = self.state_fields();
+        let count = self.log.lock().unwrap().len();
+        let got = call();
+        let logged: Vec<String> = self.log.lock().unwrap()[count..].iter().map(|m| m.2.clone()).collect();
+        assert_eq!(got, want, "{}: expected {want}, got {got}; logged {logged:#?}", self.identifier);
+        let message = logged.iter().find(|m| needles.iter().all(|n| m.contains(n)));
+        let message = message.unwrap_or_else(|| panic!("{}: no message names {needles:?}: {logged:#?}", self.identifier)).clone();
+        let after = self.state_fields();
+        if let (Some(before), Some(after)) = (&before, &after) {
+            let changed: std::collections::BTreeSet<&str> = before
+                .iter()
+                .chain(after)
+                .filter(|(name, _)| name != "state" && name != "dirty")
+                .filter(|(name, _)| before.iter().find(|f| &f.0 == name) != after.iter().find(|f| &f.0 == name))
+                .map(|(name, _)| name.as_str())
+                .collect();
+            assert!(changed.is_empty(), "{}: the refused call changed {changed:?}: {message}", self.identifier);
+        }
+        message
+    }
+
+    /// The fields of the instance's FMU state as it is now, by name (`fmi3GetFMUState`, serialized, read by the
+    /// model's own layout), what the taking logged dropped; None where no state can be taken or read.
+    pub fn state_fields(&self) -> Option<Vec<(String, Vec<u8>)>> {
+        let count = self.log.lock().unwrap().len();
+        let fields = unsafe {
+            let mut state: fmi3FMUState = std::ptr::null_mut();
+            let mut bytes = None;
+            if fmi3GetFMUState(self.instance, &mut state) == OK {
+                let mut size = 0;
+                if fmi3SerializedFMUStateSize(self.instance, state, &mut size) == OK {
+                    let mut buffer = vec![0u8; size];
+                    if fmi3SerializeFMUState(self.instance, state, buffer.as_mut_ptr(), size) == OK {
+                        bytes = Some(buffer);
+                    }
+                }
+                fmi3FreeFMUState(self.instance, &mut state);
+            }
+            bytes.and_then(|mut bytes| {
+                // The model's layout is looked up by the FMI 2.0 GUID the frame names; an FMI 3.0 frame names the
+                // instantiation token (of the same length) in its place, under the same CRC-32.
+                let entry = segway_fmu::fmus::entry(self.identifier)?;
+                let (token, guid) = (entry.instantiation_token().as_bytes(), entry.guid().as_bytes());
+                if let Some(at) = bytes.windows(token.len()).position(|w| w == token).filter(|_| token.len() == guid.len()) {
+                    bytes[at..at + guid.len()].copy_from_slice(guid);
+                    let body = bytes.len().checked_sub(4)?;
+                    let checksum = segway_fmu::fmi2::serialize::crc32(&bytes[..body]);
+                    bytes[body..].copy_from_slice(&checksum.to_le_bytes());
+                }
+                let fields = entry.payload_fields(&bytes).ok()?;
+                let size = |kind: &FieldKind| match kind {
+                    FieldKind::Real => 8,
+                    FieldKind::Word => 4,
+                    FieldKind::Boolean => 1,
+                };
+                Some(fields.iter().map(|f| (f.name.clone(), bytes[f.offset..f.offset + size(&f.kind)].to_vec())).collect())
+            })
+        };
+        self.log.lock().unwrap().truncate(count);
+        fields
     }
 
     pub fn set(&self, name: &str, value: f64) {
