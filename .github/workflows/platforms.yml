@@ -4,7 +4,7 @@
 # toolchain: SEGWAY_PLATFORMS=host leaves out the cross builds and their emulated tests, which the x86_64 Linux job
 # runs in full.
 #
-# Not run where this project is developed (no hosted runners there): it states what to run, not a result.
+# This workflow has not run yet: it states what to run on hosted runners, not a result.
 name: platforms
 
 on:

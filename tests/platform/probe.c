@@ -14,6 +14,8 @@
  *   symbol NAME                      is NAME exported? ("symbol NAME found" or "missing")
  *   instantiate2 NAME GUID TYPE      fmi2Instantiate, TYPE 0 = Model Exchange, 1 = Co-Simulation
  *   instantiate3cs NAME TOKEN        fmi3InstantiateCoSimulation (no event mode, no early return)
+ *                                    (FMI 3.0 instances with loggingOn = true: with false, FMI 3.0, 2.3.1, calls
+ *                                    no logger at all, and the refusals' messages are what the checks compare)
  *   instantiate3me NAME TOKEN        fmi3InstantiateModelExchange
  *   setup2 I START STOP              fmi2SetupExperiment
  *   init2 I / exit2 I                fmi2EnterInitializationMode / fmi2ExitInitializationMode
@@ -267,12 +269,12 @@ static void run(char **w, int n) {
                        size_t, void *, fmi3LogMessage, void *) =
                 (void *(*)(const char *, const char *, const char *, bool, bool, bool, bool, const unsigned int *,
                            size_t, void *, fmi3LogMessage, void *))must("fmi3InstantiateCoSimulation");
-            handle = f(w[1], w[2], NULL, false, false, false, false, NULL, 0, NULL, log_fmi3, NULL);
+            handle = f(w[1], w[2], NULL, false, true, false, false, NULL, 0, NULL, log_fmi3, NULL);
         } else {
             void *(*f)(const char *, const char *, const char *, bool, bool, void *, fmi3LogMessage) =
                 (void *(*)(const char *, const char *, const char *, bool, bool, void *, fmi3LogMessage))must(
                     "fmi3InstantiateModelExchange");
-            handle = f(w[1], w[2], NULL, false, false, NULL, log_fmi3);
+            handle = f(w[1], w[2], NULL, false, true, NULL, log_fmi3);
         }
         add_instance(handle, 3);
         return;

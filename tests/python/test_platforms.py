@@ -166,9 +166,22 @@ def compare(reference: list[str], other: list[str], platform: str, what: str) ->
                 largest = max(largest, difference)
                 assert difference <= TOLERANCE * max(1.0, abs(vx)), \
                     f"{what} on {platform}: {vy!r}, x86_64 Linux {vx!r}:\n  {ours}\n  {theirs}"
-            else:
-                assert x == y, f"{what} on {platform}:\n  x86_64-linux: {ours}\n  {platform}: {theirs}"
+            elif x != y:
+                # A number inside a logged message (the release's stop target, say) is printed with the shortest
+                # text of its bits, so a last-bit difference of the platform's libm shows in the words: such a
+                # word is held to the Reals' tolerance, any other word must be the same.
+                vx, vy = logged_number(x), logged_number(y)
+                assert vx is not None and vy is not None and abs(vx - vy) <= TOLERANCE * max(1.0, abs(vx)), \
+                    f"{what} on {platform}:\n  x86_64-linux: {ours}\n  {platform}: {theirs}"
     return count, identical, largest
+
+
+def logged_number(word: str) -> float | None:
+    """The number a word of a log message spells (trailing punctuation left out), or None."""
+    try:
+        return float(word.rstrip(",.;:)"))
+    except ValueError:
+        return None
 
 
 def run_everywhere(runners, unpacked, standard: str, identifier: str, script: str, what: str) -> list[str]:
