@@ -454,9 +454,7 @@ impl Slave<'_> {
     /// The values of the Real variables `vrs`, in order.
     pub fn get_reals(&mut self, vrs: &[fmi2ValueReference]) -> Result<Vec<f64>, MasterError> {
         let mut values = vec![0.0; vrs.len()];
-        // SAFETY: `vrs` and `values` have the same length, passed as the count.
-        let status = unsafe { (self.fmu.functions.get_real)(self.component, vrs.as_ptr(), vrs.len(), values.as_mut_ptr()) };
-        self.check("fmi2GetReal", status).map(|()| values)
+        self.get_reals_into(vrs, &mut values).map(|()| values)
     }
 
     /// The values of the Real variables `vrs` into `values` (the first of each, as many as the shorter has): the hot path of a study's
