@@ -467,3 +467,30 @@ def test_logging_off_calls_no_callback_and_a_discrete_input_changed_in_continuou
         assert [c for c, _, _ in plant.messages] == ["logStatusError"] and "error state" in plant.messages[0][2]
     finally:
         plant.close()
+
+
+HOLD_RELEASED_AT_1S = np.array([(0.0, 1.0, True), (1.0, 1.0, True), (1.0, 1.0, False), (2.0, 1.0, False)],
+                               dtype=[("time", float), ("torque", float), ("hold", bool)])
+
+
+def test_fmpys_model_exchange_sets_a_changed_hold_in_continuous_time_mode_which_fmi3_refuses():
+    """docs/fmi3.md, "fmpy's Model Exchange and a changing Boolean input": fmpy 0.3.32's CVode loop applies every input
+    (discrete ones too) at each evaluation of the event indicators, so while it closes in on the release at 1 s it
+    sets hold = false in Continuous-Time Mode. FMI 3.0 (3.2: "All discrete-time variables are fixed") forbids that:
+    the FMI 3.0 plant answers fmi3Error, and fmpy's run fails. The FMI 2.0 plant takes it at the next event, and
+    either standard's Co-Simulation plant takes the README's input signals, to the same bits."""
+    with pytest.raises(FMICallException):
+        simulate_fmu(str(fmu3_path("SegwayPlant")), fmi_type="ModelExchange", relative_tolerance=1e-10,
+                     input=HOLD_RELEASED_AT_1S, stop_time=2.0, output_interval=0.01, output=["x", "theta"])
+    fmi2_me = simulate_fmu(str(fmu_path("SegwayPlant")), fmi_type="ModelExchange", relative_tolerance=1e-10,
+                           input=HOLD_RELEASED_AT_1S, stop_time=2.0, output_interval=0.01, output=["x", "theta"])
+    fmi3_cs, fmi2_cs = (simulate_fmu(str(path), input=HOLD_RELEASED_AT_1S, stop_time=2.0, output_interval=0.01,
+                                     output=["x", "theta"]) for path in (fmu3_path("SegwayPlant"), fmu_path("SegwayPlant")))
+    assert fmi3_cs["x"].tobytes() == fmi2_cs["x"].tobytes() and fmi3_cs["theta"].tobytes() == fmi2_cs["theta"].tobytes()
+    # Let go from the still rod at pi/12 under 1 N.m: one second later theta is the paper's Figure 2 value at 1 s.
+    assert abs(fmi3_cs["theta"][-1] - (-0.6582)) < 5e-5
+    gap = max(abs(fmi2_me["x"][-1] - fmi2_cs["x"][-1]), abs(fmi2_me["theta"][-1] - fmi2_cs["theta"][-1]))
+    report(f"SegwayPlant, hold released at 1 s under 1 N.m: FMI 3.0 Model Exchange under fmpy refused (fmi3SetBoolean "
+           f"in Continuous-Time Mode); FMI 2.0 Model Exchange (rtol 1e-10) {gap:.1e} from Co-Simulation at t = 2 s")
+    # Measured 1.0e-8 (the release taken at the event fmpy's CVode reaches): ten times that.
+    assert gap <= 1e-7, gap

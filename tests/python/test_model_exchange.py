@@ -335,3 +335,22 @@ def test_a_restart_on_an_indicators_zero_and_a_step_past_the_stop_time_as_fmpy_s
             fmu.completedIntegratorStep()
     finally:
         fmu.freeInstance()
+
+
+def test_the_tolerance_the_readme_gives_for_model_exchange():
+    """The README's Model Exchange snippet: the Segway under fmpy's CVode at fmpy's default relative tolerance (1e-5)
+    and at 1e-10, against the Co-Simulation Segway, which is the continuous closed loop to about 1e-10 (an
+    independent Runge-Kutta integration in tests/closed_loop.rs), at the snippet's settings."""
+    fmu = str(fmu_path("Segway"))
+    cs = simulate_fmu(fmu, stop_time=20.0, output_interval=0.01, output=["x"])
+    errors = {}
+    for tolerance in (None, 1e-10):
+        me = simulate_fmu(fmu, fmi_type="ModelExchange", relative_tolerance=tolerance, stop_time=20.0,
+                          output_interval=0.01, output=["x"])
+        errors[tolerance] = abs(me["x"][-1] - cs["x"][-1])
+    report(f"Segway as Model Exchange under fmpy's CVode, |x(20) - Co-Simulation's|: {errors[None]:.1e} m at fmpy's "
+           f"default tolerance, {errors[1e-10]:.1e} m at relative_tolerance=1e-10")
+    # Measured 3.8e-4 and 3.6e-9 (the README's figures): within ten times them either way, so that the README's
+    # advice (the default is too loose, 1e-10 is tight) and its figures hold.
+    assert 3.8e-5 <= errors[None] <= 3.8e-3, errors
+    assert errors[1e-10] <= 3.6e-8, errors

@@ -192,3 +192,18 @@ def test_the_solver_settings_are_where_both_of_omsimulators_readers_look(path, k
         # Segway.ssp's co-simulation at 1 ms ends 1.2e-3 m from it (figures of a run of OMSimulator, which the
         # tests here cannot install).
         assert float(information.get("maximumStepSize")) <= 1e-5
+
+
+def test_simulate_ssps_drift_from_the_continuous_loop_is_what_the_readme_quotes(ssd, ssp_path):
+    """The README's figures beside its Segway.ssp snippet: x(20) from fmpy's SSP master at steps of 10 ms and 1 ms
+    against the continuous closed loop's (docs/model.md, "Reference figures": 14.27733 m; the Co-Simulation
+    Segway's 14.2773299408 to more digits)."""
+    errors = []
+    for step in (0.01, 0.001):
+        result = simulate_ssp(str(ssp_path), stop_time=20.0, step_size=step, parameter_set=paper_parameters(ssd))
+        errors.append(abs(result["Plant.x"][-1] - 14.2773299408))
+    report(f"Segway.ssp in fmpy.ssp.simulate_ssp: |x(20) - continuous| = {errors[0]:.2e} m at 10 ms, "
+           f"{errors[1]:.2e} m at 1 ms")
+    # Measured 5.7e-2 and 7.7e-3 m: within ten times them either way; first order in the step.
+    assert 5.7e-3 <= errors[0] <= 5.7e-1 and 7.7e-4 <= errors[1] <= 7.7e-2, errors
+    assert 5 < errors[0] / errors[1] < 10, errors
