@@ -14,7 +14,7 @@
 #
 # Exit status: that of the first step that fails. The fmpy suite fails too when pytest collects no test (5), or
 # when a full run (no extra arguments) passes fewer tests than the floor kept in tests/python/MIN_TESTS (1): the
-# README's accuracy figures rest on that suite, so it must not be able to vanish quietly.
+# accuracy figures of docs/accuracy.md rest on that suite, so it must not be able to vanish quietly.
 set -euo pipefail
 
 cd "$(dirname "${BASH_SOURCE[0]}")/.."

@@ -562,7 +562,7 @@ fn variable_step_sizes_land_at_the_right_time_and_state() {
     let (_, got) = slave.get_reals(&["x", "v", "theta", "omega"]);
     let want = open_loop_reference(PAPER_TILT, 1.0, 1.0, 20_000);
     assert!(close(&got, &want, 1e-10, 1e-12), "{got:?} vs {want:?}");
-    // model.md, "Open-loop step": x = 1.8473, v = 3.6751, θ = −0.6582, ω = −2.4942 at t = 1 s.
+    // docs/model.md, "Open-loop step": x = 1.8473, v = 3.6751, θ = −0.6582, ω = −2.4942 at t = 1 s.
     assert!(close(&got, &[1.8473, 3.6751, -0.6582, -2.4942], 0.0, 5e-5), "{got:?}");
 }
 

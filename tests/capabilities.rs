@@ -325,7 +325,7 @@ fn the_plants_directional_derivatives_are_its_jacobian_in_initialization_mode() 
 
 #[test]
 fn at_upright_rest_the_jacobian_is_the_papers_state_space() {
-    // model.md: A(2,3) = −3.720016830, A(4,3) = +6.742530504, B(2) = 4.373517798, B(4) = −2.927001010.
+    // docs/model.md: A(2,3) = −3.720016830, A(4,3) = +6.742530504, B(2) = 4.373517798, B(4) = −2.927001010.
     let slave = Slave::in_state("SegwayPlant", State::InitializationMode);
     rates_at(&slave, [0.0; 4], 0.0);
     let got = jacobian(&slave, &RATES, &knowns_with_torque());
@@ -452,7 +452,7 @@ fn output_derivatives_of_order_two_match_differences_of_order_one() {
 
 #[test]
 fn a_torque_ramp_within_a_step_meets_the_steps_accuracy_bar() {
-    // T(t) = 1 + 2t + 3t²/2 from the paper's start, against an independent RK4 of model.md's equations. One step
+    // T(t) = 1 + 2t + 3t²/2 from the paper's start, against an independent RK4 of docs/model.md's equations. One step
     // of each length from t = 0, and a run of 20 steps that gives the polynomial's derivatives at each point.
     let torque_at = |t: f64| 1.0 + 2.0 * t + 1.5 * t * t;
     let start = [0.0, 0.0, std::f64::consts::PI / 12.0, 0.0];

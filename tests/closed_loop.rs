@@ -1,5 +1,5 @@
 //! The closed-loop Segway FMU through its C API, in process, against an independent reference: the plant's
-//! equations, the gain design and the two-mode law written out again here from model.md, integrated by classical
+//! equations, the gain design and the two-mode law written out again here from docs/model.md, integrated by classical
 //! Runge–Kutta at a fixed step of 1e-4 s whose grid holds t_hold, so the switch is exact. Scenarios beyond the
 //! paper's (its Figure 9's θ_i = π/6, a negative tilt, other holding times, the linear and small-angle plants, a
 //! torque limit), communication steps that straddle t_hold, and an FMU state restored across the switch.
@@ -15,7 +15,7 @@ use segway_fmu::fmi2::exports::{fmi2FMUstate, fmi2FreeFMUstate, fmi2GetFMUstate,
 const ID: &str = "Segway";
 const OUTPUTS: [&str; 5] = ["x", "v", "theta", "omega", "torque"];
 
-/// model.md's coefficients k1..k6 and K.
+/// docs/model.md's coefficients k1..k6 and K.
 const K1C: f64 = 0.3625;
 const K2C: f64 = 0.2;
 const K3C: f64 = 4.0;
@@ -66,7 +66,7 @@ fn gains() -> (RowVector4<f64>, RowVector4<f64>) {
     (k1, RowVector4::new(9.0, 30.0, 38.0, 15.0) * transform)
 }
 
-/// ṡ of the plant (model.md), the rod held or free.
+/// ṡ of the plant (docs/model.md), the rod held or free.
 fn rhs(variant: Variant, s: &Vector4<f64>, torque: f64, held: bool) -> Vector4<f64> {
     let (theta, omega) = (s[2], if held { 0.0 } else { s[3] });
     let (sin, cos, w2) = match variant {
@@ -159,7 +159,7 @@ const CASES: [Case; 6] = [
 /// How close the FMU must come to the reference: ten times the worst measured, 9.4e-11 (θ_i = π/6, h = 0.01 s).
 /// A saturated torque has a kink in time, where the extrapolation inside the FMU, whose error estimate assumes a
 /// smooth right-hand side, is less accurate (measured: 9.5e-7 in v at h = 0.01; the reference moves by 1e-9 when
-/// its step is quartered): five times that. The README quotes both.
+/// its step is quartered): five times that. docs/accuracy.md quotes both.
 fn tolerance(case: &Case) -> f64 {
     if case.torque_limit > 0.0 {
         5e-6
@@ -323,7 +323,7 @@ fn a_controller_designed_for_another_plant_has_the_gains_the_crates_design_makes
     slave.ok(status, "fmi2GetReal(gains)");
     let want: Vec<f64> = want.mode1.iter().chain(want.mode2.iter()).copied().collect();
     // The crate's own design_gains: a consistency check between the FMU and the library; the gains' independent
-    // reference is the paper's (paper_k1, paper_k2 below, and the closed loop's own tests against model.md).
+    // reference is the paper's (paper_k1, paper_k2 below, and the closed loop's own tests against docs/model.md).
     assert_eq!(got, want, "the gains are design_gains of the design_ parameters");
     let (paper_k1, paper_k2) = gains();
     assert!((got[1] - paper_k1[1]).abs() > 0.05 && (got[6] - paper_k2[2]).abs() > 0.5, "{got:?}: the paper's gains");

@@ -34,7 +34,7 @@ fn state_of(slave: &Slave) -> Vec<f64> {
     STATE.iter().map(|n| slave.get_real(n)).collect()
 }
 
-/// The plant's accuracy bar per step (README): 1e-9 relative plus 1e-12 absolute per component.
+/// The plant's accuracy bar per step (docs/accuracy.md): 1e-9 relative plus 1e-12 absolute per component.
 fn within_bar(got: &[f64], want: &[f64; 4]) -> bool {
     close(got, want, 1e-9, 1e-12)
 }

@@ -1,7 +1,7 @@
 //! The SegwayController FMU through its C API, in process: the gain design against the paper's printed gains and
-//! model.md's eigenvalues, the gains following the parameters, the control law (sign, hold, feed-through), the
+//! docs/model.md's eigenvalues, the gains following the parameters, the control law (sign, hold, feed-through), the
 //! switch to mode 2 and the latch of the stop target, the torque limit and the refusal of impossible parameters.
-//! The references are written out here from model.md and the paper, not taken from the crate's domain.
+//! The references are written out here from docs/model.md and the paper, not taken from the crate's domain.
 
 mod common;
 
@@ -14,7 +14,7 @@ const STATE: [&str; 4] = ["x", "v", "theta", "omega"];
 const K1_NAMES: [&str; 4] = ["K1_x", "K1_v", "K1_theta", "K1_omega"];
 const K2_NAMES: [&str; 4] = ["K2_x", "K2_v", "K2_theta", "K2_omega"];
 
-/// The gains model.md prints to six decimals (the paper prints them to four).
+/// The gains docs/model.md prints to six decimals (the paper prints them to four).
 const K1_MODEL_MD: [f64; 4] = [0.0, -0.806448, -21.563439, -38.786121];
 const K2_MODEL_MD: [f64; 4] = [-0.483869, -1.612896, -13.705567, -7.534684];
 const K1_PAPER: [f64; 4] = [0.0, -0.8064, -21.5634, -38.7861];
@@ -27,8 +27,8 @@ fn gains(slave: &Slave, names: &[&str; 4]) -> RowVector4<f64> {
     RowVector4::from_row_slice(&values)
 }
 
-/// The linear model of model.md written out from the physical parameters: (A, B).
-#[allow(clippy::too_many_arguments)] // the eight parameters of model.md, by their symbols
+/// The linear model of docs/model.md written out from the physical parameters: (A, B).
+#[allow(clippy::too_many_arguments)] // the eight parameters of docs/model.md, by their symbols
 fn linear_model(big_m: f64, m: f64, r: f64, i_w: f64, i_r: f64, l: f64, g: f64, k: f64) -> (Matrix4<f64>, Vector4<f64>) {
     let (k1, k2, k3, k4, k5) = ((big_m + m) * r + i_w / r, m * l * r, m * l, i_r + m * l * l, m * g * l);
     let delta = k1 * k4 - k2 * k3;
@@ -82,7 +82,7 @@ fn gains_are_the_papers_and_readable_in_initialization_mode() {
         assert!((k1[i] - K1_PAPER[i]).abs() < 5e-5 && (k2[i] - K2_PAPER[i]).abs() < 5e-5);
     }
     assert_eq!(k1[0], 0.0, "mode 1 has no position feedback");
-    // model.md: eig(A − B K2) = −12.7244, −0.50020, −0.88769 ± 0.79124j.
+    // docs/model.md: eig(A − B K2) = −12.7244, −0.50020, −0.88769 ± 0.79124j.
     let (a, b) = paper_model();
     let eig = sorted_eigenvalues(a - b * k2);
     let want = [Complex::new(-12.7244, 0.0), Complex::new(-0.88769, -0.79124), Complex::new(-0.88769, 0.79124), Complex::new(-0.50020, 0.0)];

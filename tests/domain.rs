@@ -1,5 +1,5 @@
 //! The domain against independent references: a tight DOP853 integration (the `ode_solvers` crate, a different
-//! method from ours), the matrix exponential, closed forms, and the figures of model.md and the paper.
+//! method from ours), the matrix exponential, closed forms, and the figures of docs/model.md and the paper.
 
 use std::f64::consts::PI;
 
@@ -302,7 +302,7 @@ fn linear_variant_matches_the_matrix_exponential() {
 
 #[test]
 fn nonlinear_plant_reproduces_the_open_loop_step() {
-    // model.md "Open-loop step" (paper Figure 2): T = 1, s(0) = [0, 0, π/12, 0], at t = 1 s.
+    // docs/model.md "Open-loop step" (paper Figure 2): T = 1, s(0) = [0, 0, π/12, 0], at t = 1 s.
     let c = coefficients();
     let rhs = |_: f64, s: &State| derivative(&c, Dynamics::Nonlinear, s, 1.0);
     let independent = |_: f64, s: &State| paper_pair(&c, s, 1.0, false);
@@ -472,7 +472,7 @@ fn gains_match_model_md() {
     let (a, b) = linearization(&coefficients());
     let text = place_canonical(&a, &b, [0.0, 15.0, 61.0, 110.0]).unwrap();
     assert!((text[2] + 20.840444).abs() < 0.5e-6, "{text}");
-    // eig(A − B K2) of model.md.
+    // eig(A − B K2) of docs/model.md.
     let eig = closed_loop_eigenvalues(&gains.mode2);
     let published = [
         Complex::new(-12.7244, 0.0),
@@ -551,8 +551,8 @@ fn paper_pair(c: &Coefficients, s: &State, torque: f64, held: bool) -> State {
     }
 }
 
-/// model.md's control law written out again, with the gains the design produced (checked against the printed
-/// ones in `gains_match_model_md`) and the scenario constants of model.md.
+/// docs/model.md's control law written out again, with the gains the design produced (checked against the printed
+/// ones in `gains_match_model_md`) and the scenario constants of docs/model.md.
 #[derive(Clone, Copy)]
 struct PaperLaw {
     k1: RowVector4<f64>,
@@ -635,7 +635,7 @@ fn run_to(closed_loop: &mut ClosedLoop, t: f64, h: f64) {
 fn closed_loop_reproduces_the_reference_table() {
     let law = PaperLaw::new(&paper_gains());
     let at_switch = law.reference_at(T_HOLD);
-    // The reference against model.md's table, to its printed digits (and never looser than 1e-6).
+    // The reference against docs/model.md's table, to its printed digits (and never looser than 1e-6).
     let close = |got: f64, want: f64, half_unit: f64| (got - want).abs() <= half_unit.max(1e-6);
     assert!(close(law.v_ref, 2.681685, 0.5e-6));
     assert!(
@@ -746,7 +746,7 @@ fn closed_loop_reproduces_the_reference_table() {
 
 #[test]
 fn closed_loop_peak_velocity_and_lowest_tilt() {
-    // model.md: peak v after release 3.652 m/s at t ≈ 3.31 s; min θ −0.1781 rad at t ≈ 4.62 s.
+    // docs/model.md: peak v after release 3.652 m/s at t ≈ 3.31 s; min θ −0.1781 rad at t ≈ 4.62 s.
     let mut closed_loop = paper_closed_loop();
     run_to(&mut closed_loop, T_HOLD, 0.5);
     let (mut peak_v, mut peak_t, mut min_theta, mut min_t) = (0.0f64, 0.0, 0.0f64, 0.0);

@@ -309,7 +309,7 @@ fn nominals_are_refused_before_initialization_mode_and_a_get_after_a_set_in_step
 
     // 4.2, Step Mode: "Calling fmi3Get{VariableType} is not allowed after fmi3Set{VariableType} without calling
     // fmi3DoStep in between." A master that wires the controller (direct feed-through) into a loop does exactly
-    // that, as FMI 2.0 allows: the README lists it as a leniency, and the get answers for the inputs just set.
+    // that, as FMI 2.0 allows: docs/fmi3.md lists it as a leniency, and the get answers for the inputs just set.
     let controller = Fmu3::in_state("SegwayController", Kind::CoSimulation, State::StepComplete);
     let torque = controller.get("torque");
     assert_eq!(controller.set_float64("v", 1.0), OK);

@@ -2,7 +2,7 @@
 //! packed from this test run's cdylib, each unzipped and loaded with the dynamic loader, wired as a fixed-step
 //! co-simulation master wires them (plant state to the controller's inputs, torque and hold back).
 //!
-//! Against: the same loop in process through the crate's exports (the same bits), and model.md's continuous
+//! Against: the same loop in process through the crate's exports (the same bits), and docs/model.md's continuous
 //! reference (within O(h): 5e-3 m at h = 1 ms).
 
 mod common;
@@ -139,7 +139,7 @@ fn native_loop_at_1ms_stays_near_the_continuous_reference() {
     let h = 1e-3;
     let rows = native_loop(h, 20.0);
     let at = |t: f64| rows[(t / h).round() as usize];
-    // model.md: x at t = 1, 3, 3.1, 5, 10, 20 s and the stop target.
+    // docs/model.md: x at t = 1, 3, 3.1, 5, 10, 20 s and the stop target.
     let reference = [(1.0, 1.734048839), (T_HOLD, 6.544749), (3.1, 6.839444977), (5.0, 12.16770279), (10.0, 14.12609553), (20.0, 14.27733)];
     let mut worst = 0.0f64;
     for (t, x) in reference {

@@ -114,7 +114,7 @@ fn the_packed_plant_reproduces_the_open_loop_step() {
     assert_eq!(Common::get_version(&plant.instance), "2.0");
     assert_eq!(Common::get_types_platform(&plant.instance), "default");
 
-    // model.md, "Open-loop step": T ≡ 1 N·m from [0, 0, π/12, 0], to t = 1 s at h = 1 ms.
+    // docs/model.md, "Open-loop step": T ≡ 1 N·m from [0, 0, π/12, 0], to t = 1 s at h = 1 ms.
     plant.initialize(&[], &[("torque", 1.0)]);
     for _ in 0..1000 {
         plant.step(1e-3);

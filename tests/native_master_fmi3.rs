@@ -2,7 +2,7 @@
 //! parses its FMI 3.0 description, loads `binaries/<arch>-<os>/<Model>.so` with the dynamic loader and calls it
 //! through the C ABI. Every model in Co-Simulation against the FMI 2.0 archive through the same crate's FMI 2.0
 //! importer (the same bits); every model in Model Exchange under a fixed-step RK4 loop written here, with its time
-//! events handled in Event Mode, against the Co-Simulation results and model.md's figures.
+//! events handled in Event Mode, against the Co-Simulation results and docs/model.md's figures.
 //!
 //! The test packs the archives itself, from the cdylib cargo built for this very test run, and hands them over as
 //! they ship: the `fmi` crate's schema (fmi-schema 0.8) parses FMI 3.0 descriptions strictly, and reads the units
@@ -98,7 +98,7 @@ fn every_fmi3_fmu_in_co_simulation_is_its_fmi2_twin_to_the_bit() {
             assert!(same, "{identifier} at t = {}: {a:?} vs {b:?}", k as f64 * H);
         }
     }
-    // model.md's figures of the paper's scenario, through the closed loop's FMI 3.0 run.
+    // docs/model.md's figures of the paper's scenario, through the closed loop's FMI 3.0 run.
     let segway = cs_fmi3("Segway");
     let entry = segway_fmu::fmus::entry("Segway").unwrap();
     let x = (entry.real_outputs)().iter().position(|&r| r == segway_fmu::fmi2::variables::value_reference(
@@ -180,7 +180,7 @@ fn me_run(identifier: &str, t_end: f64, names: &[&str]) -> (Vec<f64>, Vec<f64>) 
 
 #[test]
 fn every_fmi3_fmu_in_model_exchange_under_a_native_rk4_loop() {
-    // The plant's open-loop step (model.md, Figure 2) to the printed digits, and the CS plant to 1e-9.
+    // The plant's open-loop step (docs/model.md, Figure 2) to the printed digits, and the CS plant to 1e-9.
     let import: Fmi3Import = fmi::import::from_path(packed("SegwayPlant", 3)).unwrap();
     let mut cs = import.instantiate_cs("cs", false, true, false, false, &[]).unwrap();
     cs.set_float64(&[vr(&import, "theta"), vr(&import, "torque")], &[std::f64::consts::PI / 12.0, 1.0]).unwrap();
@@ -209,7 +209,7 @@ fn every_fmi3_fmu_in_model_exchange_under_a_native_rk4_loop() {
     let rounded: Vec<f64> = x.iter().map(|v| (v * 1e4).round() / 1e4).collect();
     assert_eq!(rounded, [1.8473, 3.6751, -0.6582, -2.4942]);
 
-    // The closed loop: the release as a time event at t_hold, model.md's figures after it.
+    // The closed loop: the release as a time event at t_hold, docs/model.md's figures after it.
     let (values, events) = me_run("Segway", 20.0, &["x", "x_target"]);
     assert_eq!(events.len(), 1);
     assert!((events[0] - 3.0).abs() < 1e-9, "{events:?}");

@@ -1,7 +1,7 @@
 //! Every packed FMU as Model Exchange under a native master, the `fmi` crate: it unzips the archive, parses the
 //! description, loads the binary and calls it through the C ABI. The master's loop below is a plain classical
 //! Runge–Kutta integrator with the time events the FMUs announce; each FMU is compared with an independent
-//! reference (the plant: model.md's equations written out in the tests; the closed loop: the Co-Simulation FMU
+//! reference (the plant: docs/model.md's equations written out in the tests; the closed loop: the Co-Simulation FMU
 //! through the same crate; the controller: its law at the same inputs in Co-Simulation).
 
 mod common;
@@ -107,7 +107,7 @@ fn the_plant_under_a_native_rk4_follows_the_open_loop_reference() {
     let event = start(&mut me, &[(vr(&import, "torque"), 1.0)]);
     assert_eq!(event, None, "the plant has no time event");
     let x = integrate(&mut me, event, 1.0, 1000);
-    // model.md's open-loop step, from the tests' own RK4 of the equations at a finer step.
+    // docs/model.md's open-loop step, from the tests' own RK4 of the equations at a finer step.
     let reference = open_loop_reference(std::f64::consts::PI / 12.0, 1.0, 1.0, 20_000);
     let worst = x.iter().zip(&reference).map(|(a, b)| (a - b).abs() / b.abs().max(1.0)).fold(0.0, f64::max);
     println!("SegwayPlant (ME, native RK4 at 1 ms): {worst:.1e} from the reference at t = 1 s");

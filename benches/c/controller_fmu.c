@@ -7,7 +7,7 @@
  * It does what the standard asks of these calls and no more, in the manner of the Reference-FMUs: a NULL check of
  * the instance, the state machine as one bit mask per function, value references checked against the table,
  * causality checked on set, the communication point checked against the instance's time. The law is the
- * controller's (model.md, "The two-mode controller"): mode 1 T = K1 (s - [0, v_ref, theta_i, 0]) until t_hold,
+ * controller's (docs/model.md, "The two-mode controller"): mode 1 T = K1 (s - [0, v_ref, theta_i, 0]) until t_hold,
  * then the stop target x + stop_factor v latched at the first communication point at or after t_hold and
  * T = -K2 (s - [x_target, 0, 0, 0]). The gains and references are parameters, set by the master during
  * initialization (the benchmark sets the ones SegwayController designs), so that both compute the same torques.

@@ -5,7 +5,7 @@ the implementation and not the method:
 
 - the same variables that matter in a step: the eight physical parameters, the inputs `torque` and `hold`, the
   outputs `x`, `v`, `theta`, `omega` (the `dynamics` choice is left out: this plant is always the nonlinear one);
-- the same equations of motion (model.md, "Plant equations"), with the terms in the same order;
+- the same equations of motion (docs/model.md, "Plant equations"), with the terms in the same order;
 - the same stepper: a line-by-line port of the crate's (src/integrate.rs): the RK4 probe with its embedded
   third-order estimate on the first macro step, then Gragg-Bulirsch-Stoer extrapolation (step numbers 2, 4, 6,
   ..., Aitken-Neville in h^2, the same error norm, order and step-size control, default relative tolerance

@@ -4,7 +4,7 @@ use nalgebra::RowVector4;
 use segway_fmu::segway::scenario::ClosedLoop;
 use segway_fmu::segway::{ControllerParams, Dynamics, Params};
 
-/// The 20 s closed-loop scenario of model.md: θ_i = π/12, t_h = 3 s, nonlinear plant, from rest.
+/// The 20 s closed-loop scenario of docs/model.md: θ_i = π/12, t_h = 3 s, nonlinear plant, from rest.
 pub fn closed_loop() -> ClosedLoop {
     ClosedLoop::from_rest(Params::default(), Dynamics::Nonlinear, ControllerParams::default())
         .expect("the paper's closed loop exists")

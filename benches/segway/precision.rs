@@ -103,7 +103,7 @@ fn points(points: &[Point]) -> String {
 // ---------------------------------------------------------------------------------------------------------------
 // One communication step of the plant
 
-/// The torque of the one-step cases, N·m: the paper's open-loop step (model.md, Figure 2).
+/// The torque of the one-step cases, N·m: the paper's open-loop step (docs/model.md, Figure 2).
 const STEP_TORQUE: f64 = 1.0;
 
 /// Start states of the one-step cases: the paper's start, and the falling rod of the open-loop step at t = 1 s

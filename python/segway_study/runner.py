@@ -88,7 +88,7 @@ class Trajectory:
 
 
 def metrics(trajectory: Trajectory) -> dict:
-    """The figures of one run (README, "Studies at scale", defines each)."""
+    """The figures of one run (docs/studies.md defines each)."""
     x, v, theta, omega, torque = (trajectory.column(n) for n in OUTPUTS)
     at_rest = ((np.abs(v) < REST_TOLERANCE["v"]) & (np.abs(theta) < REST_TOLERANCE["theta"])
                & (np.abs(omega) < REST_TOLERANCE["omega"]))

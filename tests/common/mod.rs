@@ -10,7 +10,7 @@
 //!   state machine.
 //! - [`every_function`]: each exported function that takes an instance, with harmless arguments: the rows of a
 //!   call-sequence matrix.
-//! - [`open_loop_reference`]: the plant's equations written out again from model.md and integrated with
+//! - [`open_loop_reference`]: the plant's equations written out again from docs/model.md and integrated with
 //!   classical Runge-Kutta at a tiny step, independent of the crate's dynamics and stepper.
 #![allow(dead_code)] // each test binary uses its own part of these helpers
 #![allow(clippy::missing_safety_doc)]
@@ -428,7 +428,7 @@ pub fn every_function(real: fmi2ValueReference, integer: fmi2ValueReference, boo
 }
 
 /// The plant's open-loop state `[x, v, θ, ω]` at `t_end` from `[0, 0, θ0, 0]` under the constant torque `torque`,
-/// with the paper's parameters: model.md's equations written out here again (not the crate's), integrated by
+/// with the paper's parameters: docs/model.md's equations written out here again (not the crate's), integrated by
 /// classical fourth-order Runge-Kutta with `steps` equal steps.
 pub fn open_loop_reference(theta0: f64, torque: f64, t_end: f64, steps: usize) -> [f64; 4] {
     open_loop_reference_from([0.0, 0.0, theta0, 0.0], |_| torque, t_end, steps)

@@ -238,7 +238,7 @@ def test_the_plants_output_derivatives_match_finite_differences():
 
 
 def plant_equations(t, s, torque_at):
-    """model.md's equations written out again (the paper's parameters), for scipy."""
+    """docs/model.md's equations written out again (the paper's parameters), for scipy."""
     big_m, m, r, i_w, i_r, l, g, k = 3.5, 2.0, 0.05, 0.004375, 0.02667, 2.0, 9.81, 6.0
     k1 = (big_m + m) * r + i_w / r
     k2, k3, k4, k5, k6 = m * l * r, m * l, i_r + m * l * l, m * g * l, big_m * l * r

@@ -20,7 +20,7 @@ LAST_SUCCESSFUL_TIME = 2  # fmi2StatusKind
 
 
 def reference(torque_at, t_end, start=START):
-    """model.md's equations under the torque `torque_at(t)`, integrated by scipy's DOP853 at rtol 1e-13."""
+    """docs/model.md's equations under the torque `torque_at(t)`, integrated by scipy's DOP853 at rtol 1e-13."""
     return solve_ivp(plant_equations, (0.0, t_end), start, args=(torque_at,), method="DOP853", rtol=1e-13,
                      atol=1e-15).y[:, -1]
 

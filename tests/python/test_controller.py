@@ -6,7 +6,7 @@ References, all independent of the crate's code:
 - the sampled loop: the same sample-and-hold scheme, with the plant integrated by scipy's DOP853 at rtol 1e-12 and
   the gains designed here with numpy by the paper's recipe; the FMUs must agree to 8.2e-13 (ten times the 8.2e-14
   measured);
-- the continuous loop: model.md's reference table (tight integration, exact switch); the FMU loop differs from it
+- the continuous loop: docs/model.md's reference table (tight integration, exact switch); the FMU loop differs from it
   by O(h), and must stay within 5e-3 m at h = 1 ms.
 """
 
@@ -24,10 +24,10 @@ from conftest import Slave, fmu_path, report
 THETA_I = math.pi / 12
 T_HOLD = 3.0
 
-# model.md's physical parameters and derived coefficients.
+# docs/model.md's physical parameters and derived coefficients.
 K1C, K2C, K3C, K4C, K5C, K6C, K_RATIO = 0.3625, 0.2, 4.0, 8.02667, 39.24, 0.35, 6.0
 
-# model.md's reference: t -> (x, v, theta, omega, torque) of the continuous closed loop.
+# docs/model.md's reference: t -> (x, v, theta, omega, torque) of the continuous closed loop.
 REFERENCE_ROWS = {
     0.0: (0.0, 0.0, 0.2617993878, 0.0, 2.162639402),
     1.0: (1.734048839, 2.338117454, 0.2617993878, 0.0, 0.2770693405),
@@ -137,7 +137,7 @@ def test_two_fmu_loop_is_the_sampled_loop():
     ref = sampled_reference(h, t_end)
     worst = np.max(np.abs(fmus[:, 1:6] - ref[:, 1:6]))
     report(f"two-FMU loop vs independent sampled reference, h = {h}, 0..{t_end} s: max |diff| = {worst:.2e}")
-    # Measured 8.2e-14 (the README's figure): ten times that.
+    # Measured 8.2e-14 (docs/accuracy.md's figure): ten times that.
     assert worst < 8.2e-13
     switch = np.flatnonzero(fmus[:, 7] == 2)[0]
     assert abs(fmus[switch, 0] - T_HOLD) < 1e-9, "mode 2 from the first point at or after t_hold"
@@ -165,7 +165,7 @@ def test_two_fmu_loop_at_1ms_stays_near_the_continuous_reference(loop_1ms):
     at_hold = rows_at(loop_1ms, T_HOLD, h)
     end = loop_1ms[-1]
     worst_x = max(worst_x, abs(at_hold[1] - X_AT_HOLD), abs(end[1] - X_END), abs(end[6] - X_TARGET))
-    report(f"two-FMU loop at h = 1 ms vs model.md's continuous reference: max |x - x_ref| = {worst_x:.2e} m "
+    report(f"two-FMU loop at h = 1 ms vs docs/model.md's continuous reference: max |x - x_ref| = {worst_x:.2e} m "
            f"(x(20) = {end[1]:.6f}, x_target = {end[6]:.6f})")
     assert worst_x < 5e-3
     # At rest at the end, near its target.
@@ -180,5 +180,5 @@ def test_sampling_error_is_first_order_in_h(loop_1ms):
     e_coarse = abs(coarse[-1][1] - X_END)
     report(f"two-FMU loop x(20) error: {e_fine:.2e} m at h = 1 ms, {e_coarse:.2e} m at h = 10 ms")
     assert 5 < e_coarse / e_fine < 20
-    # The README's "about 1.2 mm at 1 ms, 1.2 cm at 10 ms" (measured 1.21e-3 and 1.21e-2 m).
+    # README's and docs/interfaces.md's "about 1.2 mm at 1 ms, 1.2 cm at 10 ms" (measured 1.21e-3 and 1.21e-2 m).
     assert 1.0e-3 < e_fine < 1.5e-3 and 1.0e-2 < e_coarse < 1.5e-2, (e_fine, e_coarse)

@@ -59,7 +59,7 @@ def test_the_tree_validates_under_fmpys_cross_check_rules(imported):
 
 def test_fmpy_results_equal_the_exporters_own_references(imported):
     # The references are the exporter's own runs of these FMUs: this checks that fmpy and the exporter agree,
-    # and is no independent reference; test_the_references_are_the_papers_scenario holds them to model.md.
+    # and is no independent reference; test_the_references_are_the_papers_scenario holds them to docs/model.md.
     for out, _ in imported:
         model, interface = out.name, out.parts[-7]
         (folder,) = [f for f in model_folders(ROOT, "linux64") if f.name == model and f.parts[-5] == interface]
@@ -89,7 +89,7 @@ def test_the_references_are_the_papers_scenario():
     folders = {f.name: f for f in model_folders(ROOT, "linux64") if f.parts[-5] == "cs"}
     segway = read_csv(str(folders["Segway"] / "Segway_ref.csv"))
     at = lambda t: segway[np.argmin(np.abs(segway["time"] - t))]
-    # model.md's reference table (tight-tolerance integration, exact switch).
+    # docs/model.md's reference table (tight-tolerance integration, exact switch).
     assert abs(at(3.0)["x"] - 6.544749) < 1e-6 and abs(at(3.0)["v"] - 2.416747) < 1e-6
     assert abs(at(20.0)["x"] - 14.27733) < 1e-5 and abs(at(20.0)["x_target"] - 14.27834) < 1e-5
     plant = read_csv(str(folders["SegwayPlant"] / "SegwayPlant_ref.csv"))

@@ -1,6 +1,6 @@
 """The FMI 3.0 archives (target/fmu/fmi3/), driven by fmpy's FMI 3.0 masters (simulate_fmu, FMU3Slave,
 FMU3Model): fmpy's FMI 3.0 validation, the same description as FMI 2.0's in the terms of FMI 3.0, the FMI 2.0
-Co-Simulation trajectory to the same bits, model.md's reference figures, the plant's open-loop reference (scipy's
+Co-Simulation trajectory to the same bits, docs/model.md's reference figures, the plant's open-loop reference (scipy's
 DOP853, test_plant.py), Model Exchange under CVode, and the FMI 3.0 pitfalls (C bool, the logger that is not
 variadic, enumerations as Int64, the native resource path)."""
 
@@ -128,7 +128,7 @@ def test_segway_cs_is_the_fmi2_trajectory_to_the_bit_and_meets_the_reference(h):
         for name, w in zip(STATE + ("torque",), want):
             worst = max(worst, abs(row[name] - w))
     report(f"FMI 3.0 Segway CS at h = {h}: the FMI 2.0 trajectory to the bit ({len(three)} rows, "
-           f"{len(names)} outputs); max |diff| to model.md's sample rows {worst:.1e}")
+           f"{len(names)} outputs); max |diff| to docs/model.md's sample rows {worst:.1e}")
     # Ten times the measured 3.3e-9.
     assert worst < 3.3e-8
 
@@ -156,7 +156,7 @@ def test_segway_me_under_cvode_meets_the_reference_table():
         for name, want in zip(STATE + ("torque",), values):
             worst = max(worst, abs(at(t)[name] - want) / max(abs(want), 1.0))
     assert at(20.0)["mode"] == 2
-    report(f"FMI 3.0 Segway ME under fmpy's CVode (rtol 1e-10): model.md's table within {worst:.1e} relative")
+    report(f"FMI 3.0 Segway ME under fmpy's CVode (rtol 1e-10): docs/model.md's table within {worst:.1e} relative")
     # Ten times the measured 8.4e-9.
     assert worst <= 8.4e-8
 

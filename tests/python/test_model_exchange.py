@@ -1,6 +1,6 @@
 """The FMUs as Model Exchange FMUs, driven by solvers no one here wrote: fmpy's CVode and Euler through
 fmpy.simulate_fmu, and scipy's DOP853 calling fmi2GetDerivatives through fmpy's FMU2Model, against the independent
-references of the other test files (the paper's pair of equations in scipy, model.md's table) and against the
+references of the other test files (the paper's pair of equations in scipy, docs/model.md's table) and against the
 Co-Simulation FMUs."""
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from test_plant import TILT, reference
 
 STATE = ("x", "v", "theta", "omega")
 T_HOLD = 3.0
-# model.md, "Reference figures" and its sample rows: (t, x, v, theta, omega, torque).
+# docs/model.md, "Reference figures" and its sample rows: (t, x, v, theta, omega, torque).
 SAMPLE_ROWS = [
     (1.0, 1.734048839, 2.338117454, 0.2617993878, 0.0, 0.2770693405),
     (3.1, 6.839444977, 3.310935914, 0.2323499306, -0.4818299568, 1.294796391),
@@ -53,7 +53,7 @@ def test_every_fmu_offers_both_interfaces_under_one_identifier():
 def segway_cs_trajectory(times):
     """The Co-Simulation Segway (exact switch; 1e-12 against an independent integration, tests/closed_loop.rs).
     It is this crate's own FMU: a comparison with it checks that the two interfaces agree, and is no independent
-    reference; those are model.md's table (test_segway_under_cvode_reproduces_the_reference_table) and the paper's
+    reference; those are docs/model.md's table (test_segway_under_cvode_reproduces_the_reference_table) and the paper's
     pair of equations (test_plant_under_scipy_dop853_follows_the_paper_pair)."""
     result = simulate_fmu(str(fmu_path("Segway")), fmi_type="CoSimulation", stop_time=20.0, output_interval=0.01,
                           output=list(STATE) + ["torque"])
@@ -80,9 +80,9 @@ def test_segway_under_cvode_reproduces_the_reference_table():
     # fmpy records the event at t_hold twice (before and after): the row of a time is its last.
     me = result[[int(np.searchsorted(result["time"], t + 1e-9)) - 1 for t in times]]
     gap = max(float(np.max(np.abs(me[n] - cs[n]))) for n in STATE)
-    report(f"Segway as ME under fmpy's CVode (rtol 1e-10): model.md's table within {worst:.1e} relative (its "
+    report(f"Segway as ME under fmpy's CVode (rtol 1e-10): docs/model.md's table within {worst:.1e} relative (its "
            f"values have 7 to 10 digits); {gap:.1e} from the CS FMU over 3.1-20 s")
-    assert worst <= 1e-5  # model.md's digits
+    assert worst <= 1e-5  # docs/model.md's digits
     assert gap <= 5e-8
 
 

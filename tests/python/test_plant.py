@@ -1,7 +1,7 @@
 """SegwayPlant.fmu through fmpy: validation, the paper's Figure 2 open-loop step, the step accuracy of fmi2DoStep,
 the rider's hold, the linear and small-angle variants, bad calls, and many instances in one process.
 
-The references are written here from model.md, independently of the Rust code: the paper's pair of equations
+The references are written here from docs/model.md, independently of the Rust code: the paper's pair of equations
 solved for the accelerations at every evaluation (numpy), integrated by scipy's DOP853 at rtol = atol = 1e-12,
 and the matrix exponential for the linear state space.
 """
@@ -32,7 +32,7 @@ STEP_RTOL, STEP_ATOL = 1e-9, 1e-12
 
 
 # --------------------------------------------------------------------------------------------------------------
-# Independent references (model.md)
+# Independent references (docs/model.md)
 # --------------------------------------------------------------------------------------------------------------
 
 def coefficients(p=DEFAULTS):
@@ -59,7 +59,7 @@ def paper_pair_rhs(T, p=DEFAULTS, small_angle=False):
 
 
 def _held_acc(c, S, C, T):
-    """v' with the rod held (model.md: the nonlinear v' at fixed theta, omega = 0)."""
+    """v' with the rod held (docs/model.md: the nonlinear v' at fixed theta, omega = 0)."""
     D = c["k1"] * c["k4"] - c["k2"] * c["k3"] * C * C
     return ((c["k4"] + c["K"] * c["k2"] * C) * T - c["k2"] * c["k5"] * S * C) / D
 
@@ -103,7 +103,7 @@ def relative_error(got, want, floor=1.0):
 
 
 def test_reference_linear_matrices_are_model_md():
-    # A check of this file's formulas against model.md's printed values (and the sign of the paper's typo).
+    # A check of this file's formulas against docs/model.md's printed values (and the sign of the paper's typo).
     A, B = linear_matrices()
     assert A[1, 2] == pytest.approx(-3.720016830, abs=1e-9)
     assert A[3, 2] == pytest.approx(6.742530504, abs=1e-9)
@@ -129,7 +129,7 @@ def test_figure_2_open_loop_step_through_simulate_fmu():
     assert times[0] == 0.0 and times[-1] == pytest.approx(t_end, abs=1e-12)
     assert len(times) == round(t_end / interval) + 1, "one row per communication step of output_interval"
     final = [result[name][-1] for name in STATE]
-    # model.md, "Open-loop step (paper Figure 2)", to the printed digits.
+    # docs/model.md, "Open-loop step (paper Figure 2)", to the printed digits.
     assert [round(value, 4) for value in final] == [1.8473, 3.6751, -0.6582, -2.4942]
 
     ref = reference([0.0, 0.0, TILT, 0.0], 1.0, t_end, t_eval=times)
@@ -142,7 +142,7 @@ def test_figure_2_open_loop_step_through_simulate_fmu():
            f"{along:.1e}; relative errors at t = 1 s " + ", ".join(
                f"{n} {abs(g - r) / abs(r):.1e}" for n, g, r in zip(STATE, final, ref.y[:, -1])))
     assert worst <= 1.0, f"relative errors per variable {error}"
-    # The README's figures, measured 5.1e-12 along the run and 1.3e-12 at t = 1 s: ten times them.
+    # The figures of docs/accuracy.md, measured 5.1e-12 along the run and 1.3e-12 at t = 1 s: ten times them.
     assert along <= 5.1e-11 and at_end <= 1.3e-11, (along, at_end)
 
 
@@ -179,7 +179,7 @@ def test_one_step_of_any_size_meets_the_accuracy_bar():
                                   f"{ratio:.2f} times the bar of {STEP_RTOL} relative + {STEP_ATOL} absolute")
     report(f"one fmi2DoStep, h = 1e-4 .. 1 s, 4 states: worst error {worst[0]:.3f} of the bar "
            f"(1e-9 rel + 1e-12 abs) at s0, T, h = {worst[1]}; worst |error|/max(|ref|, 1e-3) {worst_relative:.1e}")
-    # The bar is the stepper's promise; the README also quotes what is measured (0.052 of it, and 5.4e-11):
+    # The bar is the stepper's promise; docs/accuracy.md also quotes what is measured (0.052 of it, and 5.4e-11):
     # ten times those.
     assert worst[0] <= 0.5 and worst_relative <= 5e-10, (worst, worst_relative)
 
@@ -296,7 +296,7 @@ def test_linear_variant_is_the_matrix_exponential(s0, T):
         worst = max(worst, bar_ratio(got, want))
         assert bar_ratio(got, want) <= 1.0, (h, got, want)
     report(f"linear variant vs expm, s0 = {s0}: worst {worst:.1e} of the step bar")
-    assert worst <= LINEAR_VARIANT_BAR, f"{worst} of the step bar; the README quotes a tenth of {LINEAR_VARIANT_BAR}"
+    assert worst <= LINEAR_VARIANT_BAR, f"{worst} of the step bar; docs/accuracy.md quotes a tenth of {LINEAR_VARIANT_BAR}"
 
 
 def test_small_angle_variant_keeps_the_theta_omega_squared_terms():

@@ -38,7 +38,7 @@ FMI3_FOLDERS = {"aarch64-darwin": ".dylib", "aarch64-linux": ".so", "x86_64-darw
                 "x86_64-linux": ".so", "x86_64-windows": ".dll"}
 # The closest a Real of another platform may come to x86_64 Linux's, relative to max(1, |value|).
 TOLERANCE = 1e-12
-# The paper's scenario through the FMI 2.0 C API on x86_64 Linux (model.md: 14.27733).
+# The paper's scenario through the FMI 2.0 C API on x86_64 Linux (docs/model.md: 14.27733).
 X_END = 14.277329940820522
 
 

@@ -1,4 +1,4 @@
-"""The closed-loop Segway FMU through fmpy's FMU2Slave: model.md's reference figures of the paper's scenario to 1e-6
+"""The closed-loop Segway FMU through fmpy's FMU2Slave: docs/model.md's reference figures of the paper's scenario to 1e-6
 at communication steps of 1 ms, 10 ms and 0.1 s (the switch happens exactly at t_hold inside the FMU, so the step
 does not matter), and the same trajectory whatever the step."""
 
@@ -15,7 +15,7 @@ from conftest import Slave, fmu_path, report
 from test_controller import REFERENCE_ROWS, V_REF, X_AT_HOLD, V_AT_HOLD, X_TARGET, X_END
 
 OUTPUTS = ("x", "v", "theta", "omega", "torque")
-# model.md: the torque just after the switch.
+# docs/model.md: the torque just after the switch.
 TORQUE_AFTER_SWITCH = 3.74403
 STEPS = (0.001, 0.01, 0.1)
 
@@ -56,10 +56,10 @@ def test_reference_figures_at_every_step(runs, h):
     worst = {1e-6: 0.0, 1e-5: 0.0}
 
     def check(got, want, tol, what):
-        # tol: 1e-6 for the figures model.md gives to 7 decimals or more, 1e-5 for those it gives to 5 (twice
-        # the rounding of its last digit); the README quotes the worst of each.
+        # tol: 1e-6 for the figures docs/model.md gives to 7 decimals or more, 1e-5 for those it gives to 5 (twice
+        # the rounding of its last digit); docs/accuracy.md quotes the worst of each.
         worst[tol] = max(worst[tol], abs(got - want))
-        assert abs(got - want) < tol, f"{what}: {got} vs model.md {want} (h = {h})"
+        assert abs(got - want) < tol, f"{what}: {got} vs docs/model.md {want} (h = {h})"
 
     for t, want in REFERENCE_ROWS.items():
         got = at(rows, t, h)
@@ -74,7 +74,7 @@ def test_reference_figures_at_every_step(runs, h):
     check(rows[-1][1], X_END, 1e-5, "x(20)")
     before = rows[rows[:, 0] < 3.0 - 1e-9]
     assert np.all(before[:, 7] == 1) and np.all(before[:, 6] != X_TARGET)
-    report(f"Segway FMU at h = {h}: max |diff| to model.md's sample rows, x(3), v(3) = {worst[1e-6]:.1e}; "
+    report(f"Segway FMU at h = {h}: max |diff| to docs/model.md's sample rows, x(3), v(3) = {worst[1e-6]:.1e}; "
            f"to its torque after the switch, x_target and x(20) = {worst[1e-5]:.1e} "
            f"(x(20) = {rows[-1][1]:.7f}, x_target = {rows[-1][6]:.7f})")
 
@@ -86,7 +86,7 @@ def test_trajectory_does_not_depend_on_the_step(runs):
         assert fine.shape == coarse.shape
         worst = np.max(np.abs(fine[:, 1:7] - coarse[:, 1:7]))
         report(f"Segway FMU: h = {h} vs h = 0.1 on the 0.1 s grid: max |diff| = {worst:.1e}")
-        # Measured 4.9e-11 at worst (the README's figure): ten times that.
+        # Measured 4.9e-11 at worst (docs/accuracy.md's figure): ten times that.
         assert worst < 4.9e-10
 
 

@@ -95,7 +95,7 @@ def test_simulate_ssp_brings_the_segway_to_rest_at_its_target(ssd, ssp_path):
     end = result[-1]
     target = end["Controller.x_target"]
     report(f"Segway.ssp in fmpy.ssp.simulate_ssp, h = 0.01: x(20) = {end['Plant.x']:.5f} m, "
-           f"x_target = {target:.5f} m (model.md, continuous: 14.27733, 14.27834)")
+           f"x_target = {target:.5f} m (docs/model.md, continuous: 14.27733, 14.27834)")
     assert end["Controller.mode"] == 2 and not end["Controller.hold"]
     assert abs(end["Plant.x"] - target) < 0.01
     assert abs(end["Plant.v"]) < 0.01 and abs(end["Plant.theta"]) < 0.01

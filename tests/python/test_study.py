@@ -1,12 +1,12 @@
 """The study tool (python/segway_study) against the same runs done one by one with fmpy here: a grid on a
 LocalCluster of two workers with either engine, and on a real `dask scheduler` with two `dask worker` processes,
-one of them killed mid-study; the native engine's rows against the fmpy engine's (the README's grid, a Monte
+one of them killed mid-study; the native engine's rows against the fmpy engine's (docs/studies.md's grid, a Monte
 Carlo); the Parquet dataset against runs.csv; bad input refused before any run, impossible values and a crashed
 native master as error rows; the Monte Carlo reproducible by its seed and, with the plant equal to its design,
 the nominal run.
 
 The reference runs below use conftest's Slave (fmpy's FMU2Slave on a fresh instance) and compute the figures
-from the README's definitions with plain loops, not with the tool's code."""
+from the definitions of docs/studies.md with plain loops, not with the tool's code."""
 
 from __future__ import annotations
 
@@ -33,7 +33,7 @@ FIGURES = ("x_final", "x_target", "stop_error", "settling_time", "peak_torque", 
 
 def direct(h: float = H, **values) -> dict:
     """The paper's scenario with `values` set, stepped here by fmpy at communication steps h, and its figures
-    (README, "Studies at scale")."""
+    (docs/studies.md)."""
     with Slave("Segway") as segway:
         segway.initialize(stop_time=STOP, **values)
         t_hold = segway.get("t_hold")
@@ -100,7 +100,7 @@ def read_json(out: Path) -> dict:
 
 
 def test_the_engines_give_the_same_rows_for_the_readmes_grid(tmp_path):
-    """The README's tilt x hold grid (396 runs): the native engine's rows equal the fmpy engine's, bit for bit,
+    """The tilt x hold grid of docs/studies.md (396 runs): the native engine's rows equal the fmpy engine's, bit for bit,
     errors and all (both make the same FMI calls in the same order)."""
     grid = ("theta_i=0:0.61:36", "t_hold=1:6:11")
     timings = {}
@@ -112,7 +112,7 @@ def test_the_engines_give_the_same_rows_for_the_readmes_grid(tmp_path):
     native, fmpy = (read_csv(tmp_path / e / "runs.csv") for e in ("native", "fmpy"))
     assert len(native) == 396 and native == fmpy
     assert all(r["error"] == "" for r in native)
-    report(f"the README's grid, 396 runs: native engine (one process) == fmpy engine (2 workers), bit for bit "
+    report(f"the grid of docs/studies.md, 396 runs: native engine (one process) == fmpy engine (2 workers), bit for bit "
            f"({timings['native']:.1f} s against {timings['fmpy']:.1f} s)")
 
 
@@ -299,7 +299,7 @@ def test_montecarlo_is_reproducible_by_its_seed(tmp_path):
     assert first == again
     assert [r["rod_mass"] for r in first] != [r["rod_mass"] for r in other]
     assert list(first[0])[:4] == ["run", "rod_mass", "torque_ratio", "rod_length"], "the default distributions"
-    # README: the Segway stops within millimetres of wherever its target is.
+    # docs/studies.md: the Segway stops within millimetres of wherever its target is.
     assert all(r["error"] == "" and not r["toppled"] and abs(r["stop_error"]) < 0.01 for r in first), first
     # Each drawn plant runs under the controller designed for the nominal one.
     row = first[0]
@@ -313,7 +313,7 @@ def test_montecarlo_with_the_plant_equal_to_its_design_is_the_nominal_run(tmp_pa
                       "torque_ratio=uniform:6:6", "--dist", "rod_length=normal:2:0")
     nominal = direct()
     assert all(r["rod_mass"] == 2.0 and r["error"] == "" and same(r, nominal) for r in rows), (rows, nominal)
-    # model.md's reference figures of the paper's scenario.
+    # docs/model.md's reference figures of the paper's scenario.
     assert abs(nominal["x_target"] - 14.27834) < 1e-5 and abs(nominal["x_final"] - 14.27733) < 1e-5
 
 
