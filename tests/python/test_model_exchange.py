@@ -1,6 +1,6 @@
 """The FMUs as Model Exchange FMUs, driven by solvers no one here wrote: fmpy's CVode and Euler through
 fmpy.simulate_fmu, and scipy's DOP853 calling fmi2GetDerivatives through fmpy's FMU2Model, against the independent
-references of the other test files (the paper's pair of equations in scipy, model.md's table) and against the
+references of the other test files (the paper's pair of equations in scipy, docs/model.md's table) and against the
 Co-Simulation FMUs."""
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from test_plant import TILT, reference
 
 STATE = ("x", "v", "theta", "omega")
 T_HOLD = 3.0
-# model.md, "Reference figures" and its sample rows: (t, x, v, theta, omega, torque).
+# docs/model.md, "Reference figures" and its sample rows: (t, x, v, theta, omega, torque).
 SAMPLE_ROWS = [
     (1.0, 1.734048839, 2.338117454, 0.2617993878, 0.0, 0.2770693405),
     (3.1, 6.839444977, 3.310935914, 0.2323499306, -0.4818299568, 1.294796391),
@@ -53,7 +53,7 @@ def test_every_fmu_offers_both_interfaces_under_one_identifier():
 def segway_cs_trajectory(times):
     """The Co-Simulation Segway (exact switch; 1e-12 against an independent integration, tests/closed_loop.rs).
     It is this crate's own FMU: a comparison with it checks that the two interfaces agree, and is no independent
-    reference; those are model.md's table (test_segway_under_cvode_reproduces_the_reference_table) and the paper's
+    reference; those are docs/model.md's table (test_segway_under_cvode_reproduces_the_reference_table) and the paper's
     pair of equations (test_plant_under_scipy_dop853_follows_the_paper_pair)."""
     result = simulate_fmu(str(fmu_path("Segway")), fmi_type="CoSimulation", stop_time=20.0, output_interval=0.01,
                           output=list(STATE) + ["torque"])
@@ -80,9 +80,9 @@ def test_segway_under_cvode_reproduces_the_reference_table():
     # fmpy records the event at t_hold twice (before and after): the row of a time is its last.
     me = result[[int(np.searchsorted(result["time"], t + 1e-9)) - 1 for t in times]]
     gap = max(float(np.max(np.abs(me[n] - cs[n]))) for n in STATE)
-    report(f"Segway as ME under fmpy's CVode (rtol 1e-10): model.md's table within {worst:.1e} relative (its "
+    report(f"Segway as ME under fmpy's CVode (rtol 1e-10): docs/model.md's table within {worst:.1e} relative (its "
            f"values have 7 to 10 digits); {gap:.1e} from the CS FMU over 3.1-20 s")
-    assert worst <= 1e-5  # model.md's digits
+    assert worst <= 1e-5  # docs/model.md's digits
     assert gap <= 5e-8
 
 
@@ -335,3 +335,22 @@ def test_a_restart_on_an_indicators_zero_and_a_step_past_the_stop_time_as_fmpy_s
             fmu.completedIntegratorStep()
     finally:
         fmu.freeInstance()
+
+
+def test_the_tolerance_the_readme_gives_for_model_exchange():
+    """The README's Model Exchange snippet: the Segway under fmpy's CVode at fmpy's default relative tolerance (1e-5)
+    and at 1e-10, against the Co-Simulation Segway, which is the continuous closed loop to about 1e-10 (an
+    independent Runge-Kutta integration in tests/closed_loop.rs), at the snippet's settings."""
+    fmu = str(fmu_path("Segway"))
+    cs = simulate_fmu(fmu, stop_time=20.0, output_interval=0.01, output=["x"])
+    errors = {}
+    for tolerance in (None, 1e-10):
+        me = simulate_fmu(fmu, fmi_type="ModelExchange", relative_tolerance=tolerance, stop_time=20.0,
+                          output_interval=0.01, output=["x"])
+        errors[tolerance] = abs(me["x"][-1] - cs["x"][-1])
+    report(f"Segway as Model Exchange under fmpy's CVode, |x(20) - Co-Simulation's|: {errors[None]:.1e} m at fmpy's "
+           f"default tolerance, {errors[1e-10]:.1e} m at relative_tolerance=1e-10")
+    # Measured 3.8e-4 and 3.6e-9 (the README's figures): within ten times them either way, so that the README's
+    # advice (the default is too loose, 1e-10 is tight) and its figures hold.
+    assert 3.8e-5 <= errors[None] <= 3.8e-3, errors
+    assert errors[1e-10] <= 3.6e-8, errors
