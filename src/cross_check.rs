@@ -14,11 +14,11 @@ use std::fs;
 use std::io;
 use std::path::{Path, PathBuf};
 
-use crate::fmi2::logging::{Logger, NoSink};
-use crate::fmi2::model::number_of_states;
-use crate::fmi2::variables::BaseType;
-use crate::fmi2::{Causality, Component, FmiResult, Interface, Model, Value, Variable};
-use crate::fmus::{self, closed_loop::Segway, controller::Controller, Plant};
+use crate::core::logging::{Logger, NoSink};
+use crate::core::model::number_of_states;
+use crate::core::variables::BaseType;
+use crate::core::{Causality, Component, FmiResult, Instance, Interface, Model, Standard, Value, Variable};
+use crate::fmus::{closed_loop::Segway, controller::Controller, Plant};
 use crate::segway::{ClosedLoop, ControllerParams, Dynamics, Params};
 
 /// The tool name of the cross-check tree, and its version.
@@ -52,6 +52,8 @@ pub struct Case {
     pub inputs: Option<Signals>,
     /// What the scenario is, for `ReadMe.txt`.
     pub readme: String,
+    /// The exporter's reference result of the case ([`reference`] of its model).
+    pub reference: fn(&Case, Interface) -> FmiResult<Reference>,
 }
 
 /// The cases of every FMU of this binary.
@@ -67,6 +69,7 @@ fn plant_case() -> Case {
         row(1.5, 1.0, true), row(1.5, 1.0, false), row(2.5, 1.0, false)];
     Case {
         identifier: Plant::INFO.identifier,
+        reference: reference::<Plant>,
         options: Options { start_time: 0.0, stop_time: 2.5, step_size: 0.01, rel_tol: 1e-8 },
         inputs: Some(Signals { names: vec!["torque", "hold"], rows }),
         readme: "SegwayPlant from its start values (theta = pi/12, at rest), nonlinear equations, the paper's \
@@ -95,6 +98,7 @@ fn controller_case() -> Case {
     }
     Case {
         identifier: Controller::INFO.identifier,
+        reference: reference::<Controller>,
         options,
         inputs: Some(Signals { names: vec!["x", "v", "theta", "omega"], rows }),
         readme: "SegwayController with its start values (the paper's scenario: theta_i = pi/12, t_hold = 3 s). \
@@ -110,6 +114,7 @@ fn controller_case() -> Case {
 fn segway_case() -> Case {
     Case {
         identifier: Segway::INFO.identifier,
+        reference: reference::<Segway>,
         options: Options { start_time: 0.0, stop_time: 20.0, step_size: 0.01, rel_tol: 1e-8 },
         inputs: None,
         readme: "Segway (plant and controller in one FMU) with its start values: the paper's scenario, theta_i = \
@@ -214,13 +219,13 @@ fn outputs<M: Model>() -> Vec<(u32, &'static Variable<M>)> {
 /// states are continuous, the plant's inputs step at points of the grid), which the Co-Simulation run gives
 /// exactly.
 ///
-/// The registry hands it out per model ([`crate::fmus::ModelEntry::cross_check_reference`]).
+/// Each case names it for its model ([`Case::reference`]).
 pub fn reference<M: Model>(case: &Case, interface: Interface) -> FmiResult<Reference> {
     let interface = if number_of_states::<M>() == 0 { interface } else { Interface::CoSimulation };
     let logger = Logger::new(Box::new(NoSink), format!("{} cross-check reference", M::INFO.identifier), false);
-    let guid = fmus::entry(M::INFO.identifier).expect("a model of this binary").guid();
+    // The run takes no FMU state, so its instance needs no GUID to seal one with.
     let mut instance: Box<dyn Component> =
-        fmus::instantiate(guid, interface, logger, false, None).expect("a model of this binary");
+        Box::new(Instance::<M>::new(Standard::Fmi2, interface, logger, false, None, |_| ""));
     let table: &'static [Variable<M>] = M::VARIABLES;
     let inputs: Vec<(u32, &Variable<M>)> = case
         .inputs
@@ -306,8 +311,7 @@ pub fn reference<M: Model>(case: &Case, interface: Interface) -> FmiResult<Refer
 
 /// The reference result of `case` in `interface`, whichever model it is for.
 pub fn reference_of(case: &Case, interface: Interface) -> FmiResult<Reference> {
-    let entry = fmus::entry(case.identifier).expect("a model of this binary");
-    (entry.cross_check_reference)(case, interface)
+    (case.reference)(case, interface)
 }
 
 /// The folder of one FMU in the cross-check tree under `root`: `fmus/2.0/<interface>/<platform>/segway-fmu/

@@ -21,9 +21,10 @@ use std::process::ExitCode;
 use clap::{Args, Parser, Subcommand};
 use nalgebra::{Complex, Matrix4, RowVector4};
 
-use segway_fmu::fmi2::Model as _;
+use segway_fmu::core::Model as _;
 use segway_fmu::fmus::controller::Controller;
-use segway_fmu::fmus::{self, Plant};
+use segway_fmu::fmus::Plant;
+use segway_fmu::registry;
 use segway_fmu::package;
 use segway_fmu::segway::control::characteristic_polynomial;
 use segway_fmu::segway::analysis::{controllability_matrix, open_loop_poles, rank, transfer_functions};
@@ -129,7 +130,7 @@ fn pack(out: &Path, all_platforms: bool) -> Result<(), String> {
     let fmi2_folders: Vec<&str> = binaries.fmi2.iter().map(|(f, _, _)| f.as_str()).collect();
     let fmi3_folders: Vec<&str> = binaries.fmi3.iter().map(|(f, _, _)| f.as_str()).collect();
     println!("binaries: FMI 2.0 {}; FMI 3.0 {}", fmi2_folders.join(", "), fmi3_folders.join(", "));
-    let written = package::pack_platforms(fmus::MODELS, &binaries, out).map_err(|e| format!("packing failed: {e}"))?;
+    let written = package::pack_platforms(registry::MODELS, &binaries, out).map_err(|e| format!("packing failed: {e}"))?;
     let read = |identifier: &str| {
         let path = out.join(format!("{identifier}.fmu"));
         fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))
@@ -477,12 +478,12 @@ fn main() -> ExitCode {
             None => Err("no cache folder: neither XDG_CACHE_HOME nor HOME is set".into()),
         },
         Some(Command::Analysis) => analysis().map(|text| print!("{text}")),
-        Some(Command::Description { model }) => match fmus::entry(&model) {
+        Some(Command::Description { model }) => match registry::entry(&model) {
             Some(entry) => {
                 print!("{}", (entry.description)());
                 Ok(())
             }
-            None => Err(format!("unknown model '{model}'; the models are {}", fmus::known())),
+            None => Err(format!("unknown model '{model}'; the models are {}", registry::known())),
         },
     };
     match result {

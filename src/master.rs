@@ -27,8 +27,8 @@ use segway_fmu::fmi2::exports::{
     self as fmu_side, fmi2Boolean, fmi2CallbackFunctions, fmi2CoSimulation, fmi2Component,
     fmi2ComponentEnvironment, fmi2Integer, fmi2Real, fmi2Status, fmi2String, fmi2Type, fmi2ValueReference,
 };
-use segway_fmu::fmi2::uri::path_to_file_uri;
-use segway_fmu::fmi2::Status;
+use segway_fmu::core::uri::path_to_file_uri;
+use segway_fmu::core::Status;
 use segway_fmu::package::{binary_name, PLATFORM};
 
 /// Why the master could not do what it was asked.

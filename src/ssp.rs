@@ -9,8 +9,8 @@ use std::io;
 use quick_xml::events::{BytesDecl, Event};
 use quick_xml::Writer;
 
-use segway_fmu::fmi2::variables::BaseType;
-use segway_fmu::fmi2::{Causality, Model, Value};
+use segway_fmu::core::variables::BaseType;
+use segway_fmu::core::{Causality, Model, Value};
 use segway_fmu::fmus::controller::Controller;
 use segway_fmu::fmus::Plant;
 use segway_fmu::package::archive_bytes;

@@ -10,7 +10,7 @@ use std::ptr::{null, null_mut};
 
 use common::*;
 use segway_fmu::fmi2::exports::*;
-use segway_fmu::fmi2::state::State;
+use segway_fmu::core::State;
 
 const PLANT: &str = "SegwayPlant";
 const PAPER_TILT: f64 = std::f64::consts::PI / 12.0;

@@ -13,8 +13,8 @@ use std::ptr::null_mut;
 use common::*;
 use fmi::fmi2::schema::{Causality, Initial, ScalarVariable, ScalarVariableElement, Variability};
 use segway_fmu::fmi2::exports::*;
-use segway_fmu::fmi2::state::State;
-use segway_fmu::fmus::MODELS;
+use segway_fmu::core::State;
+use segway_fmu::registry::MODELS;
 
 /// The states of the standard's table that these FMUs can be in, in its column order (stepInProgress and
 /// stepCanceled are never entered: no step runs asynchronously).

@@ -10,9 +10,9 @@ use std::ptr::{null, null_mut};
 
 use common::*;
 use segway_fmu::fmi2::exports::*;
-use segway_fmu::fmi2::serialize;
-use segway_fmu::fmi2::state::State;
-use segway_fmu::fmus::MODELS;
+use segway_fmu::core::serialize;
+use segway_fmu::core::State;
+use segway_fmu::registry::MODELS;
 
 fn identifiers() -> Vec<&'static str> {
     MODELS.iter().map(|m| m.identifier).collect()

@@ -6,7 +6,7 @@ mod common;
 use std::thread;
 
 use common::*;
-use segway_fmu::fmus::MODELS;
+use segway_fmu::registry::MODELS;
 
 const INSTANCES: usize = 16;
 const STEPS: usize = 300;

@@ -14,9 +14,9 @@ use std::ptr::null_mut;
 use common::*;
 use fmi::fmi2::schema::{Causality, ScalarVariableElement, Variability};
 use segway_fmu::fmi2::exports::*;
-use segway_fmu::fmi2::state::State;
+use segway_fmu::core::State;
 use segway_fmu::fmus::plant::PAPER_TILT;
-use segway_fmu::fmus::MODELS;
+use segway_fmu::registry::MODELS;
 
 const PLANT: &str = "SegwayPlant";
 const STATE: [&str; 4] = ["x", "v", "theta", "omega"];
@@ -748,7 +748,7 @@ fn a_checkers_model_exchange_loop_that_sets_hold_between_events_follows_the_cros
     // after the set, within one step h of the input's time: with explicit Euler the end state is within O(h) of
     // the cross-check reference, the error falling in proportion to h.
     use segway_fmu::cross_check::{cases, reference_of};
-    use segway_fmu::fmi2::Interface;
+    use segway_fmu::core::Interface;
     let case = cases().into_iter().find(|c| c.identifier == PLANT).unwrap();
     let reference = reference_of(&case, Interface::CoSimulation).unwrap();
     let last = reference.rows.last().unwrap();

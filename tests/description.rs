@@ -9,9 +9,9 @@ use quick_xml::events::{BytesStart, Event};
 use quick_xml::Reader;
 
 use segway_fmu::fmi2::description::{guid, model_description};
-use segway_fmu::fmi2::model::{Capabilities, Context, DefaultExperiment, ModelInfo};
-use segway_fmu::fmi2::{Causality, FmiResult, Initial, Model, Variable};
-use segway_fmu::fmus::{self, MODELS};
+use segway_fmu::core::model::{Capabilities, Context, DefaultExperiment, ModelInfo};
+use segway_fmu::core::{Causality, FmiResult, Initial, Model, Variable};
+use segway_fmu::registry::{self, MODELS};
 
 // ------------------------------------------------------------------------------------------------------------
 // A small element tree of the parsed XML
@@ -97,7 +97,7 @@ fn parse(xml: &str) -> Element {
 fn committed_root_description_is_the_generated_one() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/modelDescription.xml");
     let committed = std::fs::read_to_string(path).expect("the root modelDescription.xml is committed");
-    let generated = (fmus::entry("SegwayPlant").expect("SegwayPlant is registered").description)();
+    let generated = (registry::entry("SegwayPlant").expect("SegwayPlant is registered").description)();
     if committed != generated {
         let first = committed.lines().zip(generated.lines()).position(|(a, b)| a != b);
         let where_ = match first {
@@ -514,7 +514,7 @@ fn probe_descriptions_are_structurally_valid_with_initial_unknowns() {
 
 /// The description of `name` in `identifier`'s model description.
 fn variable_description(identifier: &str, name: &str) -> String {
-    let entry = fmus::entry(identifier).expect("a model of this binary");
+    let entry = registry::entry(identifier).expect("a model of this binary");
     let root = parse(&(entry.description)());
     let variables = root.child("ModelVariables").expect("<ModelVariables>");
     let variable = variables.children_named("ScalarVariable").find(|v| v.required("name") == name);

@@ -119,7 +119,7 @@ impl Fmi3 {
 
 impl ModelExchangeInstance for Fmi3 {
     fn initialized(identifier: &'static str) -> Fmi3 {
-        let token = CString::new(segway_fmu::fmus::entry(identifier).unwrap().instantiation_token()).unwrap();
+        let token = CString::new(segway_fmu::registry::entry(identifier).unwrap().instantiation_token()).unwrap();
         let instance = unsafe {
             fmi3::fmi3InstantiateModelExchange(
                 c"flags".as_ptr(), token.as_ptr(), c"/tmp/resources/".as_ptr(), 0, 0, null_mut::<c_void>(), Some(ignore),

@@ -11,9 +11,9 @@ mod fmi3_common;
 use std::ptr::{null, null_mut};
 
 use fmi3_common::*;
-use segway_fmu::fmi2::state::State;
+use segway_fmu::core::State;
 use segway_fmu::fmi3::exports::*;
-use segway_fmu::fmus::MODELS;
+use segway_fmu::registry::MODELS;
 
 /// Co-Simulation instantiated without eventModeUsed. Columns: Instantiated,
 /// Initialization Mode, Step Mode, Step Mode after fmi3Discard (the same: a discarded step leaves the FMU "in the
@@ -147,7 +147,7 @@ fn functions() -> Vec<&'static str> {
 /// Call `function` on `fmu` with valid arguments for the state the rules allow it in.
 unsafe fn call(fmu: &Fmu3, function: &str) -> fmi3Status {
     let i = fmu.instance;
-    let description = (segway_fmu::fmus::entry(fmu.identifier).unwrap().description3)();
+    let description = (segway_fmu::registry::entry(fmu.identifier).unwrap().description3)();
     let nx = description.matches("<ContinuousStateDerivative ").count();
     let nz = description.matches("<EventIndicator ").count();
     let (mut b, mut f, mut n) = ([false; 6], [0.0f64; 8], 0usize);

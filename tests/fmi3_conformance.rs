@@ -12,9 +12,9 @@ use std::ffi::{c_void, CString};
 use std::ptr::{null, null_mut};
 
 use fmi3_common::*;
-use segway_fmu::fmi2::state::State;
+use segway_fmu::core::State;
 use segway_fmu::fmi3::exports::*;
-use segway_fmu::fmus::MODELS;
+use segway_fmu::registry::MODELS;
 
 const PLANT: &str = "SegwayPlant";
 
@@ -55,7 +55,7 @@ trait Fmu3Ext {
     /// a value that cannot be read is its status.
     fn readable(&self) -> Vec<Result<u64, fmi3Status>> {
         let fmu = self.me();
-        let description = (segway_fmu::fmus::entry(fmu.identifier).unwrap().description3)();
+        let description = (segway_fmu::registry::entry(fmu.identifier).unwrap().description3)();
         let float64s = description.lines().filter(|l| l.trim_start().starts_with("<Float64 ")).map(|l| {
             l[l.find("valueReference=\"").unwrap() + 16..].split('"').next().unwrap().parse::<u32>().unwrap()
         });
@@ -215,7 +215,7 @@ fn computing_past_the_stop_time_is_an_error_and_every_state_handed_out_restores(
 fn the_state_the_plant_resets_at_an_event_is_declared_reinit_and_the_others_can_be_set_in_event_mode() {
     // 2.4.7, reinit: "If true, the state may be reinitialized by the FMU in Event Mode. If false, the state will
     // not be reinitialized."
-    let description = (segway_fmu::fmus::entry(PLANT).unwrap().description3)();
+    let description = (segway_fmu::registry::entry(PLANT).unwrap().description3)();
     let line = |name: &str| description.lines().find(|l| l.contains(&format!("name=\"{name}\""))).unwrap().to_string();
     assert!(line("omega").contains("reinit=\"true\""), "{}", line("omega"));
     for name in ["x", "v", "theta"] {

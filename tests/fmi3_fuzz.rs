@@ -26,7 +26,7 @@ use std::sync::Mutex;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
 use segway_fmu::fmi3::exports::*;
-use segway_fmu::fmus::MODELS;
+use segway_fmu::registry::MODELS;
 
 type Log = Mutex<Vec<(fmi3Status, String)>>;
 

@@ -24,7 +24,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use harness::calls::*;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
-use segway_fmu::fmus::MODELS;
+use segway_fmu::registry::MODELS;
 
 const DEFAULT_CASES: u32 = 1500;
 

@@ -14,8 +14,8 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use common::*;
-use segway_fmu::fmi2::state::State;
-use segway_fmu::fmus::MODELS;
+use segway_fmu::core::State;
+use segway_fmu::registry::MODELS;
 
 fn corpus(target: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus").join(target)

@@ -11,7 +11,7 @@ use std::sync::atomic::{AtomicIsize, Ordering};
 
 use common::*;
 use segway_fmu::fmi2::exports::*;
-use segway_fmu::fmus::MODELS;
+use segway_fmu::registry::MODELS;
 
 /// The system allocator, counting the bytes it holds: every allocation of this binary (the FMU's code runs in
 /// process) goes through it, so a leak of a single byte per instance life shows.

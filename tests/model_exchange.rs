@@ -10,8 +10,8 @@ use std::ptr::{null, null_mut};
 
 use common::*;
 use segway_fmu::fmi2::exports::*;
-use segway_fmu::fmi2::state::State;
-use segway_fmu::fmus::MODELS;
+use segway_fmu::core::State;
+use segway_fmu::registry::MODELS;
 
 /// The Model Exchange states in the column order of the standard's table.
 const STATES: [State; 6] = [

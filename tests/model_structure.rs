@@ -10,7 +10,7 @@ mod common;
 use common::*;
 use fmi::fmi2::schema::{Causality, Fmi2ModelDescription, Fmi2VariableDependency, Initial, ScalarVariableElement};
 use segway_fmu::fmi2::exports::*;
-use segway_fmu::fmi2::state::State;
+use segway_fmu::core::State;
 
 /// What the description says about one mode: (unknown, the knowns it depends on) and the knowns, as 0-based
 /// indices of the model variables.
@@ -59,7 +59,7 @@ fn directional(slave: &Slave, unknown: &str, known: &str) -> (fmi2Status, f64) {
 /// The `min` attribute of the Real variable `name` in the generated description (the `fmi` crate does not
 /// parse it).
 fn declared_min(identifier: &str, name: &str) -> Option<f64> {
-    let xml = (segway_fmu::fmus::entry(identifier).expect("a model").description)();
+    let xml = (segway_fmu::registry::entry(identifier).expect("a model").description)();
     let variable = &xml[xml.find(&format!("name=\"{name}\""))?..];
     let real = &variable[variable.find("<Real")?..];
     let real = &real[..real.find("/>")?];

@@ -30,7 +30,7 @@ fn packed() -> &'static (PathBuf, PathBuf) {
         let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("native_loop");
         std::fs::create_dir_all(&dir).expect("creating the scratch directory");
         let pack = |identifier: &str| {
-            let entry = segway_fmu::fmus::entry(identifier).expect("a registered model");
+            let entry = segway_fmu::registry::entry(identifier).expect("a registered model");
             let path = dir.join(format!("{identifier}.fmu"));
             std::fs::write(&path, fmu_bytes(entry, &binary).expect("packing")).expect("writing the .fmu");
             path

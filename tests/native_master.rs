@@ -28,7 +28,7 @@ fn packed_plant() -> &'static Path {
         let exe = std::env::current_exe().expect("the test knows where it runs");
         let cdylib = find_cdylib(&exe).expect("cargo builds the crate's cdylib beside the integration tests");
         let binary = std::fs::read(&cdylib).unwrap_or_else(|e| panic!("reading {}: {e}", cdylib.display()));
-        let entry = segway_fmu::fmus::entry(PLANT).expect("the plant is registered");
+        let entry = segway_fmu::registry::entry(PLANT).expect("the plant is registered");
         let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("native_master");
         std::fs::create_dir_all(&dir).expect("creating the scratch directory");
         let path = dir.join(format!("{PLANT}.fmu"));
@@ -108,7 +108,7 @@ impl Plant {
 #[test]
 fn the_packed_plant_reproduces_the_open_loop_step() {
     let import = import();
-    let entry = segway_fmu::fmus::entry(PLANT).unwrap();
+    let entry = segway_fmu::registry::entry(PLANT).unwrap();
     assert_eq!(import.model_description().guid, entry.guid());
     let mut plant = Plant::new(&import, "open loop");
     assert_eq!(Common::get_version(&plant.instance), "2.0");

@@ -27,7 +27,7 @@ fn packed(identifier: &str, standard: u32) -> PathBuf {
     let exe = std::env::current_exe().expect("the test knows where it runs");
     let cdylib = find_cdylib(&exe).expect("cargo builds the crate's cdylib beside the integration tests");
     let binary = std::fs::read(&cdylib).unwrap_or_else(|e| panic!("reading {}: {e}", cdylib.display()));
-    let entry = segway_fmu::fmus::entry(identifier).expect("a registered model");
+    let entry = segway_fmu::registry::entry(identifier).expect("a registered model");
     let bytes = if standard == 3 { fmu3_bytes(entry, &binary) } else { fmu_bytes(entry, &binary) }.expect("packing");
     common::scratch_fmu(&format!("native_master_fmi{standard}"), identifier, &bytes)
 }
@@ -41,7 +41,7 @@ fn vr(import: &Fmi3Import, name: &str) -> u32 {
 
 /// The Float64 outputs of the FMI 3.0 description, by value reference.
 fn real_outputs(identifier: &str) -> Vec<u32> {
-    let entry = segway_fmu::fmus::entry(identifier).unwrap();
+    let entry = segway_fmu::registry::entry(identifier).unwrap();
     (entry.real_outputs)()
 }
 
@@ -100,9 +100,9 @@ fn every_fmi3_fmu_in_co_simulation_is_its_fmi2_twin_to_the_bit() {
     }
     // model.md's figures of the paper's scenario, through the closed loop's FMI 3.0 run.
     let segway = cs_fmi3("Segway");
-    let entry = segway_fmu::fmus::entry("Segway").unwrap();
-    let x = (entry.real_outputs)().iter().position(|&r| r == segway_fmu::fmi2::variables::value_reference(
-        <segway_fmu::fmus::closed_loop::Segway as segway_fmu::fmi2::Model>::VARIABLES, "x")).unwrap();
+    let entry = segway_fmu::registry::entry("Segway").unwrap();
+    let x = (entry.real_outputs)().iter().position(|&r| r == segway_fmu::core::variables::value_reference(
+        <segway_fmu::fmus::closed_loop::Segway as segway_fmu::core::Model>::VARIABLES, "x")).unwrap();
     assert!((segway[300][x] - 6.544749).abs() < 1e-6, "x(3) = {}", segway[300][x]);
 }
 
@@ -227,7 +227,7 @@ fn every_fmi3_fmu_in_model_exchange_under_a_native_rk4_loop() {
 /// XML reader (the `fmi` crate's FMI 2.0 schema does not keep the `unit` attribute of a variable).
 fn fmi2_units(identifier: &str) -> Vec<(String, String)> {
     use quick_xml::events::Event;
-    let text = (segway_fmu::fmus::entry(identifier).unwrap().description)();
+    let text = (segway_fmu::registry::entry(identifier).unwrap().description)();
     let mut reader = quick_xml::Reader::from_str(&text);
     let (mut name, mut units) = (String::new(), Vec::new());
     loop {

@@ -22,7 +22,7 @@ fn packed(identifier: &str) -> PathBuf {
     let exe = std::env::current_exe().expect("the test knows where it runs");
     let cdylib = find_cdylib(&exe).expect("cargo builds the crate's cdylib beside the integration tests");
     let binary = std::fs::read(&cdylib).unwrap_or_else(|e| panic!("reading {}: {e}", cdylib.display()));
-    let entry = segway_fmu::fmus::entry(identifier).expect("a model of this binary");
+    let entry = segway_fmu::registry::entry(identifier).expect("a model of this binary");
     common::scratch_fmu("native_model_exchange", identifier, &fmu_bytes(entry, &binary).expect("packing"))
 }
 

@@ -7,7 +7,7 @@ use std::fs;
 use std::io::{Cursor, Read};
 use std::path::{Path, PathBuf};
 
-use segway_fmu::fmus::{self, MODELS};
+use segway_fmu::registry::{self, MODELS};
 use segway_fmu::package::{fmu_bytes, pack_all};
 
 /// A folder of its own under the system's temporary folder, removed when dropped.
@@ -95,7 +95,7 @@ fn pack_all_twice_into_two_folders_writes_identical_archives() {
     for name in &expected {
         let (x, y) = (fs::read(a.0.join(name)).unwrap(), fs::read(b.0.join(name)).unwrap());
         assert!(x == y, "{name}: the two packings differ");
-        assert!(x == fmu_bytes(fmus::entry(name.trim_end_matches(".fmu")).unwrap(), FAKE_BINARY).unwrap());
+        assert!(x == fmu_bytes(registry::entry(name.trim_end_matches(".fmu")).unwrap(), FAKE_BINARY).unwrap());
     }
     // Nothing else is written.
     let mut present: Vec<String> = fs::read_dir(&a.0).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
@@ -131,7 +131,7 @@ fn archives_hold_exactly_description_binary_and_documentation() {
 
 #[test]
 fn segway_plant_archive_layout() {
-    let plant = fmus::entry("SegwayPlant").expect("SegwayPlant is registered");
+    let plant = registry::entry("SegwayPlant").expect("SegwayPlant is registered");
     let archive = entries(&fmu_bytes(plant, FAKE_BINARY).unwrap());
     if cfg!(all(target_os = "linux", target_arch = "x86_64")) {
         assert!(archive.contains_key("binaries/linux64/SegwayPlant.so"));

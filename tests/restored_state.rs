@@ -1,7 +1,7 @@
 //! A serialized FMU state is input from outside: a tool that edits one recomputes the CRC-32. Real serialized
 //! states of every model, in every phase an instance goes through (instantiated, initializing, stepping with input
 //! derivatives set, past the release at t_hold, terminated, after an error), are altered field by field through
-//! the layout the deserializer reads ([`segway_fmu::fmus::ModelEntry::payload_fields`]), resealed with the crate's
+//! the layout the deserializer reads ([`segway_fmu::registry::ModelEntry::payload_fields`]), resealed with the crate's
 //! CRC-32, and restored through the C exports: every special value over every real, an impossible boolean in every
 //! boolean, an impossible word in every mode, state and count, and altered times, parameters, modes and targets
 //! must each be refused with fmi2Error and a message naming the field; the unaltered states must be accepted and
@@ -12,8 +12,8 @@ mod common;
 
 use common::*;
 use segway_fmu::fmi2::exports::*;
-use segway_fmu::fmi2::serialize::{crc32, Field, FieldKind};
-use segway_fmu::fmus::MODELS;
+use segway_fmu::core::serialize::{crc32, Field, FieldKind};
+use segway_fmu::registry::MODELS;
 
 /// Write the CRC-32 of the frame's body into its last four bytes, as a tool that edits states would.
 fn reseal(mut frame: Vec<u8>) -> Vec<u8> {
@@ -24,7 +24,7 @@ fn reseal(mut frame: Vec<u8>) -> Vec<u8> {
 }
 
 fn fields(id: &str, frame: &[u8]) -> Vec<Field> {
-    segway_fmu::fmus::entry(id).unwrap().payload_fields(frame).expect("a real state has a layout")
+    segway_fmu::registry::entry(id).unwrap().payload_fields(frame).expect("a real state has a layout")
 }
 
 /// The field `name` of kind `kind` (an optional value is a Boolean and a Real of the same name).

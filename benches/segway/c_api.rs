@@ -12,7 +12,7 @@ use segway_fmu::fmi2::exports::{
     fmi2EnterInitializationMode, fmi2ExitInitializationMode, fmi2FreeInstance, fmi2GetReal, fmi2Instantiate,
     fmi2Real, fmi2Reset, fmi2SetReal, fmi2SetupExperiment, fmi2Status, fmi2String, fmi2Type, fmi2ValueReference,
 };
-use segway_fmu::fmi2::Model;
+use segway_fmu::core::Model;
 use segway_fmu::fmi3::exports::{
     fmi3DoStep, fmi3EnterInitializationMode, fmi3ExitInitializationMode, fmi3FreeInstance, fmi3GetFloat64,
     fmi3Instance, fmi3InstantiateCoSimulation, fmi3Reset, fmi3SetFloat64, fmi3Status,
@@ -164,7 +164,7 @@ fn check(status: c_int, what: &str) {
 impl CInstance {
     /// Instantiates the model `identifier` of this crate (logging off, no stop time) and initializes it at t = 0.
     pub fn new(identifier: &str) -> CInstance {
-        let entry = segway_fmu::fmus::entry(identifier).unwrap_or_else(|| panic!("no model {identifier}"));
+        let entry = segway_fmu::registry::entry(identifier).unwrap_or_else(|| panic!("no model {identifier}"));
         CInstance::with(Api::CRATE, identifier, entry.guid(), (Vec::new(), Vec::new()))
     }
 
@@ -278,7 +278,7 @@ unsafe impl Send for Fmi3Instance {}
 impl Fmi3Instance {
     /// Instantiates the model `identifier` of this crate and initializes it at t = 0.
     pub fn new(identifier: &str) -> Fmi3Instance {
-        let entry = segway_fmu::fmus::entry(identifier).unwrap_or_else(|| panic!("no model {identifier}"));
+        let entry = segway_fmu::registry::entry(identifier).unwrap_or_else(|| panic!("no model {identifier}"));
         let token = CString::new(entry.instantiation_token()).expect("a token has no NUL");
         let name = CString::new(format!("bench-{identifier}")).expect("no NUL");
         // SAFETY: valid NUL-terminated strings; no callbacks (logging is off), no intermediate variables.

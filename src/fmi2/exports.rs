@@ -1,16 +1,17 @@
-//! The FMI 2.0 Co-Simulation C API: the only module with `unsafe` code.
+//! The FMI 2.0 C API (Co-Simulation and Model Exchange): with its C types ([`super::c_api`]) and the core's
+//! shared boundary ([`crate::core::boundary`]), the only `unsafe` of the FMI 2.0 front.
 //!
 //! Every export is a few lines that hand the call to [`guard`]: a NULL check of the instance, the state
-//! machine's check, `catch_unwind` (a panic becomes `fmi2Fatal`, never an unwind into the master), and the
-//! conversion of `Result` into `fmi2Status` with a log message on failure. Pointers from the master become slices
-//! and strings only through the helpers below, which return typed errors (`n == 0` is an empty slice whatever the
-//! pointer; NULL with `n > 0` is an error).
+//! machine's check (FMI 2.0's table, [`super::state`]), `catch_unwind` (a panic becomes `fmi2Fatal`, never an
+//! unwind into the master), and the conversion of `Result` into `fmi2Status` with a log message on failure.
+//! Pointers from the master become slices and strings only through the core's helpers, which return typed errors
+//! (`n == 0` is an empty slice whatever the pointer; NULL with `n > 0` is an error).
 //!
 //! The three calls a stepping master makes at every communication point, `fmi2SetReal`, `fmi2GetReal` and
-//! `fmi2DoStep`, check their pointers here ([`plain`]) and make one virtual call (`Component::set_inputs_or`,
-//! `get_outputs_or`, `hot_do_step`, the first two shared with FMI 3.0's exports), which does the state check,
-//! `catch_unwind` and conclusion inside the instance (see `instance.rs`); an argument the hot path does not take
-//! goes to the full path through [`guard`], which names it.
+//! `fmi2DoStep`, check their pointers here (`plain`) and make one virtual call (`set_inputs_or`,
+//! `get_outputs_or`, `step_or` of the core's instance), which does the state check, `catch_unwind` and
+//! conclusion inside the instance; an argument the hot path does not take goes to the full path through
+//! [`guard`], which names it.
 //!
 //! # Safety
 //!
@@ -22,241 +23,25 @@
 // The contract of every export is the standard's, stated once above rather than on each of the 34 functions.
 #![allow(clippy::missing_safety_doc)]
 
-use std::any::Any;
-use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
+use std::ffi::{c_char, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-use super::instance::{admit, attempt, attempt_admitted, panic_text, Component, GetCall, HotCall, SetCall, Standard};
-use super::logging::{LogSink, Logger};
-use super::state::{Function, Interface};
-use super::status::{Fault, FmiResult, Status};
+use crate::core::boundary::{
+    component, component_made_through, free_instance, free_state, input, into_component, load_state, output, plain, plain_slice, plain_slice_mut,
+    run_call, store_state, text, texts,
+};
+use crate::core::instance::call::{panic_text, GetCall, HotCall, SetCall, StepCall};
+use crate::core::{Component, Fault, FmiResult, Interface, LogCategory, Logger, Standard, Status};
 
-pub type fmi2Component = *mut c_void;
-pub type fmi2ComponentEnvironment = *mut c_void;
-pub type fmi2FMUstate = *mut c_void;
-pub type fmi2ValueReference = c_uint;
-pub type fmi2Real = f64;
-pub type fmi2Integer = c_int;
-pub type fmi2Boolean = c_int;
-pub type fmi2Char = c_char;
-pub type fmi2String = *const fmi2Char;
-pub type fmi2Byte = c_char;
-pub type fmi2Status = c_int;
-pub type fmi2Type = c_int;
-pub type fmi2StatusKind = c_int;
-
-pub const fmi2ModelExchange: fmi2Type = 0;
-pub const fmi2CoSimulation: fmi2Type = 1;
-
-pub type fmi2CallbackLogger = unsafe extern "C" fn(
-    fmi2ComponentEnvironment,
-    fmi2String,
-    fmi2Status,
-    fmi2String,
-    fmi2String,
-    ...
-);
-
-/// A logger callback as a master written in stable Rust can define it (stable Rust cannot define a C-variadic
-/// function): the five fixed arguments and the first variadic one. Every FMU of this crate calls its logger as
-/// `logger(env, name, status, category, "%s", message)`, so this is all such a master needs.
-pub type LoggerWithOneArgument =
-    unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, fmi2String);
-
-/// Whether a callee of type [`LoggerWithOneArgument`], called through the variadic pointer type, finds the first
-/// variadic argument where it looks for its sixth: true where the C ABI passes variadic pointer arguments like
-/// fixed ones (x86-64 System V and Windows, AArch64 other than Apple's, which puts variadic arguments on the
-/// stack). Where it is false, the callee must not read its sixth argument.
-pub const MESSAGE_ARGUMENT_IS_READABLE: bool = cfg!(any(
-    all(target_arch = "x86_64", any(unix, windows)),
-    all(target_arch = "aarch64", not(target_vendor = "apple"))
-));
-
-/// `logger` as the standard's variadic `fmi2CallbackLogger`, for the masters written in Rust that drive these
-/// FMUs (the command line's and the tests').
-pub fn as_variadic_logger(logger: LoggerWithOneArgument) -> fmi2CallbackLogger {
-    // SAFETY: both are `extern "C"` function pointers; a call through the variadic type passes the five fixed
-    // arguments as the fixed-arity callee expects them, and the sixth as `MESSAGE_ARGUMENT_IS_READABLE` says.
-    unsafe { std::mem::transmute::<LoggerWithOneArgument, fmi2CallbackLogger>(logger) }
-}
-
-/// `fmi2CallbackFunctions`, laid out as the standard's header declares it.
-#[repr(C)]
-pub struct fmi2CallbackFunctions {
-    pub logger: Option<fmi2CallbackLogger>,
-    pub allocateMemory: Option<unsafe extern "C" fn(usize, usize) -> *mut c_void>,
-    pub freeMemory: Option<unsafe extern "C" fn(*mut c_void)>,
-    pub stepFinished: Option<unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2Status)>,
-    pub componentEnvironment: fmi2ComponentEnvironment,
-}
-
-/// The master's logger and `stepFinished` callbacks and its environment pointer, copied out of
-/// `fmi2CallbackFunctions` at instantiation (the standard does not promise the struct outlives the call).
-struct MasterLogger {
-    logger: fmi2CallbackLogger,
-    step_finished: Option<unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2Status)>,
-    environment: fmi2ComponentEnvironment,
-}
-
-// SAFETY: the environment pointer is only ever handed back to the master's own callback; the standard makes the
-// master responsible for calling an instance from one thread at a time.
-unsafe impl Send for MasterLogger {}
-
-/// A C string of `text`, with any NUL byte (which C cannot carry) replaced.
-pub(crate) fn c_string(text: &str) -> CString {
-    CString::new(text.replace('\0', "\u{FFFD}")).unwrap_or_default()
-}
-
-impl LogSink for MasterLogger {
-    fn log(&self, instance_name: &str, status: Status, category: &str, message: &str) {
-        let (name, category, message) = (c_string(instance_name), c_string(category), c_string(message));
-        // SAFETY: the callback is the master's, called with valid NUL-terminated strings. The message always
-        // goes through a "%s" format: the logger is printf-like and a '%' in a message must not be read as one.
-        unsafe {
-            (self.logger)(
-                self.environment,
-                name.as_ptr(),
-                status as fmi2Status,
-                category.as_ptr(),
-                c"%s".as_ptr(),
-                message.as_ptr(),
-            )
-        }
-    }
-
-    fn step_finished(&self, status: Status) {
-        if let Some(step_finished) = self.step_finished {
-            // SAFETY: the master's own callback, with the environment pointer it gave.
-            unsafe { step_finished(self.environment, status as fmi2Status) }
-        }
-    }
-
-    fn reports_steps(&self) -> bool {
-        self.step_finished.is_some()
-    }
-}
-
-
-/// The instance behind a component pointer, or `None` for NULL.
-///
-/// SAFETY: `c` must be NULL or a pointer returned by `fmi2Instantiate` and not yet freed; the master calls an
-/// instance from one thread at a time.
-pub(crate) unsafe fn component<'a>(c: fmi2Component) -> Option<&'a mut Box<dyn Component>> {
-    (c as *mut Box<dyn Component>).as_mut()
-}
+pub use super::c_api::*;
+use super::state::{admit, attempt_admitted, Function};
+use super::status_kinds;
 
 /// Run `body` for the instance behind `c` as FMI function `f`: the path every export takes (the hot calls where
 /// an argument is not one they take as it is).
 #[inline(always)]
 fn guard(c: fmi2Component, f: Function, body: impl FnOnce(&mut dyn Component) -> FmiResult) -> fmi2Status {
-    run(c, f, body) as fmi2Status
-}
-
-/// [`guard`], with the status as a [`Status`]. Inlined into each export, so that the state check is against the
-/// export's own constant mask.
-#[inline(always)]
-fn run(c: fmi2Component, f: Function, body: impl FnOnce(&mut dyn Component) -> FmiResult) -> Status {
-    run_call(c, f.name(), f == Function::DoStep, |i| admit(f, i.mode()), body)
-}
-
-/// The path of every call of either standard: the instance behind `c`, `begin` (the standard's state-machine
-/// check), then `body`, under `catch_unwind`; a failure is logged as the call `name` (a communication step if
-/// `stepping`) and moves the instance to the state its status leads to.
-#[inline(always)]
-pub(crate) fn run_call(
-    c: *mut c_void,
-    name: &str,
-    stepping: bool,
-    begin: impl FnOnce(&mut dyn Component) -> FmiResult,
-    body: impl FnOnce(&mut dyn Component) -> FmiResult,
-) -> Status {
-    // SAFETY: see `component`.
-    let Some(instance) = (unsafe { component(c) }) else {
-        return Status::Error;
-    };
-    attempt(instance.as_mut(), name, stepping, begin, body)
-}
-
-fn check_pointer<T>(p: *const T, n: usize, what: &str) -> FmiResult {
-    if p.is_null() {
-        return Err(Fault::error(format!("{what} is NULL but its length is {n}")));
-    }
-    if !(p as usize).is_multiple_of(std::mem::align_of::<T>()) {
-        return Err(Fault::error(format!("{what} is not aligned for its type")));
-    }
-    if n.checked_mul(std::mem::size_of::<T>()).is_none_or(|bytes| bytes > isize::MAX as usize) {
-        return Err(Fault::error(format!("{what} has an impossible length {n}")));
-    }
-    Ok(())
-}
-
-/// Whether the master's arrays of `n` elements at `a` and `b` are ones the hot calls take as they are (not NULL,
-/// aligned, of a possible length); otherwise the full path (`input`, `output`) takes them, or names what is wrong.
-#[inline(always)]
-pub(crate) fn plain<A, B>(a: *const A, b: *const B, n: usize) -> bool {
-    // One expression for the usual call; empty arrays take the full path, which lets them be NULL.
-    let misaligned = (a as usize & (std::mem::align_of::<A>() - 1)) | (b as usize & (std::mem::align_of::<B>() - 1));
-    let longest = isize::MAX as usize / std::mem::size_of::<A>().max(std::mem::size_of::<B>());
-    !a.is_null() & !b.is_null() & (misaligned == 0) & (n <= longest)
-}
-
-/// The master's array `p[0..n]` where [`plain`] said it can be taken as it is.
-///
-/// SAFETY: `plain` holds for `p` and `n`, and `p` points to `n` valid values of `T` for the duration of the call.
-#[inline(always)]
-pub(crate) unsafe fn plain_slice<'a, T>(p: *const T, n: usize) -> &'a [T] {
-    std::slice::from_raw_parts(p, n)
-}
-
-/// [`plain_slice`] to write into.
-///
-/// SAFETY: as for `plain_slice`, and the values writable.
-#[inline(always)]
-pub(crate) unsafe fn plain_slice_mut<'a, T>(p: *mut T, n: usize) -> &'a mut [T] {
-    std::slice::from_raw_parts_mut(p, n)
-}
-
-/// The master's array `p[0..n]`, read-only.
-///
-/// SAFETY: where `p` is not NULL, it must point to `n` valid values of `T` for the duration of the call.
-pub(crate) unsafe fn input<'a, T>(p: *const T, n: usize, what: &str) -> FmiResult<&'a [T]> {
-    if n == 0 {
-        return Ok(&[]);
-    }
-    check_pointer(p, n, what)?;
-    Ok(std::slice::from_raw_parts(p, n))
-}
-
-/// The master's array `p[0..n]`, to write into.
-///
-/// SAFETY: where `p` is not NULL, it must point to `n` writable values of `T` for the duration of the call.
-pub(crate) unsafe fn output<'a, T>(p: *mut T, n: usize, what: &str) -> FmiResult<&'a mut [T]> {
-    if n == 0 {
-        return Ok(&mut []);
-    }
-    check_pointer(p, n, what)?;
-    Ok(std::slice::from_raw_parts_mut(p, n))
-}
-
-/// A string argument: NULL and text that is not UTF-8 are errors.
-///
-/// SAFETY: where `p` is not NULL, it must point to a NUL-terminated string.
-pub(crate) unsafe fn text<'a>(p: *const c_char, what: &str) -> FmiResult<&'a str> {
-    if p.is_null() {
-        return Err(Fault::error(format!("{what} is NULL")));
-    }
-    CStr::from_ptr(p).to_str().map_err(|_| Fault::error(format!("{what} is not valid UTF-8")))
-}
-
-/// An array of string arguments.
-///
-/// SAFETY: as for `input` and `text`.
-pub(crate) unsafe fn texts<'a>(p: *const fmi2String, n: usize, what: &str) -> FmiResult<Vec<&'a str>> {
-    input(p, n, what)?.iter().enumerate().map(|(i, &s)| text(s, &format!("{what}[{i}]"))).collect()
-}
-
-fn to_bool(b: fmi2Boolean) -> bool {
-    b != 0
+    run_call(c, f.name(), f == Function::DoStep, |i| admit(f, i.mode()), body) as fmi2Status
 }
 
 // ------------------------------------------------------------------------------------------------------------
@@ -275,7 +60,7 @@ pub extern "C" fn fmi2GetVersion() -> *const c_char {
 
 /// Why an instantiation is refused, reported through the master's logger when there is one.
 fn refuse(logger: &Logger, message: &str) -> fmi2Component {
-    logger.log(Status::Error, super::LogCategory::Error, &format!("fmi2Instantiate: {message}"));
+    logger.log(Status::Error, LogCategory::Error, &format!("fmi2Instantiate: {message}"));
     std::ptr::null_mut()
 }
 
@@ -327,10 +112,12 @@ pub unsafe extern "C" fn fmi2Instantiate(
             Some(CStr::from_ptr(fmuResourceLocation).to_string_lossy().into_owned())
         };
         let logger = Logger::new(sink(), name, to_bool(loggingOn));
-        let instance = crate::fmus::instantiate(guid, interface, logger, to_bool(loggingOn), resources).ok_or_else(|| {
-            format!("fmuGUID {guid} is not the GUID of any FMU this binary implements ({})", crate::fmus::known())
+        let instance = crate::registry::instantiate(guid, interface, logger, to_bool(loggingOn), resources).ok_or_else(|| {
+            format!("fmuGUID {guid} is not the GUID of any FMU this binary implements ({})", crate::registry::known())
         })?;
-        Ok(Box::into_raw(Box::new(instance)) as fmi2Component)
+        let mut instance = instance;
+        instance.use_step_call(&DO_STEP);
+        Ok(into_component(instance))
     }));
     match outcome {
         Ok(Ok(c)) => c,
@@ -342,12 +129,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
 /// SAFETY: `c` must be NULL or an instance not yet freed.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
-    if c.is_null() {
-        return;
-    }
-    // SAFETY: `c` came from `Box::into_raw` in `fmi2Instantiate`.
-    let instance = Box::from_raw(c as *mut Box<dyn Component>);
-    let _ = catch_unwind(AssertUnwindSafe(move || drop(instance)));
+    free_instance(c)
 }
 
 /// SAFETY: pointers as the standard describes.
@@ -419,7 +201,7 @@ pub unsafe extern "C" fn fmi2GetReal(
     nvr: usize,
     value: *mut fmi2Real,
 ) -> fmi2Status {
-    // The hot path: checks and a jump into the instance's one virtual call (`Component::get_outputs_or`).
+    // The hot path: checks and a jump into the instance's one virtual call (`Access::get_outputs_or`).
     match component(c) {
         Some(i) if plain(vr, value, nvr) => i.get_outputs_or(&GET_REAL, plain_slice(vr, nvr), plain_slice_mut(value, nvr)) as fmi2Status,
         _ => get_real_otherwise(c, vr, nvr, value),
@@ -485,7 +267,7 @@ pub unsafe extern "C" fn fmi2SetReal(
     nvr: usize,
     value: *const fmi2Real,
 ) -> fmi2Status {
-    // The hot path: checks and a jump into the instance's one virtual call (`Component::set_inputs_or`).
+    // The hot path: checks and a jump into the instance's one virtual call (`Access::set_inputs_or`).
     match component(c) {
         Some(i) if plain(vr, value, nvr) => i.set_inputs_or(&SET_REAL, plain_slice(vr, nvr), plain_slice(value, nvr)) as fmi2Status,
         _ => set_real_otherwise(c, vr, nvr, value),
@@ -544,25 +326,6 @@ pub unsafe extern "C" fn fmi2SetString(
 // FMU states
 // ------------------------------------------------------------------------------------------------------------
 
-/// What an `fmi2FMUstate` points to: a snapshot made by one of the instances of this binary.
-pub(crate) type StateBox = Box<dyn Any + Send>;
-
-/// Hand a snapshot to the master through `slot`, replacing the one it held (the standard lets a master pass a
-/// previous state back to be overwritten).
-///
-/// SAFETY: `*slot` must be NULL or a state this binary returned and that was not freed.
-pub(crate) unsafe fn store_state(slot: &mut fmi2FMUstate, state: StateBox) {
-    if !slot.is_null() {
-        drop(Box::from_raw(*slot as *mut StateBox));
-    }
-    *slot = Box::into_raw(Box::new(state)) as fmi2FMUstate;
-}
-
-/// SAFETY: `state` must be NULL or a state this binary returned and that was not freed.
-pub(crate) unsafe fn load_state<'a>(state: fmi2FMUstate) -> FmiResult<&'a StateBox> {
-    (state as *const StateBox).as_ref().ok_or_else(|| Fault::error("FMUstate is NULL"))
-}
-
 /// SAFETY: pointers as the standard describes.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
@@ -585,11 +348,7 @@ pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstat
 pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
     guard(c, Function::FreeFmuState, |_| {
         // FMI 2.0, 2.1.8: "If a null pointer is provided, the call is ignored."
-        let Some(slot) = FMUstate.as_mut() else { return Ok(()) };
-        if !slot.is_null() {
-            drop(Box::from_raw(*slot as *mut StateBox));
-            *slot = std::ptr::null_mut();
-        }
+        free_state(FMUstate);
         Ok(())
     })
 }
@@ -706,26 +465,46 @@ pub unsafe extern "C" fn fmi2DoStep(
 ) -> fmi2Status {
     // Whether the master may still roll back changes nothing: a state is a copy, and none is kept here.
     let _ = noSetFMUStatePriorToCurrentPoint;
-    // One virtual call, with the state check inside, ending in the master's stepFinished callback
-    // (`Component::hot_do_step`). A NULL instance is an error with no one to tell.
-    match component(c) {
-        Some(i) => i.hot_do_step(currentCommunicationPoint, communicationStepSize) as fmi2Status,
-        None => Status::Error as fmi2Status,
+    // One virtual call for an instance of FMI 2.0, with the state check inside, ending in the master's
+    // stepFinished callback (`Stepping::step_or`).
+    match component_made_through(c, Standard::Fmi2) {
+        Some(i) => i.step_or(currentCommunicationPoint, communicationStepSize) as fmi2Status,
+        None => do_step_otherwise(c, currentCommunicationPoint, communicationStepSize),
     }
+}
+
+/// fmi2DoStep, as every instance made through `fmi2Instantiate` is given it for its hot step.
+static DO_STEP: StepCall = StepCall {
+    name: Function::DoStep.name(),
+    otherwise: |i, t, h| attempt_admitted(i, Function::DoStep, move |i| i.do_step(t, h)),
+};
+
+/// `fmi2DoStep` of an instance made through another standard, which the state check refuses, or of NULL (an error
+/// with no one to tell). Out of line.
+#[cold]
+#[inline(never)]
+unsafe fn do_step_otherwise(c: fmi2Component, t: fmi2Real, h: fmi2Real) -> fmi2Status {
+    let Some(i) = component(c) else { return Status::Error as fmi2Status };
+    let status = (DO_STEP.otherwise)(i.as_mut(), t, h);
+    // As every fmi2DoStep: one stepFinished with the status returned.
+    i.logger().step_finished(status);
+    status as fmi2Status
 }
 
 /// SAFETY: `c` as for every export.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
-    guard(c, Function::CancelStep, |i| i.cancel_step())
+    guard(c, Function::CancelStep, |_| {
+        Err(Fault::error("no step is in progress: fmi2DoStep always completes before it returns (canRunAsynchronuously is false)"))
+    })
 }
 
 /// SAFETY: pointers as the standard describes.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Status) -> fmi2Status {
-    guard(c, Function::GetStatus, |i| {
+    guard(c, Function::GetStatus, |_| {
         let value = value.as_mut().ok_or_else(|| Fault::error("the value argument is NULL"))?;
-        *value = i.get_status(s)? as fmi2Status;
+        *value = status_kinds::status(s)? as fmi2Status;
         Ok(())
     })
 }
@@ -735,7 +514,7 @@ pub unsafe extern "C" fn fmi2GetStatus(c: fmi2Component, s: fmi2StatusKind, valu
 pub unsafe extern "C" fn fmi2GetRealStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Real) -> fmi2Status {
     guard(c, Function::GetRealStatus, |i| {
         let value = value.as_mut().ok_or_else(|| Fault::error("the value argument is NULL"))?;
-        *value = i.get_real_status(s)?;
+        *value = status_kinds::real_status(i, s)?;
         Ok(())
     })
 }
@@ -747,9 +526,9 @@ pub unsafe extern "C" fn fmi2GetIntegerStatus(
     s: fmi2StatusKind,
     value: *mut fmi2Integer,
 ) -> fmi2Status {
-    guard(c, Function::GetIntegerStatus, |i| {
+    guard(c, Function::GetIntegerStatus, |_| {
         let value = value.as_mut().ok_or_else(|| Fault::error("the value argument is NULL"))?;
-        *value = i.get_integer_status(s)?;
+        *value = status_kinds::integer_status(s)?;
         Ok(())
     })
 }
@@ -761,9 +540,9 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(
     s: fmi2StatusKind,
     value: *mut fmi2Boolean,
 ) -> fmi2Status {
-    guard(c, Function::GetBooleanStatus, |i| {
+    guard(c, Function::GetBooleanStatus, |_| {
         let value = value.as_mut().ok_or_else(|| Fault::error("the value argument is NULL"))?;
-        *value = i.get_boolean_status(s)? as fmi2Boolean;
+        *value = status_kinds::boolean_status(s)? as fmi2Boolean;
         Ok(())
     })
 }
@@ -775,9 +554,9 @@ pub unsafe extern "C" fn fmi2GetStringStatus(
     s: fmi2StatusKind,
     value: *mut fmi2String,
 ) -> fmi2Status {
-    guard(c, Function::GetStringStatus, |i| {
+    guard(c, Function::GetStringStatus, |_| {
         value.as_mut().ok_or_else(|| Fault::error("the value argument is NULL"))?;
-        i.get_string_status(s)
+        status_kinds::string_status(s)
     })
 }
 
@@ -785,16 +564,6 @@ pub unsafe extern "C" fn fmi2GetStringStatus(
 // Model Exchange
 // ------------------------------------------------------------------------------------------------------------
 
-/// `fmi2EventInfo`, laid out as the standard's header declares it.
-#[repr(C)]
-pub struct fmi2EventInfo {
-    pub newDiscreteStatesNeeded: fmi2Boolean,
-    pub terminateSimulation: fmi2Boolean,
-    pub nominalsOfContinuousStatesChanged: fmi2Boolean,
-    pub valuesOfContinuousStatesChanged: fmi2Boolean,
-    pub nextEventTimeDefined: fmi2Boolean,
-    pub nextEventTime: fmi2Real,
-}
 
 /// SAFETY: `c` as for every export.
 #[no_mangle]

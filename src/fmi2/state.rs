@@ -1,104 +1,18 @@
-//! The FMI 2.0 state machines of Co-Simulation and Model Exchange: the states an instance can be in, the functions a
-//! master can call, and which function is allowed in which state (the standard's two tables, sections 3.2.3 and
-//! 4.2.4, as one bit mask per function over the states of both interfaces, and the interface a function belongs to).
+//! The FMI 2.0 state machines of Co-Simulation and Model Exchange: the functions a master can call and which
+//! function is allowed in which state (the standard's two tables, sections 3.2.3 and 4.2.4, as one bit mask per
+//! function over the core's states of both interfaces, and the interface a function belongs to), and the admission
+//! of a call by it.
 
-/// The two interfaces of FMI 2.0; an instance has one, chosen by `fmuType` at `fmi2Instantiate`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Interface {
-    ModelExchange,
-    CoSimulation,
-}
+use crate::core::instance::call::attempt;
+use crate::core::state::bits::*;
+use crate::core::state::{functions, Interface, Standard, State};
+use crate::core::{Component, Fault, FmiResult, Status};
 
-impl Interface {
-    pub fn name(self) -> &'static str {
-        match self {
-            Interface::ModelExchange => "Model Exchange",
-            Interface::CoSimulation => "Co-Simulation",
-        }
-    }
-}
-
-/// The states of an FMI 2.0 instance. Co-Simulation (section 4.2.4) has `StepComplete` and `StepFailed`
-/// (`StepInProgress` and `StepCanceled` are never entered: these FMUs step synchronously); Model Exchange (section
-/// 3.2.3) has `EventMode` and `ContinuousTimeMode`; the others are common.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum State {
-    Instantiated = 1 << 0,
-    InitializationMode = 1 << 1,
-    StepComplete = 1 << 2,
-    StepFailed = 1 << 3,
-    Terminated = 1 << 4,
-    /// After a call returned `fmi2Error`: values can still be read, the instance can be reset, restored from an
-    /// FMU state, or freed.
-    Error = 1 << 5,
-    /// After a call returned `fmi2Fatal`: only `fmi2FreeInstance` is allowed.
-    Fatal = 1 << 6,
-    /// Model Exchange: discrete states are updated (after `fmi2ExitInitializationMode` and `fmi2EnterEventMode`).
-    EventMode = 1 << 7,
-    /// Model Exchange: the importer's solver integrates the continuous states.
-    ContinuousTimeMode = 1 << 8,
-}
-
-impl State {
-    /// The states an FMU state can have been taken in (every one but `Fatal`), for reading serialized states.
-    pub const RESTORABLE: [State; 8] = [
-        State::Instantiated,
-        State::InitializationMode,
-        State::StepComplete,
-        State::StepFailed,
-        State::Terminated,
-        State::Error,
-        State::EventMode,
-        State::ContinuousTimeMode,
-    ];
-
-    /// Whether an instance of `interface` can be in this state.
-    pub fn belongs_to(self, interface: Interface) -> bool {
-        match self {
-            State::StepComplete | State::StepFailed => interface == Interface::CoSimulation,
-            State::EventMode | State::ContinuousTimeMode => interface == Interface::ModelExchange,
-            _ => true,
-        }
-    }
-
-    pub fn from_bits(bits: u32) -> Option<State> {
-        State::RESTORABLE.into_iter().find(|&s| s as u32 == bits)
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            State::Instantiated => "Instantiated",
-            State::InitializationMode => "InitializationMode",
-            State::StepComplete => "StepComplete",
-            State::StepFailed => "StepFailed",
-            State::Terminated => "Terminated",
-            State::Error => "Error",
-            State::Fatal => "Fatal",
-            State::EventMode => "EventMode",
-            State::ContinuousTimeMode => "ContinuousTimeMode",
-        }
-    }
-}
-
-const INSTANTIATED: u32 = State::Instantiated as u32;
-const INIT: u32 = State::InitializationMode as u32;
-const STEP_COMPLETE: u32 = State::StepComplete as u32;
-const STEP_FAILED: u32 = State::StepFailed as u32;
-const TERMINATED: u32 = State::Terminated as u32;
-const ERROR: u32 = State::Error as u32;
-const FATAL: u32 = State::Fatal as u32;
-const EVENT: u32 = State::EventMode as u32;
-const CONTINUOUS: u32 = State::ContinuousTimeMode as u32;
-const ANY_BUT_FATAL: u32 = INSTANTIATED | INIT | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR | EVENT | CONTINUOUS;
 /// Where values can be read: from Initialization Mode on, in both interfaces (in Error for debugging only).
 const READABLE: u32 = INIT | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR | EVENT | CONTINUOUS;
-/// Where Model Exchange's state vectors can be read (its table: also in Initialization Mode and after the end).
-const ME_READABLE: u32 = INIT | EVENT | CONTINUOUS | TERMINATED | ERROR;
 /// The standard allows the status queries in stepComplete, stepInProgress, stepFailed and terminated (not in
 /// error): after a failed step the master asks where it failed.
 const STATUS: u32 = STEP_COMPLETE | STEP_FAILED | TERMINATED;
-/// fmi2CancelStep is only allowed in stepInProgress, which these FMUs never enter: never allowed.
-const NEVER: u32 = 0;
 
 /// Which interface a function belongs to: both, or only one (the standard's tables mark those of one only).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -109,39 +23,6 @@ pub enum Scope {
 
 const CS: Scope = Scope::Only(Interface::CoSimulation);
 const ME: Scope = Scope::Only(Interface::ModelExchange);
-
-/// A standard's table: one row per function, its C name, the interface it belongs to (a `Scope` of the module
-/// that expands it) and the mask of the states it is allowed in. FMI 2.0's is below, FMI 3.0's in `fmi3::state`.
-macro_rules! functions {
-    ($($variant:ident = $name:literal, $scope:expr, $mask:expr;)*) => {
-        /// Every function of the standard an instance can be asked to run (the instantiate functions excepted: no
-        /// instance yet).
-        #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-        pub enum Function { $($variant),* }
-
-        impl Function {
-            /// Every function, in the standard's order.
-            pub const ALL: &'static [Function] = &[$(Function::$variant),*];
-
-            /// The C name of the function, for log messages.
-            pub const fn name(self) -> &'static str {
-                match self { $(Function::$variant => $name),* }
-            }
-
-            /// The interface the function belongs to.
-            pub fn scope(self) -> Scope {
-                match self { $(Function::$variant => $scope),* }
-            }
-
-            /// The states in which the standard allows the call, as a mask of `State` bits.
-            pub(crate) const fn allowed(self) -> u32 {
-                match self { $(Function::$variant => $mask),* }
-            }
-        }
-    };
-}
-
-pub(crate) use functions;
 
 // Common functions carry the states of both tables; a state of one interface never occurs in an instance of the
 // other, so one mask serves both.
@@ -174,6 +55,7 @@ functions! {
     SetRealInputDerivatives = "fmi2SetRealInputDerivatives", CS, INSTANTIATED | INIT | STEP_COMPLETE;
     GetRealOutputDerivatives = "fmi2GetRealOutputDerivatives", CS, STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
     DoStep = "fmi2DoStep", CS, STEP_COMPLETE;
+    // Only allowed in stepInProgress, which these FMUs never enter.
     CancelStep = "fmi2CancelStep", CS, NEVER;
     GetStatus = "fmi2GetStatus", CS, STATUS;
     GetRealStatus = "fmi2GetRealStatus", CS, STATUS;
@@ -209,6 +91,60 @@ impl Function {
     /// Whether the function is allowed in no state these FMUs can be in (fmi2CancelStep).
     pub fn is_never_allowed(self) -> bool {
         self.allowed() == NEVER
+    }
+}
+
+
+/// Refuse the FMI 2.0 function `f` unless an instance made through FMI 2.0 for `interface` has it and the
+/// standard allows it in `state`. Inlined into every export, where `f` is a constant and its mask with it; the
+/// refusal is made out of line.
+#[inline(always)]
+pub fn admit(f: Function, (standard, interface, state): (Standard, Interface, State)) -> FmiResult {
+    if standard == Standard::Fmi2 && f.belongs_to(interface) && f.is_allowed_in(state) {
+        Ok(())
+    } else {
+        Err(refusal(f, standard, interface, state))
+    }
+}
+
+
+/// [`attempt`] with FMI 2.0's state-machine check for `f` (`admit`): the path every FMI 2.0 export takes (through
+/// `run_call`), and the full path its hot calls fall back to. Out of line: the usual hot call never comes here.
+#[cold]
+#[inline(never)]
+pub fn attempt_admitted(
+    instance: &mut dyn Component,
+    f: Function,
+    body: impl FnOnce(&mut dyn Component) -> FmiResult,
+) -> Status {
+    attempt(instance, f.name(), f == Function::DoStep, |i| admit(f, i.mode()), body)
+}
+
+#[cold]
+#[inline(never)]
+fn refusal(f: Function, standard: Standard, interface: Interface, state: State) -> Fault {
+    if standard != Standard::Fmi2 {
+        Fault::error(format!(
+            "an FMI 2.0 function, and this instance was made through {} (its instantiate function)",
+            standard.name()
+        ))
+    } else if !f.belongs_to(interface) {
+        let other = match interface {
+            Interface::CoSimulation => Interface::ModelExchange,
+            Interface::ModelExchange => Interface::CoSimulation,
+        };
+        Fault::error(format!(
+            "a {} function, and this instance was made for {} (fmuType of fmi2Instantiate)",
+            other.name(),
+            interface.name()
+        ))
+    } else if f.is_never_allowed() {
+        Fault::error(
+            "only allowed while an asynchronous step is in progress, and these FMUs never run one \
+             (canRunAsynchronuously = false)",
+        )
+    } else {
+        Fault::error(format!("not allowed in state {}", state.name()))
     }
 }
 

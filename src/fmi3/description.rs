@@ -1,4 +1,4 @@
-//! The FMI 3.0 `modelDescription.xml` of a model, generated from the same [`ModelInfo`](crate::fmi2::ModelInfo)
+//! The FMI 3.0 `modelDescription.xml` of a model, generated from the same [`ModelInfo`](crate::core::ModelInfo)
 //! and variable table as its FMI 2.0 one: Real variables become `Float64`, Integers `Int32`, enumerations and
 //! Booleans stay what they are. FMI 3.0 asks for two things the table does not hold as rows, and both are written
 //! after the table's variables so that every value reference of the table means the same in both standards:
@@ -9,8 +9,8 @@
 //! stable across builds, different as soon as anything a master sees of the FMI 3.0 interface changes, and never
 //! equal to the FMI 2.0 GUID (the two documents differ), so neither standard's instantiate accepts the other's.
 
-use crate::fmi2::description::{name_based_id, real, write_log_categories_and_experiment, write_units, Xml, GENERATION_TOOL};
-use crate::fmi2::{Causality, Model, Value, Variable};
+use crate::core::xml::{name_based_id, real, write_log_categories_and_experiment, write_units, Xml, GENERATION_TOOL};
+use crate::core::{Causality, Model, Value, Variable};
 
 use super::CAPABILITIES;
 

@@ -6,8 +6,9 @@
 //! and Reconfiguration Mode are never entered (these FMUs have no structural parameters), and Scheduled Execution
 //! is not declared: their functions are allowed in no state, and each says why.
 
-use crate::fmi2::state::{functions, Interface, State};
-use crate::fmi2::{Fault, FmiResult, Standard};
+use crate::core::state::bits::*;
+use crate::core::state::{functions, Interface, Standard, State};
+use crate::core::{Fault, FmiResult};
 
 /// Which interface a function belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -22,24 +23,13 @@ const CS: Scope = Scope::Only(Interface::CoSimulation);
 const ME: Scope = Scope::Only(Interface::ModelExchange);
 const SE: Scope = Scope::ScheduledExecution;
 
-const INSTANTIATED: u32 = State::Instantiated as u32;
-const INIT: u32 = State::InitializationMode as u32;
-const STEP: u32 = State::StepComplete as u32;
-const STEP_DISCARDED: u32 = State::StepFailed as u32;
-const TERMINATED: u32 = State::Terminated as u32;
-const ERROR: u32 = State::Error as u32;
-const FATAL: u32 = State::Fatal as u32;
-const EVENT: u32 = State::EventMode as u32;
-const CONTINUOUS: u32 = State::ContinuousTimeMode as u32;
-const ANY_BUT_FATAL: u32 = INSTANTIATED | INIT | STEP | STEP_DISCARDED | TERMINATED | ERROR | EVENT | CONTINUOUS;
+/// FMI 3.0's names for the core's Co-Simulation states.
+const STEP: u32 = STEP_COMPLETE;
+const STEP_DISCARDED: u32 = STEP_FAILED;
 /// Where values can be read: from Initialization Mode on (in the error state for debugging only).
 const READABLE: u32 = INIT | EVENT | STEP | STEP_DISCARDED | CONTINUOUS | TERMINATED | ERROR;
 /// Where inputs and parameters can be set; which one in which state is the variable's own rule.
 const SETTABLE: u32 = INSTANTIATED | INIT | EVENT | STEP | CONTINUOUS;
-/// Where Model Exchange's state vectors can be read.
-const ME_READABLE: u32 = INIT | EVENT | CONTINUOUS | TERMINATED | ERROR;
-/// A function of a mode or a feature these FMUs never have: allowed in no state (see [`Function::never_reason`]).
-const NEVER: u32 = 0;
 
 functions! {
     SetDebugLogging = "fmi3SetDebugLogging", Scope::Common, ANY_BUT_FATAL;

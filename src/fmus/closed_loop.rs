@@ -2,10 +2,10 @@
 //! that want the paper's scenario without wiring two FMUs. Inside it the controller acts continuously and the mode
 //! switch happens exactly at `t_hold`, so the result does not depend on the communication step.
 
-use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, EventUpdate, ModelInfo};
-use crate::fmi2::variables::{value_reference, value_references};
-use crate::fmi2::serialize::refused;
-use crate::fmi2::{Causality, Fault, FmiResult, Model, Reader, Variability, Variable, Writer};
+use crate::core::model::{Capabilities, Context, DefaultExperiment, EventUpdate, ModelInfo};
+use crate::core::variables::{value_reference, value_references};
+use crate::core::serialize::refused;
+use crate::core::{Causality, Fault, FmiResult, Model, Reader, Variability, Variable, Writer};
 use crate::integrate::Stepper;
 use crate::segway::control::{self, limit_indicators, stop_target, torque_jacobian, v_ref, CANONICAL_GAIN_NAMES};
 use crate::segway::dynamics::{derivative, held_derivative};
@@ -437,7 +437,7 @@ impl Model for Segway {
 
     fn do_step(&mut self, ctx: &Context, t: f64, h: f64) -> FmiResult {
         let before = self.closed_loop.mode;
-        // `advance` leaves the loop unchanged when it fails, which is what fmi2Discard promises.
+        // `advance` leaves the loop unchanged when it fails, which is what a discarded step promises.
         self.closed_loop.advance_with(h, &Stepper::default(), &mut self.memo).map_err(|e| match e {
             ScenarioError::NonFinite { .. } | ScenarioError::StepperGaveUp(_) => {
                 Fault::discard(format!("{e} (communication point t = {t}, h = {h})"))

@@ -1,10 +1,10 @@
 //! The SegwayController FMU: the paper's two-mode state feedback (model.md, "The two-mode controller"), sampling
 //! the plant state a master gives it and answering with the wheel torque, with direct feed-through.
 
-use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, EventUpdate, ModelInfo};
-use crate::fmi2::variables::{value_reference, value_references};
-use crate::fmi2::serialize::refused;
-use crate::fmi2::{Causality, Fault, FmiResult, Logger, Model, Reader, Variable, Writer};
+use crate::core::model::{Capabilities, Context, DefaultExperiment, EventUpdate, ModelInfo};
+use crate::core::variables::{value_reference, value_references};
+use crate::core::serialize::refused;
+use crate::core::{Causality, Fault, FmiResult, Logger, Model, Reader, Variable, Writer};
 use crate::segway::control::{self, stop_target, v_ref, CANONICAL_GAIN_NAMES};
 use crate::segway::params::PHYSICAL_PARAMETER_NAMES;
 use crate::segway::real::{seed, Dual64, Real};
@@ -259,7 +259,7 @@ impl Controller {
         Ok(Differentiated { torque, x_target, v_ref, gains })
     }
 
-    /// The checks of `fmi2ExitInitializationMode` (the parameters, then the design) and the gains they give.
+    /// The checks at the end of initialization (the parameters, then the design) and the gains they give.
     fn designed_gains(&self) -> Result<Gains, ScenarioError> {
         self.params.validate()?;
         self.cp.validate()?;
@@ -529,7 +529,7 @@ impl Controller {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fmi2::Value;
+    use crate::core::Value;
     use crate::fmus::closed_loop::Segway;
 
     /// Applies every Real parameter start value of `M`'s table to `model`.

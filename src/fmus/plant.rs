@@ -1,9 +1,9 @@
 //! The SegwayPlant FMU: the wheel and rod of model.md, driven by a torque, with the rider's hold.
 
-use crate::fmi2::model::{Capabilities, Context, DefaultExperiment, EnumerationType, EventUpdate, ModelInfo};
-use crate::fmi2::variables::{value_reference, value_references};
-use crate::fmi2::serialize::refused;
-use crate::fmi2::{Causality, Fault, FmiResult, Initial, Model, Reader, Variable, Writer};
+use crate::core::model::{Capabilities, Context, DefaultExperiment, EnumerationType, EventUpdate, ModelInfo};
+use crate::core::variables::{value_reference, value_references};
+use crate::core::serialize::refused;
+use crate::core::{Causality, Fault, FmiResult, Initial, Model, Reader, Variable, Writer};
 use crate::integrate::Stepper;
 use crate::segway::real::{seed, Dual64, Real};
 use crate::segway::sensitivity::{held_jacobian, jacobian};
@@ -149,7 +149,7 @@ impl Model for Plant {
             .reinit()
             .depends_on(&["omega"])
             .start_real(0.0, |m: &mut Self, v| m.state[3] = v),
-        // The state derivatives, for fmi2GetDirectionalDerivative (the Jacobian of the plant) and for reading.
+        // The state derivatives, for the directional derivatives (the Jacobian of the plant) and for reading.
         Variable::real("der(x)", "Time derivative of x: v", Causality::Local, |m: &Self| m.rate()[0])
             .unit("m/s")
             .derivative_of("x")

@@ -20,8 +20,8 @@ use std::str::FromStr;
 
 use fmi::fmi2::schema::{Fmi2ModelDescription, ScalarVariableElement};
 use segway_fmu::fmi2::exports::*;
-use segway_fmu::fmi2::serialize::FieldKind;
-use segway_fmu::fmi2::state::State;
+use segway_fmu::core::serialize::FieldKind;
+use segway_fmu::core::State;
 
 #[path = "../harness/guest.rs"]
 mod guest;
@@ -29,7 +29,7 @@ pub use guest::*;
 
 /// The generated description of `identifier`, parsed by the `fmi` crate.
 pub fn description(identifier: &str) -> Fmi2ModelDescription {
-    let entry = segway_fmu::fmus::entry(identifier).unwrap_or_else(|| panic!("no model {identifier}"));
+    let entry = segway_fmu::registry::entry(identifier).unwrap_or_else(|| panic!("no model {identifier}"));
     Fmi2ModelDescription::from_str(&(entry.description)()).expect("the generated description parses")
 }
 
@@ -210,7 +210,7 @@ impl Slave {
         let bytes = unsafe { self.serialize(state) };
         unsafe { fmi2FreeFMUstate(self.c, &mut state) };
         let bytes = bytes.ok()?;
-        let fields = segway_fmu::fmus::entry(self.identifier)?.payload_fields(&bytes).ok()?;
+        let fields = segway_fmu::registry::entry(self.identifier)?.payload_fields(&bytes).ok()?;
         let size = |kind: &FieldKind| match kind {
             FieldKind::Real => 8,
             FieldKind::Word => 4,

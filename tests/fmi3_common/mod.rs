@@ -7,8 +7,8 @@ use std::ffi::{c_char, c_void, CStr};
 use std::ptr::null;
 use std::sync::Mutex;
 
-use segway_fmu::fmi2::serialize::FieldKind;
-use segway_fmu::fmi2::state::State;
+use segway_fmu::core::serialize::FieldKind;
+use segway_fmu::core::State;
 use segway_fmu::fmi3::exports::*;
 
 pub const OK: fmi3Status = 0;
@@ -45,7 +45,7 @@ impl Drop for Fmu3 {
 }
 
 pub fn reference(identifier: &str, name: &str) -> u32 {
-    let description = (segway_fmu::fmus::entry(identifier).unwrap().description3)();
+    let description = (segway_fmu::registry::entry(identifier).unwrap().description3)();
     let at = description.find(&format!("name=\"{name}\"")).unwrap_or_else(|| panic!("{identifier} has no {name}"));
     let rest = &description[at..];
     let vr = &rest[rest.find("valueReference=\"").unwrap() + 16..];
@@ -71,7 +71,7 @@ pub fn discarding(fmu: &Fmu3) -> f64 {
 
 /// The value references of `identifier`'s Float64 variables of `causality`, in the order of the description.
 pub fn float64s(identifier: &str, causality: &str) -> Vec<u32> {
-    let description = (segway_fmu::fmus::entry(identifier).unwrap().description3)();
+    let description = (segway_fmu::registry::entry(identifier).unwrap().description3)();
     let number = |line: &str| {
         let vr = &line[line.find("valueReference=\"").unwrap() + 16..];
         vr[..vr.find('"').unwrap()].parse().unwrap()
@@ -87,7 +87,7 @@ impl Fmu3 {
 
     /// With `logging` off no call is logged, and fmi3SetFloat64 and fmi3GetFloat64 take their tight pass.
     pub fn with_logging(identifier: &'static str, kind: Kind, logging: bool) -> Fmu3 {
-        let entry = segway_fmu::fmus::entry(identifier).unwrap();
+        let entry = segway_fmu::registry::entry(identifier).unwrap();
         let token = std::ffi::CString::new(entry.instantiation_token()).unwrap();
         let log: Box<Log> = Box::default();
         let env = &*log as *const Log as *mut c_void;
@@ -157,12 +157,12 @@ impl Fmu3 {
             bytes.and_then(|mut bytes| {
                 // The model's layout is looked up by the FMI 2.0 GUID the frame names; an FMI 3.0 frame names the
                 // instantiation token (of the same length) in its place, under the same CRC-32.
-                let entry = segway_fmu::fmus::entry(self.identifier)?;
+                let entry = segway_fmu::registry::entry(self.identifier)?;
                 let (token, guid) = (entry.instantiation_token().as_bytes(), entry.guid().as_bytes());
                 if let Some(at) = bytes.windows(token.len()).position(|w| w == token).filter(|_| token.len() == guid.len()) {
                     bytes[at..at + guid.len()].copy_from_slice(guid);
                     let body = bytes.len().checked_sub(4)?;
-                    let checksum = segway_fmu::fmi2::serialize::crc32(&bytes[..body]);
+                    let checksum = segway_fmu::core::serialize::crc32(&bytes[..body]);
                     bytes[body..].copy_from_slice(&checksum.to_le_bytes());
                 }
                 let fields = entry.payload_fields(&bytes).ok()?;

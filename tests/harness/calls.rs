@@ -10,8 +10,8 @@ use std::ptr::{null, null_mut};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use segway_fmu::fmi2::exports::*;
-use segway_fmu::fmi2::serialize::{Field, FieldKind};
-use segway_fmu::fmus::MODELS;
+use segway_fmu::core::serialize::{Field, FieldKind};
+use segway_fmu::registry::MODELS;
 
 use super::guest::*;
 
@@ -441,7 +441,7 @@ impl Run {
                     Ok(bytes) => bytes,
                     Err(status) => return status,
                 };
-                let entry = segway_fmu::fmus::entry(self.guest.identifier).expect("a model");
+                let entry = segway_fmu::registry::entry(self.guest.identifier).expect("a model");
                 let fields = entry.payload_fields(&bytes).expect("a state this instance serialized has a layout");
                 if fields.is_empty() {
                     return OK;

@@ -10,7 +10,7 @@ use std::ptr::null_mut;
 use std::sync::Mutex;
 
 use segway_fmu::fmi2::exports::*;
-use segway_fmu::fmi2::Status;
+use segway_fmu::core::Status;
 
 pub const OK: fmi2Status = Status::Ok as fmi2Status;
 pub const WARNING: fmi2Status = Status::Warning as fmi2Status;
@@ -155,7 +155,7 @@ impl Log {
 
 /// The GUID of the model `identifier`, as a C string.
 pub fn guid(identifier: &str) -> CString {
-    let entry = segway_fmu::fmus::entry(identifier).unwrap_or_else(|| panic!("no model {identifier}"));
+    let entry = segway_fmu::registry::entry(identifier).unwrap_or_else(|| panic!("no model {identifier}"));
     CString::new(entry.guid()).unwrap()
 }
 

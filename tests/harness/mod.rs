@@ -19,9 +19,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use guest::*;
 use segway_fmu::fmi2::exports::*;
-use segway_fmu::fmi2::serialize::crc32;
-use segway_fmu::fmi2::uri::{file_uri_to_path, path_to_file_uri};
-use segway_fmu::fmus::MODELS;
+use segway_fmu::core::serialize::crc32;
+use segway_fmu::core::uri::{file_uri_to_path, path_to_file_uri};
+use segway_fmu::registry::MODELS;
 
 /// Byte 0 of a [`deserialize`] input: the model is its low bits modulo the number of models; with this bit the
 /// harness makes the checksum right again, as a tool that edits states does, so that the fuzzer reaches what the
@@ -90,7 +90,7 @@ pub unsafe fn restore_and_step(guest: &Guest, bytes: &[u8]) -> Result<bool, Stri
     }
     if guest.fmu_type == fmi2ModelExchange {
         // Model Exchange has no status query for the time: the state's own field tells it.
-        let entry = segway_fmu::fmus::entry(guest.identifier).expect("a model");
+        let entry = segway_fmu::registry::entry(guest.identifier).expect("a model");
         let fields = entry.payload_fields(bytes).map_err(|e| format!("an accepted state has no layout: {e:?}"))?;
         let at = fields.iter().find(|f| f.name == "time").expect("a time field").offset;
         let t = f64::from_le_bytes(bytes[at..at + 8].try_into().unwrap());
@@ -103,7 +103,7 @@ pub unsafe fn restore_and_step(guest: &Guest, bytes: &[u8]) -> Result<bool, Stri
             return Ok(true);
         }
     }
-    let outputs = (segway_fmu::fmus::entry(guest.identifier).expect("a model").real_outputs)();
+    let outputs = (segway_fmu::registry::entry(guest.identifier).expect("a model").real_outputs)();
     let mut values = vec![0.0; outputs.len()];
     if fmi2GetReal(guest.c, outputs.as_ptr(), outputs.len(), values.as_mut_ptr()) == OK {
         if let Some((vr, v)) = outputs.iter().zip(&values).find(|(_, v)| !v.is_finite()) {

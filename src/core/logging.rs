@@ -1,5 +1,6 @@
-//! Log categories and the logger of an instance. Messages go to the master's callback (see
-//! [`super::exports`]) through the [`LogSink`] trait, so that this module and the models stay safe Rust.
+//! Log categories and the logger of an instance. Messages go to the master's callback (each front's `c_api`
+//! implements the sink for its standard's callback) through the [`LogSink`] trait, so that this module and the
+//! models stay safe Rust.
 
 use super::status::{Fault, FmiResult, Status};
 

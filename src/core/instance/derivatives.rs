@@ -1,0 +1,209 @@
+//! Partial derivatives of the unknowns by the knowns (directional and adjoint products, checked against the
+//! model structure of the current mode), the dependencies the model structure declares, and the outputs'
+//! derivatives by time.
+
+use super::super::model::Model;
+use super::super::state::State;
+use super::super::status::{Fault, FmiResult};
+use super::super::variables::{BaseType, Causality, Variable};
+use super::Instance;
+
+/// Derivatives and dependencies.
+pub trait Derivatives {
+    fn get_directional_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        seed: &[f64],
+        sensitivity: &mut [f64],
+    ) -> FmiResult;
+    /// The transposed product of `get_directional_derivative`: `seed` holds one value per unknown, `sensitivity`
+    /// one per known (`fmi3GetAdjointDerivative`).
+    fn get_adjoint_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        seed: &[f64],
+        sensitivity: &mut [f64],
+    ) -> FmiResult;
+    /// The knowns the unknown `vr` depends on at a communication point (or in Initialization Mode, in `initial`),
+    /// as value references, in the order of the table: what the model structure declares
+    /// (`fmi3GetVariableDependencies`). `None` if `vr` is no unknown there.
+    fn dependencies(&self, vr: u32, initial: bool) -> Option<Vec<u32>>;
+    /// The derivatives by time of outputs, of the orders `order` (1 up to the model's maximum).
+    fn get_real_output_derivatives(&mut self, vr: &[u32], order: &[i32], values: &mut [f64]) -> FmiResult;
+}
+
+impl<M: Model> Instance<M> {
+    /// The name of the mode whose unknowns and knowns `fmi2GetDirectionalDerivative` uses, for messages.
+    pub(super) fn mode_name(initializing: bool) -> &'static str {
+        if initializing {
+            "Initialization Mode"
+        } else {
+            "a communication point"
+        }
+    }
+
+    /// The rows of the unknowns and the knowns of a directional or adjoint derivative, each checked to be one of
+    /// the current mode (FMI 2.0, section 2.1.9; FMI 3.0, section 2.2.11): Initialization Mode, or a
+    /// communication point / Event or Continuous-Time Mode.
+    #[allow(clippy::type_complexity)]
+    pub(super) fn jacobian_rows(
+        &self,
+        unknowns: &[u32],
+        knowns: &[u32],
+    ) -> FmiResult<(Vec<&'static Variable<M>>, Vec<&'static Variable<M>>)> {
+        let table = M::VARIABLES;
+        let initializing = self.now.state == State::InitializationMode;
+        let mode = Self::mode_name(initializing);
+        let mut unknown_vars = Vec::with_capacity(unknowns.len());
+        for &u in unknowns {
+            let var = self.variable(u, BaseType::Real)?;
+            let is_unknown = if initializing { var.is_initial_unknown(table) } else { var.is_step_unknown() };
+            if !is_unknown {
+                return Err(Fault::error(format!(
+                    "'{}' (value reference {u}) is not an unknown at {mode}: the unknowns are {}",
+                    var.name,
+                    if initializing { "the <InitialUnknowns>" } else { "the outputs and the state derivatives" }
+                )));
+            }
+            unknown_vars.push(var);
+        }
+        let mut known_vars = Vec::with_capacity(knowns.len());
+        for &k in knowns {
+            let var = self.variable(k, BaseType::Real)?;
+            let is_known = if initializing { var.is_initial_known() } else { var.is_step_known(table) };
+            if !is_known {
+                return Err(Fault::error(format!(
+                    "'{}' (value reference {k}) is not a known at {mode}: the knowns are {}",
+                    var.name,
+                    if initializing {
+                        "the inputs and the variables with initial = exact"
+                    } else {
+                        "the inputs and the continuous-time states"
+                    }
+                )));
+            }
+            known_vars.push(var);
+        }
+        Ok((unknown_vars, known_vars))
+    }
+
+    /// The directional derivative (`sensitivity` = J·`seed`, one seed per known) or, `adjoint`, its transpose
+    /// (`sensitivity` = Jᵀ·`seed`, one seed per unknown), through the same partial derivatives and checks; `call`
+    /// names the function in the messages.
+    pub(super) fn jacobian_product(
+        &mut self,
+        call: &str,
+        unknowns: &[u32],
+        knowns: &[u32],
+        seed: &[f64],
+        sensitivity: &mut [f64],
+        adjoint: bool,
+    ) -> FmiResult {
+        Self::require(M::INFO.capabilities.provides_directional_derivative, call)?;
+        let (seeded, answered) = if adjoint { (unknowns, knowns) } else { (knowns, unknowns) };
+        Self::check_lengths(seeded, seed.len())?;
+        Self::check_lengths(answered, sensitivity.len())?;
+        let (unknown_vars, known_vars) = self.jacobian_rows(unknowns, knowns)?;
+        let seeded_vars = if adjoint { &unknown_vars } else { &known_vars };
+        if let Some((d, var)) = seed.iter().zip(seeded_vars).find(|(d, _)| !d.is_finite()) {
+            return Err(Fault::error(format!("the seed of '{}' is {d}, not a finite number", var.name)));
+        }
+        let jacobian = self.jacobian(unknowns, knowns, &unknown_vars, &known_vars)?;
+        let partial = |u: usize, k: usize| jacobian[u * knowns.len() + k];
+        for (i, out) in sensitivity.iter_mut().enumerate() {
+            *out = seed.iter().enumerate().fold(0.0, |sum, (j, d)| {
+                sum + if adjoint { d * partial(j, i) } else { partial(i, j) * d }
+            });
+        }
+        Ok(())
+    }
+
+    /// The partial derivatives of `unknowns` by `knowns`, row by row (0 where the model structure says an unknown
+    /// does not depend on a known, in Initialization Mode by its initial dependencies): what the directional
+    /// derivative multiplies by its seed and the adjoint derivative by its transposed one.
+    pub(super) fn jacobian(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        unknown_vars: &[&'static Variable<M>],
+        known_vars: &[&'static Variable<M>],
+    ) -> FmiResult<Vec<f64>> {
+        let initializing = self.now.state == State::InitializationMode;
+        self.refresh();
+        let ctx = self.context();
+        let mut jacobian = Vec::with_capacity(unknowns.len() * knowns.len());
+        for (&u, var) in unknowns.iter().zip(unknown_vars) {
+            let deps = if initializing { var.initial_depends_on } else { var.depends_on };
+            for (&k, known) in knowns.iter().zip(known_vars) {
+                let depends = Variable::<M>::may_depend_on(deps, known.name);
+                jacobian.push(if depends { self.now.model.partial_derivative(&ctx, u, k)? } else { 0.0 });
+            }
+        }
+        Ok(jacobian)
+    }
+}
+
+impl<M: Model> Derivatives for Instance<M> {
+    fn dependencies(&self, vr: u32, initial: bool) -> Option<Vec<u32>> {
+        let table = M::VARIABLES;
+        let var = table.get(vr as usize)?;
+        let (is_unknown, deps) = if initial {
+            (var.is_initial_unknown(table), var.initial_depends_on)
+        } else {
+            (var.is_step_unknown(), var.depends_on)
+        };
+        if !is_unknown {
+            return None;
+        }
+        let known = |v: &Variable<M>| if initial { v.is_initial_known() } else { v.is_step_known(table) };
+        let rows = table.iter().enumerate().filter(|(_, v)| known(v) && Variable::<M>::may_depend_on(deps, v.name));
+        Some(rows.map(|(r, _)| r as u32).collect())
+    }
+
+    fn get_directional_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        seed: &[f64],
+        sensitivity: &mut [f64],
+    ) -> FmiResult {
+        self.jacobian_product("fmi2GetDirectionalDerivative", unknowns, knowns, seed, sensitivity, false)
+    }
+
+    fn get_adjoint_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        seed: &[f64],
+        sensitivity: &mut [f64],
+    ) -> FmiResult {
+        self.jacobian_product("fmi3GetAdjointDerivative", unknowns, knowns, seed, sensitivity, true)
+    }
+
+    fn get_real_output_derivatives(&mut self, vr: &[u32], order: &[i32], values: &mut [f64]) -> FmiResult {
+        let max = M::INFO.capabilities.max_output_derivative_order;
+        Self::require(max > 0, "output derivatives (fmi2GetRealOutputDerivatives)")?;
+        Self::check_lengths(vr, order.len())?;
+        Self::check_lengths(vr, values.len())?;
+        for (&r, &o) in vr.iter().zip(order) {
+            let var = self.variable(r, BaseType::Real)?;
+            if var.causality != Causality::Output {
+                return Err(Fault::error(format!("'{}' (value reference {r}) is not an output", var.name)));
+            }
+            if !(1..=max as i32).contains(&o) {
+                return Err(Fault::error(format!(
+                    "order {o} for '{}': the orders are 1 to maxOutputDerivativeOrder = {max}",
+                    var.name
+                )));
+            }
+        }
+        self.refresh();
+        let ctx = self.context();
+        for ((&r, &o), out) in vr.iter().zip(order).zip(values.iter_mut()) {
+            *out = self.now.model.output_derivative(&ctx, r, o as u32)?;
+        }
+        Ok(())
+    }
+}
