@@ -5,8 +5,8 @@
 //! benchmarks and the command line). The domain ([`segway`], [`integrate`]) names no standard; the FMU core
 //! ([`core`]) neither; the two fronts ([`fmi2`], [`fmi3`]) are peers over it; each model ([`fmus`]) is a variable
 //! table over the domain, served through both fronts by the [`registry`]. All of the library's `unsafe` code lives
-//! in the C boundary: the core's [`core::boundary`] and the fronts' C types and exports ([`fmi2::c_api`],
-//! [`fmi2::exports`], [`fmi3::c_api`], [`fmi3::exports`]); everything else is safe Rust. (The command line's small
+//! in the C boundary: the core's [`core::boundary`] and the fronts' C types and exports ([`fmi2::exports`],
+//! [`fmi3::exports`]); everything else is safe Rust. (The command line's small
 //! FMI master, which loads a packed FMU as any master would, is the importer side of the same boundary and the
 //! only other place with `unsafe`.)
 #![deny(unsafe_code)]

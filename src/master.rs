@@ -404,22 +404,23 @@ impl Slave<'_> {
         self.check("fmi2SetupExperiment", status)
     }
 
+    /// A call of one of the functions that take the instance alone (`function`, of the binary, named `name`).
+    fn transition(&mut self, name: &'static str, function: Transition) -> Result<(), MasterError> {
+        // SAFETY: `component` is a live instance of this library, and `function` one of its symbols.
+        let status = unsafe { function(self.component) };
+        self.check(name, status)
+    }
+
     pub fn enter_initialization_mode(&mut self) -> Result<(), MasterError> {
-        // SAFETY: as above.
-        let status = unsafe { (self.fmu.functions.enter_initialization_mode)(self.component) };
-        self.check("fmi2EnterInitializationMode", status)
+        self.transition("fmi2EnterInitializationMode", self.fmu.functions.enter_initialization_mode)
     }
 
     pub fn exit_initialization_mode(&mut self) -> Result<(), MasterError> {
-        // SAFETY: as above.
-        let status = unsafe { (self.fmu.functions.exit_initialization_mode)(self.component) };
-        self.check("fmi2ExitInitializationMode", status)
+        self.transition("fmi2ExitInitializationMode", self.fmu.functions.exit_initialization_mode)
     }
 
     pub fn terminate(&mut self) -> Result<(), MasterError> {
-        // SAFETY: as above.
-        let status = unsafe { (self.fmu.functions.terminate)(self.component) };
-        self.check("fmi2Terminate", status)
+        self.transition("fmi2Terminate", self.fmu.functions.terminate)
     }
 
     pub fn set_real(&mut self, name: &str, value: f64) -> Result<(), MasterError> {
@@ -431,9 +432,7 @@ impl Slave<'_> {
 
     /// Back to the state after instantiation, start values restored (`fmi2Reset`).
     pub fn reset(&mut self) -> Result<(), MasterError> {
-        // SAFETY: as above.
-        let status = unsafe { (self.fmu.functions.reset)(self.component) };
-        self.check("fmi2Reset", status)
+        self.transition("fmi2Reset", self.fmu.functions.reset)
     }
 
     pub fn set_boolean(&mut self, name: &str, value: bool) -> Result<(), MasterError> {

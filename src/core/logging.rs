@@ -1,4 +1,4 @@
-//! Log categories and the logger of an instance. Messages go to the master's callback (each front's `c_api`
+//! Log categories and the logger of an instance. Messages go to the master's callback (each front's `exports`
 //! implements the sink for its standard's callback) through the [`LogSink`] trait, so that this module and the
 //! models stay safe Rust.
 

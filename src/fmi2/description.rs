@@ -33,37 +33,43 @@ fn render<M: Model>(guid: &str) -> Vec<u8> {
     );
     let flag = |b: bool| if b { "true" } else { "false" };
     let max_order = caps.max_output_derivative_order.to_string();
-    // The same binary serves both interfaces under the same identifier; the state capabilities are the same.
+    // The same binary serves both interfaces under the same identifier; the state capabilities are the same, and
+    // both declare them after their own.
+    let shared = [
+        ("canBeInstantiatedOnlyOncePerProcess", "false"),
+        ("canNotUseMemoryManagementFunctions", "true"),
+        ("canGetAndSetFMUstate", flag(caps.can_get_and_set_fmu_state)),
+        ("canSerializeFMUstate", flag(caps.can_serialize_fmu_state)),
+        ("providesDirectionalDerivative", flag(caps.provides_directional_derivative)),
+    ];
     xml.empty(
         "ModelExchange",
         &[
-            ("modelIdentifier", info.identifier),
-            ("needsExecutionTool", "false"),
-            // fmi2CompletedIntegratorStep is where the FMU asks for the event that takes in a discrete input a
-            // master set in Continuous-Time Mode (the FMU Compliance Checker does): the call is needed.
-            ("completedIntegratorStepNotNeeded", "false"),
-            ("canBeInstantiatedOnlyOncePerProcess", "false"),
-            ("canNotUseMemoryManagementFunctions", "true"),
-            ("canGetAndSetFMUstate", flag(caps.can_get_and_set_fmu_state)),
-            ("canSerializeFMUstate", flag(caps.can_serialize_fmu_state)),
-            ("providesDirectionalDerivative", flag(caps.provides_directional_derivative)),
-        ],
+            &[
+                ("modelIdentifier", info.identifier),
+                ("needsExecutionTool", "false"),
+                // fmi2CompletedIntegratorStep is where the FMU asks for the event that takes in a discrete input a
+                // master set in Continuous-Time Mode (the FMU Compliance Checker does): the call is needed.
+                ("completedIntegratorStepNotNeeded", "false"),
+            ][..],
+            &shared[..],
+        ]
+        .concat(),
     );
     xml.empty(
         "CoSimulation",
         &[
-            ("modelIdentifier", info.identifier),
-            ("needsExecutionTool", "false"),
-            ("canHandleVariableCommunicationStepSize", "true"),
-            ("canInterpolateInputs", flag(caps.can_interpolate_inputs)),
-            ("maxOutputDerivativeOrder", &max_order),
-            ("canRunAsynchronuously", "false"),
-            ("canBeInstantiatedOnlyOncePerProcess", "false"),
-            ("canNotUseMemoryManagementFunctions", "true"),
-            ("canGetAndSetFMUstate", flag(caps.can_get_and_set_fmu_state)),
-            ("canSerializeFMUstate", flag(caps.can_serialize_fmu_state)),
-            ("providesDirectionalDerivative", flag(caps.provides_directional_derivative)),
-        ],
+            &[
+                ("modelIdentifier", info.identifier),
+                ("needsExecutionTool", "false"),
+                ("canHandleVariableCommunicationStepSize", "true"),
+                ("canInterpolateInputs", flag(caps.can_interpolate_inputs)),
+                ("maxOutputDerivativeOrder", &max_order),
+                ("canRunAsynchronuously", "false"),
+            ][..],
+            &shared[..],
+        ]
+        .concat(),
     );
 
     write_units::<M>(&mut xml, &[]);

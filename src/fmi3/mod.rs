@@ -1,12 +1,11 @@
 //! The FMI 3.0 front: Co-Simulation and Model Exchange over the crate's core ([`crate::core`]: the
 //! [`Instance`](crate::core::Instance) of every model, its states, logging, FMU states and derivatives), a peer
-//! of the FMI 2.0 front. What is FMI 3.0's own lives here: its C types ([`c_api`]) and C API ([`exports`], with
-//! the core's boundary the front's only `unsafe`), its state table ([`state`]), its description
+//! of the FMI 2.0 front. What is FMI 3.0's own lives here: its C types and C API ([`exports`], with the core's
+//! boundary the front's only `unsafe`), its state table ([`state`]), its description
 //! ([`description`]), the mapping of its typed variable access onto the core's ([`access`]), and below, the
 //! capabilities it offers.
 
 pub mod access;
-pub mod c_api;
 pub mod description;
 pub mod exports;
 pub mod state;

@@ -8,24 +8,20 @@ use super::super::status::{Fault, FmiResult};
 use super::super::variables::{BaseType, Causality, Variable};
 use super::Instance;
 
+/// Which product of the partial derivatives of the unknowns by the knowns a call asks for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Product {
+    /// `sensitivity` = J·`seed`: one seed per known, one answer per unknown (`fmi2GetDirectionalDerivative`,
+    /// `fmi3GetDirectionalDerivative`).
+    Directional,
+    /// `sensitivity` = Jᵀ·`seed`: one seed per unknown, one answer per known (`fmi3GetAdjointDerivative`).
+    Adjoint,
+}
+
 /// Derivatives and dependencies.
 pub trait Derivatives {
-    fn get_directional_derivative(
-        &mut self,
-        unknowns: &[u32],
-        knowns: &[u32],
-        seed: &[f64],
-        sensitivity: &mut [f64],
-    ) -> FmiResult;
-    /// The transposed product of `get_directional_derivative`: `seed` holds one value per unknown, `sensitivity`
-    /// one per known (`fmi3GetAdjointDerivative`).
-    fn get_adjoint_derivative(
-        &mut self,
-        unknowns: &[u32],
-        knowns: &[u32],
-        seed: &[f64],
-        sensitivity: &mut [f64],
-    ) -> FmiResult;
+    /// The `product` of the partial derivatives of `unknowns` by `knowns` with `seed`, into `sensitivity`.
+    fn partial_derivatives(&mut self, product: Product, unknowns: &[u32], knowns: &[u32], seed: &[f64], sensitivity: &mut [f64]) -> FmiResult;
     /// The knowns the unknown `vr` depends on at a communication point (or in Initialization Mode, in `initial`),
     /// as value references, in the order of the table: what the model structure declares
     /// (`fmi3GetVariableDependencies`). `None` if `vr` is no unknown there.
@@ -162,24 +158,20 @@ impl<M: Model> Derivatives for Instance<M> {
         Some(rows.map(|(r, _)| r as u32).collect())
     }
 
-    fn get_directional_derivative(
+    fn partial_derivatives(
         &mut self,
+        product: Product,
         unknowns: &[u32],
         knowns: &[u32],
         seed: &[f64],
         sensitivity: &mut [f64],
     ) -> FmiResult {
-        self.jacobian_product("fmi2GetDirectionalDerivative", unknowns, knowns, seed, sensitivity, false)
-    }
-
-    fn get_adjoint_derivative(
-        &mut self,
-        unknowns: &[u32],
-        knowns: &[u32],
-        seed: &[f64],
-        sensitivity: &mut [f64],
-    ) -> FmiResult {
-        self.jacobian_product("fmi3GetAdjointDerivative", unknowns, knowns, seed, sensitivity, true)
+        // The name a model without the capability is refused under.
+        let (call, adjoint) = match product {
+            Product::Directional => ("fmi2GetDirectionalDerivative", false),
+            Product::Adjoint => ("fmi3GetAdjointDerivative", true),
+        };
+        self.jacobian_product(call, unknowns, knowns, seed, sensitivity, adjoint)
     }
 
     fn get_real_output_derivatives(&mut self, vr: &[u32], order: &[i32], values: &mut [f64]) -> FmiResult {

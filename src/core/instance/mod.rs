@@ -29,7 +29,7 @@ pub mod snapshot;
 pub mod stepping;
 
 pub use access::Access;
-pub use derivatives::Derivatives;
+pub use derivatives::{Derivatives, Product};
 pub use events::{Events, INDICATOR_SHIFT};
 pub use lifecycle::Lifecycle;
 pub use snapshot::Snapshots;

@@ -1,5 +1,6 @@
-//! The FMI 3.0 exports of Model Exchange (continuous states, derivatives, event indicators) and of Co-Simulation
-//! (Step Mode, output derivatives, the communication step and its hot path).
+//! The FMI 3.0 exports of variable dependencies, FMU states and partial derivatives (directional and adjoint),
+//! of Model Exchange (continuous states, derivatives, event indicators) and of Co-Simulation (Step Mode, output
+//! derivatives, the communication step and its hot path).
 //!
 //! # Safety
 //!
@@ -10,13 +11,211 @@
 #![allow(unsafe_code, non_snake_case, non_camel_case_types, non_upper_case_globals)]
 #![allow(clippy::missing_safety_doc, clippy::too_many_arguments)]
 
-use crate::core::boundary::{component, input, output};
-use crate::core::Standard;
+use crate::core::boundary::{component, free_state, input, load_state, output, store_state};
+use crate::core::instance::Product;
+use crate::core::{Fault, Standard};
 
-use super::super::c_api::*;
+// The C types, and what every export uses (`guard`, `answer`).
+use super::*;
 use super::super::state::Function;
 use super::super::{access, require, CAPABILITIES};
-use super::{answer, guard};
+
+// ------------------------------------------------------------------------------------------------------------
+// Variable dependencies, FMU states, derivatives
+// ------------------------------------------------------------------------------------------------------------
+
+/// SAFETY: pointers as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3GetNumberOfVariableDependencies(
+    instance: fmi3Instance,
+    valueReference: fmi3ValueReference,
+    nDependencies: *mut usize,
+) -> fmi3Status {
+    guard(instance, Function::GetNumberOfVariableDependencies, |i| {
+        let n = answer(nDependencies, "nDependencies")?;
+        *n = access::dependencies(i, valueReference)?.len();
+        Ok(())
+    })
+}
+
+/// SAFETY: arrays as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3GetVariableDependencies(
+    instance: fmi3Instance,
+    dependent: fmi3ValueReference,
+    elementIndicesOfDependent: *mut usize,
+    independents: *mut fmi3ValueReference,
+    elementIndicesOfIndependents: *mut usize,
+    dependencyKinds: *mut fmi3DependencyKind,
+    nDependencies: usize,
+) -> fmi3Status {
+    guard(instance, Function::GetVariableDependencies, |i| {
+        let knowns = access::dependencies(i, dependent)?;
+        if nDependencies != knowns.len() {
+            return Err(Fault::error(format!(
+                "nDependencies = {nDependencies} but value reference {dependent} has {} (fmi3GetNumberOfVariableDependencies)",
+                knowns.len()
+            )));
+        }
+        let dependent_elements = output(elementIndicesOfDependent, nDependencies, "elementIndicesOfDependent")?;
+        let independents = output(independents, nDependencies, "independents")?;
+        let independent_elements = output(elementIndicesOfIndependents, nDependencies, "elementIndicesOfIndependents")?;
+        let kinds = output(dependencyKinds, nDependencies, "dependencyKinds")?;
+        // Every variable is a scalar (element index 0); the model structure says whether an unknown depends on a
+        // known, not how, so each dependency is of the kind that covers all: fmi3Dependent.
+        for (k, &known) in knowns.iter().enumerate() {
+            (dependent_elements[k], independents[k], independent_elements[k], kinds[k]) = (0, known, 0, fmi3Dependent);
+        }
+        Ok(())
+    })
+}
+
+/// SAFETY: pointers as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3GetFMUState(instance: fmi3Instance, FMUState: *mut fmi3FMUState) -> fmi3Status {
+    guard(instance, Function::GetFmuState, |i| {
+        require(CAPABILITIES.fmu_state, "fmi3GetFMUState", i.identifier())?;
+        let slot = answer(FMUState, "FMUState")?;
+        let state = i.get_fmu_state()?;
+        store_state(slot, state);
+        Ok(())
+    })
+}
+
+/// SAFETY: pointers as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3SetFMUState(instance: fmi3Instance, FMUState: fmi3FMUState) -> fmi3Status {
+    guard(instance, Function::SetFmuState, |i| {
+        require(CAPABILITIES.fmu_state, "fmi3SetFMUState", i.identifier())?;
+        i.set_fmu_state(load_state(FMUState)?.as_ref())
+    })
+}
+
+/// SAFETY: pointers as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3FreeFMUState(instance: fmi3Instance, FMUState: *mut fmi3FMUState) -> fmi3Status {
+    guard(instance, Function::FreeFmuState, |i| {
+        require(CAPABILITIES.fmu_state, "fmi3FreeFMUState", i.identifier())?;
+        // As in FMI 2.0: a NULL pointer, or a pointer to NULL, is ignored.
+        free_state(FMUState);
+        Ok(())
+    })
+}
+
+/// SAFETY: pointers as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3SerializedFMUStateSize(
+    instance: fmi3Instance,
+    FMUState: fmi3FMUState,
+    size: *mut usize,
+) -> fmi3Status {
+    guard(instance, Function::SerializedFmuStateSize, |i| {
+        require(CAPABILITIES.fmu_state, "fmi3SerializedFMUStateSize", i.identifier())?;
+        let size = answer(size, "size")?;
+        *size = i.serialize_fmu_state(load_state(FMUState)?.as_ref())?.len();
+        Ok(())
+    })
+}
+
+/// SAFETY: pointers as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3SerializeFMUState(
+    instance: fmi3Instance,
+    FMUState: fmi3FMUState,
+    serializedState: *mut fmi3Byte,
+    size: usize,
+) -> fmi3Status {
+    guard(instance, Function::SerializeFmuState, |i| {
+        require(CAPABILITIES.fmu_state, "fmi3SerializeFMUState", i.identifier())?;
+        let bytes = i.serialize_fmu_state(load_state(FMUState)?.as_ref())?;
+        if size < bytes.len() {
+            return Err(Fault::error(format!("the buffer has {size} bytes, the state needs {}", bytes.len())));
+        }
+        output(serializedState, size, "serializedState")?[..bytes.len()].copy_from_slice(&bytes);
+        Ok(())
+    })
+}
+
+/// SAFETY: pointers as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3DeserializeFMUState(
+    instance: fmi3Instance,
+    serializedState: *const fmi3Byte,
+    size: usize,
+    FMUState: *mut fmi3FMUState,
+) -> fmi3Status {
+    guard(instance, Function::DeserializeFmuState, |i| {
+        require(CAPABILITIES.fmu_state, "fmi3DeserializeFMUState", i.identifier())?;
+        let slot = answer(FMUState, "FMUState")?;
+        let state = i.deserialize_fmu_state(input(serializedState, size, "serializedState")?)?;
+        store_state(slot, state);
+        Ok(())
+    })
+}
+
+/// SAFETY: arrays as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3GetDirectionalDerivative(
+    instance: fmi3Instance,
+    unknowns: *const fmi3ValueReference,
+    nUnknowns: usize,
+    knowns: *const fmi3ValueReference,
+    nKnowns: usize,
+    seed: *const fmi3Float64,
+    nSeed: usize,
+    sensitivity: *mut fmi3Float64,
+    nSensitivity: usize,
+) -> fmi3Status {
+    let (f, offered) = (Function::GetDirectionalDerivative, CAPABILITIES.directional_derivatives);
+    let arrays = (unknowns, nUnknowns, knowns, nKnowns, seed, nSeed, sensitivity, nSensitivity);
+    partial_derivatives(instance, f, offered, Product::Directional, arrays)
+}
+
+/// SAFETY: arrays as the standard describes.
+#[no_mangle]
+pub unsafe extern "C" fn fmi3GetAdjointDerivative(
+    instance: fmi3Instance,
+    unknowns: *const fmi3ValueReference,
+    nUnknowns: usize,
+    knowns: *const fmi3ValueReference,
+    nKnowns: usize,
+    seed: *const fmi3Float64,
+    nSeed: usize,
+    sensitivity: *mut fmi3Float64,
+    nSensitivity: usize,
+) -> fmi3Status {
+    let (f, offered) = (Function::GetAdjointDerivative, CAPABILITIES.adjoint_derivatives);
+    let arrays = (unknowns, nUnknowns, knowns, nKnowns, seed, nSeed, sensitivity, nSensitivity);
+    partial_derivatives(instance, f, offered, Product::Adjoint, arrays)
+}
+
+/// The arrays of the two derivative functions: unknowns, knowns, seed and sensitivity, each with its length.
+type DerivativeArrays =
+    (*const fmi3ValueReference, usize, *const fmi3ValueReference, usize, *const fmi3Float64, usize, *mut fmi3Float64, usize);
+
+/// `fmi3GetDirectionalDerivative` and `fmi3GetAdjointDerivative` (function `f`, offered if `offered`): the seed
+/// holds one value per known (directional) or per unknown (adjoint), the sensitivity one per the other.
+///
+/// SAFETY: arrays as the standard describes.
+unsafe fn partial_derivatives(instance: fmi3Instance, f: Function, offered: bool, product: Product, arrays: DerivativeArrays) -> fmi3Status {
+    let (unknowns, n_unknowns, knowns, n_knowns, seed, n_seed, sensitivity, n_sensitivity) = arrays;
+    guard(instance, f, |i| {
+        require(offered, f.name(), i.identifier())?;
+        let (seeded, answered) = match product {
+            Product::Directional => (n_knowns, n_unknowns),
+            Product::Adjoint => (n_unknowns, n_knowns),
+        };
+        access::check_scalars(seeded, n_seed)?;
+        access::check_scalars(answered, n_sensitivity)?;
+        i.partial_derivatives(
+            product,
+            input(unknowns, n_unknowns, "unknowns")?,
+            input(knowns, n_knowns, "knowns")?,
+            input(seed, n_seed, "seed")?,
+            output(sensitivity, n_sensitivity, "sensitivity")?,
+        )
+    })
+}
 
 // ------------------------------------------------------------------------------------------------------------
 // Model Exchange
