@@ -42,53 +42,53 @@ pub fn base_unit(unit: &str) -> Option<[i32; 4]> {
 
 /// The name-based UUID of a description rendered without its identifier, in braces: stable across builds, and
 /// different as soon as anything of the description changes.
-pub fn name_based_id(description: &[u8]) -> String {
+pub(crate) fn name_based_id(description: &[u8]) -> String {
     format!("{{{}}}", uuid::Uuid::new_v5(&GUID_NAMESPACE, description))
 }
 
 /// Shortest text that reads back as the same f64 (Rust's `Display` for floats round-trips).
-pub fn real(x: f64) -> String {
+pub(crate) fn real(x: f64) -> String {
     format!("{x}")
 }
 
-pub struct Xml(Writer<Vec<u8>>);
+pub(crate) struct Xml(Writer<Vec<u8>>);
 
 impl Xml {
     /// A document that starts with the XML declaration.
-    pub fn new() -> Xml {
+    pub(crate) fn new() -> Xml {
         let mut xml = Xml(Writer::new_with_indent(Vec::new(), b' ', 2));
         xml.0.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None))).expect("writing to memory");
         xml
     }
 
     /// The document's bytes, ending in a newline.
-    pub fn finish(self) -> Vec<u8> {
+    pub(crate) fn finish(self) -> Vec<u8> {
         let mut bytes = self.0.into_inner();
         bytes.write_all(b"\n").expect("writing to memory");
         bytes
     }
 
-    pub fn open(&mut self, name: &str, attributes: &[(&str, &str)]) {
+    pub(crate) fn open(&mut self, name: &str, attributes: &[(&str, &str)]) {
         let element = BytesStart::new(name).with_attributes(attributes.iter().copied());
         self.0.write_event(Event::Start(element)).expect("writing to memory");
     }
 
-    pub fn close(&mut self, name: &str) {
+    pub(crate) fn close(&mut self, name: &str) {
         self.0.write_event(Event::End(BytesEnd::new(name))).expect("writing to memory");
     }
 
-    pub fn empty(&mut self, name: &str, attributes: &[(&str, &str)]) {
+    pub(crate) fn empty(&mut self, name: &str, attributes: &[(&str, &str)]) {
         let element = BytesStart::new(name).with_attributes(attributes.iter().copied());
         self.0.write_event(Event::Empty(element)).expect("writing to memory");
     }
 }
 
 /// The `generationTool` of every description.
-pub const GENERATION_TOOL: &str = concat!("segway-fmu ", env!("CARGO_PKG_VERSION"));
+pub(crate) const GENERATION_TOOL: &str = concat!("segway-fmu ", env!("CARGO_PKG_VERSION"));
 
 /// `<LogCategories>` and `<DefaultExperiment>`, which both standards write alike but for the names of the statuses
 /// (`status_prefix`: `fmi2`, `fmi3`).
-pub fn write_log_categories_and_experiment<M: Model>(xml: &mut Xml, status_prefix: &str) {
+pub(crate) fn write_log_categories_and_experiment<M: Model>(xml: &mut Xml, status_prefix: &str) {
     xml.open("LogCategories", &[]);
     for category in LogCategory::ALL {
         xml.empty("Category", &[("name", category.name()), ("description", &category.description(status_prefix))]);
@@ -108,7 +108,7 @@ pub fn write_log_categories_and_experiment<M: Model>(xml: &mut Xml, status_prefi
 }
 
 /// `<UnitDefinitions>`: every unit of the table's Real variables, then the `extra` ones not among them.
-pub fn write_units<M: Model>(xml: &mut Xml, extra: &[&'static str]) {
+pub(crate) fn write_units<M: Model>(xml: &mut Xml, extra: &[&'static str]) {
     let mut units: Vec<&str> = Vec::new();
     for var in M::VARIABLES {
         if let Value::Real { unit: Some(unit), .. } = var.value {

@@ -13,12 +13,12 @@
 //! - [`snapshot`]: FMU states: taking, restoring, serializing and checking them.
 
 use super::kept::kept_rows;
-use call::StepCall;
 use super::logging::{LogCategory, Logger};
 use super::model::{unsupported, Context, InputPolynomial, Model};
 use super::state::{Interface, Standard, State};
 use super::status::{Fault, FmiResult, Status};
 use super::variables::{BaseType, Kept, Value, Variable};
+use call::StepCall;
 
 pub mod access;
 pub mod call;
@@ -35,50 +35,47 @@ pub use lifecycle::Lifecycle;
 pub use snapshot::Snapshots;
 pub use stepping::Stepping;
 
-
 /// How far a master's communication point may lie from the instance's time and still be taken as the same
 /// point: masters accumulate their clock by float addition, so drift of a few ulps per step is normal.
-pub(super) fn time_tolerance(t: f64) -> f64 {
+fn time_tolerance(t: f64) -> f64 {
     1e-9 * t.abs().max(1.0)
 }
 
 /// Everything of an instance that an FMU state captures: all but the logger and the resource location.
 #[derive(Clone)]
-pub(super) struct Snapshot<M> {
-    pub(super) model: M,
+struct Snapshot<M> {
+    model: M,
     /// The standard the instance was made through: a state restores only into an instance of the same one.
-    pub(super) standard: Standard,
+    standard: Standard,
     /// The interface the instance was made for: a state restores only into an instance of the same one.
-    pub(super) interface: Interface,
-    pub(super) state: State,
+    interface: Interface,
+    state: State,
     /// Whether `fmi2ExitInitializationMode` succeeded since the instance was made or reset: the model's
     /// parameters are then checked and what derives from them fixed. The state tells it but in `Error`, which
     /// an instance can reach before or after.
-    pub(super) initialized: bool,
-    pub(super) time: f64,
-    pub(super) last_successful_time: f64,
-    pub(super) start_time: f64,
-    pub(super) stop_time: Option<f64>,
-    pub(super) tolerance: Option<f64>,
-    pub(super) dirty: bool,
+    initialized: bool,
+    time: f64,
+    last_successful_time: f64,
+    start_time: f64,
+    stop_time: Option<f64>,
+    tolerance: Option<f64>,
+    dirty: bool,
     /// The inputs the master gave derivatives (`fmi2SetRealInputDerivatives`), at most one entry per input. The
     /// value and the derivatives given at one communication point, in either order, make one polynomial; it
     /// stays in force over the following steps until the master sets that input's value or derivatives at a
     /// later point. The model's own copy of the input follows the polynomial from step to step; `fmi2GetReal`
     /// reads back the polynomial's `value`, which is what the master set.
-    pub(super) input_polynomials: Vec<InputPolynomial>,
+    input_polynomials: Vec<InputPolynomial>,
     /// FMI 2.0 Model Exchange: the discrete inputs the master changed in Continuous-Time Mode, (value reference,
     /// value), at most one entry per input, which take effect when the next event begins (`fmi2EnterEventMode`);
     /// `fmi2CompletedIntegratorStep` asks for that event. See [`Instance::discrete_in_continuous_time`].
-    pub(super) pending_discrete: Vec<(u32, i32)>,
+    pending_discrete: Vec<(u32, i32)>,
     /// Model Exchange: bit j is whether event indicator j was ≥ 0 where the integration last (re)started. The
     /// indicators are handed out shifted away from zero to that side by [`INDICATOR_SHIFT`], so that a restart
     /// never sits on a zero (FMI 2.0, 3.2.2: "The FMU must guarantee that at an event restart z_j ≠ 0, for
     /// example, by shifting z_j with a small value"): a hysteresis of 2·[`INDICATOR_SHIFT`] about each zero.
-    pub(super) indicator_sides: u32,
+    indicator_sides: u32,
 }
-
-
 
 /// An FMU instance of model `M`.
 pub struct Instance<M: Model> {
@@ -102,8 +99,11 @@ pub struct Instance<M: Model> {
     settable_inputs: [u64; STATES],
     /// The Real rows' getters by value reference (`None` for the rows of other types), copied out of the table at
     /// instantiation: the hot get call indexes these rather than match each row's `Value`.
-    real_getters: Box<[Option<fn(&M) -> f64>]>,
+    real_getters: Box<[Option<RealGetter<M>>]>,
 }
+
+/// The getter of a Real row of the table.
+type RealGetter<M> = fn(&M) -> f64;
 
 /// The calls of an instance, whatever its model: what the fronts' C exports see, one trait per concern.
 pub trait Component: Lifecycle + Access + Stepping + Events + Derivatives + Snapshots {}
@@ -111,11 +111,11 @@ pub trait Component: Lifecycle + Access + Stepping + Events + Derivatives + Snap
 impl<T: Lifecycle + Access + Stepping + Events + Derivatives + Snapshots> Component for T {}
 
 /// The number of [`State`]s, for per-state tables.
-pub(super) const STATES: usize = 9;
+const STATES: usize = 9;
 
 /// The position of `state` in per-state tables.
 #[inline]
-pub(super) fn state_index(state: State) -> usize {
+fn state_index(state: State) -> usize {
     (state as u32).trailing_zeros() as usize
 }
 
@@ -154,7 +154,7 @@ impl<M: Model> Instance<M> {
     }
 
     /// See [`Instance::settable_inputs`].
-    pub(super) fn settable_inputs() -> [u64; STATES] {
+    fn settable_inputs() -> [u64; STATES] {
         let (first, count) = Self::INPUTS;
         let mut masks = [0; STATES];
         for state in State::RESTORABLE.into_iter().chain([State::Fatal]) {
@@ -168,7 +168,7 @@ impl<M: Model> Instance<M> {
     }
 
     /// The instance as `fmi2Instantiate` leaves it, and `fmi2Reset` again.
-    pub(super) fn fresh(standard: Standard, interface: Interface) -> Snapshot<M> {
+    fn fresh(standard: Standard, interface: Interface) -> Snapshot<M> {
         Snapshot {
             model: Self::model_with_start_values(),
             standard,
@@ -187,7 +187,7 @@ impl<M: Model> Instance<M> {
         }
     }
 
-    pub(super) fn model_with_start_values() -> M {
+    fn model_with_start_values() -> M {
         let mut model = M::new();
         for var in M::VARIABLES {
             match var.value {
@@ -210,12 +210,12 @@ impl<M: Model> Instance<M> {
         self.now.time
     }
 
-    pub(super) fn context(&self) -> Context<'_> {
+    fn context(&self) -> Context<'_> {
         self.now.context(&self.logger)
     }
 
     /// Refuse a call whose capability the model does not declare.
-    pub(super) fn require(declared: bool, what: &str) -> FmiResult {
+    fn require(declared: bool, what: &str) -> FmiResult {
         if declared {
             Ok(())
         } else {
@@ -228,7 +228,7 @@ impl<M: Model> Instance<M> {
     /// calls by those names, an FMI 3.0 instance says which operation of the core its call came to instead (its
     /// own function is named in the messages of a failure).
     #[inline(always)]
-    pub(super) fn trace(&self, call: impl FnOnce() -> String) {
+    fn trace(&self, call: impl FnOnce() -> String) {
         if self.logger.is_enabled(LogCategory::Calls) {
             self.log_call(call);
         }
@@ -237,7 +237,7 @@ impl<M: Model> Instance<M> {
     /// Out of line, so that the hot calls do not carry the formatting when no one listens.
     #[cold]
     #[inline(never)]
-    pub(super) fn log_call(&self, call: impl FnOnce() -> String) {
+    fn log_call(&self, call: impl FnOnce() -> String) {
         let call = call();
         match self.now.standard {
             Standard::Fmi2 => self.logger.log(Status::Ok, LogCategory::Calls, &format!("fmi2{call}")),
@@ -248,12 +248,12 @@ impl<M: Model> Instance<M> {
     /// The row of value reference `vr`, which must be of type `expected`. Inlined for the hot path of every get
     /// and set; the messages are made out of line, only when the reference is wrong.
     #[inline]
-    pub(super) fn variable(&self, vr: u32, expected: BaseType) -> FmiResult<&'static Variable<M>> {
+    fn variable(&self, vr: u32, expected: BaseType) -> FmiResult<&'static Variable<M>> {
         Self::variable_of(vr, expected)
     }
 
     /// The variable `vr` of the table, which must be of type `expected`.
-    pub(super) fn variable_of(vr: u32, expected: BaseType) -> FmiResult<&'static Variable<M>> {
+    fn variable_of(vr: u32, expected: BaseType) -> FmiResult<&'static Variable<M>> {
         let table: &'static [Variable<M>] = M::VARIABLES;
         match table.get(vr as usize) {
             Some(var) if var.base_type() == expected => Ok(var),
@@ -263,7 +263,7 @@ impl<M: Model> Instance<M> {
 
     #[cold]
     #[inline(never)]
-    pub(super) fn wrong_reference(vr: u32, expected: BaseType) -> Fault {
+    fn wrong_reference(vr: u32, expected: BaseType) -> Fault {
         let table: &'static [Variable<M>] = M::VARIABLES;
         let Some(var) = table.get(vr as usize) else {
             return Fault::error(format!(
@@ -282,7 +282,7 @@ impl<M: Model> Instance<M> {
     }
 
     /// The values an Integer or enumeration variable can take.
-    pub(super) fn integer_range(var: &Variable<M>) -> std::ops::RangeInclusive<i32> {
+    fn integer_range(var: &Variable<M>) -> std::ops::RangeInclusive<i32> {
         match var.value {
             Value::Integer { min, max, .. } => min.unwrap_or(i32::MIN)..=max.unwrap_or(i32::MAX),
             Value::Enumeration { type_name, .. } => {
@@ -293,7 +293,7 @@ impl<M: Model> Instance<M> {
         }
     }
 
-    pub(super) fn check_lengths(vr: &[u32], n: usize) -> FmiResult {
+    fn check_lengths(vr: &[u32], n: usize) -> FmiResult {
         if vr.len() == n {
             Ok(())
         } else {
@@ -302,7 +302,7 @@ impl<M: Model> Instance<M> {
     }
 
     #[inline(always)]
-    pub(super) fn refresh(&mut self) {
+    fn refresh(&mut self) {
         if self.now.dirty {
             self.recalculate();
         }
@@ -310,7 +310,7 @@ impl<M: Model> Instance<M> {
 
     /// The outputs brought up to date after inputs changed. Out of line: after a step they are.
     #[inline(never)]
-    pub(super) fn recalculate(&mut self) {
+    fn recalculate(&mut self) {
         self.now.model.calculate();
         self.now.dirty = false;
     }
@@ -319,7 +319,7 @@ impl<M: Model> Instance<M> {
     /// Exchange the continuous-time states the model does not reset (FMI 3.0, 2.3.5: fmi3Set{VariableType} "can
     /// be called for variables with causality = input, causality = parameter and variability = tunable, and
     /// continuous-time states with reinit = false").
-    pub(super) fn check_settable(&self, var: &Variable<M>) -> FmiResult {
+    fn check_settable(&self, var: &Variable<M>) -> FmiResult {
         let fmi3_event_mode = self.now.standard == Standard::Fmi3
             && self.now.interface == Interface::ModelExchange
             && self.now.state == State::EventMode;
