@@ -1,4 +1,4 @@
-//! The resource-location URI: fmi2::uri and fmi2Instantiate, which reads it (tests/harness/mod.rs).
+//! The resource-location URI: core::uri and fmi2Instantiate, which reads it (tests/harness/mod.rs).
 #![no_main]
 
 #[path = "../../tests/harness/mod.rs"]
