@@ -1,7 +1,10 @@
-//! The FMI 3.0 C API: beside the FMI 2.0 one in the same binary (the names do not collide), and like it the only
-//! `unsafe` of its front. Every export hands its call to [`guard`]: the FMI 3.0 state table's check
-//! ([`Function::check`]), then the core, through the same panic-catching path and the same pointer helpers as the
-//! FMI 2.0 exports ([`crate::fmi2::exports`]).
+//! The FMI 3.0 C API: beside the FMI 2.0 one in the same binary (the names do not collide), and with the core's
+//! shared boundary ([`crate::core::boundary`]) the only `unsafe` of its front. Here: its C types and callback
+//! signatures as the standard's headers declare them, the master's logger behind them (the core's `LogSink`;
+//! FMI 3.0's callback is not variadic, the message goes as it is), instantiation, the life of an instance and
+//! getting and setting variables; in [`modes`], dependencies, FMU states, partial derivatives, Model Exchange
+//! and Co-Simulation. Every export hands its call to [`guard`]: the FMI 3.0 state table's check
+//! ([`Function::check`]), then the core, through the core's panic-catching path and pointer helpers.
 //!
 //! The pitfalls of FMI 3.0 that differ from FMI 2.0: `fmi3Boolean` is C `bool` (one byte; arrays from the master
 //! are read as bytes, so that a byte other than 0 or 1 is true rather than undefined behaviour), the logger is not
@@ -19,15 +22,19 @@
 use std::ffi::{c_char, c_int, c_void, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-use crate::fmi2::exports::{
-    c_string, component, input, load_state, output, plain, plain_slice, plain_slice_mut, run_call, store_state, text, texts,
+use crate::core::boundary::{
+    c_string, component, free_instance, input, into_component, output, plain, plain_slice, plain_slice_mut, run_call, text,
+    texts,
 };
-use crate::fmi2::instance::{attempt, panic_text, GetCall, HotCall, SetCall};
-use crate::fmi2::logging::{LogCategory, LogSink, Logger};
-use crate::fmi2::{Component, Fault, FmiResult, Interface, Standard, Status};
+use crate::core::instance::call::{attempt, panic_text, GetCall, HotCall, SetCall};
+use crate::core::{Component, Fault, FmiResult, Interface, LogCategory, LogSink, Logger, Standard, Status};
 
+use super::access;
 use super::state::Function;
-use super::CAPABILITIES;
+
+pub mod modes;
+
+pub use modes::*;
 
 pub type fmi3Instance = *mut c_void;
 pub type fmi3InstanceEnvironment = *mut c_void;
@@ -96,13 +103,13 @@ impl LogSink for MasterLogger {
     }
 }
 
-fn guard(instance: fmi3Instance, f: Function, body: impl FnOnce(&mut dyn Component) -> FmiResult) -> fmi3Status {
+pub(super) fn guard(instance: fmi3Instance, f: Function, body: impl FnOnce(&mut dyn Component) -> FmiResult) -> fmi3Status {
     let begin = |i: &mut dyn Component| f.check(i.standard(), i.interface(), i.state());
     run_call(instance, f.name(), f == Function::DoStep, begin, body) as fmi3Status
 }
 
 /// [`guard`] for an instance in hand (the full path a usual call falls back to).
-fn fully(i: &mut dyn Component, f: Function, body: impl FnOnce(&mut dyn Component) -> FmiResult) -> Status {
+pub(super) fn fully(i: &mut dyn Component, f: Function, body: impl FnOnce(&mut dyn Component) -> FmiResult) -> Status {
     let begin = |i: &mut dyn Component| f.check(i.standard(), i.interface(), i.state());
     attempt(i, f.name(), f == Function::DoStep, begin, body)
 }
@@ -110,7 +117,7 @@ fn fully(i: &mut dyn Component, f: Function, body: impl FnOnce(&mut dyn Componen
 /// A pointer the call writes its answer through: NULL is an error naming the argument.
 ///
 /// SAFETY: where `p` is not NULL, it must point to a writable `T`.
-unsafe fn answer<'a, T>(p: *mut T, what: &str) -> FmiResult<&'a mut T> {
+pub(super) unsafe fn answer<'a, T>(p: *mut T, what: &str) -> FmiResult<&'a mut T> {
     p.as_mut().ok_or_else(|| Fault::error(format!("the {what} argument is NULL")))
 }
 
@@ -159,12 +166,12 @@ unsafe fn instantiate(
         // No model reads resources: take the path whatever its encoding, as for the instance name.
         let resources = (!resourcePath.is_null()).then(|| CStr::from_ptr(resourcePath).to_string_lossy().into_owned());
         let logger = Logger::new(sink(), name, loggingOn != 0).respecting_settings();
-        crate::fmus::instantiate_through(Standard::Fmi3, token, interface, logger, loggingOn != 0, resources)
-            .map(|instance| Box::into_raw(Box::new(instance)) as fmi3Instance)
+        crate::registry::instantiate_through(Standard::Fmi3, token, interface, logger, loggingOn != 0, resources)
+            .map(into_component)
             .ok_or_else(|| {
                 format!(
                     "instantiationToken {token} is not the token of any FMU this binary implements ({})",
-                    crate::fmus::known_through(Standard::Fmi3)
+                    crate::registry::known_through(Standard::Fmi3)
                 )
             })
     }));
@@ -239,7 +246,7 @@ pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
     );
     if eventModeUsed != 0 {
         // SAFETY: NULL or the instance just made.
-        if let Some(made) = crate::fmi2::exports::component(instance) {
+        if let Some(made) = component(instance) {
             made.use_event_mode();
         }
     }
@@ -277,12 +284,7 @@ pub unsafe extern "C" fn fmi3InstantiateScheduledExecution(
 /// SAFETY: `instance` must be NULL or an instance not yet freed.
 #[no_mangle]
 pub unsafe extern "C" fn fmi3FreeInstance(instance: fmi3Instance) {
-    if instance.is_null() {
-        return;
-    }
-    // SAFETY: `instance` came from `Box::into_raw` in `instantiate`.
-    let instance = Box::from_raw(instance as *mut Box<dyn Component>);
-    let _ = catch_unwind(AssertUnwindSafe(move || drop(instance)));
+    free_instance(instance)
 }
 
 /// SAFETY: pointers as the standard describes.
@@ -314,7 +316,7 @@ pub unsafe extern "C" fn fmi3EnterInitializationMode(
 ) -> fmi3Status {
     let tolerance = (toleranceDefined != 0).then_some(tolerance);
     let stop = (stopTimeDefined != 0).then_some(stopTime);
-    guard(instance, Function::EnterInitializationMode, |i| super::enter_initialization_mode(i, tolerance, startTime, stop))
+    guard(instance, Function::EnterInitializationMode, |i| access::enter_initialization_mode(i, tolerance, startTime, stop))
 }
 
 /// SAFETY: `instance` as for every export.
@@ -423,7 +425,7 @@ static GET_FLOAT64: GetCall = HotCall {
     standard: Standard::Fmi3,
     allowed: Function::GetFloat64.allowed(),
     name: Function::GetFloat64.name(),
-    otherwise: |i, vr, values| fully(i, Function::GetFloat64, |i| super::get_float64(i, vr, values)),
+    otherwise: |i, vr, values| fully(i, Function::GetFloat64, |i| access::get_float64(i, vr, values)),
 };
 
 /// `fmi3GetFloat64` with arguments the usual call does not take: the full path, which names what is wrong. Out of line.
@@ -435,7 +437,7 @@ unsafe fn get_float64_otherwise(
     values: *mut fmi3Float64,
     n: usize,
 ) -> fmi3Status {
-    guard(instance, Function::GetFloat64, |i| super::get_float64(i, input(vr, nvr, "valueReferences")?, output(values, n, "values")?))
+    guard(instance, Function::GetFloat64, |i| access::get_float64(i, input(vr, nvr, "valueReferences")?, output(values, n, "values")?))
 }
 
 /// SAFETY: arrays of the given lengths, as the standard describes.
@@ -463,7 +465,7 @@ static SET_FLOAT64: SetCall = HotCall {
     standard: Standard::Fmi3,
     allowed: Function::SetFloat64.allowed(),
     name: Function::SetFloat64.name(),
-    otherwise: |i, vr, values| fully(i, Function::SetFloat64, |i| super::set_float64(i, vr, values)),
+    otherwise: |i, vr, values| fully(i, Function::SetFloat64, |i| access::set_float64(i, vr, values)),
 };
 
 /// `fmi3SetFloat64` with arguments the usual call does not take: the full path, which names what is wrong. Out of line.
@@ -475,7 +477,7 @@ unsafe fn set_float64_otherwise(
     values: *const fmi3Float64,
     n: usize,
 ) -> fmi3Status {
-    guard(instance, Function::SetFloat64, |i| super::set_float64(i, input(vr, nvr, "valueReferences")?, input(values, n, "values")?))
+    guard(instance, Function::SetFloat64, |i| access::set_float64(i, input(vr, nvr, "valueReferences")?, input(values, n, "values")?))
 }
 
 /// SAFETY: arrays of the given lengths, as the standard describes.
@@ -488,7 +490,7 @@ pub unsafe extern "C" fn fmi3GetInt32(
     nValues: usize,
 ) -> fmi3Status {
     guard(instance, Function::GetInt32, |i| {
-        super::get_int32(i, input(valueReferences, nValueReferences, "valueReferences")?, output(values, nValues, "values")?)
+        access::get_int32(i, input(valueReferences, nValueReferences, "valueReferences")?, output(values, nValues, "values")?)
     })
 }
 
@@ -502,7 +504,7 @@ pub unsafe extern "C" fn fmi3SetInt32(
     nValues: usize,
 ) -> fmi3Status {
     guard(instance, Function::SetInt32, |i| {
-        super::set_int32(i, input(valueReferences, nValueReferences, "valueReferences")?, input(values, nValues, "values")?)
+        access::set_int32(i, input(valueReferences, nValueReferences, "valueReferences")?, input(values, nValues, "values")?)
     })
 }
 
@@ -516,7 +518,7 @@ pub unsafe extern "C" fn fmi3GetInt64(
     nValues: usize,
 ) -> fmi3Status {
     guard(instance, Function::GetInt64, |i| {
-        super::get_int64(i, input(valueReferences, nValueReferences, "valueReferences")?, output(values, nValues, "values")?)
+        access::get_int64(i, input(valueReferences, nValueReferences, "valueReferences")?, output(values, nValues, "values")?)
     })
 }
 
@@ -530,7 +532,7 @@ pub unsafe extern "C" fn fmi3SetInt64(
     nValues: usize,
 ) -> fmi3Status {
     guard(instance, Function::SetInt64, |i| {
-        super::set_int64(i, input(valueReferences, nValueReferences, "valueReferences")?, input(values, nValues, "values")?)
+        access::set_int64(i, input(valueReferences, nValueReferences, "valueReferences")?, input(values, nValues, "values")?)
     })
 }
 
@@ -547,7 +549,7 @@ pub unsafe extern "C" fn fmi3GetBoolean(
         // Written as bytes, read back by the master as C bool: 0 or 1 only.
         let out = output(values as *mut u8, nValues, "values")?;
         let mut answers = vec![false; out.len()];
-        super::get_boolean(i, input(valueReferences, nValueReferences, "valueReferences")?, &mut answers)?;
+        access::get_boolean(i, input(valueReferences, nValueReferences, "valueReferences")?, &mut answers)?;
         for (o, a) in out.iter_mut().zip(answers) {
             *o = a as u8;
         }
@@ -565,7 +567,7 @@ pub unsafe extern "C" fn fmi3SetBoolean(
     nValues: usize,
 ) -> fmi3Status {
     guard(instance, Function::SetBoolean, |i| {
-        super::set_boolean(i, input(valueReferences, nValueReferences, "valueReferences")?, input(values, nValues, "values")?)
+        access::set_boolean(i, input(valueReferences, nValueReferences, "valueReferences")?, input(values, nValues, "values")?)
     })
 }
 
@@ -584,7 +586,7 @@ macro_rules! absent_type {
         ) -> fmi3Status {
             guard(instance, Function::$get_row, |i| {
                 output(values, nValues, "values")?;
-                super::no_variables_of(i, $name, input(valueReferences, nValueReferences, "valueReferences")?, nValues)
+                access::no_variables_of(i, $name, input(valueReferences, nValueReferences, "valueReferences")?, nValues)
             })
         }
 
@@ -599,7 +601,7 @@ macro_rules! absent_type {
         ) -> fmi3Status {
             guard(instance, Function::$set_row, |i| {
                 input(values, nValues, "values")?;
-                super::no_variables_of(i, $name, input(valueReferences, nValueReferences, "valueReferences")?, nValues)
+                access::no_variables_of(i, $name, input(valueReferences, nValueReferences, "valueReferences")?, nValues)
             })
         }
     )*};
@@ -629,7 +631,7 @@ pub unsafe extern "C" fn fmi3GetBinary(
     guard(instance, Function::GetBinary, |i| {
         output(valueSizes, nValues, "valueSizes")?;
         output(values, nValues, "values")?;
-        super::no_variables_of(i, "Binary", input(valueReferences, nValueReferences, "valueReferences")?, nValues)
+        access::no_variables_of(i, "Binary", input(valueReferences, nValueReferences, "valueReferences")?, nValues)
     })
 }
 
@@ -646,7 +648,7 @@ pub unsafe extern "C" fn fmi3SetBinary(
     guard(instance, Function::SetBinary, |i| {
         input(valueSizes, nValues, "valueSizes")?;
         input(values, nValues, "values")?;
-        super::no_variables_of(i, "Binary", input(valueReferences, nValueReferences, "valueReferences")?, nValues)
+        access::no_variables_of(i, "Binary", input(valueReferences, nValueReferences, "valueReferences")?, nValues)
     })
 }
 
@@ -677,399 +679,3 @@ no_clocks! {
     fmi3ActivateModelPartition, ActivateModelPartition, (clockReference: fmi3ValueReference, activationTime: fmi3Float64);
 }
 
-// ------------------------------------------------------------------------------------------------------------
-// Variable dependencies, FMU states, derivatives
-// ------------------------------------------------------------------------------------------------------------
-
-/// SAFETY: pointers as the standard describes.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetNumberOfVariableDependencies(
-    instance: fmi3Instance,
-    valueReference: fmi3ValueReference,
-    nDependencies: *mut usize,
-) -> fmi3Status {
-    guard(instance, Function::GetNumberOfVariableDependencies, |i| {
-        let n = answer(nDependencies, "nDependencies")?;
-        *n = super::dependencies(i, valueReference)?.len();
-        Ok(())
-    })
-}
-
-/// SAFETY: arrays as the standard describes.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetVariableDependencies(
-    instance: fmi3Instance,
-    dependent: fmi3ValueReference,
-    elementIndicesOfDependent: *mut usize,
-    independents: *mut fmi3ValueReference,
-    elementIndicesOfIndependents: *mut usize,
-    dependencyKinds: *mut fmi3DependencyKind,
-    nDependencies: usize,
-) -> fmi3Status {
-    guard(instance, Function::GetVariableDependencies, |i| {
-        let knowns = super::dependencies(i, dependent)?;
-        if nDependencies != knowns.len() {
-            return Err(Fault::error(format!(
-                "nDependencies = {nDependencies} but value reference {dependent} has {} (fmi3GetNumberOfVariableDependencies)",
-                knowns.len()
-            )));
-        }
-        let dependent_elements = output(elementIndicesOfDependent, nDependencies, "elementIndicesOfDependent")?;
-        let independents = output(independents, nDependencies, "independents")?;
-        let independent_elements = output(elementIndicesOfIndependents, nDependencies, "elementIndicesOfIndependents")?;
-        let kinds = output(dependencyKinds, nDependencies, "dependencyKinds")?;
-        // Every variable is a scalar (element index 0); the model structure says whether an unknown depends on a
-        // known, not how, so each dependency is of the kind that covers all: fmi3Dependent.
-        for (k, &known) in knowns.iter().enumerate() {
-            (dependent_elements[k], independents[k], independent_elements[k], kinds[k]) = (0, known, 0, fmi3Dependent);
-        }
-        Ok(())
-    })
-}
-
-/// SAFETY: pointers as the standard describes.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetFMUState(instance: fmi3Instance, FMUState: *mut fmi3FMUState) -> fmi3Status {
-    guard(instance, Function::GetFmuState, |i| {
-        super::require(CAPABILITIES.fmu_state, "fmi3GetFMUState", i.identifier())?;
-        let slot = answer(FMUState, "FMUState")?;
-        let state = i.get_fmu_state()?;
-        store_state(slot, state);
-        Ok(())
-    })
-}
-
-/// SAFETY: pointers as the standard describes.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3SetFMUState(instance: fmi3Instance, FMUState: fmi3FMUState) -> fmi3Status {
-    guard(instance, Function::SetFmuState, |i| {
-        super::require(CAPABILITIES.fmu_state, "fmi3SetFMUState", i.identifier())?;
-        i.set_fmu_state(load_state(FMUState)?.as_ref())
-    })
-}
-
-/// SAFETY: pointers as the standard describes.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3FreeFMUState(instance: fmi3Instance, FMUState: *mut fmi3FMUState) -> fmi3Status {
-    guard(instance, Function::FreeFmuState, |i| {
-        super::require(CAPABILITIES.fmu_state, "fmi3FreeFMUState", i.identifier())?;
-        // As in FMI 2.0: a NULL pointer, or a pointer to NULL, is ignored.
-        let Some(slot) = FMUState.as_mut() else { return Ok(()) };
-        if !slot.is_null() {
-            drop(Box::from_raw(*slot as *mut crate::fmi2::exports::StateBox));
-            *slot = std::ptr::null_mut();
-        }
-        Ok(())
-    })
-}
-
-/// SAFETY: pointers as the standard describes.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3SerializedFMUStateSize(
-    instance: fmi3Instance,
-    FMUState: fmi3FMUState,
-    size: *mut usize,
-) -> fmi3Status {
-    guard(instance, Function::SerializedFmuStateSize, |i| {
-        super::require(CAPABILITIES.fmu_state, "fmi3SerializedFMUStateSize", i.identifier())?;
-        let size = answer(size, "size")?;
-        *size = i.serialize_fmu_state(load_state(FMUState)?.as_ref())?.len();
-        Ok(())
-    })
-}
-
-/// SAFETY: pointers as the standard describes.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3SerializeFMUState(
-    instance: fmi3Instance,
-    FMUState: fmi3FMUState,
-    serializedState: *mut fmi3Byte,
-    size: usize,
-) -> fmi3Status {
-    guard(instance, Function::SerializeFmuState, |i| {
-        super::require(CAPABILITIES.fmu_state, "fmi3SerializeFMUState", i.identifier())?;
-        let bytes = i.serialize_fmu_state(load_state(FMUState)?.as_ref())?;
-        if size < bytes.len() {
-            return Err(Fault::error(format!("the buffer has {size} bytes, the state needs {}", bytes.len())));
-        }
-        output(serializedState, size, "serializedState")?[..bytes.len()].copy_from_slice(&bytes);
-        Ok(())
-    })
-}
-
-/// SAFETY: pointers as the standard describes.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3DeserializeFMUState(
-    instance: fmi3Instance,
-    serializedState: *const fmi3Byte,
-    size: usize,
-    FMUState: *mut fmi3FMUState,
-) -> fmi3Status {
-    guard(instance, Function::DeserializeFmuState, |i| {
-        super::require(CAPABILITIES.fmu_state, "fmi3DeserializeFMUState", i.identifier())?;
-        let slot = answer(FMUState, "FMUState")?;
-        let state = i.deserialize_fmu_state(input(serializedState, size, "serializedState")?)?;
-        store_state(slot, state);
-        Ok(())
-    })
-}
-
-/// SAFETY: arrays as the standard describes.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetDirectionalDerivative(
-    instance: fmi3Instance,
-    unknowns: *const fmi3ValueReference,
-    nUnknowns: usize,
-    knowns: *const fmi3ValueReference,
-    nKnowns: usize,
-    seed: *const fmi3Float64,
-    nSeed: usize,
-    sensitivity: *mut fmi3Float64,
-    nSensitivity: usize,
-) -> fmi3Status {
-    guard(instance, Function::GetDirectionalDerivative, |i| {
-        super::require(CAPABILITIES.directional_derivatives, "fmi3GetDirectionalDerivative", i.identifier())?;
-        super::check_scalars(nKnowns, nSeed)?;
-        super::check_scalars(nUnknowns, nSensitivity)?;
-        i.get_directional_derivative(
-            input(unknowns, nUnknowns, "unknowns")?,
-            input(knowns, nKnowns, "knowns")?,
-            input(seed, nSeed, "seed")?,
-            output(sensitivity, nSensitivity, "sensitivity")?,
-        )
-    })
-}
-
-/// SAFETY: arrays as the standard describes.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetAdjointDerivative(
-    instance: fmi3Instance,
-    unknowns: *const fmi3ValueReference,
-    nUnknowns: usize,
-    knowns: *const fmi3ValueReference,
-    nKnowns: usize,
-    seed: *const fmi3Float64,
-    nSeed: usize,
-    sensitivity: *mut fmi3Float64,
-    nSensitivity: usize,
-) -> fmi3Status {
-    guard(instance, Function::GetAdjointDerivative, |i| {
-        super::require(CAPABILITIES.adjoint_derivatives, "fmi3GetAdjointDerivative", i.identifier())?;
-        super::check_scalars(nUnknowns, nSeed)?;
-        super::check_scalars(nKnowns, nSensitivity)?;
-        i.get_adjoint_derivative(
-            input(unknowns, nUnknowns, "unknowns")?,
-            input(knowns, nKnowns, "knowns")?,
-            input(seed, nSeed, "seed")?,
-            output(sensitivity, nSensitivity, "sensitivity")?,
-        )
-    })
-}
-
-// ------------------------------------------------------------------------------------------------------------
-// Model Exchange
-// ------------------------------------------------------------------------------------------------------------
-
-/// SAFETY: `instance` as for every export.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3EnterContinuousTimeMode(instance: fmi3Instance) -> fmi3Status {
-    guard(instance, Function::EnterContinuousTimeMode, |i| i.enter_continuous_time_mode())
-}
-
-/// SAFETY: the output pointers must be NULL or point to one value each.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3CompletedIntegratorStep(
-    instance: fmi3Instance,
-    noSetFMUStatePriorToCurrentPoint: fmi3BooleanIn,
-    enterEventMode: *mut fmi3Boolean,
-    terminateSimulation: *mut fmi3Boolean,
-) -> fmi3Status {
-    // No state is kept for a roll-back, so whether the master may still roll back changes nothing.
-    let _ = noSetFMUStatePriorToCurrentPoint;
-    guard(instance, Function::CompletedIntegratorStep, |i| {
-        let enter = answer(enterEventMode, "enterEventMode")?;
-        let terminate = answer(terminateSimulation, "terminateSimulation")?;
-        (*enter, *terminate) = i.completed_integrator_step()?;
-        Ok(())
-    })
-}
-
-/// SAFETY: `instance` as for every export.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3SetTime(instance: fmi3Instance, time: fmi3Float64) -> fmi3Status {
-    guard(instance, Function::SetTime, |i| i.set_time(time))
-}
-
-/// SAFETY: `continuousStates` must be NULL or point to `nContinuousStates` values.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3SetContinuousStates(
-    instance: fmi3Instance,
-    continuousStates: *const fmi3Float64,
-    nContinuousStates: usize,
-) -> fmi3Status {
-    guard(instance, Function::SetContinuousStates, |i| {
-        i.set_continuous_states(input(continuousStates, nContinuousStates, "continuousStates")?)
-    })
-}
-
-/// SAFETY: `derivatives` must be NULL or point to `nContinuousStates` writable values.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetContinuousStateDerivatives(
-    instance: fmi3Instance,
-    derivatives: *mut fmi3Float64,
-    nContinuousStates: usize,
-) -> fmi3Status {
-    guard(instance, Function::GetContinuousStateDerivatives, |i| {
-        i.get_derivatives(output(derivatives, nContinuousStates, "derivatives")?)
-    })
-}
-
-/// SAFETY: `eventIndicators` must be NULL or point to `nEventIndicators` writable values.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetEventIndicators(
-    instance: fmi3Instance,
-    eventIndicators: *mut fmi3Float64,
-    nEventIndicators: usize,
-) -> fmi3Status {
-    guard(instance, Function::GetEventIndicators, |i| {
-        i.get_event_indicators(output(eventIndicators, nEventIndicators, "eventIndicators")?)
-    })
-}
-
-/// SAFETY: `continuousStates` must be NULL or point to `nContinuousStates` writable values.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetContinuousStates(
-    instance: fmi3Instance,
-    continuousStates: *mut fmi3Float64,
-    nContinuousStates: usize,
-) -> fmi3Status {
-    guard(instance, Function::GetContinuousStates, |i| {
-        i.get_continuous_states(output(continuousStates, nContinuousStates, "continuousStates")?)
-    })
-}
-
-/// SAFETY: `nominals` must be NULL or point to `nContinuousStates` writable values.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetNominalsOfContinuousStates(
-    instance: fmi3Instance,
-    nominals: *mut fmi3Float64,
-    nContinuousStates: usize,
-) -> fmi3Status {
-    guard(instance, Function::GetNominalsOfContinuousStates, |i| {
-        i.get_nominals_of_continuous_states(output(nominals, nContinuousStates, "nominals")?)
-    })
-}
-
-/// SAFETY: `nEventIndicators` must be NULL or point to a writable value.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetNumberOfEventIndicators(instance: fmi3Instance, nEventIndicators: *mut usize) -> fmi3Status {
-    guard(instance, Function::GetNumberOfEventIndicators, |i| {
-        *answer(nEventIndicators, "nEventIndicators")? = i.number_of_event_indicators();
-        Ok(())
-    })
-}
-
-/// SAFETY: `nContinuousStates` must be NULL or point to a writable value.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetNumberOfContinuousStates(instance: fmi3Instance, nContinuousStates: *mut usize) -> fmi3Status {
-    guard(instance, Function::GetNumberOfContinuousStates, |i| {
-        *answer(nContinuousStates, "nContinuousStates")? = i.number_of_continuous_states();
-        Ok(())
-    })
-}
-
-// ------------------------------------------------------------------------------------------------------------
-// Co-Simulation
-// ------------------------------------------------------------------------------------------------------------
-
-/// SAFETY: `instance` as for every export.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3EnterStepMode(instance: fmi3Instance) -> fmi3Status {
-    guard(instance, Function::EnterStepMode, |i| i.enter_step_mode())
-}
-
-/// SAFETY: arrays of the given lengths, as the standard describes.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetOutputDerivatives(
-    instance: fmi3Instance,
-    valueReferences: *const fmi3ValueReference,
-    nValueReferences: usize,
-    orders: *const fmi3Int32,
-    values: *mut fmi3Float64,
-    nValues: usize,
-) -> fmi3Status {
-    guard(instance, Function::GetOutputDerivatives, |i| {
-        super::require(CAPABILITIES.output_derivatives, "fmi3GetOutputDerivatives", i.identifier())?;
-        super::check_scalars(nValueReferences, nValues)?;
-        i.get_real_output_derivatives(
-            input(valueReferences, nValueReferences, "valueReferences")?,
-            input(orders, nValueReferences, "orders")?,
-            output(values, nValues, "values")?,
-        )
-    })
-}
-
-/// SAFETY: the output pointers must be NULL or point to one value each.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3DoStep(
-    instance: fmi3Instance,
-    currentCommunicationPoint: fmi3Float64,
-    communicationStepSize: fmi3Float64,
-    noSetFMUStatePriorToCurrentPoint: fmi3BooleanIn,
-    eventHandlingNeeded: *mut fmi3Boolean,
-    terminateSimulation: *mut fmi3Boolean,
-    earlyReturn: *mut fmi3Boolean,
-    lastSuccessfulTime: *mut fmi3Float64,
-) -> fmi3Status {
-    // Whether the master may still roll back changes nothing: a state is a copy, and none is kept here.
-    let _ = noSetFMUStatePriorToCurrentPoint;
-    // The usual step first, as fmi2DoStep's: every answer pointer given (and, checked in the instance, no Event
-    // Mode to ask for).
-    let answers = !eventHandlingNeeded.is_null()
-        && !terminateSimulation.is_null()
-        && !earlyReturn.is_null()
-        && !lastSuccessfulTime.is_null();
-    if let Some(i) = component(instance).filter(|_| answers) {
-        let (f, (t, h)) = (Function::DoStep, (currentCommunicationPoint, communicationStepSize));
-        if let Some((status, time)) = i.step_plainly(Standard::Fmi3, f.allowed(), f.name(), t, h) {
-            // As below: the master learns where the instance is (after fmi3Discard, still at t).
-            (*eventHandlingNeeded, *earlyReturn, *terminateSimulation) = (false, false, false);
-            *lastSuccessfulTime = time;
-            return status as fmi3Status;
-        }
-    }
-    do_step_otherwise(instance, currentCommunicationPoint, communicationStepSize, eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime)
-}
-
-/// `fmi3DoStep` where the usual step declined: the full path. Out of line.
-#[inline(never)]
-unsafe fn do_step_otherwise(
-    instance: fmi3Instance,
-    currentCommunicationPoint: fmi3Float64,
-    communicationStepSize: fmi3Float64,
-    eventHandlingNeeded: *mut fmi3Boolean,
-    terminateSimulation: *mut fmi3Boolean,
-    earlyReturn: *mut fmi3Boolean,
-    lastSuccessfulTime: *mut fmi3Float64,
-) -> fmi3Status {
-    guard(instance, Function::DoStep, |i| {
-        let event = answer(eventHandlingNeeded, "eventHandlingNeeded")?;
-        let terminate = answer(terminateSimulation, "terminateSimulation")?;
-        let early = answer(earlyReturn, "earlyReturn")?;
-        let last = answer(lastSuccessfulTime, "lastSuccessfulTime")?;
-        // With Event Mode, a step in which a discrete variable changed (the controller's release, the closed loop's
-        // switch, the plant's rod passing the horizontal changes none) asks for Event Mode at its end, where the
-        // master sets the inputs of that instant and the event iteration latches what depends on them.
-        let before = if i.event_mode_used() { i.discrete_values() } else { Vec::new() };
-        let outcome = i.do_step(currentCommunicationPoint, communicationStepSize);
-        // Also after a discarded step, which leaves the instance at the communication point in Step Mode, where
-        // the master may step again with a smaller step: nothing asks to end the simulation. earlyReturn is never
-        // set: FMI 3.0, 4.2.1, "earlyReturn = fmi3True must not be used to signal that the requested step was not
-        // completed due to an error".
-        *event = outcome.is_ok() && i.event_mode_used() && i.discrete_values() != before;
-        *early = false;
-        *terminate = false;
-        *last = i.time();
-        outcome
-    })
-}
