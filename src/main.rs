@@ -291,13 +291,13 @@ fn figures(tr: &Trajectory, theta_i: f64, t_hold: f64, v_ref: f64) -> Figures {
     }
 }
 
-/// One printed line: quantity, this run, model.md's reference, the paper's.
+/// One printed line: quantity, this run, the reference of docs/model.md, the paper's.
 fn line(quantity: &str, run: String, reference: &str, paper: &str) -> String {
     format!("  {quantity:<36} {run:>18}   {reference:<32} {paper}\n")
 }
 
 fn report(f: &Figures, args: &RunArgs, paper_scenario: bool) -> String {
-    // model.md's and the paper's figures are for the paper's scenario only.
+    // docs/model.md's and the paper's figures are for the paper's scenario only.
     let refs = |reference: &'static str, paper: &'static str| if paper_scenario { (reference, paper) } else { ("", "") };
     let mut text = format!(
         "Closed loop: theta_i = {} rad, t_hold = {} s, {} plant, {} s (Segway FMU through the FMI C API)\n\n",
@@ -306,7 +306,7 @@ fn report(f: &Figures, args: &RunArgs, paper_scenario: bool) -> String {
         args.dynamics.name(),
         args.stop_time
     );
-    text += &line("quantity", "this run".into(), "model.md reference", "paper");
+    text += &line("quantity", "this run".into(), "reference (docs/model.md)", "paper");
     let rows: [(&str, String, (&str, &str)); 9] = [
         ("v_ref (m/s)", format!("{:.6}", f.v_ref), refs("2.681685", "-")),
         ("x(t_hold) (m)", format!("{:.6}", f.x_release), refs("6.544749", "about 7 (Fig. 7, 8)")),
@@ -428,7 +428,7 @@ fn analysis() -> Result<String, String> {
         let _ = writeln!(text, "  {:>14}  zeros {}   (paper, Table 4: {})", "", list(&tf.zeros()), paper_zeros[i]);
         let _ = writeln!(text, "  {:>14}  poles {}   (paper: ±2.597, 0, 0)\n", "", list(&tf.poles()));
     }
-    let _ = writeln!(text, "  open-loop poles (eigenvalues of A): {}   (model.md: 0, 0, ±2.596638)\n", list(&open_loop_poles(&c)));
+    let _ = writeln!(text, "  open-loop poles (eigenvalues of A): {}   (docs/model.md: 0, 0, ±2.596638)\n", list(&open_loop_poles(&c)));
     let ctrb = controllability_matrix(&c);
     let paper_ctrb: Matrix4<f64> = Matrix4::new(
         0.0, 4.3735, 0.0, 10.8885, 4.3735, 0.0, 10.8885, 0.0, 0.0, -2.9270, 0.0, -19.7354, -2.9270, 0.0, -19.7354, 0.0,
@@ -460,7 +460,7 @@ fn analysis() -> Result<String, String> {
     let _ = writeln!(text, "    K2 = {}", row(&gains.mode2));
     let _ = writeln!(text, "    paper:  [-0.4839, -1.6129, -13.7056, -7.5347]");
     let _ = writeln!(text, "    eig(A - B K2) = {}", list(&eig(&gains.mode2)));
-    let _ = writeln!(text, "    model.md: -12.7244, -0.50020, -0.88769 ± 0.79124j");
+    let _ = writeln!(text, "    docs/model.md: -12.7244, -0.50020, -0.88769 ± 0.79124j");
     Ok(text)
 }
 

@@ -24,7 +24,7 @@
 //! | to the tool                       | meaning                                                                 |
 //! |-----------------------------------|-------------------------------------------------------------------------|
 //! | `sample` `t` `x` `v` `θ` `ω` `T`  | with `--trajectory`: one communication point of the run whose row follows |
-//! | `row` `INDEX` `x_final` `x_target` `stop_error` `settling_time` `peak_torque` `max_abs_theta` `peak_jerk` `toppled` `error` | one run's figures (README, "Studies at scale"): floats as the shortest text that reads back to the same bits, `toppled` true or false, the error (empty, or the FMI call and the FMU's own message) with `\`, tab and newline escaped as `\\`, `\t`, `\n` |
+//! | `row` `INDEX` `x_final` `x_target` `stop_error` `settling_time` `peak_torque` `max_abs_theta` `peak_jerk` `toppled` `error` | one run's figures (docs/studies.md): floats as the shortest text that reads back to the same bits, `toppled` true or false, the error (empty, or the FMI call and the FMU's own message) with `\`, tab and newline escaped as `\\`, `\t`, `\n` |
 //! | `end`                             | the batch is done (and stdout flushed)                                  |
 //!
 //! A batch is read whole before its first run, so the tool may write all of it before it reads a row: neither

@@ -1,4 +1,4 @@
-//! The SegwayController FMU: the paper's two-mode state feedback (model.md, "The two-mode controller"), sampling
+//! The SegwayController FMU: the paper's two-mode state feedback (docs/model.md, "The two-mode controller"), sampling
 //! the plant state a master gives it and answering with the wheel torque, with direct feed-through.
 
 use crate::core::model::{Capabilities, Context, DefaultExperiment, EventUpdate, ModelInfo};

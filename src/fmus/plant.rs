@@ -1,4 +1,4 @@
-//! The SegwayPlant FMU: the wheel and rod of model.md, driven by a torque, with the rider's hold.
+//! The SegwayPlant FMU: the wheel and rod of docs/model.md, driven by a torque, with the rider's hold.
 
 use crate::core::model::{Capabilities, Context, DefaultExperiment, EnumerationType, EventUpdate, ModelInfo};
 use crate::core::variables::{value_reference, value_references};

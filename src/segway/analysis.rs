@@ -178,7 +178,7 @@ fn factored(roots: &[Complex<f64>]) -> String {
 }
 
 impl fmt::Display for TransferFunction {
-    /// The factored form of model.md: `4.3735 (s-2.062)(s+2.062) / (s^2 (s-2.597)(s+2.597))`.
+    /// The factored form of docs/model.md: `4.3735 (s-2.062)(s+2.062) / (s^2 (s-2.597)(s+2.597))`.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let gain = significant(self.gain(), 5);
         let num = factored(&self.zeros());

@@ -1,4 +1,4 @@
-//! The two-mode controller (model.md, "The two-mode controller"): gains by pole placement in controllable
+//! The two-mode controller (docs/model.md, "The two-mode controller"): gains by pole placement in controllable
 //! canonical form, the velocity reference, the stop target and the control law, with the signs exactly as the
 //! code that produced the paper's figures has them.
 
@@ -57,7 +57,7 @@ impl<T: Copy> ControllerParams<T> {
 }
 
 impl Default for ControllerParams {
-    /// model.md: the MATLAB code's values, which reproduce the paper's figures.
+    /// docs/model.md: the MATLAB code's values, which reproduce the paper's figures.
     fn default() -> Self {
         ControllerParams {
             theta_i: PI / 12.0,

@@ -1,4 +1,4 @@
-//! The plant's equations of motion (model.md, "Plant equations"): the nonlinear model, the paper's linear state
+//! The plant's equations of motion (docs/model.md, "Plant equations"): the nonlinear model, the paper's linear state
 //! space, the MATLAB code's small-angle variant, and the rider hold.
 
 use nalgebra::{Matrix4, SVector, Vector4};

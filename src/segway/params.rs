@@ -1,5 +1,5 @@
 //! Physical parameters of the planar Segway and the derived coefficients k1..k6 of its equations of motion
-//! (model.md, "Parameters").
+//! (docs/model.md, "Parameters").
 
 use std::fmt;
 
@@ -58,7 +58,7 @@ impl<T: Copy> Params<T> {
 }
 
 impl Default for Params {
-    /// The paper's values (model.md).
+    /// The paper's values (docs/model.md).
     fn default() -> Self {
         Params {
             wheel_mass: 3.5,

@@ -81,7 +81,7 @@ mod tests {
 
     #[test]
     fn jacobian_at_upright_rest_is_the_papers_state_space() {
-        // model.md: A(2,3) = −3.720016830, A(4,3) = +6.742530504, B(2) = 4.373517798, B(4) = −2.927001010.
+        // docs/model.md: A(2,3) = −3.720016830, A(4,3) = +6.742530504, B(2) = 4.373517798, B(4) = −2.927001010.
         let c = Params::default().coefficients();
         let (a_lin, b_lin) = linearization(&c);
         for dynamics in Dynamics::ALL {

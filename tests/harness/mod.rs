@@ -4,7 +4,7 @@
 //! through the same functions on stable Rust, as part of the test command. They need nothing but the crate.
 //!
 //! - [`deserialize`]: serialized FMU states through `fmi2DeSerializeFMUstate`, `fmi2SetFMUstate` and a step;
-//! - [`uri`]: the resource-location URI (`fmi2::uri`, and `fmi2Instantiate`, which reads it);
+//! - [`uri`]: the resource-location URI (`core::uri`, and `fmi2Instantiate`, which reads it);
 //! - [`calls`]: a call sequence decoded from the bytes as it runs ([`calls::check_sequence`]) through the C
 //!   exports, by the same generator and checks as the proptest fuzzer (tests/fuzz.rs).
 #![allow(dead_code)] // each user takes its own part
@@ -113,7 +113,7 @@ pub unsafe fn restore_and_step(guest: &Guest, bytes: &[u8]) -> Result<bool, Stri
     Ok(true)
 }
 
-/// A resource location: what `fmi2::uri` makes of the text (a folder must come back from its own URI; a refusal
+/// A resource location: what `core::uri` makes of the text (a folder must come back from its own URI; a refusal
 /// must say why), then `fmi2Instantiate` with it, which must instantiate whatever the location (no model reads
 /// resources; the location is only logged). Instantiation costs some fifty times the parse under
 /// AddressSanitizer, so it runs for every location that names a folder and for one refused location in eight
