@@ -31,6 +31,7 @@ from fmpy import platform, read_model_description
 from . import cluster, native
 from .cli import job_of
 from .runner import Scenario
+from .tasks import run_batch
 
 PLAIN_LOOP = Path(__file__).with_name("plain_loop.c")
 
@@ -85,8 +86,14 @@ def main(args, scenario: Scenario) -> int:
             cluster.client_for(args.scheduler, workers) as client:
         plain = PlainLoop(args.fmu, Path(work), scenario)
         workers = cluster.worker_count(client)
-        # Warm up: every worker writes the FMU and the program and starts its master; this process too.
-        cluster.run_on_client(client, warm_up(native_job, 2 * workers), size=1)
+        # The FMU and the program go to the workers once, as in a study; the rounds then time the runs alone, as
+        # the C loop's own clock does (its program's start and dlopen are not in its figure either).
+        start = time.perf_counter()
+        shipped = cluster.ship(client, native_job)
+        client.gather([client.submit(run_batch, shipped, i, i + 1, workers=[address], pure=False)
+                       for i, address in enumerate(client.scheduler_info(n_workers=-1)["workers"])])
+        ship_seconds = time.perf_counter() - start
+        # Warm up: every worker has written the FMU and the program and started its master; this process too.
         cluster.run_here(warm_up(native_job, 2))
         cluster.run_here(warm_up(fmpy_job, 2))
         workers_cpu = lambda: sum(client.run(_cpu_with_masters).values())
@@ -104,10 +111,13 @@ def main(args, scenario: Scenario) -> int:
 
             before = workers_cpu()
             start, cpu = time.perf_counter(), time.process_time()
-            cluster.run_on_client(client, native_job, size=args.batch_size)
+            sums = []
+            cluster.run_on_client(client, native_job, size=args.batch_size, shipped=shipped,
+                                  sink=lambda work, rows: sums.extend(r["x_final"] for _, r in rows))
             seconds = time.perf_counter() - start
             spent = workers_cpu() - before + time.process_time() - cpu
             measured["cluster"].append((len(runs) / seconds, spent / len(runs)))
+            check["cluster"] = sum(sums)
 
             start, cpu = time.perf_counter(), time.process_time()
             cluster.run_here(fmpy_job)
@@ -124,15 +134,19 @@ def main(args, scenario: Scenario) -> int:
     report = {
         "runs": len(runs), "fmpy_runs": len(fmpy_runs), "workers": workers, "cores": os.cpu_count(),
         "batch_size": args.batch_size or cluster.batch_size(len(runs), workers, "native"),
+        "ship_and_warm_up_seconds": round(ship_seconds, 3),
         "runs_per_s": {k: [round(r, 1) for r, _ in v] for k, v in measured.items()},
         "cpu_ms_per_run": {k: round(1e3 * c, 3) for k, c in cpu.items()},
         "per_core_of_plain_loop_median_of_rounds": {k: round(v, 3) for k, v in of_plain.items()},
         "cpu_of_plain_loop": {k: round(cpu["plain"] / c, 3) for k, c in cpu.items()},
-        "sum_of_x_final": {"plain": check["plain"], "native": check["native"]},
+        "sum_of_x_final": {k: check[k] for k in ("plain", "native", "cluster")},
         "load_average_before": [round(v, 2) for v in load_before],
         "load_average_after": [round(v, 2) for v in load_after],
     }
     print(json.dumps(report, indent=2))
+    sums = report["sum_of_x_final"]
+    print(f"the sums of the runs' final x: the C loop's {sums['plain']!r}; the native engine's in this process and "
+          f"on the cluster {'equal to it bit for bit' if sums['plain'] == sums['native'] == sums['cluster'] else 'DIFFERENT: ' + repr(sums)}")
     where = f"cluster at {args.scheduler}" if args.scheduler else "LocalCluster"
     rows = [
         ("plain C loop over the FMU's C API, one core", best["plain"], best["plain"], cpu["plain"]),
@@ -147,4 +161,4 @@ def main(args, scenario: Scenario) -> int:
     print(f"(medians of {args.repeat} rounds, the ratio to the C loop per round; {len(runs)} runs, fmpy "
           f"{len(fmpy_runs)}; load average {load_before[0]:.2f} before, {load_after[0]:.2f} after, on "
           f"{os.cpu_count()} cores; the aim: the native engine at >= 80 % of the C loop per core)")
-    return 0
+    return 0 if sums["plain"] == sums["native"] == sums["cluster"] else 1

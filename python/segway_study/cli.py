@@ -46,7 +46,10 @@ def _execution(p: argparse.ArgumentParser):
     p.add_argument("--workers", type=int, default=None,
                    help="worker processes of the LocalCluster (default: one per core; 0: no Dask, in this process)")
     p.add_argument("--batch-size", type=int, default=None,
-                   help=f"runs per Dask task (default: about 8 tasks per worker, at most {cluster.MAX_BATCH})")
+                   help=f"runs per Dask task (default, native engine: up to {cluster.NATIVE_BATCHES_PER_WORKER} equal "
+                        f"tasks per worker of {cluster.BATCH_BOUNDS['native'][0]} to {cluster.MAX_BATCH} runs; "
+                        f"fmpy engine: about 8 per worker of at most "
+                        f"{cluster.BATCH_BOUNDS['fmpy'][1]})")
     p.add_argument("--step", type=float, default=0.01, help="communication step, s (default: %(default)s)")
     p.add_argument("--stop-time", type=float, default=20.0, help="length of each run, s (default: %(default)s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -77,7 +80,7 @@ def parser() -> argparse.ArgumentParser:
                        description="Runs per second, side by side in one run: a plain C loop over the FMU's C API "
                                    "(compiled here with cc), the native engine in this process and on a "
                                    "LocalCluster, and the fmpy engine in this process.")
-    b.add_argument("--runs", type=int, default=2000,
+    b.add_argument("--runs", type=int, default=8000,
                    help="runs per measurement of the native engine and the C loop (default: %(default)s)")
     b.add_argument("--fmpy-runs", type=int, default=200,
                    help="runs per measurement of the fmpy engine (default: %(default)s)")
@@ -97,6 +100,12 @@ def scenario_of(args) -> Scenario:
         problems.append(f"--workers {args.workers}: must be >= 0")
     if args.batch_size is not None and args.batch_size < 1:
         problems.append(f"--batch-size {args.batch_size}: must be >= 1")
+    if args.command == "bench":
+        for option in ("runs", "fmpy_runs", "repeat"):
+            if getattr(args, option) < 1:
+                problems.append(f"--{option.replace('_', '-')} {getattr(args, option)}: must be >= 1")
+        if args.workers == 0:
+            problems.append("--workers 0: the benchmark measures a LocalCluster beside this process; give >= 1")
     if not args.fmu.is_file():
         problems.append(f"--fmu {args.fmu}: no such file (pack the FMUs: cargo run --release -- pack)")
     if (args.engine == "native" or args.command == "bench") and not os.access(args.master, os.X_OK):

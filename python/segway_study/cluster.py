@@ -23,17 +23,35 @@ from .results import Tally, write_part
 from .runner import failed
 from .tasks import Job, run_batch
 
-# Runs per batch, by default: about eight batches per worker (so that the last ones balance the load), within
-# bounds per engine. The fmpy engine takes about 10 ms a run: at most 200 runs keep a batch under a few seconds,
-# so a dead worker costs little. The native engine takes about 1 ms: at least 250 runs (where there are enough)
-# make Dask's cost per task (measured: some 9 ms of a worker's CPU on this machine under load) a few per cent of
-# the batch's, and at most 2000 keep a batch near two seconds.
-BATCH_BOUNDS = {"fmpy": (1, 200), "native": (250, 2000)}
+# Runs per batch, by default, within bounds per engine. The fmpy engine takes about 20 ms a run: about eight
+# batches per worker (so that the last ones balance the load), at most 200 runs each, keep a batch under a few
+# seconds, so a dead worker costs little. The native engine takes about 1.2 ms a run, and Dask costs some 11 ms of
+# CPU per task (measured on an idle LocalCluster of 2: about 6 ms in the client's process, scheduler included, and
+# 5 ms in the worker): each worker gets equal batches of at least 500 runs (a task costs under 2 % of its runs),
+# up to four of them where there are enough (so that a worker slowed by something else on its machine is made up
+# for by the others), and more only to keep each within 2000 runs (some 2.5 s).
+BATCH_BOUNDS = {"fmpy": (1, 200), "native": (500, 2000)}
+NATIVE_BATCHES_PER_WORKER = 4
 MAX_BATCH = BATCH_BOUNDS["native"][1]
 
 # Batches in flight on the cluster, per worker, ahead of the first one whose rows are still to come: it bounds
 # what waits to be written in the order of the study (and what the scheduler holds) whatever the study's size.
 WINDOW_PER_WORKER = 4
+
+# What this tool's own LocalCluster does not need of Dask's housekeeping, which runs on the cores the runs need
+# (a cluster at `--scheduler` keeps its own configuration). Measured on an idle LocalCluster of 2 on 2 cores, the
+# client's process (scheduler and nannies) and the two workers spent 107 ms of CPU per second with Dask's
+# defaults and 17 ms with these: the event loops' 20 ms tick (only a watch for a blocked loop), the system
+# monitor's 500 ms samples and the nannies' 100 ms memory checks (for a dashboard this cluster does not have, and
+# for spilling, which rows of a few hundred bytes never need; the memory limit is still enforced, within 1 s),
+# and the workers' statistical profiler, which samples their threads' stacks every 10 ms.
+QUIET_LOCAL_CLUSTER = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.admin.system-monitor.gil.enabled": False,
+    "distributed.worker.memory.monitor-interval": "1s",
+}
 
 # Called with the batch (index, values) and its rows (index, figures), in the order of the study.
 RowSink = Callable[[list[tuple[int, dict]], list[tuple[int, dict]]], None]
@@ -57,6 +75,10 @@ class Outcome:
 def batch_size(runs: int, workers: int, engine: str = "native") -> int:
     least, most = BATCH_BOUNDS[engine]
     workers = max(1, workers)
+    if engine == "native":
+        per_worker = max(1, math.ceil(runs / workers))
+        batches = max(1, math.ceil(per_worker / most), min(NATIVE_BATCHES_PER_WORKER, per_worker // least))
+        return math.ceil(per_worker / batches)
     return max(1, min(least, math.ceil(runs / workers)), min(most, math.ceil(runs / (8 * workers))))
 
 
@@ -107,9 +129,7 @@ def client_for(scheduler: str | None, workers: int | None) -> Iterator:
     import dask
 
     n = workers or os.cpu_count() or 1
-    # The workers' statistical profiler samples their threads' stacks every 10 ms for the dashboard, which this
-    # cluster does not have: measured, it is a third of what a worker spends beside the native engine's runs.
-    with dask.config.set({"distributed.worker.profile.enabled": False}), \
+    with dask.config.set(QUIET_LOCAL_CLUSTER), \
             LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                          silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
         yield client
@@ -154,17 +174,23 @@ def failed_batch(work: list[tuple[int, dict]], error: Exception) -> list[tuple[i
     return [(index, failed(f"the batch failed on the cluster: {type(error).__name__}: {error}")) for index, _ in work]
 
 
+def ship(client, job: Job):
+    """The job on every worker (the FMU's and the program's bytes travel once per worker, not per task)."""
+    return client.scatter(job, broadcast=True, hash=False)
+
+
 def run_on_client(client, job: Job, size: int | None = None, progress: ProgressBar | None = None,
-                  on_batch: Callable | None = None, sink: RowSink | None = None) -> Tally:
+                  on_batch: Callable | None = None, sink: RowSink | None = None, shipped=None) -> Tally:
     """Every run of the job on the cluster, in batches, at most a window of them in flight; the rows go to `sink`
     in the order of the study. `on_batch` sees each batch's outcome as it arrives (rows, or a Parquet part's
-    tally). A task is the job (scattered once) and its range of runs: nothing per run travels to the scheduler."""
+    tally). A task is the job (scattered once) and its range of runs: nothing per run travels to the scheduler.
+    `shipped`: the job as `ship` scattered it already (the benchmark ships it once for all its rounds)."""
     from dask.distributed import as_completed
 
     client.wait_for_workers(1, timeout=120)  # an existing cluster may still be starting its workers
     workers = worker_count(client)
     size = size or batch_size(len(job.runs), workers, job.engine)
-    shipped = client.scatter(job, broadcast=True, hash=False)
+    shipped = shipped if shipped is not None else ship(client, job)
     starts = range(0, len(job.runs), size)
     window = WINDOW_PER_WORKER * max(1, workers)
     collector = Collector(job, sink, progress)

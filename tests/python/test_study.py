@@ -10,6 +10,7 @@ from the definitions of docs/studies.md with plain loops, not with the tool's co
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
@@ -235,6 +236,51 @@ def test_bad_input_is_refused_before_any_run_naming_it(tmp_path, capsys, argv, w
     for word in words:
         assert word in message, f"{word!r} not in {message!r}"
     assert not out.exists(), "nothing was run or written"
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--runs", "0"], ["--runs 0", ">= 1"]),
+    (["--fmpy-runs", "-3"], ["--fmpy-runs -3"]),
+    (["--repeat", "0"], ["--repeat 0"]),
+    (["--workers", "0"], ["--workers 0", "LocalCluster"]),
+])
+def test_bench_refuses_bad_input_before_measuring(capsys, argv, words):
+    assert study("bench", *argv) == 2
+    message = capsys.readouterr()
+    assert "refused before any run" in message.err and message.out == "", "nothing measured"
+    for word in words:
+        assert word in message.err, f"{word!r} not in {message.err!r}"
+
+
+def test_bench_runs_the_same_runs_as_the_plain_c_loop(capsys):
+    """The benchmark's measurements are of the same work: the C loop (plain_loop.c, which computes nothing of the
+    tool's), the native engine in this process and on a LocalCluster of 2 give the same final x for every run,
+    so the same sum bit for bit. (Its timings are printed, never asserted.)"""
+    assert study("bench", "--runs", "24", "--fmpy-runs", "2", "--repeat", "1", "--workers", "2") == 0
+    out = capsys.readouterr().out
+    report_json = json.loads(out[:out.index("\n}\n") + 2])
+    sums = report_json["sum_of_x_final"]
+    assert sums["plain"] == sums["native"] == sums["cluster"], sums
+    # Each final x near the paper's stop (x_target is within a few metres for these tilts and holds).
+    assert 24 * 1.0 < sums["plain"] < 24 * 20.0, sums
+    assert set(report_json["runs_per_s"]) == {"plain", "native", "cluster", "fmpy"}
+    assert "equal to it bit for bit" in out
+
+
+def test_default_batches_keep_to_their_bounds_and_balance_the_workers():
+    """The native engine's default batches: within the bounds, and dealt to the workers so that the busiest does
+    no more than its share of the runs but for rounding (the study ends when its last batch does)."""
+    from segway_study.cluster import BATCH_BOUNDS, batch_size
+    for engine in ("native", "fmpy"):
+        least, most = BATCH_BOUNDS[engine]
+        for workers in (1, 2, 3, 16):
+            for runs in (1, 7, 396, 999, 2001, 4000, 12345, 1000003):
+                size = batch_size(runs, workers, engine)
+                assert min(least, math.ceil(runs / workers)) <= size <= most, (engine, workers, runs, size)
+                if engine == "native":
+                    per_worker = math.ceil(math.ceil(runs / size) / workers)
+                    share = math.ceil(runs / workers)
+                    assert per_worker * size <= share + per_worker, (workers, runs, size)
 
 
 @pytest.mark.parametrize("engine", ["native", "fmpy"])
