@@ -44,12 +44,22 @@ def rows_of(job: Job, batch: list[tuple[int, dict]]) -> list[tuple[int, dict]]:
     return _master(job).run(batch)
 
 
-def run_batch(job: Job, start: int, stop: int) -> list[tuple[int, dict]] | results.Tally:
+class Rows(list):
+    """A batch's rows, (index, figures) each, as they travel from a worker to the client. Dask serializes a plain
+    list item by item (it looks into lists, tuples and dicts for what it has serializers of), and measured on a
+    LocalCluster of 2 that cost some 25 us per row in the client and 40 us in the worker, as much as a few
+    per cent of the native engine's runs; a list of its own type is pickled whole, in about 3 us per row on
+    both sides together."""
+
+    __slots__ = ()
+
+
+def run_batch(job: Job, start: int, stop: int) -> Rows | results.Tally:
     """Runs start to stop (excluded): their rows, or for a Parquet study the tally of the part written."""
     batch = job.batch(start, stop)
     rows = rows_of(job, batch)
     if job.dataset is None:
-        return rows
+        return Rows(rows)
     results.write_part(Path(job.dataset), list(job.varied), batch, rows)
     tally = results.Tally()
     for index, row in rows:
