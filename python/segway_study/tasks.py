@@ -46,10 +46,10 @@ def rows_of(job: Job, batch: list[tuple[int, dict]]) -> list[tuple[int, dict]]:
 
 class Rows(list):
     """A batch's rows, (index, figures) each, as they travel from a worker to the client. Dask serializes a plain
-    list item by item (it looks into lists, tuples and dicts for what it has serializers of), and measured on a
-    LocalCluster of 2 that cost some 25 us per row in the client and 40 us in the worker, as much as a few
-    per cent of the native engine's runs; a list of its own type is pickled whole, in about 3 us per row on
-    both sides together."""
+    list item by item (it looks into lists, tuples and dicts for what it has serializers of): measured on a
+    LocalCluster of 2 (load average 5), batches of 500 rows cost 29 us per row in the client and 42 us in the
+    worker beyond an empty task's, a few per cent of the native engine's runs; as a list of its own type, which
+    Dask pickles whole, 4 us and 6 us."""
 
     __slots__ = ()
 
