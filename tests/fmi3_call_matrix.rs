@@ -467,7 +467,8 @@ fn fmi3_hot_calls_answer_alike_on_the_tight_pass_and_the_full_path() {
 }
 
 /// The cells of the matrix whose answer depends on the arguments, for every model: in Model Exchange a discrete
-/// input set in Continuous-Time Mode (its value in force: fmi3OK, fmpy's leniency; a new value: fmi3Error), a
+/// input set in Continuous-Time Mode (its value in force: fmi3OK; a new value: fmi3Warning, kept fixed until the
+/// event fmi3CompletedIntegratorStep asks for; both fmpy's leniencies, docs/fmi3.md), a
 /// continuous-time state set in Event Mode (reinit = false: fmi3OK; reinit = true: fmi3Error), an integrator step
 /// completed at and past the stop time; in Co-Simulation a step that cannot be computed (fmi3Discard, still in Step Mode).
 #[test]
@@ -491,7 +492,13 @@ fn the_argument_dependent_cells_answer_as_the_standard_says() {
             fmu.ok(unsafe { fmi3GetBoolean(fmu.instance, &vr, 1, &mut now, 1) }, &input);
             let (same, other) = (now as u8, !now as u8);
             assert_eq!(unsafe { fmi3SetBoolean(fmu.instance, &vr, 1, &same, 1) }, OK, "{id} {input}");
-            fmu.refused(|| unsafe { fmi3SetBoolean(fmu.instance, &vr, 1, &other, 1) }, ERROR, &["fmi3SetBoolean"]);
+            assert_eq!(unsafe { fmi3SetBoolean(fmu.instance, &vr, 1, &other, 1) }, WARNING, "{id} {input}");
+            let mut read = !now;
+            fmu.ok(unsafe { fmi3GetBoolean(fmu.instance, &vr, 1, &mut read, 1) }, &input);
+            assert_eq!(read, now, "{id} {input}: fixed until the event");
+            let (mut event, mut terminate) = (false, true);
+            fmu.ok(unsafe { fmi3CompletedIntegratorStep(fmu.instance, 1, &mut event, &mut terminate) }, "completed");
+            assert!(event && !terminate, "{id} {input}: the event is asked for");
             checked += 1;
         }
         let states: Vec<(String, bool)> = description

@@ -278,22 +278,49 @@ fn before_exit_initialization_mode_the_dependencies_are_the_initial_ones() {
 // ------------------------------------------------------------------------------------------------------------
 
 #[test]
-fn a_discrete_input_changed_in_continuous_time_mode_is_an_error_and_the_value_in_force_is_taken() {
+fn a_discrete_input_changed_in_continuous_time_mode_is_a_documented_leniency_taken_at_the_event_it_asks_for() {
     // 3.2, Continuous-Time Mode: "All discrete-time variables are fixed during this phase"; 2.2.4: "When
     // detecting illegal arguments or a function call not allowed in the current state according to the
-    // respective state machine, the FMU must return fmi3Error."
+    // respective state machine, the FMU must return fmi3Error." fmpy's CVode sets a changed Boolean input there
+    // (past the input's step while it closes in on it), and its FMI 3.0 Model Exchange run would fail: the FMU
+    // keeps the variable fixed, takes the change at the next event, asks for that event at once, and warns
+    // (docs/fmi3.md lists the leniency, as FMI 2.0's front has it).
     let fmu = Fmu3::in_state(PLANT, Kind::ModelExchange, State::ContinuousTimeMode);
     let derivatives = |fmu: &Fmu3| {
         let mut dx = [f64::NAN; 4];
         fmu.ok(unsafe { fmi3GetContinuousStateDerivatives(fmu.instance, dx.as_mut_ptr(), 4) }, "derivatives");
         dx
     };
-    let before = derivatives(&fmu);
-    // The leniency fmpy needs: it sets every input at every evaluation, the value in force included.
+    let completed = |fmu: &Fmu3| {
+        let (mut event, mut terminate) = (true, true);
+        fmu.ok(unsafe { fmi3CompletedIntegratorStep(fmu.instance, 1, &mut event, &mut terminate) }, "completed");
+        assert!(!terminate);
+        event
+    };
+    let free = derivatives(&fmu);
+    // fmpy sets every input at every evaluation, the value in force included: taken quietly, no event.
     assert_eq!(fmu.set_bool("hold", false), OK);
-    fmu.refused(|| fmu.set_bool("hold", true), ERROR, &["fmi3SetBoolean", "'hold'", "Event Mode"]);
-    assert!(!fmu.get_bool("hold"), "nothing was set");
-    assert_eq!(derivatives(&fmu), before);
+    assert!(!completed(&fmu));
+    let count = fmu.log.lock().unwrap().len();
+    assert_eq!(fmu.set_bool("hold", true), WARNING);
+    let logged: Vec<String> = fmu.log.lock().unwrap()[count..].iter().map(|m| m.2.clone()).collect();
+    assert!(
+        logged.iter().any(|m| ["'hold'", "next event", "fmi3CompletedIntegratorStep", "fmi3True"].iter().all(|n| m.contains(n))),
+        "the warning says what happens: {logged:#?}"
+    );
+    assert!(!fmu.get_bool("hold") && derivatives(&fmu) == free, "fixed until the event");
+    // Set back before the event, the change is undone: no event is asked for.
+    assert_eq!(fmu.set_bool("hold", false), OK);
+    assert!(!completed(&fmu));
+    assert_eq!(fmu.set_bool("hold", true), WARNING);
+    assert!(completed(&fmu), "the FMU asks for the event");
+    fmu.ok(unsafe { fmi3EnterEventMode(fmu.instance) }, "fmi3EnterEventMode");
+    assert!(fmu.get_bool("hold"), "taken as the event begins");
+    assert_eq!(fmu.update().0, OK);
+    fmu.ok(unsafe { fmi3EnterContinuousTimeMode(fmu.instance) }, "fmi3EnterContinuousTimeMode");
+    let held = derivatives(&fmu);
+    assert_eq!((held[2], held[3]), (0.0, 0.0), "the rod is held");
+    assert!(!completed(&fmu), "once taken, no further event");
 }
 
 #[test]

@@ -18,6 +18,14 @@ impl Standard {
             Standard::Fmi3 => "FMI 3.0",
         }
     }
+
+    /// What the standard's C names begin with (`fmi2`, `fmi3`), for messages that name its functions.
+    pub fn prefix(self) -> &'static str {
+        match self {
+            Standard::Fmi2 => "fmi2",
+            Standard::Fmi3 => "fmi3",
+        }
+    }
 }
 
 /// The two interfaces an instance can have (Scheduled Execution is declared by no FMU of this crate), chosen when

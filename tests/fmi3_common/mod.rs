@@ -12,6 +12,7 @@ use segway_fmu::core::State;
 use segway_fmu::fmi3::exports::*;
 
 pub const OK: fmi3Status = 0;
+pub const WARNING: fmi3Status = 1;
 pub const DISCARD: fmi3Status = 2;
 pub const ERROR: fmi3Status = 3;
 

@@ -445,7 +445,7 @@ def test_a_discarded_step_leaves_the_fmu_as_it_was_and_a_smaller_step_from_the_s
         other.close()
 
 
-def test_logging_off_calls_no_callback_and_a_discrete_input_changed_in_continuous_time_mode_is_an_error():
+def test_logging_off_calls_no_callback_and_a_parameter_set_in_continuous_time_mode_is_an_error():
     # FMI 3.0.2, 2.3.1: "If loggingOn = fmi3False, then any logging is disabled and the logMessage callback function
     # must not be called by the FMU." 2.2.4: "When detecting illegal arguments or a function call not allowed in the
     # current state according to the respective state machine, the FMU must return fmi3Error."
@@ -454,15 +454,17 @@ def test_logging_off_calls_no_callback_and_a_discrete_input_changed_in_continuou
         plant.initialize()
         plant.fmu.updateDiscreteStates()
         plant.fmu.enterContinuousTimeMode()
-        hold = plant.vr["hold"]
+        hold, rod_mass = plant.vr["hold"], plant.vr["rod_mass"]
         plant.fmu.setBoolean([hold], [False])  # the value in force: fmpy sets every input at every evaluation
+        plant.fmu.setBoolean([hold], [True])  # the documented leniency: fmi3Warning, taken at the next event
+        assert plant.fmu.getBoolean([hold]) == [False], "fixed until the event"
         with pytest.raises(FMICallException) as refused:
-            plant.fmu.setBoolean([hold], [True])
-        assert refused.value.status == 3 and plant.fmu.getBoolean([hold]) == [False]
-        assert plant.messages == [], "nothing logged, not even the error"
+            plant.fmu.setFloat64([rod_mass], [3.0])
+        assert refused.value.status == 3 and plant.fmu.getFloat64([rod_mass]) == [2.0]
+        assert plant.messages == [], "nothing logged, not the warning, not even the error"
         plant.fmu.setDebugLogging(True, ["logStatusError"])
         with pytest.raises(FMICallException):
-            plant.fmu.setBoolean([hold], [True])
+            plant.fmu.setFloat64([rod_mass], [3.0])
         # (the instance is in the error state now, which the message says)
         assert [c for c, _, _ in plant.messages] == ["logStatusError"] and "error state" in plant.messages[0][2]
     finally:
@@ -473,24 +475,28 @@ HOLD_RELEASED_AT_1S = np.array([(0.0, 1.0, True), (1.0, 1.0, True), (1.0, 1.0, F
                                dtype=[("time", float), ("torque", float), ("hold", bool)])
 
 
-def test_fmpys_model_exchange_sets_a_changed_hold_in_continuous_time_mode_which_fmi3_refuses():
+def test_fmpys_model_exchange_sets_a_changed_hold_in_continuous_time_mode_which_both_standards_take_at_the_event():
     """docs/fmi3.md, "fmpy's Model Exchange and a changing Boolean input": fmpy 0.3.32's CVode loop applies every input
     (discrete ones too) at each evaluation of the event indicators, so while it closes in on the release at 1 s it
-    sets hold = false in Continuous-Time Mode. FMI 3.0 (3.2: "All discrete-time variables are fixed") forbids that:
-    the FMI 3.0 plant answers fmi3Error, and fmpy's run fails. The FMI 2.0 plant takes it at the next event, and
-    either standard's Co-Simulation plant takes the README's input signals, to the same bits."""
-    with pytest.raises(FMICallException):
-        simulate_fmu(str(fmu3_path("SegwayPlant")), fmi_type="ModelExchange", relative_tolerance=1e-10,
-                     input=HOLD_RELEASED_AT_1S, stop_time=2.0, output_interval=0.01, output=["x", "theta"])
-    fmi2_me = simulate_fmu(str(fmu_path("SegwayPlant")), fmi_type="ModelExchange", relative_tolerance=1e-10,
-                           input=HOLD_RELEASED_AT_1S, stop_time=2.0, output_interval=0.01, output=["x", "theta"])
+    sets hold = false in Continuous-Time Mode, which FMI 3.0 forbids (3.2: "All discrete-time variables are
+    fixed"). The plant of either standard keeps hold fixed, takes the change at the next event and warns (the
+    documented leniency), so fmpy's Model Exchange run of either ends where Co-Simulation ends; and either
+    standard's Co-Simulation plant takes the input signals to the same bits."""
+    me = {standard: simulate_fmu(str(path), fmi_type="ModelExchange", relative_tolerance=1e-10,
+                                 input=HOLD_RELEASED_AT_1S, stop_time=2.0, output_interval=0.01, output=["x", "theta"])
+          for standard, path in (("FMI 3.0", fmu3_path("SegwayPlant")), ("FMI 2.0", fmu_path("SegwayPlant")))}
     fmi3_cs, fmi2_cs = (simulate_fmu(str(path), input=HOLD_RELEASED_AT_1S, stop_time=2.0, output_interval=0.01,
                                      output=["x", "theta"]) for path in (fmu3_path("SegwayPlant"), fmu_path("SegwayPlant")))
     assert fmi3_cs["x"].tobytes() == fmi2_cs["x"].tobytes() and fmi3_cs["theta"].tobytes() == fmi2_cs["theta"].tobytes()
     # Let go from the still rod at pi/12 under 1 N.m: one second later theta is the paper's Figure 2 value at 1 s.
     assert abs(fmi3_cs["theta"][-1] - (-0.6582)) < 5e-5
-    gap = max(abs(fmi2_me["x"][-1] - fmi2_cs["x"][-1]), abs(fmi2_me["theta"][-1] - fmi2_cs["theta"][-1]))
-    report(f"SegwayPlant, hold released at 1 s under 1 N.m: FMI 3.0 Model Exchange under fmpy refused (fmi3SetBoolean "
-           f"in Continuous-Time Mode); FMI 2.0 Model Exchange (rtol 1e-10) {gap:.1e} from Co-Simulation at t = 2 s")
+    gaps = {standard: max(abs(r["x"][-1] - fmi2_cs["x"][-1]), abs(r["theta"][-1] - fmi2_cs["theta"][-1]))
+            for standard, r in me.items()}
+    # Held for the first second in both: theta stays at pi/12 until the release.
+    for standard, r in me.items():
+        assert abs(r["theta"][50] - math.pi / 12) < 1e-9, (standard, r["theta"][50])
+    report("SegwayPlant, hold released at 1 s under 1 N.m, Model Exchange under fmpy (rtol 1e-10) against "
+           "Co-Simulation at t = 2 s: " + ", ".join(f"{standard} {gap:.1e}" for standard, gap in gaps.items()))
+    gap = max(gaps.values())
     # Measured 1.0e-8 (the release taken at the event fmpy's CVode reaches): ten times that.
     assert gap <= 1e-7, gap

@@ -3,7 +3,7 @@
 //! sets between events.
 
 use super::super::model::{self, number_of_states, EventUpdate, Model};
-use super::super::state::{Standard, State};
+use super::super::state::State;
 use super::super::status::{Fault, FmiResult};
 use super::super::variables::{BaseType, Causality, Value, Variable};
 use super::{time_tolerance, Instance};
@@ -40,12 +40,14 @@ impl<M: Model> Instance<M> {
     ///   and sets it again in the Event Mode that follows: a value equal to the one in force changes nothing and
     ///   is taken, in both standards;
     /// - the FMU Compliance Checker sets a Boolean input from its input file at every step of its Euler loop,
-    ///   between events. FMI 2.0 leaves such a call undefined ("The behavior of an FMU is undefined for such a
-    ///   calling sequence", 3.2.3), so this FMU takes the new value as set at the event that follows, and asks
-    ///   for that event at once (`enterEventMode` of `fmi2CompletedIntegratorStep`), with fmi2Warning saying so:
-    ///   the value is kept frozen until then, and the result is the one of the value set at that event. FMI 3.0
-    ///   says that a call the state machine does not allow "must return fmi3Error" (2.2.4): there it is one,
-    ///   and nothing changes.
+    ///   between events; and fmpy's CVode, past an input's step while it closes in on it, sets the new value.
+    ///   FMI 2.0 leaves such a call undefined ("The behavior of an FMU is undefined for such a calling sequence",
+    ///   3.2.3). FMI 3.0 says that a call its state machine does not allow "must return fmi3Error" (2.2.4), and
+    ///   fmpy's FMI 3.0 Model Exchange run would then fail at the rider's release. In both standards this FMU
+    ///   takes the new value as set at the event that follows, and asks for that event at once (`enterEventMode`
+    ///   of `fmi2CompletedIntegratorStep` / `fmi3CompletedIntegratorStep`), with a warning saying so: the value
+    ///   is kept frozen until then, so the derivatives the solver sees stay those of the value in force, and the
+    ///   result is the one of the value set at that event. A documented leniency (docs/fmi3.md), for fmpy.
     pub(super) fn discrete_in_continuous_time(
         &mut self,
         vr: &[u32],
@@ -75,13 +77,6 @@ impl<M: Model> Instance<M> {
             }
             return Ok(());
         };
-        if self.now.standard == Standard::Fmi3 {
-            return Err(Fault::error(format!(
-                "'{name}' is a discrete input: FMI 3.0 lets a master change it in Event Mode (fmi3EnterEventMode), \
-                 not in Continuous-Time Mode, where discrete-time variables are fixed; nothing was set (the value in \
-                 force may be set again)"
-            )));
-        }
         for (&r, &v) in vr.iter().zip(values) {
             let var = &M::VARIABLES[r as usize];
             let v = if ty == BaseType::Boolean { (v != 0) as i32 } else { v };
@@ -91,10 +86,12 @@ impl<M: Model> Instance<M> {
                 pending.push((r, v));
             }
         }
+        let (standard, fmi) = (self.now.standard.name(), self.now.standard.prefix());
         Err(Fault::warning(format!(
-            "the new value of '{name}' takes effect at the next event, which fmi2CompletedIntegratorStep asks for \
-             at once (enterEventMode = fmi2True): FMI 2.0 sets a discrete input in Event Mode, and this FMU takes \
-             one set in Continuous-Time Mode as set at the event that follows (until then the value in force stays)"
+            "the new value of '{name}' takes effect at the next event, which {fmi}CompletedIntegratorStep asks for \
+             at once (enterEventMode = {fmi}True): {standard} sets a discrete input in Event Mode, and this FMU \
+             takes one set in Continuous-Time Mode as set at the event that follows (until then the value in force \
+             stays)"
         )))
     }
 
