@@ -2,6 +2,7 @@
 //! implements the sink for its standard's callback) through the [`LogSink`] trait, so that this module and the
 //! models stay safe Rust.
 
+use super::state::Standard;
 use super::status::{Fault, FmiResult, Status};
 
 /// The log categories every FMU declares in its description; `fmi2SetDebugLogging` filters by them.
@@ -39,10 +40,10 @@ impl LogCategory {
         }
     }
 
-    /// The category's description in the description of a standard whose status names begin with
-    /// `status_prefix` (`fmi2`, `fmi3`): "Calls that returned fmi3Warning".
-    pub fn description(self, status_prefix: &str) -> String {
-        let returned = |status: &str| format!("Calls that returned {status_prefix}{status}");
+    /// The category's description in the description of `standard`, whose status names carry its prefix:
+    /// "Calls that returned fmi3Warning".
+    pub fn description(self, standard: Standard) -> String {
+        let returned = |status: &str| format!("Calls that returned {}{status}", standard.prefix());
         match self {
             LogCategory::Events => "Model events: mode switches, the rider's hold, the rod turning over".into(),
             LogCategory::Warning => returned("Warning"),

@@ -9,6 +9,7 @@ use quick_xml::Writer;
 
 use super::logging::LogCategory;
 use super::model::Model;
+use super::state::Standard;
 use super::variables::Value;
 
 /// The namespace of the name-based GUIDs (and FMI 3.0 instantiation tokens) of this crate's FMUs.
@@ -87,11 +88,11 @@ impl Xml {
 pub(crate) const GENERATION_TOOL: &str = concat!("segway-fmu ", env!("CARGO_PKG_VERSION"));
 
 /// `<LogCategories>` and `<DefaultExperiment>`, which both standards write alike but for the names of the statuses
-/// (`status_prefix`: `fmi2`, `fmi3`).
-pub(crate) fn write_log_categories_and_experiment<M: Model>(xml: &mut Xml, status_prefix: &str) {
+/// (`Standard::prefix`).
+pub(crate) fn write_log_categories_and_experiment<M: Model>(xml: &mut Xml, standard: Standard) {
     xml.open("LogCategories", &[]);
     for category in LogCategory::ALL {
-        xml.empty("Category", &[("name", category.name()), ("description", &category.description(status_prefix))]);
+        xml.empty("Category", &[("name", category.name()), ("description", &category.description(standard))]);
     }
     xml.empty("Category", &[("name", LogCategory::LOG_ALL), ("description", "All of the categories above")]);
     xml.close("LogCategories");

@@ -3,7 +3,7 @@
 //! across builds, and different as soon as anything a master can see changes.
 
 use crate::core::xml::{name_based_id, real, write_log_categories_and_experiment, write_units, Xml, GENERATION_TOOL};
-use crate::core::{Causality, Model, Value, Variable};
+use crate::core::{Causality, Model, Standard, Value, Variable};
 
 /// The GUID of model `M`.
 pub fn guid<M: Model>() -> String {
@@ -89,7 +89,7 @@ fn render<M: Model>(guid: &str) -> Vec<u8> {
         xml.close("TypeDefinitions");
     }
 
-    write_log_categories_and_experiment::<M>(&mut xml, "fmi2");
+    write_log_categories_and_experiment::<M>(&mut xml, Standard::Fmi2);
 
     xml.open("ModelVariables", &[]);
     for (vr, var) in M::VARIABLES.iter().enumerate() {

@@ -10,7 +10,7 @@
 //! equal to the FMI 2.0 GUID (the two documents differ), so neither standard's instantiate accepts the other's.
 
 use crate::core::xml::{name_based_id, real, write_log_categories_and_experiment, write_units, Xml, GENERATION_TOOL};
-use crate::core::{Causality, Model, Value, Variable};
+use crate::core::{Causality, Model, Standard, Value, Variable};
 
 use super::CAPABILITIES;
 
@@ -142,7 +142,7 @@ fn render<M: Model>(token: &str) -> Vec<u8> {
     write_units::<M>(&mut xml, &[TIME_UNIT]);
     write_type_definitions::<M>(&mut xml);
 
-    write_log_categories_and_experiment::<M>(&mut xml, "fmi3");
+    write_log_categories_and_experiment::<M>(&mut xml, Standard::Fmi3);
 
     xml.open("ModelVariables", &[]);
     for (vr, var) in M::VARIABLES.iter().enumerate() {
