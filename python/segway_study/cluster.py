@@ -79,7 +79,7 @@ def batch_size(runs: int, workers: int, engine: str = "native") -> int:
         per_worker = max(1, math.ceil(runs / workers))
         batches = max(1, math.ceil(per_worker / most), min(NATIVE_BATCHES_PER_WORKER, per_worker // least))
         return math.ceil(per_worker / batches)
-    return max(1, min(least, math.ceil(runs / workers)), min(most, math.ceil(runs / (8 * workers))))
+    return max(least, min(most, math.ceil(runs / (8 * workers))))
 
 
 class ProgressBar:
