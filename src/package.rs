@@ -236,10 +236,39 @@ pub fn pack_all_fmi3(models: &[ModelEntry], binary: &Path, out: &Path) -> io::Re
     pack_with(models, &Binaries::host(&fs::read(binary)?), &out.join(FMI3_FOLDER), fmu3_bytes_for)
 }
 
-/// Write both standards' archives of each model with every binary of `binaries`; returns the paths written.
+/// The folder under the output folder that holds the FMI 2.0 archives for Linux on ARM.
+pub const FMI2_LINUX_ARM_FOLDER: &str = "fmi2-linux-aarch64";
+
+impl Binaries {
+    /// The binaries of the FMI 2.0 archives for Linux on ARM, when the ARM binary is at hand: that binary in
+    /// `linux64` and nothing else. fmpy, the FMI Library and fmi-sim look for FMI 2.0 in `linux64` on any 64-bit
+    /// Linux, so an archive can serve x86_64 Linux or ARM Linux but not both; the other platforms' folders stay
+    /// out, so that the archive is for the one platform its folder names (a `win64` or `darwin64` beside a
+    /// `linux64` that is not x86_64 would make an archive that loads everywhere but on the most common platform).
+    pub fn fmi2_linux_arm(&self) -> Option<Binaries> {
+        let (_, bytes, suffix) = self.fmi3.iter().find(|(tuple, _, _)| tuple == "aarch64-linux")?;
+        Some(Binaries { fmi2: vec![("linux64".to_string(), bytes.clone(), suffix)], fmi3: Vec::new() })
+    }
+}
+
+/// Write both standards' archives of each model with every binary of `binaries`, and, when the ARM binary is
+/// among them, the FMI 2.0 archives for Linux on ARM in `<out>/fmi2-linux-aarch64/` (without it, that folder's
+/// archives of an earlier packing are removed: they would be of other sources). Returns the paths written.
 pub fn pack_platforms(models: &[ModelEntry], binaries: &Binaries, out: &Path) -> io::Result<Vec<PathBuf>> {
     let mut written = pack_with(models, binaries, out, fmu_bytes_for)?;
     written.extend(pack_with(models, binaries, &out.join(FMI3_FOLDER), fmu3_bytes_for)?);
+    let arm = out.join(FMI2_LINUX_ARM_FOLDER);
+    match binaries.fmi2_linux_arm() {
+        Some(arm_binaries) => written.extend(pack_with(models, &arm_binaries, &arm, fmu_bytes_for)?),
+        None => {
+            for entry in models {
+                match fs::remove_file(arm.join(format!("{}.fmu", entry.identifier))) {
+                    Err(e) if e.kind() != io::ErrorKind::NotFound => return Err(e),
+                    _ => {}
+                }
+            }
+        }
+    }
     Ok(written)
 }
 

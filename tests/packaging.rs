@@ -213,3 +213,33 @@ fn the_cache_gives_only_binaries_of_these_sources_and_what_is_missing_is_named()
     assert_eq!(missing.len(), 5, "{missing:?}");
     assert_eq!(binaries_with_cache(FAKE_BINARY, None).unwrap(), Binaries::host(FAKE_BINARY));
 }
+
+#[test]
+fn the_fmi2_archives_for_linux_arm_carry_the_arm_binary_in_linux64_alone_and_go_only_where_it_is() {
+    use segway_fmu::package::{pack_platforms, Binaries, FMI2_LINUX_ARM_FOLDER, FMI3_FOLDER};
+    let out = TempDir::new("arm");
+    let written = pack_platforms(MODELS, &every_platform(), &out.0).unwrap();
+    let arm = out.0.join(FMI2_LINUX_ARM_FOLDER);
+    for entry in MODELS {
+        let id = entry.identifier;
+        let path = arm.join(format!("{id}.fmu"));
+        assert!(written.contains(&path), "{id}: {} not among {written:?}", path.display());
+        let archive = entries(&fs::read(&path).unwrap());
+        let names: Vec<String> = archive.keys().cloned().collect();
+        let binary = format!("binaries/linux64/{id}.so");
+        let expected = [binary.clone(), "documentation/index.html".into(), "modelDescription.xml".into()];
+        assert_eq!(names, expected, "{id}: the ARM archive's entries");
+        assert_eq!(archive[&binary].bytes, b"binary of aarch64-linux", "{id}: linux64 holds the ARM binary");
+        assert_eq!(archive["modelDescription.xml"].bytes, (entry.description)().as_bytes(), "the same description");
+        // The main FMI 2.0 archive keeps the x86_64 binary in linux64.
+        let main = entries(&fs::read(out.0.join(format!("{id}.fmu"))).unwrap());
+        assert_ne!(main[&binary].bytes, archive[&binary].bytes, "{id}: the main archive's linux64");
+        assert!(out.0.join(FMI3_FOLDER).join(format!("{id}.fmu")).is_file());
+    }
+    // Packed again without the ARM binary (host only): the ARM archives of the earlier packing are removed, not
+    // left beside archives of other sources.
+    let written = pack_platforms(MODELS, &Binaries::host(FAKE_BINARY), &out.0).unwrap();
+    assert_eq!(written.len(), 2 * MODELS.len(), "{written:?}");
+    assert_eq!(fs::read_dir(&arm).unwrap().count(), 0, "stale ARM archives left in {}", arm.display());
+    assert!(Binaries::host(FAKE_BINARY).fmi2_linux_arm().is_none());
+}
