@@ -24,6 +24,18 @@
  *   steps I T0 H N                   N communication steps of H from T0 (fmi2DoStep or fmi3DoStep)
  *   save I FILE / restore I FILE     get and serialize the FMU state to FILE / deserialize FILE and set it
  *   terminate I / reset I / free I
+ * Model Exchange (fmi2 or fmi3 by the instance; N is the number of continuous states or event indicators):
+ *   settime I T                      fmi2SetTime / fmi3SetTime
+ *   states I N / derivatives I N / indicators I N   the continuous states, their derivatives, the event indicators
+ *   eventmode I / continuous I       fmi2EnterEventMode, fmi2EnterContinuousTimeMode (fmi3 alike)
+ *   update I                         fmi2NewDiscreteStates (its fmi2EventInfo) / fmi3UpdateDiscreteStates (its six
+ *                                    out-arguments); each flag printed as the FMU wrote it
+ *   completed I                      fmi2CompletedIntegratorStep / fmi3CompletedIntegratorStep and its two flags
+ *   euler I N T0 H STEPS             forward Euler over N states: STEPS steps of H from T0 (time from the step
+ *                                    count), each derivatives, settime, setstates, completed; it stops early
+ *                                    when the FMU asks for Event Mode or to terminate
+ * The flags of the out-arguments start as 7 (fmi2, an int) or as true (fmi3, a bool): a flag the FMU does not
+ * write shows as 7 (fmi2), and false is written by the FMU, not left by the probe.
  * An instance that could not be made is NULL: every call on it is still made, so that NULL refusals are tested.
  */
 #include <stdarg.h>
@@ -246,6 +258,140 @@ static void steps(Instance *in, double t0, double h, long n) {
     printf(" -> %d after %ld steps\n", status, k);
 }
 
+/* ---- Model Exchange ------------------------------------------------------------------------------------- */
+#define MAX_STATES 8
+
+static int get_vector(Instance *in, const char *what, double *values, size_t n) {
+    if (strcmp(what, "states") == 0)
+        return in->standard == 2 ? ((fmi2Status(*)(fmi2Component, double *, size_t))must(
+                                       "fmi2GetContinuousStates"))(in->handle, values, n)
+                                 : ((fmi3Status(*)(fmi3Instance, double *, size_t))must(
+                                       "fmi3GetContinuousStates"))(in->handle, values, n);
+    if (strcmp(what, "derivatives") == 0)
+        return in->standard == 2 ? ((fmi2Status(*)(fmi2Component, double *, size_t))must("fmi2GetDerivatives"))(
+                                       in->handle, values, n)
+                                 : ((fmi3Status(*)(fmi3Instance, double *, size_t))must(
+                                       "fmi3GetContinuousStateDerivatives"))(in->handle, values, n);
+    return in->standard == 2 ? ((fmi2Status(*)(fmi2Component, double *, size_t))must("fmi2GetEventIndicators"))(
+                                   in->handle, values, n)
+                             : ((fmi3Status(*)(fmi3Instance, double *, size_t))must("fmi3GetEventIndicators"))(
+                                   in->handle, values, n);
+}
+
+static int set_time(Instance *in, double t) {
+    return in->standard == 2 ? ((fmi2Status(*)(fmi2Component, double))must("fmi2SetTime"))(in->handle, t)
+                             : ((fmi3Status(*)(fmi3Instance, double))must("fmi3SetTime"))(in->handle, t);
+}
+
+static int set_states(Instance *in, const double *x, size_t n) {
+    return in->standard == 2 ? ((fmi2Status(*)(fmi2Component, const double *, size_t))must(
+                                   "fmi2SetContinuousStates"))(in->handle, x, n)
+                             : ((fmi3Status(*)(fmi3Instance, const double *, size_t))must(
+                                   "fmi3SetContinuousStates"))(in->handle, x, n);
+}
+
+/* CompletedIntegratorStep with noSetFMUStatePriorToCurrentPoint true; its two flags as the FMU wrote them. */
+static int completed(Instance *in, int *enter_event_mode, int *terminate) {
+    int status;
+    if (in->standard == 2) {
+        *enter_event_mode = *terminate = 7;
+        status = ((fmi2Status(*)(fmi2Component, int, int *, int *))must("fmi2CompletedIntegratorStep"))(
+            in->handle, 1, enter_event_mode, terminate);
+    } else {
+        bool event = true, stop = true;
+        status = ((fmi3Status(*)(fmi3Instance, bool, bool *, bool *))must("fmi3CompletedIntegratorStep"))(
+            in->handle, true, &event, &stop);
+        *enter_event_mode = event;
+        *terminate = stop;
+    }
+    return status;
+}
+
+static void update(Instance *in) {
+    int status;
+    if (in->standard == 2) {
+        struct {
+            int newDiscreteStatesNeeded, terminateSimulation, nominalsOfContinuousStatesChanged,
+                valuesOfContinuousStatesChanged, nextEventTimeDefined;
+            double nextEventTime;
+        } info = {7, 7, 7, 7, 7, -1.0};
+        status = ((fmi2Status(*)(fmi2Component, void *))must("fmi2NewDiscreteStates"))(in->handle, &info);
+        printf(" -> %d needed=%d terminate=%d nominals=%d values=%d defined=%d next", status,
+               info.newDiscreteStatesNeeded, info.terminateSimulation, info.nominalsOfContinuousStatesChanged,
+               info.valuesOfContinuousStatesChanged, info.nextEventTimeDefined);
+        print_real(info.nextEventTime);
+    } else {
+        bool needed = true, terminate = true, nominals = true, values = true, defined = true;
+        double next = -1.0;
+        status = ((fmi3Status(*)(fmi3Instance, bool *, bool *, bool *, bool *, bool *, double *))must(
+            "fmi3UpdateDiscreteStates"))(in->handle, &needed, &terminate, &nominals, &values, &defined, &next);
+        printf(" -> %d needed=%d terminate=%d nominals=%d values=%d defined=%d next", status, needed, terminate,
+               nominals, values, defined);
+        print_real(next);
+    }
+    printf("\n");
+}
+
+static void euler(Instance *in, size_t n, double t0, double h, long count) {
+    double x[MAX_STATES], dx[MAX_STATES];
+    int status, event = 0, stop = 0;
+    long k = 0;
+    size_t j;
+    status = get_vector(in, "states", x, n);
+    while (status == 0 && k < count && !event && !stop) {
+        status = get_vector(in, "derivatives", dx, n);
+        for (j = 0; j < n; j++) x[j] += h * dx[j];
+        k++;
+        if (status == 0) status = set_time(in, t0 + (double)k * h); /* time from the step count */
+        if (status == 0) status = set_states(in, x, n);
+        if (status == 0) status = completed(in, &event, &stop);
+    }
+    printf(" -> %d after %ld steps event=%d terminate=%d", status, k, event, stop);
+    for (j = 0; j < n; j++) print_real(x[j]);
+    printf("\n");
+}
+
+static size_t count_at(const char *word) {
+    long n = atol(word);
+    if (n < 0 || n > MAX_STATES) {
+        printf("bad count %s\n", word);
+        exit(2);
+    }
+    return (size_t)n;
+}
+
+/* The Model Exchange commands; 0 when `command` is none of them. */
+static int run_model_exchange(const char *command, Instance *in, char **w, int n) {
+    double values[MAX_STATES];
+    int status, event, stop;
+    size_t count, j;
+    if (strcmp(command, "settime") == 0 && n == 3) {
+        printf(" -> %d\n", set_time(in, atof(w[2])));
+    } else if ((strcmp(command, "states") == 0 || strcmp(command, "derivatives") == 0 ||
+                strcmp(command, "indicators") == 0) && n == 3) {
+        count = count_at(w[2]);
+        memset(values, 0, sizeof values);
+        printf(" -> %d", get_vector(in, command, values, count));
+        for (j = 0; j < count; j++) print_real(values[j]);
+        printf("\n");
+    } else if (strcmp(command, "eventmode") == 0 || strcmp(command, "continuous") == 0) {
+        const char *name = command[0] == 'e' ? (in->standard == 2 ? "fmi2EnterEventMode" : "fmi3EnterEventMode")
+                                             : (in->standard == 2 ? "fmi2EnterContinuousTimeMode"
+                                                                  : "fmi3EnterContinuousTimeMode");
+        printf(" -> %d\n", ((int (*)(void *))must(name))(in->handle));
+    } else if (strcmp(command, "update") == 0) {
+        update(in);
+    } else if (strcmp(command, "completed") == 0) {
+        status = completed(in, &event, &stop);
+        printf(" -> %d event=%d terminate=%d\n", status, event, stop);
+    } else if (strcmp(command, "euler") == 0 && n == 6) {
+        euler(in, count_at(w[2]), atof(w[3]), atof(w[4]), atol(w[5]));
+    } else {
+        return 0;
+    }
+    return 1;
+}
+
 static void run(char **w, int n) {
     unsigned int vrs[MAX_VALUES];
     const char *command = w[0];
@@ -284,6 +430,7 @@ static void run(char **w, int n) {
         exit(2);
     }
     in = instance_at(w[1]);
+    if (run_model_exchange(command, in, w, n)) return;
     if (strcmp(command, "setup2") == 0 && n == 4) {
         status = ((fmi2Status(*)(fmi2Component, int, double, double, int, double))must("fmi2SetupExperiment"))(
             in->handle, 0, 0.0, atof(w[2]), 1, atof(w[3]));

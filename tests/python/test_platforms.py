@@ -25,6 +25,7 @@ from fmpy import read_model_description, supported_platforms
 from fmpy.validation import validate_fmu
 
 from conftest import FMU_DIR, REPO_ROOT, fmu_path, report
+from fmi_functions import FMI2_FUNCTIONS, FMI3_FUNCTIONS
 
 pytestmark = pytest.mark.skipif(os.environ.get("SEGWAY_PLATFORMS") == "host",
                                 reason="SEGWAY_PLATFORMS=host: only the host platform is built and tested")
@@ -36,8 +37,17 @@ MODELS = ("SegwayPlant", "SegwayController", "Segway")
 FMI2_FOLDERS = {"aarch64-linux": ".so", "darwin64": ".dylib", "linux64": ".so", "win64": ".dll"}
 FMI3_FOLDERS = {"aarch64-darwin": ".dylib", "aarch64-linux": ".so", "x86_64-darwin": ".dylib",
                 "x86_64-linux": ".so", "x86_64-windows": ".dll"}
-# The closest a Real of another platform may come to x86_64 Linux's, relative to max(1, |value|).
-TOLERANCE = 1e-12
+# How far a Real of another platform may be from x86_64 Linux's, relative to max(1, |value|): 0 means the same
+# bits. Linux ARM runs the same Rust code over the same glibc libm: every Real of every script is bit-identical,
+# and asserted so. Windows has MinGW's libm, whose sin and cos round some arguments differently from glibc's: the
+# open loop, the call matrix and the FMU states are bit-identical there too, and asserted so. Where the controller
+# acts, those last bits show: measured, the largest relative difference of the 20 s closed loop is 7.5e-15 (17 of
+# its 126 Reals bit-identical), of Model Exchange 5.0e-16 and of the controller alone 2.2e-16 (one evaluation per
+# point, nothing fed back); each is held to a bound a few times above it.
+EXACT = {"x86_64-windows": 0.0, "aarch64-linux": 0.0}
+WINDOWS_LIBM = 5e-14
+BALANCING = {"x86_64-windows": WINDOWS_LIBM, "aarch64-linux": 0.0}
+ONE_EVALUATION = {"x86_64-windows": 5e-15, "aarch64-linux": 0.0}
 # The paper's scenario through the FMI 2.0 C API on x86_64 Linux (docs/model.md: 14.27733).
 X_END = 14.277329940820522
 
@@ -146,9 +156,11 @@ def guid(identifier: str, fmi3: bool = False) -> str:
 REAL = re.compile(r"^(-?0x[0-9a-fA-F.]+p[+-]?\d+|-?0x0p\+0|-?inf|-?nan)=(\S+)$")
 
 
-def compare(reference: list[str], other: list[str], platform: str, what: str) -> tuple[int, int, float]:
+def compare(reference: list[str], other: list[str], platform: str, what: str,
+            tolerance: float) -> tuple[int, int, float]:
     """Assert that `other` says what `reference` says, line by line: the same calls, statuses and log
-    messages, and every Real within TOLERANCE. Returns (Reals, bit-identical Reals, largest difference)."""
+    messages, and every Real within `tolerance` (relative to max(1, |value|); 0: the same bits). Returns (Reals,
+    bit-identical Reals, largest difference)."""
     assert len(other) == len(reference), f"{what} on {platform}: {len(other)} lines, x86_64 Linux {len(reference)}"
     count = identical = 0
     largest = 0.0
@@ -161,17 +173,18 @@ def compare(reference: list[str], other: list[str], platform: str, what: str) ->
                 vx, vy = float(mx.group(2)), float(my.group(2))
                 bits_x, bits_y = float.fromhex(mx.group(1)), float.fromhex(my.group(1))
                 count += 1
-                identical += bits_x == bits_y or (bits_x != bits_x and bits_y != bits_y)
-                difference = abs(vx - vy)
+                same = mx.group(1) == my.group(1) or (bits_x != bits_x and bits_y != bits_y)
+                identical += same
+                difference = 0.0 if same else abs(vx - vy) / max(1.0, abs(vx))
                 largest = max(largest, difference)
-                assert difference <= TOLERANCE * max(1.0, abs(vx)), \
-                    f"{what} on {platform}: {vy!r}, x86_64 Linux {vx!r}:\n  {ours}\n  {theirs}"
+                assert same or difference <= tolerance, \
+                    f"{what} on {platform}: {vy!r}, x86_64 Linux {vx!r} (allowed {tolerance:g}):\n  {ours}\n  {theirs}"
             elif x != y:
                 # A number inside a logged message (the release's stop target, say) is printed with the shortest
                 # text of its bits, so a last-bit difference of the platform's libm shows in the words: such a
                 # word is held to the Reals' tolerance, any other word must be the same.
                 vx, vy = logged_number(x), logged_number(y)
-                assert vx is not None and vy is not None and abs(vx - vy) <= TOLERANCE * max(1.0, abs(vx)), \
+                assert vx is not None and vy is not None and abs(vx - vy) <= tolerance * max(1.0, abs(vx)), \
                     f"{what} on {platform}:\n  x86_64-linux: {ours}\n  {platform}: {theirs}"
     return count, identical, largest
 
@@ -184,14 +197,15 @@ def logged_number(word: str) -> float | None:
         return None
 
 
-def run_everywhere(runners, unpacked, standard: str, identifier: str, script: str, what: str) -> list[str]:
-    """Run `script` against the library of every platform that runs here, compare each with x86_64 Linux and
-    report the differences; returns x86_64 Linux's transcript."""
+def run_everywhere(runners, unpacked, standard: str, identifier: str, script: str, what: str,
+                   tolerances: dict[str, float] = EXACT) -> list[str]:
+    """Run `script` against the library of every platform that runs here, compare each with x86_64 Linux within
+    its tolerance and report the differences; returns x86_64 Linux's transcript."""
     reference = runners["x86_64-linux"].run(binary(unpacked, standard, identifier, FOLDER[standard]["x86_64-linux"]),
                                             script)
     for platform in CROSS:
         transcript = runners[platform].run(binary(unpacked, standard, identifier, FOLDER[standard][platform]), script)
-        count, identical, largest = compare(reference, transcript, platform, what)
+        count, identical, largest = compare(reference, transcript, platform, what, tolerances[platform])
         report(f"{what} ({standard}) on {platform}: {identical} of {count} Reals bit-identical to x86_64 Linux, "
                f"largest difference {largest:.3g}")
     return reference
@@ -217,7 +231,8 @@ def closed_loop_script(standard: str) -> str:
 
 @pytest.mark.parametrize("standard", ["fmi2", "fmi3"])
 def test_the_papers_closed_loop_runs_alike_on_every_platform(runners, unpacked, standard):
-    transcript = run_everywhere(runners, unpacked, standard, "Segway", closed_loop_script(standard), "closed loop")
+    transcript = run_everywhere(runners, unpacked, standard, "Segway", closed_loop_script(standard), "closed loop",
+                                BALANCING)
     last = [line for line in transcript if line.startswith("getreal")][-1].split()
     x_end = float(REAL.match(last[last.index("->") + 2]).group(2))
     assert all_ok(transcript), "\n".join(transcript)
@@ -255,15 +270,30 @@ def test_every_export_is_in_every_binary(runners, unpacked):
 
 @lru_cache(maxsize=None)
 def exported_names() -> tuple[str, ...]:
-    """The FMI functions the x86_64 Linux library exports: the 44 of FMI 2.0 and the 75 of FMI 3.0 (the Rust
-    tests hold that library to the standards' lists)."""
+    """The FMI functions the x86_64 Linux library exports, which must be exactly the standards' lists: FMI 2.0's
+    44 and FMI 3.0's 75 functions, by name (a misspelled, missing or extra fmi2*/fmi3* export fails here)."""
     with zipfile.ZipFile(fmu_path("SegwayPlant")) as archive, tempfile.TemporaryDirectory() as work:
         path = Path(work) / "SegwayPlant.so"
         path.write_bytes(archive.read("binaries/linux64/SegwayPlant.so"))
         out = symbols(path, dynamic=True)
     names = tuple(sorted(n for n in out if n.startswith(("fmi2", "fmi3"))))
-    assert sum(n.startswith("fmi2") for n in names) == 44 and sum(n.startswith("fmi3") for n in names) == 75
+    standard = set(FMI2_FUNCTIONS) | set(FMI3_FUNCTIONS)
+    assert not set(names) - standard, f"exported, in neither standard: {sorted(set(names) - standard)}"
+    assert not standard - set(names), f"in the standards, not exported: {sorted(standard - set(names))}"
     return names
+
+
+def test_the_standards_function_lists_are_the_headers_fmpy_ships():
+    """The lists of tests/python/fmi_functions.py against the standards' own headers as fmpy 0.3.32 ships them
+    (fmpy/c-code/fmi2Functions.h, fmi3Functions.h: each function declared through its fmi2FullName or
+    fmi3FullName macro), so that the data the exports are held to is the standards', not a copy of the exports."""
+    import fmpy
+    headers = Path(fmpy.__file__).parent / "c-code"
+    for standard, names in (("fmi2", FMI2_FUNCTIONS), ("fmi3", FMI3_FUNCTIONS)):
+        text = (headers / f"{standard}Functions.h").read_text()
+        declared = re.findall(rf"^#define ({standard}\w+)\s+{standard}FullName\(", text, re.MULTILINE)
+        assert list(names) == declared, f"{standard}: {sorted(set(names) ^ set(declared))}"
+    assert (len(FMI2_FUNCTIONS), len(FMI3_FUNCTIONS)) == (44, 75)
 
 
 def symbols(path: Path, dynamic: bool = False, arch: str | None = None) -> list[str]:
@@ -378,7 +408,7 @@ def test_fmu_states_travel_between_platforms_both_ways(runners, unpacked, tmp_pa
             assert any(line.startswith("restore") and line.endswith(" -> 0") for line in resumed), resumed
             # From t = 10 on: the source's own run on, and the target's run from the state (eleven reads each).
             after = lambda transcript: [line for line in transcript if line.startswith("getreal")][-11:]
-            count, identical, largest = compare(after(whole), after(resumed), target, f"a state from {source}")
+            count, identical, largest = compare(after(whole), after(resumed), target, f"a state from {source}", 0.0)
             report(f"FMU state ({standard}) {source} -> {target}: {identical} of {count} Reals after the restore "
                    f"bit-identical to {source}'s uninterrupted run, largest difference {largest:.3g}")
 
@@ -548,3 +578,112 @@ def test_the_cross_check_tree_has_every_platforms_folder():
                 folder = root / interface / platform / "segway-fmu"
                 (version,) = folder.iterdir()
                 assert (version / identifier / f"{identifier}.fmu").read_bytes() == fmu_path(identifier).read_bytes()
+
+
+# --- Model Exchange and the controller, on every platform ------------------------------------------------------
+
+# The Euler step of the Model Exchange script: 2^-10 s, a binary fraction, so that t_hold = 3 and t = 20 fall on
+# step counts exactly (3072 and 20480 steps) and the time computed from the count is the same on every platform.
+EULER_STEP = 2.0 ** -10
+
+
+def make_me(standard: str, identifier: str, name: str) -> list[str]:
+    """The lines that make one Model Exchange instance and bring it to Event Mode after initialization."""
+    if standard == "fmi3":
+        return [f"instantiate3me {name} {guid(identifier, True)}", "init3 0 0 20", "exit3 0"]
+    return [f"instantiate2 {name} {guid(identifier)} 0", "setup2 0 0 20", "init2 0", "exit2 0"]
+
+
+def model_exchange_script(standard: str) -> str:
+    """The closed loop in Model Exchange under the probe's forward Euler: the event iteration after
+    initialization (which announces the time event at t_hold = 3), the states, derivatives and event indicators
+    at the start, one CompletedIntegratorStep, Euler to t_hold in seconds, the time event there, and on to 20 s."""
+    vr = references("Segway", standard == "fmi3")
+    outputs = " ".join(str(vr[n]) for n in ("x", "v", "theta", "omega", "torque", "x_target"))
+    per_second = round(1.0 / EULER_STEP)
+    lines = make_me(standard, "Segway", "segway") + [
+        "update 0", "continuous 0", "states 0 4", "derivatives 0 4", "indicators 0 2", "completed 0"]
+    for second in range(20):
+        if second == 3:
+            lines += ["settime 0 3", "indicators 0 2", "eventmode 0", "update 0", "continuous 0", "states 0 4",
+                      "derivatives 0 4", "indicators 0 2"]
+        lines += [f"euler 0 4 {second} {EULER_STEP!r} {per_second}", f"getreal 0 {outputs}"]
+    return "\n".join(lines + ["terminate 0", "free 0"]) + "\n"
+
+
+def answer(line: str) -> list[str]:
+    """The words after ' -> ' of a transcript line."""
+    return line.split(" -> ")[1].split()
+
+
+def real_words(words: list[str]) -> list[float]:
+    return [float.fromhex(REAL.match(w).group(1)) for w in words if REAL.match(w)]
+
+
+@pytest.mark.parametrize("standard", ["fmi2", "fmi3"])
+def test_model_exchange_runs_alike_on_every_platform(runners, unpacked, standard):
+    transcript = run_everywhere(runners, unpacked, standard, "Segway", model_exchange_script(standard),
+                                "Model Exchange", ONE_EVALUATION)
+    assert all(answer(line)[0] == "0" for line in transcript if " -> " in line
+               and not line.startswith(("instantiate", "free"))), "\n".join(transcript)
+    updates = [answer(line) for line in transcript if line.startswith("update")]
+    # After initialization: no iteration needed, the time event at t_hold announced; at t_hold: none after it.
+    assert updates[0][1:6] == ["needed=0", "terminate=0", "nominals=0", "values=0", "defined=1"], updates[0]
+    assert real_words(updates[0]) == [3.0], updates[0]
+    assert updates[1][1:6] == ["needed=0", "terminate=0", "nominals=0", "values=0", "defined=0"], updates[1]
+    # CompletedIntegratorStep wrote both out-arguments (the probe starts fmi2's at 7 and fmi3's at true).
+    (completed,) = [answer(line) for line in transcript if line.startswith("completed")]
+    assert completed == ["0", "event=0", "terminate=0"], completed
+    eulers = [answer(line) for line in transcript if line.startswith("euler")]
+    assert len(eulers) == 20 and all(e[1:5] == ["after", "1024", "steps", "event=0"] for e in eulers), eulers
+    # The start: the paper's tilt at rest, its derivatives those of the held rod; x(20) within Euler's first-order
+    # error of the tight integration (6.4e-6 at 1 ms, docs/interfaces.md).
+    start = real_words(answer(next(line for line in transcript if line.startswith("states"))))
+    assert start == [0.0, 0.0, 3.141592653589793 / 12, 0.0], start
+    x_end = real_words(eulers[-1])[0]
+    assert abs(x_end - X_END) < 2e-5, f"x(20) = {x_end!r} under Euler at 2^-10 s, reference {X_END!r}"
+    report(f"Model Exchange ({standard}), the probe's Euler at 2^-10 s: x(20) = {x_end!r}, "
+           f"{x_end - X_END:+.3g} from the tight integration")
+
+
+def controller_inputs(k: int) -> tuple[float, float, float, float]:
+    """The k-th measured state fed to the controller: binary fractions with short decimals, so that every
+    platform's strtod reads the same bits."""
+    return k / 8, 1 - k / 16, (k % 5 - 2) / 64, (k % 3 - 1) / 32
+
+
+@pytest.mark.parametrize("standard", ["fmi2", "fmi3"])
+@pytest.mark.parametrize("interface", ["cs", "me"])
+def test_the_controller_runs_alike_on_every_platform(runners, unpacked, standard, interface):
+    """SegwayController given a measured state at each of 24 points of 0.25 s (t_hold = 3 among them): its
+    torque, v_ref, x_target and mode on every platform as on x86_64 Linux, in Co-Simulation (steps) and in Model
+    Exchange (time set, the time event at t_hold handled in Event Mode)."""
+    fmi3 = standard == "fmi3"
+    vr = references("SegwayController", fmi3)
+    inputs = [vr[n] for n in ("x", "v", "theta", "omega")]
+    reads = [f"getreal 0 {vr['torque']} {vr['v_ref']} {vr['x_target']}", f"getint 0 {vr['mode']}"]
+    if interface == "cs":
+        lines = [fresh(standard, "SegwayController", "controller"),
+                 *(["init3 0 0 20"] if fmi3 else ["setup2 0 0 20", "init2 0"]), f"exit{standard[-1]} 0"]
+    else:
+        lines = make_me(standard, "SegwayController", "controller") + ["update 0", "continuous 0"]
+    for k in range(24):
+        t = k * 0.25
+        if interface == "me":
+            lines += [f"settime 0 {t!r}"]
+            if t == 3.0:
+                lines += ["eventmode 0", "update 0", "continuous 0"]
+        lines += [f"setreal 0 {vr} {value!r}" for vr, value in zip(inputs, controller_inputs(k))] + reads
+        if interface == "cs":
+            lines += [f"steps 0 {t!r} 0.25 1"]
+        else:
+            lines += ["completed 0"]
+    script = "\n".join(lines + ["terminate 0", "free 0"]) + "\n"
+    transcript = run_everywhere(runners, unpacked, standard, "SegwayController", script,
+                                f"controller ({interface})", ONE_EVALUATION)
+    assert all(answer(line)[0] == "0" for line in transcript if " -> " in line
+               and not line.startswith(("instantiate", "free"))), "\n".join(transcript)
+    modes = [int(answer(line)[1]) for line in transcript if line.startswith("getint")]
+    assert modes == [1] * 12 + [2] * 12, modes
+    torques = [real_words(answer(line))[0] for line in transcript if line.startswith("getreal")]
+    assert len(set(torques)) == 24 and all(abs(t) < 1e3 for t in torques), torques
