@@ -10,7 +10,9 @@
 #
 # Every platform: scripts/platforms.sh builds the Windows, Linux ARM and macOS binaries (cached outside the clone,
 # in ${XDG_CACHE_HOME:-~/.cache}/segway-fmu) and packs them all; tests/python/test_platforms.py runs the Windows
-# binary under wine and the ARM one under qemu-user, and checks the macOS ones by structure.
+# binary under wine and the ARM one under qemu-user, and checks the macOS ones by structure; scripts/fmi-sim.sh
+# builds fmi-sim (a master from crates.io) for the same three platforms, and tests/python/test_fmi_sim.py runs
+# every archive through it on each.
 #
 # Exit status: that of the first step that fails. The fmpy suite fails too when pytest collects no test (5), or
 # when a full run (no extra arguments) passes fewer tests than the floor kept in tests/python/MIN_TESTS (1): the
@@ -82,6 +84,8 @@ cargo build --release
 if [[ $PLATFORMS != host ]]; then
     section "every platform's binary (scripts/platforms.sh; cached in ${XDG_CACHE_HOME:-~/.cache}/segway-fmu)"
     bash scripts/platforms.sh
+    section "fmi-sim 0.7.0 for x86_64 Linux, Windows and Linux ARM (scripts/fmi-sim.sh; cached beside them)"
+    bash scripts/fmi-sim.sh
 fi
 
 section "pack the FMUs (cargo run --release)"
