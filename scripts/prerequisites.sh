@@ -3,6 +3,8 @@
 #
 #   require libclang c-compiler python-venv valgrind    check each, install what is missing, check again
 #
+# chromium (headless) loads the study report in its test.
+#
 # The cross toolchains of scripts/platforms.sh and the platform tests: rust-cross (Debian's rustc and cargo with
 # their standard library's source, which -Zbuild-std compiles for each target), mingw-w64 (the Windows linker),
 # aarch64-gcc (the Linux ARM linker and libc), wine (runs the Windows binaries), qemu-aarch64 (runs the ARM ones),
@@ -104,6 +106,22 @@ check_valgrind() {
     valgrind -q --error-exitcode=1 true 2>/dev/null || return 1
     valgrind -q --tool=callgrind --callgrind-out-file=/dev/null true 2>/dev/null || return 1
     echo "valgrind: $(valgrind --version)"
+}
+
+# Headless Chromium that renders a page and saves its screenshot, as the study report's test loads report.html.
+check_chromium() {
+    local work status=1
+    command -v chromium >/dev/null || return 1
+    work=$(mktemp -d)
+    echo '<html><body style="background:#f00"></body></html>' >"$work/page.html"
+    if timeout 60 chromium --headless --no-sandbox --disable-gpu --no-first-run --disable-background-networking \
+        --disable-component-update --disable-sync --user-data-dir="$work/profile" --window-size=64,64 \
+        --screenshot="$work/page.png" "file://$work/page.html" >/dev/null 2>&1 && [[ -s $work/page.png ]]; then
+        status=0
+    fi
+    rm -rf "$work"
+    [[ $status -eq 0 ]] && echo "chromium: $(command -v chromium) ($(chromium --version 2>/dev/null))"
+    return $status
 }
 
 # Debian's rustc 1.96 and cargo (rustup's stable toolchain stays the default: these are called by their full
@@ -222,6 +240,7 @@ packages_for() {
         wine) echo wine64 ;;
         qemu-aarch64) echo qemu-user ;;
         llvm-tools) echo llvm ;;
+        chromium) echo chromium ;;
         *) echo "unknown prerequisite $1" >&2; return 1 ;;
     esac
 }

@@ -29,9 +29,8 @@ import numpy as np
 from fmpy import platform, read_model_description
 
 from . import cluster, native
-from .cli import job_of
 from .runner import Scenario
-from .tasks import run_batch
+from .tasks import job_for, run_batch
 
 PLAIN_LOOP = Path(__file__).with_name("plain_loop.c")
 
@@ -74,10 +73,8 @@ def _cpu_with_masters() -> float:
 
 def main(args, scenario: Scenario) -> int:
     runs, fmpy_runs = runs_of(args.runs), runs_of(args.fmpy_runs)
-    args.engine = "native"
-    native_job = job_of(args, scenario, runs)
-    args.engine = "fmpy"
-    fmpy_job = job_of(args, scenario, fmpy_runs)
+    native_job = job_for(args.fmu, "native", args.master, scenario, runs)
+    fmpy_job = job_for(args.fmu, "fmpy", args.master, scenario, fmpy_runs)
     warm_up = lambda job, n: replace(job, runs=job.runs[:n])
     workers = args.workers or os.cpu_count() or 1
     load_before = os.getloadavg()

@@ -1,19 +1,19 @@
-"""The command line: `python -m segway_study grid|montecarlo|bench ...` (scripts/study.sh runs it in the project's
-virtualenv). `python -m segway_study grid --help` tells every option."""
+"""The command line: `python -m segway_study grid|montecarlo|status|bench ...` (scripts/study.sh runs it in the
+project's virtualenv). `python -m segway_study grid --help` tells every option."""
 
 from __future__ import annotations
 
 import argparse
 import os
-import shutil
 import sys
 import time
+from datetime import datetime, timezone
 from pathlib import Path
 
 from fmpy import read_model_description
 
-from . import cluster, plots, results, spec, tasks
-from .runner import Package, Scenario
+from . import bench, cluster, folder, plots, report, results, spec, tasks
+from .runner import Scenario
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_FMU = REPO_ROOT / "target" / "fmu" / "Segway.fmu"
@@ -30,7 +30,12 @@ def _common(p: argparse.ArgumentParser):
                         "per batch written by the worker that ran it (DIR must then be on a file system the "
                         "workers share)")
     _execution(p)
-    p.add_argument("--no-plots", action="store_true", help="write the rows and study.json only")
+    p.add_argument("--resume", action="store_true",
+                   help="finish the unfinished study in --out: run only the batches whose rows are missing (refused, "
+                        "naming the difference, unless this command makes the same runs with the same FMU and "
+                        "engine program)")
+    p.add_argument("--no-plots", action="store_true", help="write the rows and study.json only (no pictures, no "
+                                                           "report.html)")
 
 
 def _execution(p: argparse.ArgumentParser):
@@ -76,6 +81,10 @@ def parser() -> argparse.ArgumentParser:
     m.add_argument("--design", choices=("nominal", "plant"), default="nominal",
                    help="the controller designed for the nominal plant (default) or for each drawn one")
     _common(m)
+    st = sub.add_parser("status", help="whether the study in a folder is whole, or how much of it is written",
+                        description="Whether the study in DIR is complete, or how many of its batches and runs are "
+                                    "written. Exit status 0: complete; 1: unfinished; 2: not a study.")
+    st.add_argument("dir", type=Path, metavar="DIR")
     b = sub.add_parser("bench", help="runs per second of the engines against a plain C loop over the FMU",
                        description="Runs per second, side by side in one run: a plain C loop over the FMU's C API "
                                    "(compiled here with cc), the native engine in this process and on a "
@@ -137,68 +146,133 @@ def shown_path(path: Path) -> str:
         return str(path)
 
 
-def job_of(args, scenario: Scenario, runs, study: spec.Study | None = None) -> tasks.Job:
-    program = Package.read(args.master) if args.engine == "native" else None
-    dataset = None
-    if study is not None and getattr(args, "format", "csv") == "parquet":
-        dataset = str((args.out / results.PARQUET).resolve())
-    return tasks.Job(runs, Package.read(args.fmu), scenario, args.engine, program, dataset,
-                     tuple(study.varied) if study else ())
+def job_of(args, scenario: Scenario, study: spec.Study) -> tasks.Job:
+    dataset = args.out / results.PARQUET if args.format == "parquet" else None
+    return tasks.job_for(args.fmu, args.engine, args.master, scenario, study.runs, dataset, study.varied)
 
 
-def summary(outcome: cluster.Outcome, where: str) -> str:
-    t = outcome.tally
-    return (f"{t.runs} runs, {t.failed} failed, {t.toppled} toppled or not at rest, {outcome.seconds:.1f} s, "
-            f"{outcome.rate:.1f} runs/s ({where})")
+def summary(tally: results.Tally, outcome: cluster.Outcome, where: str) -> str:
+    before = tally.runs - outcome.tally.runs
+    resumed = f" ({before} written before, {outcome.tally.runs} run now)" if before else ""
+    return (f"{tally.runs} runs{resumed}, {tally.failed} failed, {tally.toppled} toppled or not at rest, "
+            f"{outcome.seconds:.1f} s, {outcome.rate:.1f} runs/s ({where})")
+
+
+def identity(args, study: spec.Study, scenario: Scenario, job: tasks.Job) -> dict:
+    """What a folder must record for this command to resume its study there."""
+    return {"specification": folder.specification(study.kind, study.definition, scenario.step, scenario.stop_time,
+                                                  args.engine, args.format),
+            "fmu_sha256": job.fmu.digest, "master_sha256": job.program.digest if job.program else None}
+
+
+def admit(args, place: folder.Folder, wanted: dict) -> tuple[dict | None, folder.Written | None]:
+    """The folder's study and what of it is written when this command resumes it (None, None for a new study);
+    refused (StudyInputError, before anything in the folder changes) when it cannot."""
+    if not args.resume:
+        unfinished = place.unfinished()
+        if unfinished is None:
+            return None, None
+        written = place.scan(unfinished)
+        raise spec.StudyInputError([
+            f"--out {args.out}: holds an unfinished {unfinished['specification']['kind']} study "
+            f"({len(written.done)} of {len(written.starts)} batches written); give --resume to run only the "
+            f"missing ones, or remove the folder to start anew"])
+    record = place.record()
+    if record is None:
+        raise spec.StudyInputError([place.not_a_study()])
+    differs = folder.differences(record, wanted)
+    if args.batch_size is not None and args.batch_size != record["batch_size"]:
+        differs.append(f"--batch-size: the folder's study has {record['batch_size']}, this command {args.batch_size}")
+    if differs:
+        raise spec.StudyInputError([f"--out {args.out}: not the same study, so not resumed:", *differs])
+    return record, place.scan(record)
 
 
 def conduct(args, study: spec.Study, scenario: Scenario, on_batch=None) -> cluster.Outcome:
-    """Runs the study and writes DIR/runs.csv (or DIR/runs.parquet/), DIR/study.json and the pictures."""
-    job = job_of(args, scenario, study.runs, study)
-    args.out.mkdir(parents=True, exist_ok=True)
-    # The rows of an earlier study in DIR would mix with these: gone first.
-    (args.out / results.CSV).unlink(missing_ok=True)
-    shutil.rmtree(args.out / results.PARQUET, ignore_errors=True)
-    writer = None
-    if job.dataset is None:
-        writer = results.CsvWriter(args.out / results.CSV, study.varied)
+    """Runs the study (or, with --resume, the batches of it that the folder lacks) and writes DIR/runs.csv (or
+    DIR/runs.parquet/), DIR/study.json, the pictures and DIR/report.html, marking the study complete last."""
+    job = job_of(args, scenario, study)
+    place = folder.Folder(args.out)
+    wanted = identity(args, study, scenario, job)
+    before, written = admit(args, place, wanted)
+    if before is not None and before.get("complete"):
+        print(f"{args.out}: the study is complete already ({before['runs']} runs); nothing to run")
+        return cluster.Outcome(written.tally, 0.0, 0, 0, before["batch_size"])
+    started_at = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    record = dict(before or {})
+    writer: list[results.CsvWriter] = []
 
-        def sink(work, rows):
-            for index, row in rows:
-                writer.write(index, study.rows[index], row)
+    def plan(size: int) -> list[int]:
+        if before is not None:
+            place.take_up(written)
+            starts = written.missing
+            if not args.quiet:
+                print(f"resuming {args.out}: {len(written.done)} of {len(written.starts)} batches are written; "
+                      f"running the other {len(starts)}", file=sys.stderr)
+        else:
+            place.clear_rows()
+            record.update({folder.TOOL: 1, "command": study.kind, **study.settings, **wanted,
+                           "engine": args.engine, "format": args.format, "fmu": shown_path(args.fmu),
+                           "step": scenario.step, "stop_time": scenario.stop_time, "varied": study.varied,
+                           "runs": len(study.runs), "batch_size": size,
+                           "batches": len(folder.starts_of(len(study.runs), size)), "sittings": []})
+            place.begin(record)
+            starts = folder.starts_of(len(study.runs), size)
+        if job.dataset is None and starts:
+            resumed = written is not None and written.csv_rows_end is not None
+            writer.append(results.CsvWriter(args.out / folder.PARTIAL_CSV, study.varied, append=resumed))
+        return starts
+
+    def sink(work, rows):
+        for index, row in rows:
+            writer[0].write(index, study.rows[index], row)
+        writer[0].flush()
+
     try:
         outcome = cluster.run(job, scheduler=args.scheduler, workers=args.workers,
-                              size=args.batch_size, show_progress=not args.quiet, on_batch=on_batch,
-                              sink=sink if writer else None)
+                              size=before["batch_size"] if before else args.batch_size,
+                              show_progress=not args.quiet, on_batch=on_batch,
+                              sink=sink if job.dataset is None else None, plan=plan)
     finally:
-        if writer:
-            writer.close()
-    line = summary(outcome, where(args, outcome))
-    results.write_json(args.out / "study.json", {
-        "command": study.kind, **study.settings, "engine": args.engine, "format": args.format,
-        "fmu": shown_path(args.fmu), "fmu_sha256": job.fmu.digest,
-        "master_sha256": job.program.digest if job.program else None,
-        "step": scenario.step, "stop_time": scenario.stop_time, "runs": len(study.runs), "failed": outcome.failed,
-        "seconds": round(outcome.seconds, 3), "runs_per_second": round(outcome.rate, 2), "where": where(args, outcome),
-        "load_average": os.getloadavg(), "summary": line,
-    })
+        for w in writer:
+            w.close()
+    place.finish_rows()
+    tally = written.tally if written else results.Tally()
+    tally.merge(outcome.tally)
+    here = where(args, outcome)
+    line = summary(tally, outcome, here)
+    sittings = [*record.get("sittings", []), {
+        "started": started_at, "batches": outcome.batches, "runs": outcome.tally.runs,
+        "seconds": round(outcome.seconds, 3), "where": here, "load_average": os.getloadavg()}]
+    seconds = sum(s["seconds"] for s in sittings)
+    record.update({"sittings": sittings, "failed": tally.failed, "toppled": tally.toppled,
+                   "seconds": round(seconds, 3), "runs_per_second": round(len(study.runs) / seconds, 2) if seconds else None,
+                   "where": here, "load_average": os.getloadavg(), "summary": line})
     if not args.no_plots:
-        draw(args.out, study, outcome.tally, job)
+        found = results.read_columns(args.out / (results.PARQUET if job.dataset else results.CSV))
+        pictures = draw(args.out, study, tally, job, found)
+        report.write(args.out / folder.REPORT, record, found, pictures, read_model_description(str(args.fmu)),
+                     shown_path(args.out))
+    place.complete(record)
     print(line)
     return outcome
 
 
-def draw(out: Path, study: spec.Study, tally, job: tasks.Job):
-    found = results.read_columns(out / (results.PARQUET if job.dataset else results.CSV))
+def draw(out: Path, study: spec.Study, tally, job: tasks.Job, found: dict) -> list[str]:
+    """The pictures of the study, from its rows as columns; their file names."""
+    drawn = []
     if study.kind == "grid" and len(study.varied) == 2:
         plots.heatmaps(out / "heatmaps.png", study.varied, found)
+        drawn.append("heatmaps.png")
     if study.kind == "montecarlo":
         plots.histograms(out / "histograms.png", found)
-    plots.curves(out / ("scatter.png" if study.kind == "montecarlo" or len(study.varied) > 1 else "curves.png"),
-                 study.kind, study.varied, found)
+        drawn.append("histograms.png")
+    name = "scatter.png" if study.kind == "montecarlo" or len(study.varied) > 1 else "curves.png"
+    plots.curves(out / name, study.kind, study.varied, found)
+    drawn.append(name)
     best, worst = tally.best_and_worst()
     if best is None:
-        return
+        return drawn
     # Only the figures travel back from the workers: the two trajectories are run again here, through the same
     # engine (the same calls: the same bits).
     picked = []
@@ -206,22 +280,43 @@ def draw(out: Path, study: spec.Study, tally, job: tasks.Job):
         shown = ", ".join(f"{k} = {v:.4g}" for k, v in study.rows[i].items())
         picked.append((f"{label}: run {i} ({shown})", tasks.trajectory(job, study.runs[i])))
     plots.trajectories(out / "trajectories.png", picked)
+    return [*drawn, "trajectories.png"]
+
+
+def status(path: Path) -> int:
+    """What `status DIR` prints; 0 when the study is complete, 1 when unfinished, 2 when DIR holds none."""
+    place = folder.Folder(path)
+    record = place.record()
+    if record is None:
+        print(place.not_a_study().replace("--out ", "").replace(" to resume", ""), file=sys.stderr)
+        return 2
+    kind = record["specification"]["kind"]
+    if record.get("complete"):
+        print(f"{path}: complete: a {kind} study of {record['runs']} runs ({record['failed']} failed, "
+              f"{record['toppled']} toppled or not at rest); {record.get('summary', '')}")
+        return 0
+    written = place.scan(record)
+    rows = written.tally.runs
+    print(f"{path}: UNFINISHED: a {kind} study of {record['runs']} runs, {len(written.done)} of "
+          f"{len(written.starts)} batches written ({rows} of {record['runs']} runs); its rows are not the study. "
+          f"Run the same command again with --resume to run the {len(written.missing)} missing batches.")
+    return 1
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
+    if args.command == "status":
+        return status(args.dir)
     try:
         scenario = scenario_of(args)
         if args.command == "bench":
-            from . import bench
-
             return bench.main(args, scenario)
         study = make_study(args)
+        started = time.perf_counter()
+        conduct(args, study, scenario)
     except spec.StudyInputError as e:
         print("study.sh: refused before any run:\n  " + "\n  ".join(e.problems), file=sys.stderr)
         return 2
-    started = time.perf_counter()
-    conduct(args, study, scenario)
     if not args.quiet:
         print(f"wrote {args.out}/ in {time.perf_counter() - started:.1f} s in all (cluster start and pictures "
               "included)")

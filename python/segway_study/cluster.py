@@ -55,13 +55,21 @@ QUIET_LOCAL_CLUSTER = {
 
 # Called with the batch (index, values) and its rows (index, figures), in the order of the study.
 RowSink = Callable[[list[tuple[int, dict]], list[tuple[int, dict]]], None]
+# Called with the batch size once it is known (the cluster's workers are up), before the first batch is submitted:
+# the first runs of the batches to run (a resumed study leaves out those written before).
+Plan = Callable[[int], list[int]]
 
 
 @dataclass
 class Outcome:
+    """What one call of `run` did: the tally of the runs it ran, in how long, on how many workers, in how many
+    batches of how many runs."""
+
     tally: Tally
     seconds: float
     workers: int
+    batches: int = 0
+    size: int = 0
 
     @property
     def failed(self) -> int:
@@ -179,19 +187,27 @@ def ship(client, job: Job):
     return client.scatter(job, broadcast=True, hash=False)
 
 
+def every_batch(job: Job) -> Plan:
+    return lambda size: list(range(0, len(job.runs), size))
+
+
 def run_on_client(client, job: Job, size: int | None = None, progress: ProgressBar | None = None,
-                  on_batch: Callable | None = None, sink: RowSink | None = None, shipped=None) -> Tally:
-    """Every run of the job on the cluster, in batches, at most a window of them in flight; the rows go to `sink`
-    in the order of the study. `on_batch` sees each batch's outcome as it arrives (rows, or a Parquet part's
-    tally). A task is the job (scattered once) and its range of runs: nothing per run travels to the scheduler.
-    `shipped`: the job as `ship` scattered it already (the benchmark ships it once for all its rounds)."""
+                  on_batch: Callable | None = None, sink: RowSink | None = None, shipped=None,
+                  plan: Plan | None = None) -> tuple[Tally, int, int]:
+    """The runs of the job on the cluster (every batch, or those `plan` gives), in batches, at most a window of
+    them in flight; the rows go to `sink` in the order of the study. `on_batch` sees each batch's outcome as it
+    arrives (rows, or a Parquet part's tally). A task is the job (scattered once) and its range of runs: nothing
+    per run travels to the scheduler. `shipped`: the job as `ship` scattered it already (the benchmark ships it
+    once for all its rounds). Returns the tally, the batches run and their size."""
     from dask.distributed import as_completed
 
     client.wait_for_workers(1, timeout=120)  # an existing cluster may still be starting its workers
     workers = worker_count(client)
     size = size or batch_size(len(job.runs), workers, job.engine)
+    starts = (plan or every_batch(job))(size)
+    if progress:
+        progress.total = sum(len(range(start, min(start + size, len(job.runs)))) for start in starts)
     shipped = shipped if shipped is not None else ship(client, job)
-    starts = range(0, len(job.runs), size)
     window = WINDOW_PER_WORKER * max(1, workers)
     collector = Collector(job, sink, progress)
     in_flight: dict = {}  # future -> (batch number, batch)
@@ -224,29 +240,34 @@ def run_on_client(client, job: Job, size: int | None = None, progress: ProgressB
             written += 1
         submit_up_to(written + window)
     assert written == len(starts), f"{len(starts) - written} batches came back from nowhere"
-    return collector.tally
+    return collector.tally, len(starts), size
 
 
 def run_here(job: Job, progress: ProgressBar | None = None, size: int = 200,
-             sink: RowSink | None = None) -> Tally:
-    """The same batches, one after another in this process."""
+             sink: RowSink | None = None, plan: Plan | None = None) -> tuple[Tally, int]:
+    """The same batches, one after another in this process. Returns the tally and the batches run."""
     collector = Collector(job, sink, progress)
-    for start in range(0, len(job.runs), size):
+    starts = (plan or every_batch(job))(size)
+    if progress:
+        progress.total = sum(len(job.batch(start, start + size)) for start in starts)
+    for start in starts:
         work = job.batch(start, start + size)
         done = run_batch(job, start, start + size)
         collector.in_order(work, done, collector.received(work, done))
-    return collector.tally
+    return collector.tally, len(starts)
 
 
 def run(job: Job, *, scheduler: str | None = None, workers: int | None = None, size: int | None = None,
-        show_progress: bool = True, on_batch=None, sink: RowSink | None = None) -> Outcome:
-    """Every run, on the cluster asked for (`workers=0`: in this process), timed from the first submission."""
+        show_progress: bool = True, on_batch=None, sink: RowSink | None = None, plan: Plan | None = None) -> Outcome:
+    """Every run (or the batches `plan` gives), on the cluster asked for (`workers=0`: in this process), timed
+    from the first submission."""
     progress = ProgressBar(len(job.runs), enabled=show_progress)
     if workers == 0 and not scheduler:
+        size = size or BATCH_BOUNDS[job.engine][1]
         start = time.perf_counter()
-        tally = run_here(job, progress, size or BATCH_BOUNDS[job.engine][1], sink)
-        return Outcome(tally, time.perf_counter() - start, 0)
+        tally, batches = run_here(job, progress, size, sink, plan)
+        return Outcome(tally, time.perf_counter() - start, 0, batches, size)
     with client_for(scheduler, workers) as client:
         progress.start = start = time.perf_counter()
-        tally = run_on_client(client, job, size, progress, on_batch, sink)
-        return Outcome(tally, time.perf_counter() - start, worker_count(client))
+        tally, batches, size = run_on_client(client, job, size, progress, on_batch, sink, plan=plan)
+        return Outcome(tally, time.perf_counter() - start, worker_count(client), batches, size)

@@ -10,6 +10,7 @@ import csv
 import json
 import math
 import os
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,22 +35,29 @@ def _text(value) -> str:
 
 
 class CsvWriter:
-    """runs.csv, written row by row in the order of the study."""
+    """runs.csv, written row by row in the order of the study; `append`: after the rows already in the file (a
+    study resumed), without a header again."""
 
-    def __init__(self, path: Path, varied: list[str]):
+    def __init__(self, path: Path, varied: list[str], append: bool = False):
         self.varied = varied
-        self.file = open(path, "w", newline="")
+        self.file = open(path, "a" if append else "w", newline="")
         self.writer = csv.writer(self.file)
-        self.writer.writerow(columns(varied))
+        if not append:
+            self.writer.writerow(columns(varied))
 
     def write(self, index: int, values: dict, result: dict):
         self.writer.writerow([index, *(_text(values[n]) for n in self.varied), *(_text(result[m]) for m in METRICS)])
+
+    def flush(self):
+        """A batch's rows in the file (a study stopped after this keeps them)."""
+        self.file.flush()
 
     def close(self):
         self.file.close()
 
 
-def _value(text: str):
+def value_of(text: str):
+    """A value of runs.csv back to its type: Boolean, integer, float, else text."""
     if text in ("true", "false"):
         return text == "true"
     try:
@@ -65,7 +73,7 @@ def _value(text: str):
 def read_csv(path: Path) -> list[dict]:
     """The rows of a runs.csv, each value back to its type (error stays text; an empty error is "")."""
     with open(path, newline="") as f:
-        return [{k: (v if k == "error" else _value(v)) for k, v in row.items()} for row in csv.DictReader(f)]
+        return [{k: (v if k == "error" else value_of(v)) for k, v in row.items()} for row in csv.DictReader(f)]
 
 
 def write_part(dataset: Path, varied: list[str], batch: list[tuple[int, dict]], rows: list[tuple[int, dict]]):
@@ -84,7 +92,7 @@ def write_part(dataset: Path, varied: list[str], batch: list[tuple[int, dict]], 
         data[metric] = pa.array([r[metric] for _, r in rows], kind)
     dataset.mkdir(parents=True, exist_ok=True)
     path = dataset / f"part-{rows[0][0]:010d}.parquet"
-    partial = dataset / f".{path.name}.{os.getpid()}.partial"
+    partial = dataset / f".{path.name}.{os.getpid()}.{threading.get_ident()}.partial"
     pq.write_table(pa.table(data), partial)
     partial.replace(path)
 
@@ -115,7 +123,7 @@ def read_columns(path: Path) -> dict[str, np.ndarray]:
         found: dict[str, list] = {name: [] for name in header}
         for row in reader:
             for name, text in zip(header, row):
-                found[name].append(text if name == "error" else _value(text))
+                found[name].append(text if name == "error" else value_of(text))
     out = {}
     for name, values in found.items():
         out[name] = np.array(values, dtype=object if name == "error" else None)

@@ -167,7 +167,11 @@ class Study:
     runs: Runs  # per run: every value set on the FMU
     rows: Points  # per run: the varied values, as runs.csv shows them
     fixed: dict = field(default_factory=dict)
-    settings: dict = field(default_factory=dict)  # what study.json records
+    settings: dict = field(default_factory=dict)  # the arguments as given, which study.json records
+    # What the runs are made from, parsed (values, not their spelling): the grid's axes or the Monte Carlo's
+    # samples, distributions and seed; the fixed values and the design. Two studies with the same definition
+    # (and scenario and FMU) make the same runs; a study is resumed only into a folder that records the same.
+    definition: dict = field(default_factory=dict)
 
 
 def parse_fixed(arguments: list[str], known: dict[str, Parameter], problems: list[str]) -> dict:
@@ -271,7 +275,8 @@ def grid(ranges: list[str], fixed_args: list[str], design: str, known: dict[str,
     design_values = _design(design, fixed, known, set(fixed) | set(varied))
     runs = Runs({**fixed, **design_values}, rows)
     settings = {"ranges": ranges, "set": fixed_args, "design": design}
-    return Study("grid", varied, runs, rows, fixed, settings)
+    definition = {"axes": axes, "set": fixed, "design": design}
+    return Study("grid", varied, runs, rows, fixed, settings, definition)
 
 
 def montecarlo(samples: int, dist_args: list[str], seed: int, fixed_args: list[str], design: str,
@@ -295,4 +300,6 @@ def montecarlo(samples: int, dist_args: list[str], seed: int, fixed_args: list[s
     runs = Runs({**fixed, **design_values}, rows)
     settings = {"samples": samples, "distributions": dist_args or list(DEFAULT_DISTRIBUTIONS), "seed": seed,
                 "set": fixed_args, "design": design}
-    return Study("montecarlo", varied, runs, rows, fixed, settings)
+    definition = {"samples": samples, "distributions": {name: list(d) for name, d in dists.items()}, "seed": seed,
+                  "set": fixed, "design": design}
+    return Study("montecarlo", varied, runs, rows, fixed, settings, definition)

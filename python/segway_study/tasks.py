@@ -33,6 +33,14 @@ class Job:
         return [(i, self.runs[i]) for i in range(start, min(stop, len(self.runs)))]
 
 
+def job_for(fmu: Path, engine: str, master: Path, scenario: Scenario, runs: Sequence[dict],
+            dataset: Path | None = None, varied: Sequence[str] = ()) -> Job:
+    """A study's job from the files on this machine: the FMU, and for the native engine its program."""
+    program = Package.read(master) if engine == "native" else None
+    return Job(runs, Package.read(fmu), scenario, engine, program, str(dataset.resolve()) if dataset else None,
+               tuple(varied))
+
+
 def _master(job: Job, trajectory: bool = False) -> native.NativeMaster:
     return native.master_for(written(job.program, executable=True), written(job.fmu), job.scenario, trajectory)
 
