@@ -154,8 +154,9 @@ def job_of(args, scenario: Scenario, study: spec.Study) -> tasks.Job:
 def summary(tally: results.Tally, outcome: cluster.Outcome, where: str) -> str:
     before = tally.runs - outcome.tally.runs
     resumed = f" ({before} written before, {outcome.tally.runs} run now)" if before else ""
-    return (f"{tally.runs} runs{resumed}, {tally.failed} failed, {tally.toppled} toppled or not at rest, "
-            f"{outcome.seconds:.1f} s, {outcome.rate:.1f} runs/s ({where})")
+    ran = (f"{outcome.seconds:.1f} s, {outcome.rate:.1f} runs/s ({where})" if outcome.batches
+           else "no batch left to run")
+    return f"{tally.runs} runs{resumed}, {tally.failed} failed, {tally.toppled} toppled or not at rest, {ran}"
 
 
 def identity(args, study: spec.Study, scenario: Scenario, job: tasks.Job) -> dict:
@@ -229,10 +230,15 @@ def conduct(args, study: spec.Study, scenario: Scenario, on_batch=None) -> clust
         writer[0].flush()
 
     try:
-        outcome = cluster.run(job, scheduler=args.scheduler, workers=args.workers,
-                              size=before["batch_size"] if before else args.batch_size,
-                              show_progress=not args.quiet, on_batch=on_batch,
-                              sink=sink if job.dataset is None else None, plan=plan)
+        if before is not None and not written.missing:
+            # Every row was written before the study stopped: what is left is the pictures, the report and the mark.
+            plan(before["batch_size"])
+            outcome = cluster.Outcome(results.Tally(), 0.0, 0, 0, before["batch_size"])
+        else:
+            outcome = cluster.run(job, scheduler=args.scheduler, workers=args.workers,
+                                  size=before["batch_size"] if before else args.batch_size,
+                                  show_progress=not args.quiet, on_batch=on_batch,
+                                  sink=sink if job.dataset is None else None, plan=plan)
     finally:
         for w in writer:
             w.close()

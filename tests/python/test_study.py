@@ -171,6 +171,21 @@ def dask_cluster(tmp_path):
         logs.close()
 
 
+def worker_killer(observer, victim: subprocess.Popen, killed: dict):
+    """An on_batch callback that kills the worker process `victim` with SIGKILL when the first batch comes in,
+    noting in `killed["running"]` what the scheduler saw it running then."""
+    pids = observer.run(os.getpid)
+    address = next(a for a, pid in pids.items() if pid == victim.pid)
+
+    def kill_one_worker(done):
+        if not killed:
+            killed["running"] = observer.processing(workers=[address]).get(address, ())
+            os.kill(victim.pid, signal.SIGKILL)
+            victim.wait()
+
+    return kill_one_worker
+
+
 def test_a_worker_killed_mid_study_loses_no_run(tmp_path, dask_cluster):
     from dask.distributed import Client
 
@@ -180,20 +195,11 @@ def test_a_worker_killed_mid_study_loses_no_run(tmp_path, dask_cluster):
     ranges, step = ("theta_i=0.05:0.6:6", "t_hold=1:4:2"), "0.0001"
     with Client(scheduler_file=str(scheduler_file), timeout=60) as observer:
         observer.wait_for_workers(2, timeout=60)
-        pids = observer.run(os.getpid)
-        victim = workers[0]
-        victim_address = next(address for address, pid in pids.items() if pid == victim.pid)
         args = cli.parser().parse_args(["grid", *ranges, "--scheduler", observer.scheduler.address, "--batch-size",
                                         "2", "--step", step, "--out", str(tmp_path / "cluster"), "--fmu",
                                         str(fmu_path("Segway")), "--quiet", "--no-plots"])
         killed = {}
-
-        def kill_one_worker(done):
-            if not killed:
-                killed["running"] = observer.processing(workers=[victim_address]).get(victim_address, ())
-                os.kill(victim.pid, signal.SIGKILL)
-                victim.wait()
-
+        kill_one_worker = worker_killer(observer, workers[0], killed)
         outcome = cli.conduct(args, cli.make_study(args), cli.scenario_of(args), on_batch=kill_one_worker)
     assert killed["running"], "the killed worker was running a batch"
     assert outcome.workers == 1, "the killed worker stayed dead"
