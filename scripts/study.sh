@@ -3,6 +3,7 @@
 #
 #   bash scripts/study.sh grid theta_i=0:0.61:36 t_hold=1:6:11 --out out/tilt-hold
 #   bash scripts/study.sh montecarlo --samples 1000 --out out/rider
+#   bash scripts/study.sh status out/rider            # complete, or how much is written (--resume finishes it)
 #   bash scripts/study.sh grid --help
 #
 # runs `python -m segway_study ARGS` in the project's virtualenv (.venv at the repository root, the one

@@ -250,9 +250,10 @@ def conduct(args, study: spec.Study, scenario: Scenario, on_batch=None) -> clust
     sittings = [*record.get("sittings", []), {
         "started": started_at, "batches": outcome.batches, "runs": outcome.tally.runs,
         "seconds": round(outcome.seconds, 3), "where": here, "load_average": os.getloadavg()}]
-    seconds = sum(s["seconds"] for s in sittings)
+    # Over the sittings that ended (one killed records nothing: its rows are counted where they were written).
+    seconds, ran = sum(s["seconds"] for s in sittings), sum(s["runs"] for s in sittings)
     record.update({"sittings": sittings, "failed": tally.failed, "toppled": tally.toppled,
-                   "seconds": round(seconds, 3), "runs_per_second": round(len(study.runs) / seconds, 2) if seconds else None,
+                   "seconds": round(seconds, 3), "runs_per_second": round(ran / seconds, 2) if seconds else None,
                    "where": here, "load_average": os.getloadavg(), "summary": line})
     if not args.no_plots:
         found = results.read_columns(args.out / (results.PARQUET if job.dataset else results.CSV))

@@ -156,27 +156,35 @@ class Folder:
         source = whole if whole.exists() else partial if partial.exists() else None
         if source is None:
             return
-        data = source.read_bytes()
-        lines, offsets, at = [], [], 0  # each whole line, and the byte after it
-        while (end := data.find(b"\n", at)) >= 0:
-            lines.append(data[at:end + 1].decode("utf-8", "replace"))
-            offsets.append(end + 1)
-            at = end + 1
-        consumed = 0
+        with open(source, "rb") as f:
+            self._scan_csv_lines(written, size, runs, source, f)
 
-        def feed():  # csv.reader takes exactly the lines of each record, no more: `consumed` follows it
-            nonlocal consumed
-            for line in lines:
-                consumed += 1
-                yield line
+    def _scan_csv_lines(self, written: Written, size: int, runs: int, source: Path, f):
+        end = 0  # the byte after the last whole line read
 
-        reader = csv.reader(feed())
-        header = next(reader, None)
+        def feed():  # whole lines only (one cut short by the stop is no row); csv.reader takes just a record's
+            nonlocal end
+            for line in f:
+                if not line.endswith(b"\n"):
+                    return
+                end += len(line)
+                yield line.decode("utf-8", "replace")
+
+        # strict: a quoted field (an error message with a newline) cut short by the stop is an error, not a row.
+        reader = csv.reader(feed(), strict=True)
+        try:
+            header = next(reader, None)
+        except csv.Error:
+            header = None
         if not header or header[0] != "run":
             return  # no header written: the rows start anew
-        written.csv_source, written.csv_rows_end = source, offsets[consumed - 1]
+        written.csv_source, written.csv_rows_end = source, end
         batch_tally, expected = Tally(), 0
-        for fields in reader:
+        while True:
+            try:
+                fields = next(reader)
+            except (StopIteration, csv.Error):
+                break
             if len(fields) != len(header) or fields[0] != str(expected):
                 break
             batch_tally.add(expected, {name: (text if name == "error" else results.value_of(text))
@@ -186,7 +194,7 @@ class Folder:
                 written.done.add(expected - 1 - (expected - 1) % size)
                 written.tally.merge(batch_tally)
                 batch_tally = Tally()
-                written.csv_rows_end = offsets[consumed - 1]
+                written.csv_rows_end = end
 
     # --- writing --------------------------------------------------------------------------------------------
 

@@ -33,6 +33,7 @@ table.sortable th { cursor: pointer; }
 td.text, th.text { text-align: left; }
 figure { margin: 1em 0; }
 img { max-width: 100%; border: 1px solid #ddd; }
+div.wide { overflow-x: auto; }
 pre { background: #f6f6f6; padding: 0.8em; overflow-x: auto; }
 .complete { color: #060; }
 """
@@ -128,8 +129,8 @@ def _specification_rows(record: dict, description) -> list[list]:
         ["failed", record["failed"]],
         ["toppled or not at rest", record["toppled"]],
         ["batches", f"{record['batches']} of {record['batch_size']} runs"],
-        ["time", f"{record['seconds']} s of runs in {len(record['sittings'])} sitting(s), last "
-                 f"{record['where']}; {record['runs_per_second']} runs/s"],
+        ["time", f"{record['seconds']} s of runs in {len(record['sittings'])} sitting(s) that ended (a client "
+                 f"killed records none), the last {record['where']}; {record['runs_per_second']} runs/s"],
     ]
     return rows
 
@@ -185,7 +186,7 @@ def write(path: Path, record: dict, found: dict, pictures: list[str], descriptio
         f"<h2>The worst runs by {MAIN_FIGURE}</h2>",
         f"<p>The {len(worst)} worst completed runs: toppled ones first (the largest max |theta| first), then "
         f"those that stop farthest from their target (|{MAIN_FIGURE}|); click a header to sort.</p>",
-        _table(["run", *varied, *figures], worst_rows, sortable=True, text_columns=0),
+        '<div class="wide">', _table(["run", *varied, *figures], worst_rows, sortable=True, text_columns=0), "</div>",
     ]
     if failed:
         parts += [f"<h2>Failed runs ({record['failed']}, the first {len(failed)} shown)</h2>",
