@@ -318,3 +318,24 @@ def test_a_new_study_into_an_unfinished_one_is_refused_and_status_tells_what_is_
     finished = snapshot(out)
     assert cli.main([*GRID, "--workers", "0", "--out", str(out), "--resume", "--no-plots", *fmu_args()]) == 0
     assert "complete already" in capsys.readouterr().out and snapshot(out) == finished
+
+
+def test_no_module_of_the_package_imports_the_command_line():
+    """cli.py is the top of the package: the benchmark and the rest take what they share from the modules below
+    it (read from the sources' import statements)."""
+    import ast
+
+    package = Path(cli.__file__).parent
+    for source in sorted(package.glob("*.py")):
+        if source.name in ("cli.py", "__main__.py"):
+            continue
+        imported = set()
+        for node in ast.walk(ast.parse(source.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                imported |= {node.module or ""} | {f"{node.module or ''}.{a.name}" for a in node.names}
+                if node.level and not node.module:
+                    imported |= {a.name for a in node.names}
+            elif isinstance(node, ast.Import):
+                imported |= {a.name for a in node.names}
+        assert not {"cli", "segway_study.cli", ".cli"} & imported and not any(
+            name.endswith(".cli") or name == "cli" for name in imported), f"{source.name} imports cli"
