@@ -198,8 +198,9 @@ def test_a_killed_client_resumed_gives_the_uninterrupted_rows_running_only_the_m
            f"rows equal to the uninterrupted run's")
 
 
+@pytest.mark.parametrize("fmt", ["parquet", "csv"])
 def test_a_killed_client_on_a_scheduler_resumed_while_a_worker_dies_gives_the_uninterrupted_rows(
-        tmp_path, dask_cluster):
+        tmp_path, dask_cluster, fmt):
     from dask.distributed import Client
 
     scheduler_file, workers = dask_cluster
@@ -211,7 +212,7 @@ def test_a_killed_client_on_a_scheduler_resumed_while_a_worker_dies_gives_the_un
     with Client(scheduler_file=str(scheduler_file), timeout=60) as observer:
         observer.wait_for_workers(2, timeout=60)
         address = observer.scheduler.address
-        argv = [*grid, *step, "--scheduler", address, "--format", "parquet", "--no-plots", "--out", str(out)]
+        argv = [*grid, *step, "--scheduler", address, "--format", fmt, "--no-plots", "--out", str(out)]
         assert killed(tmp_path, "rows", 1, argv, whom="self") == -signal.SIGKILL
         # The batches the dead client left running end on the workers (their parts are written): wait for them.
         deadline = time.monotonic() + 60
@@ -219,11 +220,11 @@ def test_a_killed_client_on_a_scheduler_resumed_while_a_worker_dies_gives_the_un
             assert time.monotonic() < deadline
             time.sleep(0.2)
         time.sleep(0.5)
-        written = whole_batches_written(out, "parquet", runs)
+        written = whole_batches_written(out, fmt, runs)
         died = {}
         kill_one_worker = worker_killer(observer, workers[0], died)
 
-        args = cli.parser().parse_args([*grid, *step, "--scheduler", address, "--format", "parquet", "--no-plots",
+        args = cli.parser().parse_args([*grid, *step, "--scheduler", address, "--format", fmt, "--no-plots",
                                         "--out", str(out), "--resume", *fmu_args()])
         outcome = cli.conduct(args, cli.make_study(args), cli.scenario_of(args), on_batch=kill_one_worker)
     missing = set(range(0, runs, SIZE)) - written
@@ -232,8 +233,10 @@ def test_a_killed_client_on_a_scheduler_resumed_while_a_worker_dies_gives_the_un
     assert json.loads((out / "study.json").read_text())["complete"] is True
     reference = tmp_path / "reference"
     assert cli.main([*grid, *step, "--workers", "0", "--no-plots", "--out", str(reference), *fmu_args()]) == 0
-    assert read_parquet(out / "runs.parquet") == read_csv(reference / "runs.csv")
-    report(f"study on a dask scheduler, client killed with {len(written)} of 12 batches written, resumed while a worker "
+    assert rows_of(out, fmt) == read_csv(reference / "runs.csv")
+    if fmt == "csv":
+        assert (out / "runs.csv").read_bytes() == (reference / "runs.csv").read_bytes(), "bit for bit"
+    report(f"study ({fmt}) on a dask scheduler, client killed with {len(written)} of 12 batches written, resumed while a worker "
            f"was killed ({len(died['running'])} batch(es) running on it): {outcome.batches} batches run, rows bit for "
            f"bit the runs in one process")
 
