@@ -7,7 +7,6 @@ refused when the folder's study differs, naming the difference, with nothing in 
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
