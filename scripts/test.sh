@@ -57,9 +57,13 @@ trap on_exit EXIT
 source scripts/prerequisites.sh
 section "system packages"
 # libclang for bindgen (the `fmi` crate, a native FMI master of the tests, runs it at build time) and a C compiler
-# that links; a Python with venv and pip is checked (and installed) when .venv has to be made; headless Chromium,
-# which loads the study report in its test.
-require libclang c-compiler chromium
+# that links; a Python with venv and pip is checked (and installed) when .venv has to be made. Headless Chromium
+# loads the study report in its test: Debian's, where packages come from apt (the hosted macOS and Windows runners
+# have Google Chrome, which the test takes).
+require libclang c-compiler
+if command -v apt-get >/dev/null; then
+    require chromium
+fi
 PLATFORMS=${SEGWAY_PLATFORMS:-all}
 if [[ $PLATFORMS != host ]]; then
     # The cross toolchains (scripts/platforms.sh checks its own again), and what runs the binaries they make.

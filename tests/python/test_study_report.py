@@ -27,10 +27,16 @@ CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic
 FIGURES = ("x_final", "x_target", "stop_error", "settling_time", "peak_torque", "max_abs_theta", "peak_jerk")
 
 
+# Debian's Chromium (scripts/prerequisites.sh installs it), else Google Chrome where a machine has it instead.
+BROWSERS = ("chromium", "chromium-browser", "google-chrome", "chrome",
+            "/Applications/Google Chrome.app/Contents/MacOS/Google Chrome",
+            "C:/Program Files/Google/Chrome/Application/chrome.exe")
+
+
 def in_chromium(page: Path, work: Path) -> tuple[list[str], np.ndarray]:
     """The console messages Chromium printed while loading `page` (it prints each as a line with CONSOLE), and
     the screenshot's pixels (RGB in [0, 1])."""
-    chromium = shutil.which("chromium")
+    chromium = next(filter(None, map(shutil.which, BROWSERS)), None)
     assert chromium, "headless Chromium is missing: source scripts/prerequisites.sh && require chromium"
     shot = work / f"{page.stem}.png"
     process = subprocess.run([chromium, *CHROMIUM_FLAGS, f"--user-data-dir={work / ('profile-' + page.stem)}",
