@@ -2,8 +2,10 @@
 //! the table of its variables made from the same variable table as its descriptions, with the value references
 //! both standards give them.
 
+use crate::core::instance::COMPLETED_INTEGRATOR_STEP_NEEDED;
 use crate::core::model::state_rows;
-use crate::core::{Model, Value};
+use crate::core::variables::BaseType;
+use crate::core::{Causality, Model, Value};
 use crate::fmi3;
 
 /// The body of a model's documentation page: its own text, then the table of its variables, made from the same
@@ -49,6 +51,16 @@ pub fn documentation<M: Model>() -> String {
         yes_no(caps.can_interpolate_inputs),
         caps.max_output_derivative_order,
     ));
+    // What each description says of the call after a completed integrator step, with why it is needed.
+    let discrete_input = M::VARIABLES.iter().any(|v| v.causality == Causality::Input && v.base_type() != BaseType::Real);
+    let completed_step = match (COMPLETED_INTEGRATOR_STEP_NEEDED, discrete_input) {
+        (false, _) => "not needed",
+        (true, false) => "needed: it refuses an integration past the stop time",
+        (true, true) => {
+            "needed: it refuses an integration past the stop time, and asks for the event that takes a discrete \
+             input set in Continuous-Time Mode"
+        }
+    };
     let states: Vec<String> = state_rows::<M>().map(|v| format!("<code>{}</code>", v.name)).collect();
     html.push_str(&format!(
         "\n<h2>FMI 2.0 Model Exchange</h2>\n<ul>\n\
@@ -57,12 +69,14 @@ pub fn documentation<M: Model>() -> String {
          <li>event indicators: {}</li>\n\
          <li>FMU state get, set and serialization, directional derivatives: as in Co-Simulation ({}, {}, {}); an FMU \
          state records its interface and restores only into an instance of the same one</li>\n\
-         <li><code>fmi2CompletedIntegratorStep</code> not needed</li>\n</ul>\n",
+         <li><code>fmi2CompletedIntegratorStep</code> {needed} (<code>completedIntegratorStepNotNeeded = {not_needed}</code>)</li>\n</ul>\n",
         if states.is_empty() { "none".to_string() } else { states.join(", ") },
         M::EVENT_INDICATORS,
         yes_no(caps.can_get_and_set_fmu_state),
         yes_no(caps.can_serialize_fmu_state),
         yes_no(caps.provides_directional_derivative),
+        needed = completed_step,
+        not_needed = !COMPLETED_INTEGRATOR_STEP_NEEDED,
     ));
     let fmi3 = &fmi3::CAPABILITIES;
     let indicators: Vec<String> = (0..M::EVENT_INDICATORS)
@@ -81,12 +95,14 @@ pub fn documentation<M: Model>() -> String {
          <li>Co-Simulation (<code>fmi3InstantiateCoSimulation</code>; with <code>eventModeUsed</code> a step in which a \
          discrete variable changed (the release, the switch) sets <code>eventHandlingNeeded</code>; no intermediate \
          update, no early return) and Model Exchange (<code>fmi3InstantiateModelExchange</code>); Scheduled Execution is not declared</li>\n\
+         <li><code>fmi3CompletedIntegratorStep</code> {completed_step} (<code>needsCompletedIntegratorStep = {needs}</code>)</li>\n\
          <li>FMU state get, set and serialization: {}; directional derivatives: {}; adjoint derivatives: {}; output \
          derivatives: {}</li>\n</ul>\n",
         yes_no(caps.can_get_and_set_fmu_state && fmi3.fmu_state),
         yes_no(caps.provides_directional_derivative && fmi3.directional_derivatives),
         yes_no(caps.provides_directional_derivative && fmi3.adjoint_derivatives),
         yes_no(caps.max_output_derivative_order > 0 && fmi3.output_derivatives),
+        needs = COMPLETED_INTEGRATOR_STEP_NEEDED,
         id = M::INFO.identifier,
         time = fmi3::description::time_reference::<M>(),
         indicators = if indicators.is_empty() { "none".to_string() } else { indicators.join(", ") },

@@ -7,7 +7,7 @@ use std::sync::OnceLock;
 
 use crate::core::serialize::Field;
 use crate::core::variables::BaseType;
-use crate::core::{Causality, Component, FmiResult, Instance, Interface, Logger, Model, Standard};
+use crate::core::{Causality, Component, Fault, FmiResult, Instance, Interface, Logger, Model, Standard};
 use crate::fmus::{closed_loop, controller, Plant};
 use crate::{documentation, fmi2, fmi3};
 
@@ -32,7 +32,7 @@ pub struct ModelEntry {
     /// The documentation page's body: the model's text and the table of its variables.
     pub documentation: fn() -> String,
     instantiate: Instantiate,
-    payload_fields: fn(&[u8], &str) -> FmiResult<Vec<Field>>,
+    payload_fields: fn(&[u8], &str, Standard) -> FmiResult<Vec<Field>>,
     /// The value references of the Real outputs, for masters and fuzzers that read every one of them.
     pub real_outputs: fn() -> Vec<u32>,
     /// The Model Exchange sizes: continuous states (`nx`) and event indicators (`ni`).
@@ -67,7 +67,13 @@ impl ModelEntry {
     /// The fields of a serialized FMU state of this model, each at its offset in `frame` (see
     /// [`Instance::payload_fields`]).
     pub fn payload_fields(&'static self, frame: &[u8]) -> FmiResult<Vec<Field>> {
-        (self.payload_fields)(frame, self.guid())
+        // The frame names the key of the standard it was taken through; its states are that standard's (FMI
+        // 3.0's Co-Simulation has an Event Mode).
+        (self.payload_fields)(frame, self.guid(), Standard::Fmi2).or_else(|fmi2| {
+            (self.payload_fields)(frame, self.instantiation_token(), Standard::Fmi3).map_err(|fmi3| {
+                Fault::error(format!("read as an FMI 2.0 state: {}; as an FMI 3.0 state: {}", fmi2.message, fmi3.message))
+            })
+        })
     }
 
     /// The model's GUID, as its description states it.

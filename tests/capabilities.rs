@@ -380,7 +380,7 @@ fn directional_derivatives_of_what_is_not_an_unknown_or_by_what_is_not_a_known_a
     // In Initialization Mode the outputs x.. are knowns (initial = exact), not unknowns.
     let slave = Slave::in_state("SegwayPlant", State::InitializationMode);
     let (status, _) = directional(&slave, &["x"], &["torque"], &[1.0]);
-    slave.refused_status(status, ERROR, &["'x'", "not an unknown at Initialization Mode"]);
+    slave.refused_status(status, ERROR, &["'x'", "not an unknown in Initialization Mode"]);
     // Nothing asked, nothing computed.
     let slave = Slave::initialized("SegwayPlant");
     let status = unsafe { fmi2GetDirectionalDerivative(slave.c, null(), 0, null(), 0, null(), null_mut()) };

@@ -270,7 +270,7 @@ fn before_exit_initialization_mode_the_dependencies_are_the_initial_ones() {
     let plant = Fmu3::in_state(PLANT, Kind::ModelExchange, State::EventMode);
     assert_eq!(count(&plant, "der(v)"), (OK, 4), "theta, omega, torque, hold");
     let controller = Fmu3::in_state("SegwayController", Kind::CoSimulation, State::StepComplete);
-    assert_eq!(count(&controller, "K1_v").0, ERROR, "no unknown after initialization");
+    assert_eq!(count(&controller, "K1_v"), (OK, 0), "no unknown after initialization: fixed, it depends on no known");
 }
 
 // ------------------------------------------------------------------------------------------------------------

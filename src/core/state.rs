@@ -107,6 +107,25 @@ impl State {
             State::ContinuousTimeMode => "ContinuousTimeMode",
         }
     }
+
+    /// The name `standard` gives this state, for messages: FMI 2.0's are the names above; FMI 3.0 speaks of modes
+    /// (its Co-Simulation's `StepComplete` is Step Mode, section 4.2).
+    pub fn name_in(self, standard: Standard) -> &'static str {
+        if standard == Standard::Fmi2 {
+            return self.name();
+        }
+        match self {
+            State::Instantiated => "Instantiated",
+            State::InitializationMode => "Initialization Mode",
+            State::StepComplete => "Step Mode",
+            State::StepFailed => "Step Mode after a discarded step (only reading, restoring and terminating are left)",
+            State::EventMode => "Event Mode",
+            State::ContinuousTimeMode => "Continuous-Time Mode",
+            State::Terminated => "Terminated",
+            State::Error => "the error state (after fmi3Error)",
+            State::Fatal => "the fatal state (after fmi3Fatal)",
+        }
+    }
 }
 
 /// The states as bits, for the fronts' state tables.

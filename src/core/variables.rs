@@ -1,7 +1,7 @@
 //! The variable table: each FMU declares its variables once, as rows of [`Variable`]. The value reference of a
 //! variable is its row's position. Accessors, start values and the model description all come from the table.
 
-use super::state::State;
+use super::state::{Standard, State};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Causality {
@@ -313,11 +313,11 @@ impl<M> Variable<M> {
     /// Whether the standard lets a master set this variable in `state` (FMI 2.0, section 4.2.4 and the table of
     /// section 2.2.7): `Err` says why not.
     #[inline]
-    pub fn check_settable(&self, state: State, table: &[Variable<M>]) -> Result<(), String> {
+    pub fn check_settable(&self, state: State, standard: Standard, table: &[Variable<M>]) -> Result<(), String> {
         if self.settable_in(state, table) {
             Ok(())
         } else {
-            Err(self.not_settable(state))
+            Err(self.not_settable(state, standard))
         }
     }
 
@@ -350,13 +350,16 @@ impl<M> Variable<M> {
 
     #[cold]
     #[inline(never)]
-    fn not_settable(&self, state: State) -> String {
+    fn not_settable(&self, state: State, standard: Standard) -> String {
         format!(
-            "variable '{}' (causality {}, variability {}) cannot be set in state {}",
+            "variable '{}' (causality {}, variability {}) cannot be set in {}",
             self.name,
             self.causality.name(),
             self.variability.name(),
-            state.name()
+            match standard {
+                Standard::Fmi2 => format!("state {}", state.name()),
+                Standard::Fmi3 => state.name_in(standard).to_string(),
+            }
         )
     }
 }

@@ -3,6 +3,7 @@
 //! across builds, and different as soon as anything a master can see changes.
 
 use crate::core::xml::{name_based_id, real, write_log_categories_and_experiment, write_units, Xml, GENERATION_TOOL};
+use crate::core::instance::COMPLETED_INTEGRATOR_STEP_NEEDED;
 use crate::core::{Causality, Model, Standard, Value, Variable};
 
 /// The GUID of model `M`.
@@ -48,9 +49,8 @@ fn render<M: Model>(guid: &str) -> Vec<u8> {
             &[
                 ("modelIdentifier", info.identifier),
                 ("needsExecutionTool", "false"),
-                // fmi2CompletedIntegratorStep is where the FMU asks for the event that takes in a discrete input a
-                // master set in Continuous-Time Mode (the FMU Compliance Checker does): the call is needed.
-                ("completedIntegratorStepNotNeeded", "false"),
+                // fmi2CompletedIntegratorStep has effects (see COMPLETED_INTEGRATOR_STEP_NEEDED).
+                ("completedIntegratorStepNotNeeded", flag(!COMPLETED_INTEGRATOR_STEP_NEEDED)),
             ][..],
             &shared[..],
         ]

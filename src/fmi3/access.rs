@@ -2,7 +2,7 @@
 //! the event indicators after the table), Int32 for Integers, Int64 for enumerations, Boolean as C `bool`; the
 //! types these FMUs have none of; and the initialization and dependency queries FMI 3.0 shapes its own way.
 
-use crate::core::{Component, Fault, FmiResult, State, Status};
+use crate::core::{Component, Fault, FmiResult, Status};
 
 use super::description;
 
@@ -187,20 +187,36 @@ pub(crate) fn enter_initialization_mode(
     experiment
 }
 
-/// The knowns the unknown `vr` depends on now (`fmi3GetVariableDependencies`): before
-/// `fmi3ExitInitializationMode` (Instantiated, Initialization Mode) those of its `<InitialUnknown>` (FMI 3.0,
-/// 2.2.9: "If this function is called before the fmi3ExitInitializationMode call, it returns the initial
-/// dependencies"), after it those of its `<Output>` or `<ContinuousStateDerivative>`. The event indicators and the
-/// independent variable declare no dependencies (they may depend on every known) and a variable that is no
-/// unknown has none to give: both are refused with a message.
+/// The knowns `vr` depends on now (`fmi3GetNumberOfVariableDependencies`, `fmi3GetVariableDependencies`). FMI
+/// 3.0, 2.2.10: "If this function is called before the fmi3ExitInitializationMode call, it returns the initial
+/// dependencies. If this function is called after the fmi3ExitInitializationMode call, it returns the runtime
+/// dependencies": the initial ones (of its `<InitialUnknown>`) until that call succeeded, whatever state an error
+/// left the instance in, the runtime ones (of its `<Output>` or `<ContinuousStateDerivative>`) after it. A known
+/// (an input, a state, a parameter, the independent variable) and a calculated parameter once fixed depend on no
+/// known: none, not an error, which would end the instance (2.3.1). The event indicators declare no dependencies,
+/// so they may depend on every known. A local that is no unknown now, and a value reference of no variable, are
+/// refused with a message.
 pub(crate) fn dependencies(i: &dyn Component, vr: u32) -> FmiResult<Vec<u32>> {
-    let initial = matches!(i.state(), State::Instantiated | State::InitializationMode);
+    let initial = !i.initialized();
+    let rows = i.number_of_variables();
+    let last = rows + i.number_of_event_indicators();
+    match vr as usize {
+        r if r == rows => return Ok(Vec::new()),
+        r if r > rows && r <= last => return Ok(i.knowns(initial)),
+        _ => {}
+    }
     i.dependencies(vr, initial).ok_or_else(|| {
-        let what = if (vr as usize) < i.number_of_variables() {
-            format!("value reference {vr} is no unknown {}", if initial { "of Initialization Mode (no <InitialUnknown>)" } else { "here (neither an output nor a state derivative)" })
+        Fault::error(if (vr as usize) < rows {
+            format!(
+                "value reference {vr} is neither an unknown nor a known {}",
+                if initial {
+                    "before fmi3ExitInitializationMode (no <InitialUnknown>, no input, no initial = exact)"
+                } else {
+                    "after fmi3ExitInitializationMode (no output, state derivative, input, state, or parameter)"
+                }
+            )
         } else {
-            format!("value reference {vr} is no variable of the table whose dependencies the model structure lists")
-        };
-        Fault::error(what)
+            format!("unknown value reference {vr} ({} has value references 0 to {last})", i.identifier())
+        })
     })
 }

@@ -10,6 +10,7 @@
 //! equal to the FMI 2.0 GUID (the two documents differ), so neither standard's instantiate accepts the other's.
 
 use crate::core::xml::{name_based_id, real, write_log_categories_and_experiment, write_units, Xml, GENERATION_TOOL};
+use crate::core::instance::COMPLETED_INTEGRATOR_STEP_NEEDED;
 use crate::core::{Causality, Model, Standard, Value, Variable};
 
 use super::CAPABILITIES;
@@ -123,8 +124,12 @@ fn render<M: Model>(token: &str) -> Vec<u8> {
         ("providesPerElementDependencies", "false"),
     ];
     let mut model_exchange = common.to_vec();
-    // The models keep nothing to complete between integrator steps, and have no discrete states to evaluate alone.
-    model_exchange.extend([("needsCompletedIntegratorStep", "false"), ("providesEvaluateDiscreteStates", "false")]);
+    // fmi3CompletedIntegratorStep has effects (see COMPLETED_INTEGRATOR_STEP_NEEDED); the models have no discrete
+    // states to evaluate alone.
+    model_exchange.extend([
+        ("needsCompletedIntegratorStep", flag(COMPLETED_INTEGRATOR_STEP_NEEDED)),
+        ("providesEvaluateDiscreteStates", "false"),
+    ]);
     xml.empty("ModelExchange", &model_exchange);
     let mut co_simulation = common.to_vec();
     co_simulation.extend([

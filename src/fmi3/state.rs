@@ -175,17 +175,7 @@ impl Function {
 
 /// The name FMI 3.0 gives a core state.
 pub fn state_name(state: State) -> &'static str {
-    match state {
-        State::Instantiated => "Instantiated",
-        State::InitializationMode => "Initialization Mode",
-        State::StepComplete => "Step Mode",
-        State::StepFailed => "Step Mode after a discarded step (only reading, restoring and terminating are left)",
-        State::EventMode => "Event Mode",
-        State::ContinuousTimeMode => "Continuous-Time Mode",
-        State::Terminated => "Terminated",
-        State::Error => "the error state (after fmi3Error)",
-        State::Fatal => "the fatal state (after fmi3Fatal)",
-    }
+    state.name_in(Standard::Fmi3)
 }
 
 #[cfg(test)]

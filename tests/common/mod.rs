@@ -173,7 +173,20 @@ impl Slave {
     /// polynomials) reads as before but the state word, which an error moves to Error. A step that returned
     /// fmi2Discard keeps the part it computed (FMI 2.0, 4.2.2: the FMU "computed until" its last successful time),
     /// so only there may the fields differ.
+    ///
+    /// Both states must be readable: a call whose instance has none to give says why with
+    /// [`Slave::refused_unread`].
     pub fn refused(&self, call: impl FnOnce() -> fmi2Status, want: fmi2Status, needles: &[&str]) -> Message {
+        self.refused_checking(call, want, needles, None)
+    }
+
+    /// [`Slave::refused`] for a call after which, or before which, the instance has no FMU state to read:
+    /// `unread` says why, and nothing is compared.
+    pub fn refused_unread(&self, call: impl FnOnce() -> fmi2Status, want: fmi2Status, needles: &[&str], unread: &str) -> Message {
+        self.refused_checking(call, want, needles, Some(unread))
+    }
+
+    fn refused_checking(&self, call: impl FnOnce() -> fmi2Status, want: fmi2Status, needles: &[&str], unread: Option<&str>) -> Message {
         let before = self.state_fields();
         let got = call();
         let message = self.refused_status(got, want, needles);
@@ -181,8 +194,22 @@ impl Slave {
         let partial_step = want == DISCARD && after.as_ref().is_some_and(|fields| {
             fields.iter().any(|(name, value)| name == "state" && value[..] == (State::StepFailed as u32).to_le_bytes())
         });
-        // A warning is no refusal: the call did what it says (a discrete input kept for the next event).
-        if let (Some(before), Some(after), false) = (&before, &after, partial_step || want == WARNING) {
+        // Captured with the test's output; `--nocapture` shows one line per refusal, to count them.
+        let skipped = match (unread, partial_step, want == WARNING) {
+            (Some(why), ..) => Some(format!("not compared ({why})")),
+            (None, true, _) => Some("the part of the discarded step that was computed is kept (FMI 2.0, 4.2.2)".into()),
+            // A warning is no refusal: the call did what it says (a discrete input kept for the next event).
+            (None, _, true) => Some("a warning: the call did what it says".into()),
+            _ => None,
+        };
+        eprintln!("refusal common: {}", skipped.as_deref().unwrap_or("compared"));
+        if skipped.is_some() {
+            return message;
+        }
+        let (Some(before), Some(after)) = (&before, &after) else {
+            panic!("no FMU state to compare (before: {}, after: {}): {}", before.is_some(), after.is_some(), message.text);
+        };
+        {
             let changed: Vec<&str> = before
                 .iter()
                 .chain(after)

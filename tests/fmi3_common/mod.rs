@@ -115,8 +115,19 @@ impl Fmu3 {
     /// containing every needle was logged during it, and that nothing the call could have touched changed: every
     /// field of the instance's FMU state (the variables it keeps, the time, the experiment) reads as before but
     /// the state word, which an error moves to the error state, and the derivative cache. A discarded FMI 3.0
-    /// step leaves the FMU "in the same state as before the call" (4.2.1), so it is checked as a whole too.
+    /// step leaves the FMU "in the same state as before the call" (4.2.1), so it is checked as a whole too. Both
+    /// states must be readable: a call whose instance has none to give says why with [`Fmu3::refused_unread`].
     pub fn refused(&self, call: impl FnOnce() -> fmi3Status, want: fmi3Status, needles: &[&str]) -> String {
+        self.refused_checking(call, want, needles, None)
+    }
+
+    /// [`Fmu3::refused`] for a call after which, or before which, the instance has no FMU state to read:
+    /// `unread` says why, and nothing is compared.
+    pub fn refused_unread(&self, call: impl FnOnce() -> fmi3Status, want: fmi3Status, needles: &[&str], unread: &str) -> String {
+        self.refused_checking(call, want, needles, Some(unread))
+    }
+
+    fn refused_checking(&self, call: impl FnOnce() -> fmi3Status, want: fmi3Status, needles: &[&str], unread: Option<&str>) -> String {
         let before = self.state_fields();
         let count = self.log.lock().unwrap().len();
         let got = call();
@@ -125,16 +136,26 @@ impl Fmu3 {
         let message = logged.iter().find(|m| needles.iter().all(|n| m.contains(n)));
         let message = message.unwrap_or_else(|| panic!("{}: no message names {needles:?}: {logged:#?}", self.identifier)).clone();
         let after = self.state_fields();
-        if let (Some(before), Some(after)) = (&before, &after) {
-            let changed: std::collections::BTreeSet<&str> = before
-                .iter()
-                .chain(after)
-                .filter(|(name, _)| name != "state" && name != "dirty")
-                .filter(|(name, _)| before.iter().find(|f| &f.0 == name) != after.iter().find(|f| &f.0 == name))
-                .map(|(name, _)| name.as_str())
-                .collect();
-            assert!(changed.is_empty(), "{}: the refused call changed {changed:?}: {message}", self.identifier);
-        }
+        // Captured with the test's output; `--nocapture` shows one line per refusal, to count them.
+        eprintln!("refusal fmi3_common: {}", unread.map_or("compared".to_string(), |why| format!("not compared ({why})")));
+        let (before, after) = match (before, after, unread) {
+            (_, _, Some(_)) => return message,
+            (Some(before), Some(after), None) => (before, after),
+            (before, after, None) => panic!(
+                "{}: no FMU state to compare (before: {}, after: {}): {message}",
+                self.identifier,
+                before.is_some(),
+                after.is_some()
+            ),
+        };
+        let changed: std::collections::BTreeSet<&str> = before
+            .iter()
+            .chain(&after)
+            .filter(|(name, _)| name != "state" && name != "dirty")
+            .filter(|(name, _)| before.iter().find(|f| &f.0 == name) != after.iter().find(|f| &f.0 == name))
+            .map(|(name, _)| name.as_str())
+            .collect();
+        assert!(changed.is_empty(), "{}: the refused call changed {changed:?}: {message}", self.identifier);
         message
     }
 
@@ -155,17 +176,8 @@ impl Fmu3 {
                 }
                 fmi3FreeFMUState(self.instance, &mut state);
             }
-            bytes.and_then(|mut bytes| {
-                // The model's layout is looked up by the FMI 2.0 GUID the frame names; an FMI 3.0 frame names the
-                // instantiation token (of the same length) in its place, under the same CRC-32.
+            bytes.and_then(|bytes| {
                 let entry = segway_fmu::registry::entry(self.identifier)?;
-                let (token, guid) = (entry.instantiation_token().as_bytes(), entry.guid().as_bytes());
-                if let Some(at) = bytes.windows(token.len()).position(|w| w == token).filter(|_| token.len() == guid.len()) {
-                    bytes[at..at + guid.len()].copy_from_slice(guid);
-                    let body = bytes.len().checked_sub(4)?;
-                    let checksum = segway_fmu::core::serialize::crc32(&bytes[..body]);
-                    bytes[body..].copy_from_slice(&checksum.to_le_bytes());
-                }
                 let fields = entry.payload_fields(&bytes).ok()?;
                 let size = |kind: &FieldKind| match kind {
                     FieldKind::Real => 8,

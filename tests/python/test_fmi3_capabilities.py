@@ -226,13 +226,17 @@ def test_output_derivatives_and_variable_dependencies():
             # The knowns at a communication point: the inputs and the continuous-time states.
             knowns = {v.valueReference for v in description.modelVariables if v.causality == "input"}
             knowns |= {u.variable.derivative.valueReference for u in description.derivatives}
-            for unknown in description.outputs + description.derivatives:
+            # The event indicators declare no dependencies: they may depend on every known.
+            for unknown in description.outputs + description.derivatives + description.eventIndicators:
                 dependent = unknown.variable.valueReference
                 independents, kinds = variable_dependencies(fmu.fmu, dependent)
                 declared = (sorted(d.valueReference for d in unknown.dependencies)
                             if unknown.dependencies is not None else sorted(knowns))
                 assert sorted(independents) == declared, f"{identifier} {unknown.variable.name}"
                 assert set(kinds) <= {5}
-            fmu.refused(lambda: variable_dependencies(fmu.fmu, 0), "is no unknown")
+            # A parameter depends on no known (FMI 3.0, 2.2.10); a value reference of no variable is refused.
+            assert variable_dependencies(fmu.fmu, 0) == ([], [])
+            last = max(v.valueReference for v in description.modelVariables)
+            fmu.refused(lambda: variable_dependencies(fmu.fmu, last + 1), f"value references 0 to {last}")
         finally:
             fmu.close()

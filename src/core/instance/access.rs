@@ -339,7 +339,7 @@ impl<M: Model> Access for Instance<M> {
         for (&r, out) in vr.iter().zip(values.iter_mut()) {
             match self.real_getters.get(r as usize) {
                 Some(Some(get)) => *out = get(&self.now.model),
-                _ => return Err(Self::wrong_reference(r, BaseType::Real)),
+                _ => return Err(Self::wrong_reference(r, BaseType::Real, self.now.standard)),
             }
         }
         self.read_back_inputs(vr, values);

@@ -5,7 +5,7 @@
 use super::super::model::Model;
 use super::super::state::State;
 use super::super::status::{Fault, FmiResult};
-use super::super::variables::{BaseType, Causality, Variable};
+use super::super::variables::{BaseType, Causality, Variability, Variable};
 use super::Instance;
 
 /// Which product of the partial derivatives of the unknowns by the knowns a call asks for.
@@ -22,21 +22,27 @@ pub enum Product {
 pub trait Derivatives {
     /// The `product` of the partial derivatives of `unknowns` by `knowns` with `seed`, into `sensitivity`.
     fn partial_derivatives(&mut self, product: Product, unknowns: &[u32], knowns: &[u32], seed: &[f64], sensitivity: &mut [f64]) -> FmiResult;
-    /// The knowns the unknown `vr` depends on at a communication point (or in Initialization Mode, in `initial`),
-    /// as value references, in the order of the table: what the model structure declares
-    /// (`fmi3GetVariableDependencies`). `None` if `vr` is no unknown there.
+    /// What the model structure declares of the row `vr` at a communication point (or, with `initial`, in
+    /// Initialization Mode): the knowns an unknown depends on, as value references in the order of the table
+    /// (`fmi3GetVariableDependencies`); none for a known, a parameter or a constant, which depend on no known;
+    /// `None` for a local that is no unknown then, or no row.
     fn dependencies(&self, vr: u32, initial: bool) -> Option<Vec<u32>>;
+    /// Every known at a communication point (or, with `initial`, in Initialization Mode), as value references in
+    /// the order of the table: what an unknown declared without dependencies may depend on.
+    fn knowns(&self, initial: bool) -> Vec<u32>;
     /// The derivatives by time of outputs, of the orders `order` (1 up to the model's maximum).
     fn get_real_output_derivatives(&mut self, vr: &[u32], order: &[i32], values: &mut [f64]) -> FmiResult;
 }
 
 impl<M: Model> Instance<M> {
-    /// The name of the mode whose unknowns and knowns `fmi2GetDirectionalDerivative` uses, for messages.
-    pub(super) fn mode_name(initializing: bool) -> &'static str {
-        if initializing {
-            "Initialization Mode"
-        } else {
-            "a communication point"
+    /// Where the instance is, for the messages on the unknowns and knowns of a partial derivative: Initialization
+    /// Mode, Model Exchange's Event or Continuous-Time Mode (both standards' names), or a communication point.
+    pub(super) fn mode_name(&self) -> &'static str {
+        match self.now.state {
+            State::InitializationMode => "in Initialization Mode",
+            State::EventMode => "in Event Mode",
+            State::ContinuousTimeMode => "in Continuous-Time Mode",
+            _ => "at a communication point",
         }
     }
 
@@ -51,14 +57,14 @@ impl<M: Model> Instance<M> {
     ) -> FmiResult<(Vec<&'static Variable<M>>, Vec<&'static Variable<M>>)> {
         let table = M::VARIABLES;
         let initializing = self.now.state == State::InitializationMode;
-        let mode = Self::mode_name(initializing);
+        let mode = self.mode_name();
         let mut unknown_vars = Vec::with_capacity(unknowns.len());
         for &u in unknowns {
             let var = self.variable(u, BaseType::Real)?;
             let is_unknown = if initializing { var.is_initial_unknown(table) } else { var.is_step_unknown() };
             if !is_unknown {
                 return Err(Fault::error(format!(
-                    "'{}' (value reference {u}) is not an unknown at {mode}: the unknowns are {}",
+                    "'{}' (value reference {u}) is not an unknown {mode}: the unknowns are {}",
                     var.name,
                     if initializing { "the <InitialUnknowns>" } else { "the outputs and the state derivatives" }
                 )));
@@ -71,7 +77,7 @@ impl<M: Model> Instance<M> {
             let is_known = if initializing { var.is_initial_known() } else { var.is_step_known(table) };
             if !is_known {
                 return Err(Fault::error(format!(
-                    "'{}' (value reference {k}) is not a known at {mode}: the knowns are {}",
+                    "'{}' (value reference {k}) is not a known {mode}: the knowns are {}",
                     var.name,
                     if initializing {
                         "the inputs and the variables with initial = exact"
@@ -151,11 +157,22 @@ impl<M: Model> Derivatives for Instance<M> {
             (var.is_step_unknown(), var.depends_on)
         };
         if !is_unknown {
-            return None;
+            let known = if initial { var.is_initial_known() } else { var.is_step_known(table) };
+            // A parameter, a calculated parameter past initialization (where it is no unknown) and a constant are
+            // fixed: they depend on no known.
+            let fixed = matches!(var.causality, Causality::Parameter | Causality::CalculatedParameter)
+                || var.variability == Variability::Constant;
+            return (known || fixed).then(Vec::new);
         }
         let known = |v: &Variable<M>| if initial { v.is_initial_known() } else { v.is_step_known(table) };
         let rows = table.iter().enumerate().filter(|(_, v)| known(v) && Variable::<M>::may_depend_on(deps, v.name));
         Some(rows.map(|(r, _)| r as u32).collect())
+    }
+
+    fn knowns(&self, initial: bool) -> Vec<u32> {
+        let table = M::VARIABLES;
+        let known = |v: &Variable<M>| if initial { v.is_initial_known() } else { v.is_step_known(table) };
+        table.iter().enumerate().filter(|(_, v)| known(v)).map(|(r, _)| r as u32).collect()
     }
 
     fn partial_derivatives(

@@ -3,7 +3,7 @@
 //! sets between events.
 
 use super::super::model::{self, number_of_states, EventUpdate, Model};
-use super::super::state::State;
+use super::super::state::{Standard, State};
 use super::super::status::{Fault, FmiResult};
 use super::super::variables::{BaseType, Causality, Value, Variable};
 use super::{time_tolerance, Instance};
@@ -13,6 +13,14 @@ use super::{time_tolerance, Instance};
 /// `Snapshot::indicator_sides`): small beside the indicators' scale (of order one: radians, newton-metres) and
 /// beside any solver's tolerance on the time of a crossing, which it moves by this over the indicator's rate.
 pub const INDICATOR_SHIFT: f64 = 1e-9;
+
+/// Whether a master must call `fmi2CompletedIntegratorStep` / `fmi3CompletedIntegratorStep` after each completed
+/// integrator step: the call refuses an integration past the stop time (FMI 2.0, 2.1.6; FMI 3.0, 2.3.2) in every
+/// model, and asks for the event that takes a discrete input set in Continuous-Time Mode in a model that has one
+/// (the plant's `hold`, [`Instance::discrete_in_continuous_time`]). FMI 3.0, 3.4, of `needsCompletedIntegratorStep`:
+/// "If `false` and the function is called anyway, it has no effect", which this call does not meet. FMI 2.0's
+/// `completedIntegratorStepNotNeeded` is the negation; both descriptions and the documentation page take it from here.
+pub const COMPLETED_INTEGRATOR_STEP_NEEDED: bool = true;
 
 /// The calls of Model Exchange (of both standards).
 pub trait Events {
@@ -61,7 +69,7 @@ impl<M: Model> Instance<M> {
             let var = self.variable(r, ty)?;
             if var.causality != Causality::Input {
                 // Parameters are not set in Continuous-Time Mode at all.
-                var.check_settable(self.now.state, M::VARIABLES).map_err(Fault::error)?;
+                var.check_settable(self.now.state, self.now.standard, M::VARIABLES).map_err(Fault::error)?;
             }
             if ty == BaseType::Integer && !Self::integer_range(var).contains(&v) {
                 return Err(Fault::error(format!("variable '{}': {v} is out of range", var.name)));
@@ -276,8 +284,13 @@ impl<M: Model> Events for Instance<M> {
 
     fn get_event_indicators(&mut self, z: &mut [f64]) -> FmiResult {
         if z.len() != M::EVENT_INDICATORS {
+            // Each standard's name of the length and of what declares the number.
+            let (length, declared) = match self.now.standard {
+                Standard::Fmi2 => ("ni", "numberOfEventIndicators"),
+                Standard::Fmi3 => ("nEventIndicators", "the <EventIndicator> elements of <ModelStructure>"),
+            };
             return Err(Fault::error(format!(
-                "ni = {} but {} has {} event indicators (numberOfEventIndicators)",
+                "{length} = {} but {} has {} event indicators ({declared})",
                 z.len(),
                 M::INFO.identifier,
                 M::EVENT_INDICATORS

@@ -25,6 +25,9 @@ pub trait Lifecycle: Send {
     fn time(&self) -> f64;
     /// The time the last successful step (or Model Exchange's last time set) reached.
     fn last_successful_time(&self) -> f64;
+    /// Whether `fmi2ExitInitializationMode` / `fmi3ExitInitializationMode` succeeded since the instance was made
+    /// or reset (the state does not tell it in the error state, which an instance reaches before or after).
+    fn initialized(&self) -> bool;
     /// The front's hot step ([`super::Stepping::step_or`]), given once, right after instantiation.
     fn use_step_call(&mut self, call: &'static StepCall);
     /// Co-Simulation with Event Mode (FMI 3.0's `eventModeUsed`), chosen once, right after instantiation.
@@ -81,6 +84,10 @@ impl<M: Model> Lifecycle for Instance<M> {
 
     fn last_successful_time(&self) -> f64 {
         self.now.last_successful_time
+    }
+
+    fn initialized(&self) -> bool {
+        self.now.initialized
     }
 
     fn use_step_call(&mut self, call: &'static StepCall) {

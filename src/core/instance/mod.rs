@@ -30,7 +30,7 @@ pub mod stepping;
 
 pub use access::Access;
 pub use derivatives::{Derivatives, Product};
-pub use events::{Events, INDICATOR_SHIFT};
+pub use events::{Events, COMPLETED_INTEGRATOR_STEP_NEEDED, INDICATOR_SHIFT};
 pub use lifecycle::Lifecycle;
 pub use snapshot::Snapshots;
 pub use stepping::Stepping;
@@ -249,27 +249,45 @@ impl<M: Model> Instance<M> {
     /// and set; the messages are made out of line, only when the reference is wrong.
     #[inline]
     fn variable(&self, vr: u32, expected: BaseType) -> FmiResult<&'static Variable<M>> {
-        Self::variable_of(vr, expected)
+        Self::variable_of(vr, expected, self.now.standard)
     }
 
-    /// The variable `vr` of the table, which must be of type `expected`.
-    fn variable_of(vr: u32, expected: BaseType) -> FmiResult<&'static Variable<M>> {
+    /// The variable `vr` of the table, which must be of type `expected`; `standard` numbers the value references.
+    fn variable_of(vr: u32, expected: BaseType, standard: Standard) -> FmiResult<&'static Variable<M>> {
         let table: &'static [Variable<M>] = M::VARIABLES;
         match table.get(vr as usize) {
             Some(var) if var.base_type() == expected => Ok(var),
-            _ => Err(Self::wrong_reference(vr, expected)),
+            _ => Err(Self::wrong_reference(vr, expected, standard)),
+        }
+    }
+
+    /// The last value reference of the model as `standard` numbers them: FMI 3.0 puts the independent variable
+    /// and one Float64 per event indicator after the table's rows (see `fmi3::description`).
+    pub(crate) fn last_value_reference(standard: Standard) -> usize {
+        let rows = M::VARIABLES.len();
+        match standard {
+            Standard::Fmi2 => rows.saturating_sub(1),
+            Standard::Fmi3 => rows + M::EVENT_INDICATORS,
         }
     }
 
     #[cold]
     #[inline(never)]
-    fn wrong_reference(vr: u32, expected: BaseType) -> Fault {
+    fn wrong_reference(vr: u32, expected: BaseType, standard: Standard) -> Fault {
         let table: &'static [Variable<M>] = M::VARIABLES;
         let Some(var) = table.get(vr as usize) else {
+            let last = Self::last_value_reference(standard);
+            if (vr as usize) <= last {
+                return Fault::error(format!(
+                    "value reference {vr} is the independent variable or an event indicator of {} (a Float64), not {} {}",
+                    M::INFO.identifier,
+                    if expected == BaseType::Integer { "an" } else { "a" },
+                    expected.name()
+                ));
+            }
             return Fault::error(format!(
-                "unknown value reference {vr} ({} has value references 0 to {})",
-                M::INFO.identifier,
-                table.len().saturating_sub(1)
+                "unknown value reference {vr} ({} has value references 0 to {last})",
+                M::INFO.identifier
             ));
         };
         Fault::error(format!(
@@ -334,6 +352,6 @@ impl<M: Model> Instance<M> {
                 Ok(())
             };
         }
-        var.check_settable(self.now.state, M::VARIABLES).map_err(Fault::error)
+        var.check_settable(self.now.state, self.now.standard, M::VARIABLES).map_err(Fault::error)
     }
 }

@@ -236,7 +236,7 @@ impl<M: Model> Snapshot<M> {
             ));
         }
         for (i, p) in self.input_polynomials.iter().enumerate() {
-            let var = Instance::<M>::variable_of(p.vr, BaseType::Real)
+            let var = Instance::<M>::variable_of(p.vr, BaseType::Real, self.standard)
                 .and_then(|var| Instance::<M>::derivative_input(var).map(|()| var))
                 .map_err(|fault| refused(POLYNOMIAL_INPUT, fault.message))?;
             if self.input_polynomials[..i].iter().any(|e| e.vr == p.vr) {
@@ -292,12 +292,12 @@ impl<M: Model> Instance<M> {
     /// The fields of the payload of `frame`, a serialized FMU state of this model with `guid`, each at its offset
     /// in `frame`, as deserializing reads them (nothing is checked beyond the frame): what a tool that edits a
     /// state sees, and how the tests alter real states field by field.
-    pub fn payload_fields(frame: &[u8], guid: &str) -> FmiResult<Vec<serialize::Field>> {
-        let payload = serialize::open(frame, M::INFO.identifier, guid)?;
+    pub fn payload_fields(frame: &[u8], key: &str, standard: Standard) -> FmiResult<Vec<serialize::Field>> {
+        let payload = serialize::open(frame, M::INFO.identifier, key)?;
         let header = frame.len() - 4 - payload.len();
         let logger = Logger::new(Box::new(super::super::logging::NoSink), String::new(), false);
         let mut input = Reader::new(payload);
-        Snapshot::<M>::load(&mut input, &logger, Standard::Fmi2)?;
+        Snapshot::<M>::load(&mut input, &logger, standard)?;
         let mut fields = input.finish()?;
         for field in &mut fields {
             field.offset += header;
