@@ -10,9 +10,9 @@ Helpers for test files (import them with `from conftest import ...`):
 - `unzipped(identifier)`: the folder it was extracted to, once per session.
 - `Slave(identifier, ...)`: one instance through fmpy's FMU2Slave, whose log messages are collected in
   `slave.messages` and the statuses its stepFinished callback received in `slave.steps_finished`; `slave.set(name=value)`, `slave.get("x", "v")`, `slave.initialize()`, `slave.step(h)`.
-- `refused(instance, call, *words, status="error")`: assert that an FMI call fails with the status the
-  standard gives it, logs a message naming the problem, and leaves every readable variable and the time as
-  they were.
+- `refused(instance, call, *words, status="error", unread=None)`: assert that an FMI call fails with the status
+  the standard gives it, logs a message naming the problem, and leaves every variable and the time as they
+  were (both read before and after, unless `unread` says why none can be).
 - `report(text)`: a measured figure, printed in a "measured figures" section at the end of the run.
 
 Logging: fmpy formats the FMU's printf-like messages through one process-wide native proxy that forwards to one
@@ -288,19 +288,29 @@ class Slave:
 
 
 def probe(instance, read):
-    """`read()` on an instance that may refuse it (a read before initialization): None for a refusal, which
-    would have put the instance in the error state, so the FMU state taken first is restored; what the probe
-    logged is dropped. `instance` has `fmu` (fmpy's FMU2Slave or FMU3Slave) and `messages`."""
+    """`read()` on an instance that may refuse it (a read before initialization): read in Initialization Mode
+    entered for it where the instance was not yet there, None where that fails too; the FMU state taken first is
+    restored after a refusal (which would have put the instance in the error state) and after the detour; what
+    the probe logged is dropped. `instance` has `fmu` (fmpy's FMU2Slave or FMU3Slave) and `messages`."""
     fmu = instance.fmu
     get, put, free = ((fmu.getFMUstate, fmu.setFMUstate, fmu.freeFMUstate) if hasattr(fmu, "getFMUstate")
                       else (fmu.getFMUState, fmu.setFMUState, fmu.freeFMUState))
     count = len(instance.messages)
     state = get()
     try:
-        return read()
-    except FMICallException:
-        put(state)
-        return None
+        try:
+            return read()
+        except FMICallException:
+            put(state)
+        # Before initialization the standards let no value be read (FMI 2.0, 4.2.4; FMI 3.0, 2.3.2): read them
+        # in the Initialization Mode entered from here, which changes no variable, and go back.
+        try:
+            fmu.enterInitializationMode()
+            return read()
+        except FMICallException:
+            return None
+        finally:
+            put(state)
     finally:
         free(state)
         del instance.messages[count:]
@@ -311,14 +321,18 @@ def _same(a, b) -> bool:
     return len(a) == len(b) and all(x == y or (x != x and y != y) for x, y in zip(a, b))
 
 
-def refused(instance, call: Callable[[], object], *words: str, status: str = "error") -> FMICallException:
+def refused(instance, call: Callable[[], object], *words: str, status: str = "error",
+            unread: str | None = None) -> FMICallException:
     """Assert that `call()` fails through fmpy with an exception of the status `status` ("error" or "discard", as
     the standard says for the call), that a message logged during the call contains every one of `words`
     (case-insensitive), and that nothing the call could have touched changed: every variable the instance can
-    read, and its time, read as before (`instance.snapshot()`; where the instance could not be read before the
-    call, as before initialization, there is nothing to compare). A discarded FMI 2.0 step keeps the part of the
-    step it computed (FMI 2.0, 4.2.2), so only there the values may differ. `instance` is a `Slave` or an FMI 3.0
-    `Instance` (test_fmi3.py). Returns the exception."""
+    read, and its time, read as before (`instance.snapshot()`). Both snapshots must be readable: where the
+    standard lets no value be read (before initialization), the caller says so in `unread` and nothing is
+    compared. The one value not compared otherwise is an FMI 2.0 Co-Simulation instance's time after an error:
+    fmi2GetRealStatus is not allowed in the error state (FMI 2.0, 4.2.4's table), and nothing else tells it (the
+    Rust helper in tests/common compares the time field of the FMU state there). A discarded FMI 2.0 step keeps
+    the part of the step it computed (FMI 2.0, 4.2.2), so only there the values may differ. `instance` is a
+    `Slave` or an FMI 3.0 `Instance` (test_fmi3.py). Returns the exception."""
     want = {"error": 3, "discard": 2}[status]
     before = instance.snapshot()
     count = len(instance.messages)
@@ -333,8 +347,15 @@ def refused(instance, call: Callable[[], object], *words: str, status: str = "er
     )
     after = instance.snapshot()
     partial_step = status == "discard" and isinstance(instance, Slave) and "doStep" in str(failure.value)
-    if before is not None and after is not None and not partial_step:
-        # What both could read: the error state tells no time (fmi2GetRealStatus is not allowed there).
-        changed = [name for name in before if name in after and not _same(before[name], after[name])]
-        assert not changed, f"{failure.value}: the refused call changed {changed}: {[(before[n], after.get(n)) for n in changed]}"
+    if unread is not None or partial_step:
+        return failure.value
+    assert before is not None and after is not None, (
+        f"{failure.value}: nothing to compare (before: {before is not None}, after: {after is not None}); "
+        "a call where no value can be read says why in `unread`")
+    missing = set(before) ^ set(after)
+    # The time after an FMI 2.0 error, and nothing else, may be missing (see above).
+    assert missing <= {"time"} and ("time" not in missing or (status == "error" and "time" in before)), (
+        f"{failure.value}: read before but not after, or after but not before: {missing}")
+    changed = [name for name in before if name in after and not _same(before[name], after[name])]
+    assert not changed, f"{failure.value}: the refused call changed {changed}: {[(before[n], after.get(n)) for n in changed]}"
     return failure.value

@@ -190,10 +190,10 @@ class Instance:
         self.fmu.enterInitializationMode(startTime=0.0)
         self.fmu.exitInitializationMode()
 
-    def refused(self, call, *words, status="error"):
+    def refused(self, call, *words, status="error", unread=None):
         """conftest's `refused` on this instance: the status, the message, nothing changed."""
         count = len(self.messages)
-        refused(self, call, *words, status=status)
+        refused(self, call, *words, status=status, unread=unread)
         return " ".join(self.texts(count))
 
     def texts(self, since=0):
