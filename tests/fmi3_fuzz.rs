@@ -13,8 +13,9 @@
 //! derivatives answer with fmi3OK once the instance is initialized.
 //!
 //! The test counts what was answered fmi3OK (steps, event iterations, restores, releases of the rod, calls per
-//! phase) and asserts a floor on each at the default case count. `SEGWAY_FUZZ_CASES` sets the number of
-//! sequences (default 600; the floors hold from it on); the counts are printed.
+//! phase) and asserts a floor on each, given at the default case count and scaled to the run's
+//! (`harness::scaled_floor`). `SEGWAY_FUZZ_CASES` sets the number of sequences (default 600); the counts are
+//! printed.
 
 mod harness;
 

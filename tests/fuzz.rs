@@ -12,9 +12,9 @@
 //! value a getter answers with fmi2OK (fmi2GetReal, the derivatives, the vectors of Model Exchange) is finite.
 //!
 //! The test counts what was answered fmi2OK (steps, events, restores, serialized states read back, releases of
-//! the rod, calls per phase of the state machine) and asserts a floor on each at the default case count.
-//! `SEGWAY_FUZZ_CASES` sets the number of sequences (default 1500; the floors hold from it on); the counts are
-//! printed.
+//! the rod, calls per phase of the state machine) and asserts a floor on each, given at the default case count
+//! and scaled to the run's (`harness::scaled_floor`). `SEGWAY_FUZZ_CASES` sets the number of sequences (default
+//! 1500); the counts are printed.
 #![allow(clippy::missing_safety_doc)]
 
 mod harness;

@@ -31,31 +31,59 @@ fn inputs(target: &str) -> Vec<(String, Vec<u8>)> {
     files.iter().map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), fs::read(p).unwrap())).collect()
 }
 
-fn replay(target: &str, harness: fn(&[u8])) -> usize {
+/// Every input of the target's corpus through `harness`; (inputs, inputs accepted).
+fn replay_counting(target: &str, harness: impl Fn(&[u8]) -> bool) -> (usize, usize) {
     let inputs = inputs(target);
+    let mut accepted = 0;
     for (name, data) in &inputs {
         // The harness panics on a finding; name the input that found it.
-        if let Err(panic) = std::panic::catch_unwind(|| harness(data)) {
-            panic!("fuzz/corpus/{target}/{name}: {:?}", panic.downcast_ref::<String>());
+        match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| harness(data))) {
+            Ok(yes) => accepted += yes as usize,
+            Err(panic) => panic!("fuzz/corpus/{target}/{name}: {:?}", panic.downcast_ref::<String>()),
         }
     }
-    println!("replayed {} inputs of fuzz/corpus/{target}", inputs.len());
-    inputs.len()
+    (inputs.len(), accepted)
 }
 
-#[test]
-fn the_deserializer_corpus_replays() {
-    assert!(replay("deserialize", harness::deserialize) >= seed_states().len());
+fn replay(target: &str, harness: fn(&[u8])) -> usize {
+    let (replayed, _) = replay_counting(target, |data| {
+        harness(data);
+        false
+    });
+    println!("replayed {replayed} inputs of fuzz/corpus/{target}");
+    replayed
 }
 
-/// The seeds scripts/fuzz.sh writes before each campaign (a change of a model's description changes its GUID, so
-/// the committed ones may be of an older build, which the harness then refuses like any other state).
+/// The inputs of fuzz/corpus/deserialize the deserializer accepted when the corpus was last grown on this state
+/// format (version 4): a corpus whose states all went stale (another GUID, another format) falls below it.
+const ACCEPTED_FLOOR: usize = 105;
+
 #[test]
-fn the_seeds_of_the_deserializer_are_accepted() {
-    for (name, head, frame) in seed_states() {
-        let guest = harness::guest_for(head);
-        let accepted = unsafe { harness::restore_and_step(&guest, &frame) };
+fn the_deserializer_corpus_replays_and_enough_of_it_is_accepted() {
+    let (replayed, accepted) = replay_counting("deserialize", harness::deserialize_accepted);
+    println!("replayed {replayed} inputs of fuzz/corpus/deserialize, {accepted} of them accepted");
+    assert!(replayed >= seed_states().len());
+    assert!(accepted >= ACCEPTED_FLOOR, "{accepted} of {replayed} inputs accepted, fewer than {ACCEPTED_FLOOR}");
+}
+
+/// The seeds scripts/fuzz.sh writes before each campaign must be the committed ones: a change of a model's
+/// description changes its GUID, and every committed state would then be refused at its header (write them again
+/// with `bash scripts/fuzz.sh --seeds`).
+#[test]
+fn the_seeds_of_the_deserializer_are_accepted_and_committed_as_this_build_makes_them() {
+    let seeds = seed_states();
+    for (name, head, frame) in &seeds {
+        let guest = harness::guest_for(*head);
+        let accepted = unsafe { harness::restore_and_step(&guest, frame) };
         assert_eq!(accepted, Ok(true), "{name}: {:#?}", guest.log.messages());
+    }
+    let committed: Vec<(String, Vec<u8>)> = inputs("deserialize").into_iter().filter(|(name, _)| name.starts_with("seed-")).collect();
+    let made: Vec<(String, Vec<u8>)> = seeds.into_iter().map(|(name, head, frame)| (name, [vec![head], frame].concat())).collect();
+    let names = |files: &[(String, Vec<u8>)]| files.iter().map(|f| f.0.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&committed), { let mut n = names(&made); n.sort(); n }, "the committed seeds are not those this build makes");
+    for (name, bytes) in &made {
+        let file = &committed.iter().find(|f| &f.0 == name).unwrap().1;
+        assert!(file == bytes, "fuzz/corpus/deserialize/{name} is not the state this build makes: run scripts/fuzz.sh --seeds");
     }
 }
 

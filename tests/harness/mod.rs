@@ -42,15 +42,18 @@ pub fn guest_for(head: u8) -> Guest {
 /// ([`RESEAL`]), the rest is the frame.
 /// Refused bytes must say why; accepted ones go through [`restore_and_step`].
 pub fn deserialize(data: &[u8]) {
-    let Some((&head, frame)) = data.split_first() else { return };
+    deserialize_accepted(data);
+}
+
+/// [`deserialize`], and whether the state was accepted (for the replay's floor on accepted inputs).
+pub fn deserialize_accepted(data: &[u8]) -> bool {
+    let Some((&head, frame)) = data.split_first() else { return false };
     let guest = guest_for(head);
     let mut frame = frame.to_vec();
     if head & RESEAL != 0 {
         reseal(&mut frame);
     }
-    if let Err(finding) = unsafe { restore_and_step(&guest, &frame) } {
-        panic!("{}: {finding}", guest.identifier);
-    }
+    unsafe { restore_and_step(&guest, &frame) }.unwrap_or_else(|finding| panic!("{}: {finding}", guest.identifier))
 }
 
 /// The step [`restore_and_step`] takes: short, because altered parameters can make the loop as stiff as they
@@ -148,10 +151,10 @@ pub fn uri(data: &[u8]) {
 }
 
 /// What a call-sequence fuzzer reached at `cases` sequences, printed after `title`, and its floors: each
-/// `(what, count, floor)` must reach its floor, given for `default` cases and scaled to `cases` (none below
-/// `default`, which the test command never runs under), and of the `legal` calls (made, refused) at most one in a
-/// hundred may be refused: the model of the state machine agrees with the FMU but where ordinary values happen to
-/// make parameters it refuses.
+/// `(what, count, floor)` must reach its floor, given for `default` cases and scaled to `cases` in any run (below
+/// `default`, less three standard deviations of a count of that size, what chance alone takes from a small run),
+/// and of the `legal` calls (made, refused) at most one in a hundred may be refused: the model of the state
+/// machine agrees with the FMU but where ordinary values happen to make parameters it refuses.
 pub fn report_and_assert_floors(
     title: &str,
     (cases, default): (u32, u32),
@@ -166,18 +169,23 @@ pub fn report_and_assert_floors(
         .collect();
     let shown: Vec<String> = counts.iter().map(|(what, n, _)| format!("{n} {what}")).collect();
     println!("{title}: {}; {} calls legal by the model of the state machine, {} of them refused", shown.join(", "), legal.0, legal.1);
-    if cases < default {
-        return;
-    }
     let short: Vec<String> = counts
         .iter()
-        .filter_map(|(what, n, floor)| {
-            let floor = floor * cases as usize / default as usize;
-            (*n < floor).then(|| format!("{n} {what}, fewer than {floor}"))
+        .filter_map(|(what, n, given)| {
+            let floor = scaled_floor(*given, cases, default);
+            (*n < floor).then(|| format!("{n} {what}, fewer than {floor} ({given} at {default} cases, scaled to {cases})"))
         })
         .collect();
     assert!(short.is_empty(), "{}", short.join("; "));
     assert!(legal.1 * 100 <= legal.0, "{} of {} legal calls refused", legal.1, legal.0);
+}
+
+/// A floor given for `default` cases, at `cases`: in proportion, and below `default` less three standard
+/// deviations of a count of that size (a count of independent hits, about Poisson).
+pub fn scaled_floor(floor: usize, cases: u32, default: u32) -> usize {
+    let expected = floor as f64 * cases as f64 / default as f64;
+    let slack = if cases < default { 3.0 * expected.sqrt() } else { 0.0 };
+    (expected - slack).max(0.0) as usize
 }
 
 /// The value of the first attribute `name` in `element` (the text of a model description's element), as written.

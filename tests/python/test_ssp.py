@@ -204,6 +204,7 @@ def test_simulate_ssps_drift_from_the_continuous_loop_is_what_the_readme_quotes(
         errors.append(abs(result["Plant.x"][-1] - 14.2773299408))
     report(f"Segway.ssp in fmpy.ssp.simulate_ssp: |x(20) - continuous| = {errors[0]:.2e} m at 10 ms, "
            f"{errors[1]:.2e} m at 1 ms")
-    # Measured 5.7e-2 and 7.7e-3 m: within ten times them either way; first order in the step.
-    assert 5.7e-3 <= errors[0] <= 5.7e-1 and 7.7e-4 <= errors[1] <= 7.7e-2, errors
+    # Measured 5.7e-2 and 7.7e-3 m (the README's figures): each within a factor of 2 of its figure, so that a
+    # figure no longer true fails here; first order in the step.
+    assert 5.7e-2 / 2 <= errors[0] <= 5.7e-2 * 2 and 7.7e-3 / 2 <= errors[1] <= 7.7e-3 * 2, errors
     assert 5 < errors[0] / errors[1] < 10, errors
