@@ -215,12 +215,35 @@ def test_plant_and_controller_in_one_solver_agree_with_the_co_simulation_segway_
     me = np.array(rows)
     cs = segway_cs_trajectory(me[:, 0])
     worst = max(float(np.max(np.abs(me[:, 1 + i] - cs[name]))) for i, name in enumerate(STATE))
+    # The independent reference: the continuous closed loop integrated here (test_controller's plant equations and
+    # gains designed with numpy, the switch exactly at t_hold), no code of the crate.
+    independent = continuous_closed_loop(me[:, 0])
+    apart = float(np.max(np.abs(me[:, 1:5] - independent)))
     # The same two FMUs in Co-Simulation at h = 10 ms: the controller samples, the torque is held.
     drift = cs_loop_drift(0.01)
-    report(f"SegwayPlant + SegwayController as ME in one DOP853 loop: {worst:.1e} from the continuous closed loop "
-           f"over 20 s (the CS loop at h = 10 ms: {drift:.1e} in x(20))")
-    # The issue's bar is 1e-6; held at ten times what is measured (1.5e-9), so that a loss shows.
-    assert worst <= 1.5e-8
+    report(f"SegwayPlant + SegwayController as ME in one DOP853 loop over 20 s: {apart:.1e} from the continuous "
+           f"closed loop integrated independently, {worst:.1e} from the Co-Simulation Segway FMU (the CS loop at "
+           f"h = 10 ms: {drift:.1e} in x(20))")
+    # Each held at ten times what is measured, so that a loss shows.
+    assert apart <= 10 * INDEPENDENT_MEASURED and worst <= 1.5e-8
+
+
+# What the loop above measured against the independent continuous closed loop (which is itself 4.7e-11 from the
+# Co-Simulation Segway at these times).
+INDEPENDENT_MEASURED = 1.4e-9
+
+
+def continuous_closed_loop(times):
+    """The states (x, v, theta, omega) of the continuous closed loop at `times`: test_controller's plant equations
+    and numpy-designed gains, integrated by DOP853 at rtol 1e-13 with the switch exactly at t_hold."""
+    from test_controller import K1, K2, THETA_I, V_REF, plant_rhs
+    s = [0.0, 0.0, THETA_I, 0.0]
+    held = solve_ivp(lambda _, y: plant_rhs(y, float(K1 @ (y - [0, V_REF, THETA_I, 0])), True), (0.0, T_HOLD), s,
+                     method="DOP853", rtol=1e-13, atol=1e-14, dense_output=True)
+    target = held.y[0, -1] + 3.2 * held.y[1, -1]
+    free = solve_ivp(lambda _, y: plant_rhs(y, float(-K2 @ (y - [target, 0, 0, 0])), False), (T_HOLD, 20.0),
+                     held.y[:, -1], method="DOP853", rtol=1e-13, atol=1e-14, dense_output=True)
+    return np.array([held.sol(t) if t <= T_HOLD else free.sol(t) for t in times])
 
 
 def cs_loop_drift(h: float) -> float:
