@@ -157,8 +157,10 @@ fn a_known_has_no_dependencies_and_the_answer_follows_exit_initialization_mode()
             (Kind::CoSimulation, State::StepComplete),
         ] {
             let fmu = Fmu3::in_state(id, kind, state);
+            let mut answers = vec![];
             for (vr, name, causality) in &variables {
                 let (status, n, message) = number_of_dependencies(&fmu, *vr);
+                answers.push(if status == OK { n.to_string() } else { format!("status {status}") });
                 let known = matches!(causality.as_str(), "input" | "parameter" | "independent");
                 if known {
                     assert_eq!((status, n), (OK, 0), "{id} {state:?}: '{name}' is a known: {message:?}");
@@ -168,6 +170,7 @@ fn a_known_has_no_dependencies_and_the_answer_follows_exit_initialization_mode()
                     walked.insert(line, ());
                 }
             }
+            println!("{id} {state:?}: the number of dependencies of value references 0 to {last}: {}", answers.join(" "));
             let refused: Vec<&String> = walked.keys().filter(|l| l.starts_with(&format!("{id} {state:?} "))).collect();
             assert_eq!(fmu_state_still(&fmu, state), OK, "{id} {state:?}: the walk left the instance usable: {refused:#?}");
             // A value reference of no variable stays an error, naming the real range.
@@ -251,6 +254,7 @@ fn messages_name_the_standards_own_modes_attributes_and_the_real_range() {
     // numberOfEventIndicators is no attribute of FMI 3.0), and time and the event indicators have value
     // references of their own after the table's rows.
     let words = |msg: &str| {
+        println!("{msg}");
         for fmi2 in ["StepComplete", "InitializationMode", "numberOfEventIndicators", "ContinuousTimeMode"] {
             assert!(!msg.contains(fmi2), "an FMI 2.0 word in an FMI 3.0 message: {msg}");
         }
