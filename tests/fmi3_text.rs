@@ -251,7 +251,8 @@ fn the_event_indicators_and_time_answer_their_declared_dependencies() {
 fn messages_name_the_standards_own_modes_attributes_and_the_real_range() {
     // FMI 3.0 names its states Initialization Mode, Step Mode, Event Mode, Continuous-Time Mode (2.3, 3.2, 4.2),
     // the number of event indicators is that of the <EventIndicator> elements (2.4.8; FMI 2.0's
-    // numberOfEventIndicators is no attribute of FMI 3.0), and time and the event indicators have value
+    // numberOfEventIndicators is no attribute of FMI 3.0), a length is named as FMI 3.0's arguments name it
+    // (nEventIndicators, nContinuousStates: 3.2.1), and time and the event indicators have value
     // references of their own after the table's rows.
     let words = |msg: &str| {
         println!("{msg}");
@@ -271,6 +272,13 @@ fn messages_name_the_standards_own_modes_attributes_and_the_real_range() {
         || unsafe { fmi3GetEventIndicators(me.instance, z.as_mut_ptr(), 3) },
         ERROR,
         &["nEventIndicators = 3", "2 event indicators", "<EventIndicator>"],
+    );
+    words(&message);
+    let mut dx = [0.0; 5];
+    let message = me.refused(
+        || unsafe { fmi3GetContinuousStateDerivatives(me.instance, dx.as_mut_ptr(), 5) },
+        ERROR,
+        &["nContinuousStates = 5", "4 continuous states"],
     );
     words(&message);
     let me = Fmu3::in_state(PLANT, Kind::ModelExchange, State::ContinuousTimeMode);

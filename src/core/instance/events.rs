@@ -163,13 +163,18 @@ impl<M: Model> Instance<M> {
         }
     }
 
-    /// The length `nx` of a state vector must be the model's number of continuous states.
-    pub(super) fn check_states(nx: usize) -> FmiResult {
+    /// The length of a state vector (FMI 2.0's `nx`, FMI 3.0's `nContinuousStates`) must be the model's number of
+    /// continuous states.
+    pub(super) fn check_states(&self, nx: usize) -> FmiResult {
         let n = number_of_states::<M>();
+        let length = match self.now.standard {
+            Standard::Fmi2 => "nx",
+            Standard::Fmi3 => "nContinuousStates",
+        };
         if nx == n {
             Ok(())
         } else {
-            Err(Fault::error(format!("nx = {nx} but {} has {n} continuous states", M::INFO.identifier)))
+            Err(Fault::error(format!("{length} = {nx} but {} has {n} continuous states", M::INFO.identifier)))
         }
     }
 }
@@ -238,7 +243,7 @@ impl<M: Model> Events for Instance<M> {
     }
 
     fn set_continuous_states(&mut self, x: &[f64]) -> FmiResult {
-        Self::check_states(x.len())?;
+        self.check_states(x.len())?;
         if let Some(i) = x.iter().position(|v| !v.is_finite()) {
             let name = model::state_rows::<M>().nth(i).map_or("?", |v| v.name);
             return Err(Fault::error(format!("state {i} ('{name}') = {} is not a finite number", x[i])));
@@ -249,7 +254,7 @@ impl<M: Model> Events for Instance<M> {
     }
 
     fn get_continuous_states(&mut self, x: &mut [f64]) -> FmiResult {
-        Self::check_states(x.len())?;
+        self.check_states(x.len())?;
         // In Initialization Mode the states may follow parameters just set (the closed loop's tilt from theta_i).
         self.refresh();
         self.now.model.continuous_states(x);
@@ -266,7 +271,7 @@ impl<M: Model> Events for Instance<M> {
     }
 
     fn get_derivatives(&mut self, dx: &mut [f64]) -> FmiResult {
-        Self::check_states(dx.len())?;
+        self.check_states(dx.len())?;
         self.refresh();
         self.now.model.derivatives(&self.context(), dx);
         // FMI 2.0, 2.1.3: fmi2Discard in Model Exchange asks the solver for a smaller step, as when "a function is
@@ -307,7 +312,7 @@ impl<M: Model> Events for Instance<M> {
     }
 
     fn get_nominals_of_continuous_states(&mut self, nominals: &mut [f64]) -> FmiResult {
-        Self::check_states(nominals.len())?;
+        self.check_states(nominals.len())?;
         // The states are of order one in SI units (metres, metres per second, radians): no scaling helps.
         nominals.fill(1.0);
         Ok(())
