@@ -1,7 +1,7 @@
 //! FMI 3.0.2 read against the FMUs, through the C ABI in process: each test quotes the sentence of the standard it
 //! checks (section numbers of the 3.0.2 text), as tests/conformance.rs does for FMI 2.0. A discarded fmi3DoStep
 //! (2.2.4, 4.2.1), computing past the stop time (2.3.2), `reinit` (2.4.7) and the states a master may set in
-//! Event Mode (2.3.5), variable dependencies before fmi3ExitInitializationMode (2.2.9), the calls the state
+//! Event Mode (2.3.5), variable dependencies before fmi3ExitInitializationMode (2.2.10), the calls the state
 //! machine forbids (2.2.4, 3.2, 4.2), logging off (2.3.1), a restart never on an indicator's zero, and the log
 //! categories of the description.
 #![allow(clippy::missing_safety_doc)]
@@ -253,7 +253,7 @@ fn the_state_the_plant_resets_at_an_event_is_declared_reinit_and_the_others_can_
 
 #[test]
 fn before_exit_initialization_mode_the_dependencies_are_the_initial_ones() {
-    // 2.2.9: "If this function is called before the fmi3ExitInitializationMode call, it returns the initial
+    // 2.2.10: "If this function is called before the fmi3ExitInitializationMode call, it returns the initial
     // dependencies."
     let count = |fmu: &Fmu3, name: &str| {
         let mut n = usize::MAX;

@@ -326,13 +326,14 @@ def refused(instance, call: Callable[[], object], *words: str, status: str = "er
     """Assert that `call()` fails through fmpy with an exception of the status `status` ("error" or "discard", as
     the standard says for the call), that a message logged during the call contains every one of `words`
     (case-insensitive), and that nothing the call could have touched changed: every variable the instance can
-    read, and its time, read as before (`instance.snapshot()`). Both snapshots must be readable: where the
-    standard lets no value be read (before initialization), the caller says so in `unread` and nothing is
-    compared. The one value not compared otherwise is an FMI 2.0 Co-Simulation instance's time after an error:
-    fmi2GetRealStatus is not allowed in the error state (FMI 2.0, 4.2.4's table), and nothing else tells it (the
-    Rust helper in tests/common compares the time field of the FMU state there). A discarded FMI 2.0 step keeps
-    the part of the step it computed (FMI 2.0, 4.2.2), so only there the values may differ. `instance` is a
-    `Slave` or an FMI 3.0 `Instance` (test_fmi3.py). Returns the exception."""
+    read, and its time, read as before (`instance.snapshot()`; before initialization, in an Initialization Mode
+    entered for the reading, see `probe`). Both snapshots must be taken: where none can be, the caller says why
+    in `unread` and nothing is compared. The one value not compared otherwise is an FMI 2.0 Co-Simulation
+    instance's time after an error: fmi2GetRealStatus is not allowed in the error state (FMI 2.0, 4.2.4's
+    table) and nothing else tells it (the refusal check of the Rust tests, tests/common, compares the time field
+    of the FMU state there). A discarded FMI 2.0 step keeps the part of the step it computed (FMI 2.0, 4.2.2), so
+    only there the values may differ. `instance` is a `Slave` or an FMI 3.0 `Instance` (test_fmi3.py). Returns
+    the exception."""
     want = {"error": 3, "discard": 2}[status]
     before = instance.snapshot()
     count = len(instance.messages)
