@@ -56,7 +56,7 @@ fn replay(target: &str, harness: fn(&[u8])) -> usize {
 
 /// The inputs of fuzz/corpus/deserialize the deserializer accepted when the corpus was last grown on this state
 /// format (version 4): a corpus whose states all went stale (another GUID, another format) falls below it.
-const ACCEPTED_FLOOR: usize = 105;
+const ACCEPTED_FLOOR: usize = 106;
 
 #[test]
 fn the_deserializer_corpus_replays_and_enough_of_it_is_accepted() {
@@ -142,10 +142,39 @@ fn seed_states() -> Vec<(String, u8, Vec<u8>)> {
     out
 }
 
+/// What the campaigns found, regrown on this build's state format: a Segway whose mode-2 canonical coefficient
+/// is 5.8e249 with no torque limit (once answered fmi2GetReal(torque) = -inf with fmi2OK), its state at the
+/// last communication point before the step that overflows, which is now fmi2Discard.
+fn found_states() -> Vec<(String, u8, Vec<u8>)> {
+    let slave = Slave::new("Segway");
+    assert_eq!(slave.set_reals(&[("canon_mode2_1", 5.8e249), ("torque_limit", 0.0)]), OK);
+    slave.initialize(None);
+    let mut t = 0.0;
+    let mut state = serialized(&slave);
+    while slave.step(t, 0.1) == OK {
+        t += 0.1;
+        state = serialized(&slave);
+        assert!(t < 20.0, "the torque never overflowed");
+    }
+    let segway = MODELS.iter().position(|m| m.identifier == "Segway").unwrap() as u8;
+    vec![("found-nonfinite-torque-output".into(), segway, state)]
+}
+
+#[test]
+fn the_regrown_findings_are_committed_as_this_build_makes_them_and_step_without_a_non_finite_ok() {
+    for (name, head, frame) in found_states() {
+        let file = fs::read(corpus("deserialize").join(&name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(file == [vec![head], frame.clone()].concat(), "fuzz/corpus/deserialize/{name} is not the state this build makes");
+        let guest = harness::guest_for(head);
+        let accepted = unsafe { harness::restore_and_step(&guest, &frame) };
+        assert_eq!(accepted, Ok(true), "{name}: {:#?}", guest.log.messages());
+    }
+}
+
 #[test]
 #[ignore = "writes the seed corpus: run by scripts/fuzz.sh --seeds"]
 fn write_seeds() {
-    for (name, head, frame) in seed_states() {
+    for (name, head, frame) in seed_states().into_iter().chain(found_states()) {
         let mut data = vec![head];
         data.extend_from_slice(&frame);
         fs::write(corpus("deserialize").join(name), data).unwrap();
