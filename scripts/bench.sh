@@ -4,7 +4,7 @@
 # comparison of SegwayPlant with the same plant written
 # in Python (pythonfmu, built here), and the report with its plots.
 #
-#   bash scripts/bench.sh           the full run (several minutes): writes BENCHMARKS.md, with its plots and the raw
+#   bash scripts/bench.sh           the full run (several minutes): writes docs/dev/benchmark-report.md, with its plots and the raw
 #                                   figures (rust.json, fmpy.json) in benches/results/, all committed so that later
 #                                   changes can be judged against them
 #   bash scripts/bench.sh --quick   the same code paths with tiny counts (seconds once built), into
@@ -36,7 +36,7 @@ if [[ $mode == quick ]]; then
     quick_flag=(--quick)
 else
     results=target/bench/full
-    report=BENCHMARKS.md
+    report=docs/dev/benchmark-report.md
     plots=benches/results
     repeats=5
     quick_flag=()

@@ -152,7 +152,7 @@ fn initial_of(v: &ScalarVariable) -> Option<Initial> {
 /// "1 for a variable with variability ≠ "constant" that has initial = "exact" or "approx"";
 /// "3 for a variable with variability ≠ "constant" that has initial = "exact", or causality = "input"";
 /// "6 for a variable with causality = "input" or (causality = "parameter" and variability = "tunable")".
-/// Inputs in Instantiated are one leniency on purpose (docs/capabilities.md says why): fmpy applies their start values
+/// Inputs in Instantiated are one leniency on purpose (docs/dev/conformance.md says why): fmpy applies their start values
 /// before initialization.
 fn settable(v: &ScalarVariable, state: State) -> bool {
     let variability = v.variability.unwrap_or(Variability::Continuous);
@@ -246,7 +246,7 @@ fn setting_each_variable_in_each_state_follows_the_conditions_of_the_table() {
 #[test]
 fn reading_each_variable_in_each_state_follows_the_table() {
     // "2 for a variable with causality = "output" or variables listed under <ModelStructure><InitalUnkowns>": the
-    // FMUs let a master read any variable in Initialization Mode (a leniency on purpose, see docs/capabilities.md); "7
+    // FMUs let a master read any variable in Initialization Mode (a leniency on purpose, see docs/dev/conformance.md); "7
     // always, but retrieved values are usable for debugging only"; "8 always, ...".
     for model in MODELS {
         let id = model.identifier;

@@ -628,7 +628,7 @@ fn random_fmi3_call_sequences_never_crash_and_always_answer_a_standard_status() 
     let strategy = (0..MODELS.len(), 0..3u8, prop::collection::vec((any::<u64>(), op()), 1..64));
     runner.run(&strategy, |(model, kind, calls)| check_sequence(model, kind, &calls).map_err(TestCaseError::fail)).unwrap();
     assert!(count(&SEQUENCES) >= cases as usize);
-    // The floors: about half the least of six runs at the default case count (docs/capabilities.md quotes one run).
+    // The floors: about half the least of six runs at the default case count (docs/dev/conformance.md quotes one run).
     harness::report_and_assert_floors(
         &format!("fuzzed {} FMI 3.0 call sequences ({} calls) over {} models and three kinds of instance", count(&SEQUENCES), count(&CALLS), MODELS.len()),
         (cases, DEFAULT_CASES),

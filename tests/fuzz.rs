@@ -40,7 +40,7 @@ fn random_call_sequences_never_crash_and_always_answer_a_standard_status() {
     let strategy = prop::collection::vec(any::<u8>(), 1..8 * MAX_CALLS);
     runner.run(&strategy, |data| check_sequence(&data).map_err(TestCaseError::fail)).unwrap();
     assert!(count(&SEQUENCES) >= cases as usize);
-    // The floors: about half the least of a dozen runs at the default case count (docs/capabilities.md quotes one run). A
+    // The floors: about half the least of a dozen runs at the default case count (docs/dev/conformance.md quotes one run). A
     // discarded step needs parameters or inputs far from the ordinary ones: it comes from the one call in eight
     // that is any call, a few dozen times at most, and has no floor.
     let per_phase = [

@@ -584,7 +584,7 @@ impl Run {
 
     /// A finding when a getter that answered fmi2OK gave a value that is not finite, once the instance is
     /// initialized (before, the values that parameters not yet checked cannot make read as not a number, which
-    /// docs/capabilities.md says).
+    /// docs/dev/conformance.md says).
     fn finite(&mut self, what: &str, values: &[f64]) {
         let initialized = !matches!(self.phase, Phase::Instantiated | Phase::InitializationMode | Phase::Error | Phase::Unknown);
         if let Some(v) = values.iter().find(|v| initialized && !v.is_finite()) {

@@ -180,5 +180,5 @@ def test_sampling_error_is_first_order_in_h(loop_1ms):
     e_coarse = abs(coarse[-1][1] - X_END)
     report(f"two-FMU loop x(20) error: {e_fine:.2e} m at h = 1 ms, {e_coarse:.2e} m at h = 10 ms")
     assert 5 < e_coarse / e_fine < 20
-    # README's and docs/interfaces.md's "about 1.2 mm at 1 ms, 1.2 cm at 10 ms" (measured 1.21e-3 and 1.21e-2 m).
+    # README's and docs/tools-and-interfaces.md's "about 1.2 mm at 1 ms, 1.2 cm at 10 ms" (measured 1.21e-3 and 1.21e-2 m).
     assert 1.0e-3 < e_fine < 1.5e-3 and 1.0e-2 < e_coarse < 1.5e-2, (e_fine, e_coarse)

@@ -23,7 +23,12 @@ import pytest
 from conftest import FMU_DIR, REPO_ROOT, packed_fmus
 
 README = REPO_ROOT / "README.md"
-PAGES = [README, *sorted((REPO_ROOT / "docs").glob("*.md"))]
+DOCS = REPO_ROOT / "docs"
+PAGES = [README, *sorted(DOCS.rglob("*.md"))]
+# The pages for people who work on the project, under docs/dev/, which its index links; the README links that index.
+DEV_INDEX = DOCS / "dev" / "README.md"
+# The user guide the README's first snippet leads to, where the rest of the FMUs' use from fmpy is shown.
+USER_GUIDE = DOCS / "using-fmpy.md"
 FENCE = re.compile(r"^```(\w*)\n(.*?)^```$", re.M | re.S)
 RUNNABLE = {"python", "sh"}
 # What a snippet names as written: savefig("FILE"), fmpy's --output-file FILE, python -m zipfile -e FMU FOLDER.
@@ -58,7 +63,7 @@ def snippets() -> list[tuple[str, str, str, str | None]]:
 
 
 SNIPPETS = snippets()
-README_SNIPPETS = [s for s in SNIPPETS if s[0].startswith("README-")]
+FRONT_SNIPPETS = [s for s in SNIPPETS if s[0].startswith(("README-", f"{USER_GUIDE.stem}-"))]
 
 
 def matches(printed: str, expected: str) -> bool:
@@ -69,13 +74,14 @@ def matches(printed: str, expected: str) -> bool:
         is not None
 
 
-def test_the_readme_shows_the_fmus_in_use():
-    languages = [language for _, language, _, _ in README_SNIPPETS]
+def test_the_readme_and_the_user_guide_show_the_fmus_in_use():
+    assert any(name.startswith("README-") for name, _, _, _ in FRONT_SNIPPETS), "the README shows no snippet"
+    languages = [language for _, language, _, _ in FRONT_SNIPPETS]
     assert languages.count("python") >= 5 and languages.count("sh") >= 1, languages
-    code = "\n".join(code for _, _, code, _ in README_SNIPPETS)
+    code = "\n".join(code for _, _, code, _ in FRONT_SNIPPETS)
     for must in ("simulate_fmu", "FMU2Slave", "simulate_ssp", "fmpy simulate", "fmpy info", "documentation/index.html",
                  'fmi_type="ModelExchange"', "relative_tolerance=", "1e-10", "target/fmu/fmi3/", "input="):
-        assert must in code, f"no snippet of the README uses {must}"
+        assert must in code, f"no snippet of the README or {page_name(USER_GUIDE)} uses {must}"
 
 
 def test_every_snippet_shows_its_output():
@@ -143,7 +149,16 @@ def test_every_link_of_the_page_resolves(page):
     assert not broken, broken
 
 
-def test_the_readme_links_every_docs_page():
+def test_the_readme_links_every_user_page_and_the_developer_index():
     text = README.read_text(encoding="utf-8")
-    unlinked = [page_name(page) for page in PAGES[1:] if f"({page_name(page)}" not in text]
+    users = [page for page in PAGES[1:] if DEV_INDEX.parent not in page.parents]
+    unlinked = [page_name(page) for page in [*users, DEV_INDEX] if f"({page_name(page)}" not in text]
     assert not unlinked, f"docs pages the README does not link: {unlinked}"
+
+
+def test_the_developer_index_links_every_developer_page():
+    text = DEV_INDEX.read_text(encoding="utf-8")
+    pages = [page for page in PAGES if DEV_INDEX.parent in page.parents and page != DEV_INDEX]
+    assert pages, "no developer pages found"
+    unlinked = [page_name(page) for page in pages if f"({page.relative_to(DEV_INDEX.parent).as_posix()}" not in text]
+    assert not unlinked, f"developer pages {page_name(DEV_INDEX)} does not link: {unlinked}"
