@@ -203,19 +203,34 @@ pub fn fmu3_bytes(entry: &ModelEntry, binary: &[u8]) -> io::Result<Vec<u8>> {
     fmu3_bytes_for(entry, &Binaries::host(binary))
 }
 
+/// The drawing of the model (docs/model.png, made by scripts/draw_model.py), each archive's icon: FMI 2.0's
+/// `model.png`, FMI 3.0's `terminalsAndIcons/icon.png`, which importers show beside the model.
+pub const ICON_PNG: &[u8] = include_bytes!("../docs/model.png");
+
 /// The FMI 2.0 archive of `entry` with every FMI 2.0 binary of `binaries`.
 pub fn fmu_bytes_for(entry: &ModelEntry, binaries: &Binaries) -> io::Result<Vec<u8>> {
-    archive_with(entry, (entry.description)(), &binaries.fmi2)
+    archive_with(entry, (entry.description)(), &binaries.fmi2, vec![("model.png".into(), ICON_PNG.to_vec())])
 }
 
 /// The FMI 3.0 archive of `entry` with every FMI 3.0 binary of `binaries`.
 pub fn fmu3_bytes_for(entry: &ModelEntry, binaries: &Binaries) -> io::Result<Vec<u8>> {
-    archive_with(entry, (entry.description3)(), &binaries.fmi3)
+    let mut extras = vec![("terminalsAndIcons/icon.png".to_string(), ICON_PNG.to_vec())];
+    if let Some(terminals) = (entry.terminals3)() {
+        extras.push(("terminalsAndIcons/terminalsAndIcons.xml".into(), terminals.into_bytes()));
+    }
+    archive_with(entry, (entry.description3)(), &binaries.fmi3, extras)
 }
 
-fn archive_with(entry: &ModelEntry, description: String, binaries: &[(String, Vec<u8>, &'static str)]) -> io::Result<Vec<u8>> {
+/// The archive: the description, `extras` (the standard's icon and terminals), the binaries and the documentation.
+fn archive_with(
+    entry: &ModelEntry,
+    description: String,
+    binaries: &[(String, Vec<u8>, &'static str)],
+    extras: Vec<(String, Vec<u8>)>,
+) -> io::Result<Vec<u8>> {
     let page = documentation_page(entry);
     let mut files: Vec<(String, &[u8], u32)> = vec![("modelDescription.xml".into(), description.as_bytes(), 0o644)];
+    files.extend(extras.iter().map(|(name, bytes)| (name.clone(), bytes.as_slice(), 0o644)));
     for (folder, bytes, suffix) in binaries {
         files.push((format!("binaries/{folder}/{}{suffix}", entry.identifier), bytes, 0o755));
     }

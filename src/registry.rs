@@ -29,6 +29,8 @@ pub struct ModelEntry {
     pub description: fn() -> String,
     /// The FMI 3.0 `modelDescription.xml`.
     pub description3: fn() -> String,
+    /// The FMI 3.0 `terminalsAndIcons.xml`, for a model that declares terminals.
+    pub terminals3: fn() -> Option<String>,
     /// The documentation page's body: the model's text and the table of its variables.
     pub documentation: fn() -> String,
     instantiate: Instantiate,
@@ -50,6 +52,7 @@ impl ModelEntry {
             make_token: fmi3::description::instantiation_token::<M>,
             description: fmi2::description::model_description::<M>,
             description3: fmi3::description::model_description::<M>,
+            terminals3: fmi3::terminals::terminals_and_icons::<M>,
             documentation: documentation::documentation::<M>,
             instantiate: |standard, interface, logger, logging_on, resources| {
                 Box::new(Instance::<M>::new(standard, interface, logger, logging_on, resources, key_of::<M>))

@@ -1,6 +1,7 @@
 //! The `.fmu` archives: packing the same sources twice gives the same bytes, and each archive holds exactly the
 //! description, the binary of each platform at hand under the model's identifier (the host's, and the cached
-//! cross-built ones of the same sources only), and the documentation page.
+//! cross-built ones of the same sources only), the model's icon (FMI 3.0: with the terminals that wire the plant
+//! and the controller) and the documentation page.
 
 use std::collections::BTreeMap;
 use std::fs;
@@ -8,7 +9,7 @@ use std::io::{Cursor, Read};
 use std::path::{Path, PathBuf};
 
 use segway_fmu::registry::{self, MODELS};
-use segway_fmu::package::{fmu_bytes, pack_all};
+use segway_fmu::package::{fmu3_bytes, fmu_bytes, pack_all, ICON_PNG};
 
 /// A folder of its own under the system's temporary folder, removed when dropped.
 struct TempDir(PathBuf);
@@ -111,12 +112,13 @@ fn archives_hold_exactly_description_binary_and_documentation() {
         let archive = entries(&fmu_bytes(entry, FAKE_BINARY).unwrap());
         let binary_path = format!("binaries/{}/{}{}", platform_folder(), entry.identifier, std::env::consts::DLL_SUFFIX);
         let names: Vec<&str> = archive.keys().map(String::as_str).collect();
-        let mut expected = vec!["documentation/index.html", "modelDescription.xml", binary_path.as_str()];
+        let mut expected = vec!["documentation/index.html", "model.png", "modelDescription.xml", binary_path.as_str()];
         expected.sort();
         assert_eq!(names, expected, "{}: the archive's entries", entry.identifier);
 
         assert_eq!(archive["modelDescription.xml"].bytes, (entry.description)().as_bytes());
         assert_eq!(archive[&binary_path].bytes, FAKE_BINARY);
+        assert_eq!(archive["model.png"].bytes, ICON_PNG, "{}: the model's drawing as its icon", entry.identifier);
         assert_eq!(archive[&binary_path].unix_mode.map(|m| m & 0o777), Some(0o755), "the binary is executable");
 
         let page = String::from_utf8(archive["documentation/index.html"].bytes.clone()).expect("UTF-8 documentation");
@@ -136,7 +138,7 @@ fn segway_plant_archive_layout() {
     if cfg!(all(target_os = "linux", target_arch = "x86_64")) {
         assert!(archive.contains_key("binaries/linux64/SegwayPlant.so"));
     }
-    assert_eq!(archive.len(), 3);
+    assert_eq!(archive.len(), 4);
 }
 
 /// Every platform's binary, each a distinct fake so that a binary put into the wrong folder shows.
@@ -167,6 +169,7 @@ fn an_all_platforms_archive_holds_each_binary_once_under_its_folder_and_is_repro
             host.clone(),
             format!("binaries/win64/{id}.dll"),
             "documentation/index.html".into(),
+            "model.png".into(),
             "modelDescription.xml".into(),
         ];
         expected.sort();
@@ -212,4 +215,96 @@ fn the_cache_gives_only_binaries_of_these_sources_and_what_is_missing_is_named()
     assert!(!missing.iter().any(|m| m.ends_with(" win64") || m.ends_with(" x86_64-windows")), "{missing:?}");
     assert_eq!(missing.len(), 5, "{missing:?}");
     assert_eq!(binaries_with_cache(FAKE_BINARY, None).unwrap(), Binaries::host(FAKE_BINARY));
+}
+
+/// The width and height of a PNG, from its IHDR chunk, or `None` if `bytes` is not a PNG.
+fn png_size(bytes: &[u8]) -> Option<(u32, u32)> {
+    let signature: &[u8] = b"\x89PNG\r\n\x1a\n";
+    if bytes.len() < 24 || &bytes[..8] != signature || &bytes[12..16] != b"IHDR" {
+        return None;
+    }
+    let word = |at: usize| u32::from_be_bytes(bytes[at..at + 4].try_into().unwrap());
+    Some((word(16), word(20)))
+}
+
+/// The value of `attribute` in the first element of `xml` that starts with `start` (`<Tag name="x"`).
+fn attribute_of<'a>(xml: &'a str, start: &str, attribute: &str) -> Option<&'a str> {
+    let element = &xml[xml.find(start)?..];
+    let element = &element[..element.find('>')?];
+    let value = &element[element.find(&format!(" {attribute}=\""))? + attribute.len() + 3..];
+    Some(&value[..value.find('"')?])
+}
+
+/// The (name, kind, members) of each terminal of a `terminalsAndIcons.xml`.
+fn terminals(xml: &str) -> Vec<(String, String, Vec<String>)> {
+    xml.split("<Terminal ").skip(1).map(|terminal| {
+        let terminal = &terminal[..terminal.find("</Terminal>").expect("a closed Terminal")];
+        let head = format!("<Terminal {terminal}");
+        let members = terminal.split("<TerminalMemberVariable ").skip(1).map(|member| {
+            let member = format!("<M {member}");
+            let name = attribute_of(&member, "<M", "variableName").expect("a variableName");
+            assert_eq!(attribute_of(&member, "<M", "memberName"), Some(name), "members are named as their variables");
+            name.to_string()
+        });
+        let attribute = |name| attribute_of(&head, "<Terminal", name).expect("a terminal attribute").to_string();
+        assert_eq!(attribute("matchingRule"), "plug");
+        (attribute("name"), attribute("terminalKind"), members.collect())
+    }).collect()
+}
+
+/// A terminal's name, kind, and members with their causality in the model's description.
+type WiredTerminal = (String, String, Vec<(String, String)>);
+
+#[test]
+fn fmi3_archives_carry_the_icon_and_terminals_that_wire_plant_and_controller_in_one_connection_each() {
+    let size = png_size(ICON_PNG).expect("the icon is a PNG");
+    assert!(size.0 >= 100 && size.1 >= 100 && size.0 <= 1024 && size.1 <= 1024, "an icon's size, not {size:?}");
+    // Each terminal's members with their causality in the FMI 3.0 description, per model.
+    let mut wired: BTreeMap<&str, Vec<WiredTerminal>> = BTreeMap::new();
+    for entry in MODELS {
+        let id = entry.identifier;
+        let archive = entries(&fmu3_bytes(entry, FAKE_BINARY).unwrap());
+        assert_eq!(archive["terminalsAndIcons/icon.png"].bytes, ICON_PNG, "{id}: the model's drawing as its icon");
+        assert!(!archive.contains_key("model.png"), "{id}: FMI 3.0 keeps its icon under terminalsAndIcons/");
+        let xml = String::from_utf8(archive["terminalsAndIcons/terminalsAndIcons.xml"].bytes.clone()).unwrap();
+        assert_eq!(Some(xml.as_str()), (entry.terminals3)().as_deref());
+        assert_eq!(attribute_of(&xml, "<fmiTerminalsAndIcons", "fmiVersion"), Some("3.0"));
+        let description = (entry.description3)();
+        let with_causality = terminals(&xml).into_iter().map(|(name, kind, members)| {
+            let members = members.into_iter().map(|member| {
+                let causality = ["Float64", "Boolean"].iter()
+                    .find_map(|tag| attribute_of(&description, &format!("<{tag} name=\"{member}\""), "causality"))
+                    .unwrap_or_else(|| panic!("{id}: terminal {name} names {member}, no variable of the model"));
+                (member, causality.to_string())
+            });
+            let members = members.collect();
+            (name, kind, members)
+        });
+        wired.insert(id, with_causality.collect());
+    }
+    let causalities = |id: &str, terminal: &str| -> Vec<(String, String)> {
+        wired[id].iter().find(|(name, _, _)| name == terminal).unwrap_or_else(|| panic!("{id}: no {terminal}")).2.clone()
+    };
+    let flipped = |members: Vec<(String, String)>| -> Vec<(String, String)> {
+        members.into_iter().map(|(m, c)| (m, if c == "input" { "output".into() } else { "input".into() })).collect()
+    };
+    // One connection each: the plant's state (outputs) into the controller's state (inputs), member for member,
+    // and the controller's actuation (outputs) into the plant's (inputs).
+    let plant_state = causalities("SegwayPlant", "state");
+    assert_eq!(plant_state.iter().map(|(m, _)| m.as_str()).collect::<Vec<_>>(), ["x", "v", "theta", "omega"]);
+    assert!(plant_state.iter().all(|(_, c)| c == "output"), "{plant_state:?}");
+    assert_eq!(flipped(plant_state), causalities("SegwayController", "state"));
+    let actuation = causalities("SegwayController", "actuation");
+    assert_eq!(actuation.iter().map(|(m, _)| m.as_str()).collect::<Vec<_>>(), ["torque", "hold"]);
+    assert!(actuation.iter().all(|(_, c)| c == "output"), "{actuation:?}");
+    assert_eq!(flipped(actuation), causalities("SegwayPlant", "actuation"));
+    // Terminals of the same name share a kind, so that a tool offers exactly these connections.
+    let kinds: BTreeMap<&str, Vec<&str>> = wired.values().flatten().fold(BTreeMap::new(), |mut kinds, (n, k, _)| {
+        kinds.entry(n.as_str()).or_default().push(k.as_str());
+        kinds
+    });
+    for (name, of_name) in kinds {
+        assert!(of_name.windows(2).all(|w| w[0] == w[1]), "terminal {name}: kinds {of_name:?}");
+    }
+    assert_eq!(causalities("Segway", "state"), causalities("SegwayPlant", "state"), "the closed loop's state, out");
 }

@@ -22,7 +22,7 @@ pub mod xml;
 
 pub use instance::{Component, Instance};
 pub use logging::{LogCategory, LogSink, Logger};
-pub use model::{Capabilities, Context, DefaultExperiment, EnumerationType, EventUpdate, InputPolynomial, Model, ModelInfo};
+pub use model::{Capabilities, Context, DefaultExperiment, EnumerationType, EventUpdate, InputPolynomial, Model, ModelInfo, Terminal};
 pub use serialize::{Reader, Writer};
 pub use state::{Interface, Standard, State};
 pub use status::{Fault, FmiResult, Status};

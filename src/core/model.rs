@@ -140,11 +140,26 @@ impl Context<'_> {
     }
 }
 
+/// A group of a model's variables that a system tool connects to another model's in one connection (FMI 3.0's
+/// terminals): the plant's measured state to the controller's inputs, the controller's torque and hold back to the
+/// plant's. Two terminals of the same `kind` plug together member by member, each member named as its variable.
+#[derive(Debug)]
+pub struct Terminal {
+    pub name: &'static str,
+    /// The kind both ends of a connection share, so that a tool offers to connect only terminals that fit.
+    pub kind: &'static str,
+    pub description: &'static str,
+    /// The names of the member variables, each a row of the model's variable table.
+    pub members: &'static [&'static str],
+}
+
 /// A model the generic layer can run. `Clone` is the FMU state: a copy of the model is a complete snapshot.
 pub trait Model: Clone + Send + 'static {
     const INFO: ModelInfo;
     /// The variable table. The value reference of a variable is its position.
     const VARIABLES: &'static [Variable<Self>];
+    /// The model's terminals (FMI 3.0's `terminalsAndIcons.xml`); none unless a model declares them.
+    const TERMINALS: &'static [Terminal] = &[];
 
     /// The model before start values are applied; the generic layer then applies every start value of the table.
     fn new() -> Self;

@@ -9,6 +9,7 @@ pub mod access;
 pub mod description;
 pub mod exports;
 pub mod state;
+pub mod terminals;
 
 use crate::core::model::unsupported;
 use crate::core::FmiResult;

@@ -5,7 +5,7 @@
 use crate::core::model::{Capabilities, Context, DefaultExperiment, EventUpdate, ModelInfo};
 use crate::core::variables::{value_reference, value_references};
 use crate::core::serialize::refused;
-use crate::core::{Causality, Fault, FmiResult, Model, Reader, Variability, Variable, Writer};
+use crate::core::{Causality, Fault, FmiResult, Model, Reader, Terminal, Variability, Variable, Writer};
 use crate::integrate::Stepper;
 use crate::segway::control::{self, limit_indicators, stop_target, torque_jacobian, v_ref, CANONICAL_GAIN_NAMES};
 use crate::segway::dynamics::{derivative, held_derivative};
@@ -24,7 +24,7 @@ use super::controller::{
 };
 use crate::segway::scenario::switch_reached;
 use super::plant::{load_params, save_params, Plant, PAPER_TILT};
-use super::refused_parameters;
+use super::{refused_parameters, state_terminal};
 
 #[derive(Clone, Debug)]
 pub struct Segway {
@@ -175,6 +175,8 @@ impl Model for Segway {
         capabilities: Capabilities { can_interpolate_inputs: false, ..Capabilities::ALL },
         documentation: include_str!("closed_loop.html"),
     };
+
+    const TERMINALS: &'static [Terminal] = &[state_terminal("The Segway's state, out")];
 
     const VARIABLES: &'static [Variable<Self>] = &with_controller_parameters![Segway as
         params "" "",

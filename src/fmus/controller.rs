@@ -4,7 +4,7 @@
 use crate::core::model::{Capabilities, Context, DefaultExperiment, EventUpdate, ModelInfo};
 use crate::core::variables::{value_reference, value_references};
 use crate::core::serialize::refused;
-use crate::core::{Causality, Fault, FmiResult, Logger, Model, Reader, Variable, Writer};
+use crate::core::{Causality, Fault, FmiResult, Logger, Model, Reader, Terminal, Variable, Writer};
 use crate::segway::control::{self, stop_target, v_ref, CANONICAL_GAIN_NAMES};
 use crate::segway::params::PHYSICAL_PARAMETER_NAMES;
 use crate::segway::real::{seed, Dual64, Real};
@@ -12,7 +12,7 @@ use crate::segway::{design_gains, ControllerParams, Gains, Mode, Params, Scenari
 use nalgebra::SVector;
 
 use super::plant::{load_params, save_params, PAPER_TILT};
-use super::refused_parameters;
+use super::{actuation_terminal, refused_parameters, state_terminal};
 
 /// How close to `t_hold` a communication point counts as reaching it: masters accumulate their clock by float
 /// addition, so 3000 steps of 1 ms may end at 2.9999999999996.
@@ -305,6 +305,11 @@ impl Model for Controller {
         capabilities: Capabilities::ALL,
         documentation: include_str!("controller.html"),
     };
+
+    const TERMINALS: &'static [Terminal] = &[
+        state_terminal("The measured state, in: connect the plant's state to it"),
+        actuation_terminal("The torque and the rider's hold, out: connect it to the plant's actuation"),
+    ];
 
     const VARIABLES: &'static [Variable<Self>] = &with_controller_parameters![Controller,
         t_hold: "t_h: how long the rider holds the rod, from the start time; mode 2 starts at the first communication point at or after it";

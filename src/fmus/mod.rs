@@ -3,7 +3,7 @@
 //! registry's business ([`crate::registry`]).
 
 use crate::core::serialize::refused;
-use crate::core::Fault;
+use crate::core::{Fault, Terminal};
 use crate::segway::ScenarioError;
 
 pub mod closed_loop;
@@ -11,6 +11,21 @@ pub mod controller;
 pub mod plant;
 
 pub use plant::Plant;
+
+/// The terminal kind of the Segway's measured state: the plant's outputs, the controller's inputs.
+pub const STATE_TERMINAL_KIND: &str = "segway-fmu.state";
+/// The terminal kind of what drives the plant: the controller's outputs, the plant's inputs.
+pub const ACTUATION_TERMINAL_KIND: &str = "segway-fmu.actuation";
+
+/// The terminal of the Segway's state [x, v, θ, ω], `description` saying which way it points.
+pub(crate) const fn state_terminal(description: &'static str) -> Terminal {
+    Terminal { name: "state", kind: STATE_TERMINAL_KIND, description, members: &["x", "v", "theta", "omega"] }
+}
+
+/// The terminal of the wheel torque and the rider's hold, `description` saying which way it points.
+pub(crate) const fn actuation_terminal(description: &'static str) -> Terminal {
+    Terminal { name: "actuation", kind: ACTUATION_TERMINAL_KIND, description, members: &["torque", "hold"] }
+}
 
 /// A restored FMU state whose parameters fail the checks at the end of initialization (the same functions),
 /// naming the parameter.

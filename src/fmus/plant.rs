@@ -3,14 +3,14 @@
 use crate::core::model::{Capabilities, Context, DefaultExperiment, EnumerationType, EventUpdate, ModelInfo};
 use crate::core::variables::{value_reference, value_references};
 use crate::core::serialize::refused;
-use crate::core::{Causality, Fault, FmiResult, Initial, Model, Reader, Variable, Writer};
+use crate::core::{Causality, Fault, FmiResult, Initial, Model, Reader, Terminal, Variable, Writer};
 use crate::integrate::Stepper;
 use crate::segway::real::{seed, Dual64, Real};
 use crate::segway::sensitivity::{held_jacobian, jacobian};
 use crate::segway::{derivative, held_derivative, Coefficients, Dynamics, Params, RateMemo, State};
 use nalgebra::SVector;
 
-use super::{refused_parameters, with_physical_parameters};
+use super::{actuation_terminal, refused_parameters, state_terminal, with_physical_parameters};
 
 /// The paper's initial tilt, π/12.
 pub const PAPER_TILT: f64 = std::f64::consts::PI / 12.0;
@@ -118,6 +118,11 @@ impl Model for Plant {
         capabilities: Capabilities::ALL,
         documentation: include_str!("plant.html"),
     };
+
+    const TERMINALS: &'static [Terminal] = &[
+        state_terminal("The plant's state, out: connect it to the controller's state"),
+        actuation_terminal("The torque and the rider's hold, in: connect the controller's actuation to it"),
+    ];
 
     const VARIABLES: &'static [Variable<Self>] = &with_physical_parameters![Plant;
         Variable::enumeration("dynamics", "Which form of the equations of motion to integrate", Causality::Parameter,
