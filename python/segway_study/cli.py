@@ -4,6 +4,7 @@ virtualenv). `python -m segway_study grid --help` tells every option."""
 from __future__ import annotations
 
 import argparse
+import io
 import os
 import shutil
 import sys
@@ -190,12 +191,13 @@ def conduct(args, study: spec.Study, scenario: Scenario, on_batch=None) -> clust
 
 def draw(out: Path, study: spec.Study, tally, job: tasks.Job):
     found = results.read_columns(out / (results.PARQUET if job.dataset else results.CSV))
+    units = plots.parameter_units(read_model_description(io.BytesIO(job.fmu.data)))  # for the axes
     if study.kind == "grid" and len(study.varied) == 2:
-        plots.heatmaps(out / "heatmaps.png", study.varied, found)
+        plots.heatmaps(out / "heatmaps.png", study.varied, found, units)
     if study.kind == "montecarlo":
         plots.histograms(out / "histograms.png", found)
     plots.curves(out / ("scatter.png" if study.kind == "montecarlo" or len(study.varied) > 1 else "curves.png"),
-                 study.kind, study.varied, found)
+                 study.kind, study.varied, found, units)
     best, worst = tally.best_and_worst()
     if best is None:
         return

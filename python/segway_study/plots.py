@@ -6,6 +6,7 @@ runs.csv or of the Parquet dataset alike)."""
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -34,6 +35,45 @@ SHOWN = ("stop_error", "settling_time", "peak_torque", "peak_jerk", "max_abs_the
 HEATMAPS = ("x_final", "stop_error", "settling_time", "peak_torque", "peak_jerk", "toppled")
 
 
+# The most ticks an axis of the values run carries; beyond it, every k-th value is labelled.
+MAX_TICKS = 6
+
+
+def parameter_units(description) -> dict[str, str]:
+    """{parameter: unit} of the FMU's parameters that have a unit, from its description (fmpy's), for the axes."""
+    units = {}
+    for v in description.modelVariables:
+        unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
+        if v.causality == "parameter" and unit:
+            units[v.name] = unit
+    return units
+
+
+def _axis_label(name: str, units: dict[str, str] | None) -> str:
+    unit = (units or {}).get(name)
+    return f"{name} ({unit})" if unit else name
+
+
+def _title(ax, text: str, width: int, fontsize: int):
+    """A panel's title, wrapped to lines of at most `width` characters so that it fits above its panel."""
+    ax.set_title("\n".join(textwrap.wrap(text, width)), fontsize=fontsize)
+
+
+def _ticks_at(values: np.ndarray) -> np.ndarray:
+    """The values run, or every k-th of them (the first and the last among them) when there are many."""
+    if len(values) <= MAX_TICKS:
+        return values
+    every = math.ceil((len(values) - 1) / (MAX_TICKS - 1))
+    return values[::every]
+
+
+def _nothing_to_show(ax, text: str):
+    """A panel with no value to draw says so in words, instead of an empty square."""
+    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=11, wrap=True)
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
 def _failed(results: dict) -> np.ndarray:
     return np.array([bool(e) for e in results["error"]], dtype=bool)
 
@@ -44,7 +84,16 @@ def _values(results: dict, metric: str) -> np.ndarray:
     return values if metric == "toppled" else np.where(_failed(results), math.nan, values)
 
 
-def heatmaps(path: Path, varied: list[str], results: dict):
+def heatmaps(path: Path, varied: list[str], results: dict, units: dict[str, str] | None = None):
+    """One panel per figure over the grid of the two varied parameters; `units` ({parameter: unit}, see
+    `parameter_units`) labels the axes, whose ticks are at the values run."""
+    fig = heatmap_figure(varied, results, units)
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+
+
+def heatmap_figure(varied: list[str], results: dict, units: dict[str, str] | None = None):
+    """The figure `heatmaps` writes."""
     a, b = varied
     xs, x_at = np.unique(np.asarray(results[a], dtype=float), return_inverse=True)
     ys, y_at = np.unique(np.asarray(results[b], dtype=float), return_inverse=True)
@@ -52,6 +101,15 @@ def heatmaps(path: Path, varied: list[str], results: dict):
     for ax, metric in zip(axes.flat, HEATMAPS):
         grid = np.full((len(ys), len(xs)), math.nan)
         grid[y_at, x_at] = _values(results, metric)
+        _title(ax, LABELS[metric], 48, 10)
+        ax.set_xlabel(_axis_label(a, units))
+        ax.set_ylabel(_axis_label(b, units))
+        if metric == "toppled" and not np.nansum(grid):
+            _nothing_to_show(ax, "no run toppled:\nevery run came to rest")
+            continue
+        if not np.isfinite(grid).any():
+            _nothing_to_show(ax, "no run gave a value")
+            continue
         cmap = "Reds" if metric == "toppled" else ("coolwarm" if metric == "stop_error" else "viridis")
         kwargs = {}
         if metric == "stop_error" and np.isfinite(grid).any():
@@ -62,13 +120,11 @@ def heatmaps(path: Path, varied: list[str], results: dict):
         mesh = ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(grid), cmap=cmap, shading="flat",
                              **kwargs)
         fig.colorbar(mesh, ax=ax)
-        ax.set_title(LABELS[metric], fontsize=10)
-        ax.set_xlabel(a)
-        ax.set_ylabel(b)
+        ax.set_xticks(_ticks_at(xs), [f"{x:.3g}" for x in _ticks_at(xs)])
+        ax.set_yticks(_ticks_at(ys), [f"{y:.3g}" for y in _ticks_at(ys)])
     failed = int(_failed(results).sum())
     fig.suptitle(f"{len(results['run'])} runs over {a} x {b}" + (f" ({failed} failed: blank)" if failed else ""))
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
+    return fig
 
 
 def _edges(values: list[float]) -> np.ndarray:
@@ -92,11 +148,12 @@ def varying(results: dict, metrics) -> list[str]:
     return kept or list(metrics[:1])
 
 
-def curves(path: Path, kind: str, varied: list[str], results: dict):
-    """Each figure against each varied parameter: a line for a one-parameter grid, points otherwise."""
+def curves(path: Path, kind: str, varied: list[str], results: dict, units: dict[str, str] | None = None):
+    """Each figure against each varied parameter: a line for a one-parameter grid, points otherwise; `units`
+    ({parameter: unit}, see `parameter_units`) labels the x axes."""
     # x_target is x_final less the stop error: not shown again.
     metrics = varying(results, ("x_final", *SHOWN))
-    fig, axes = plt.subplots(len(varied), len(metrics), figsize=(2.4 * len(metrics), 2.2 * len(varied)),
+    fig, axes = plt.subplots(len(varied), len(metrics), figsize=(3.1 * len(metrics), 2.6 * len(varied)),
                              constrained_layout=True, squeeze=False)
     line = kind == "grid" and len(varied) == 1
     for i, name in enumerate(varied):
@@ -105,10 +162,12 @@ def curves(path: Path, kind: str, varied: list[str], results: dict):
             y = _values(results, metric)
             if line:
                 ax.plot(x, y, "-o", markersize=3)
+                values = np.unique(x)
+                ax.set_xticks(_ticks_at(values), [f"{v:.3g}" for v in _ticks_at(values)])
             else:
                 ax.plot(x, y, ".", markersize=2, antialiased=False)
-            ax.set_xlabel(name)
-            ax.set_title(LABELS[metric], fontsize=8)
+            ax.set_xlabel(_axis_label(name, units), fontsize=10)
+            _title(ax, LABELS[metric], 30, 10)
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
 
@@ -124,7 +183,7 @@ def histograms(path: Path, results: dict):
         y = y[np.isfinite(y)]
         if y.size:
             ax.hist(y, bins=min(40, max(5, y.size // 10)))
-        ax.set_title(LABELS[metric], fontsize=10)
+        _title(ax, LABELS[metric], 48, 10)
         ax.set_ylabel("runs")
     toppled = int(np.asarray(results["toppled"], dtype=bool).sum())
     failed = int(_failed(results).sum())
@@ -147,4 +206,4 @@ def trajectories(path: Path, picked: list[tuple[str, Trajectory]]):
     plt.close(fig)
 
 
-__all__ = ["heatmaps", "curves", "histograms", "trajectories", "OUTPUTS"]
+__all__ = ["heatmaps", "curves", "histograms", "trajectories", "parameter_units", "OUTPUTS"]
