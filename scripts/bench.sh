@@ -4,9 +4,10 @@
 # comparison of SegwayPlant with the same plant written
 # in Python (pythonfmu, built here), and the report with its plots.
 #
-#   bash scripts/bench.sh           the full run (several minutes): writes docs/dev/benchmark-report.md, with its plots and the raw
-#                                   figures (rust.json, fmpy.json) in benches/results/, all committed so that later
-#                                   changes can be judged against them
+#   bash scripts/bench.sh           the full run (several minutes) of the committed sources: writes
+#                                   docs/dev/benchmark-report.md, with its plots and the raw figures (rust.json,
+#                                   fmpy.json) in benches/results/, all committed so that later changes can be
+#                                   judged against them (git diff of the report shows what changed)
 #   bash scripts/bench.sh --quick   the same code paths with tiny counts (seconds once built), into
 #                                   target/bench/quick/; the test suite runs it once so that the benchmark cannot rot
 #
@@ -27,6 +28,15 @@ case "${1:-}" in
         exit 2
         ;;
 esac
+
+# The report names the commit it measured: a full run measures committed sources only, so that the commit is
+# what was measured (the quick run, a check that the benchmark still runs, measures whatever is there).
+commit=$(git rev-parse --short HEAD 2>/dev/null || true)
+if [[ $mode == full && -n $(git status --porcelain --untracked-files=no 2>/dev/null) ]]; then
+    echo "bash scripts/bench.sh: the working tree has uncommitted changes; commit them first, so that the report's" >&2
+    echo "figures are those of commit $commit (git status lists them)" >&2
+    exit 2
+fi
 
 if [[ $mode == quick ]]; then
     results=target/bench/quick
@@ -74,21 +84,9 @@ echo "==> fmpy: SegwayPlant against the pythonfmu plant"
     --out "$results/fmpy.json"
 
 echo "==> report"
-# The committed figures, for the report's "(was …)" beside each one that changed.
-previous=$results/previous
-mkdir -p "$previous"
-previous_flag=()
-if git show HEAD:benches/results/rust.json >"$previous/rust.json" 2>/dev/null &&
-    git show HEAD:benches/results/fmpy.json >"$previous/fmpy.json" 2>/dev/null; then
-    previous_flag=(--previous "$previous")
-fi
 if [[ $mode == full ]]; then
     cp "$results/rust.json" "$results/fmpy.json" "$plots/"
 fi
-commit=$(git rev-parse --short HEAD 2>/dev/null || true)
-if [[ -n $commit && -n $(git status --porcelain --untracked-files=no 2>/dev/null) ]]; then
-    commit="$commit (with uncommitted changes)"
-fi
 "$VENV/bin/python" benches/python/report.py --results "$results" --report "$report" --plots "$plots" \
-    --commit "$commit" "${previous_flag[@]}"
+    --commit "$commit"
 echo "benchmarks done: $report"

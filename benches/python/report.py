@@ -1,10 +1,9 @@
 """The benchmark report: the tables of one run (rust.json from `cargo bench --bench segway`, fmpy.json from
 fmpy_bench.py) as Markdown, and the plots as SVG.
 
-    python report.py --results DIR --report REPORT.md --plots PLOT_DIR [--commit HASH] [--previous DIR]
+    python report.py --results DIR --report REPORT.md --plots PLOT_DIR [--commit HASH]
 
-With --previous (a directory holding the rust.json and fmpy.json of an earlier run, as scripts/bench.sh takes them
-from the last commit), each figure that changed shows the earlier one beside it: "new (was old)".
+The report gives the figures of this one run only; an earlier run's are in the history of the committed report.
 """
 
 import argparse
@@ -33,17 +32,6 @@ def spread(s, digits=0):
 
 def sci(x, digits=1):
     return "n/a" if x is None or not math.isfinite(x) else f"{x:.{digits}e}"
-
-
-def was(new_text, old_text):
-    """'new (was old)' where an earlier run gave another figure; the new figure alone otherwise."""
-    if old_text is None or old_text == new_text:
-        return new_text
-    return f"{new_text} (was {old_text})"
-
-
-def by_key(rows, key):
-    return {r[key]: r for r in rows} if rows else {}
 
 
 def relpath(path, start):
@@ -140,8 +128,7 @@ def plot_scale(scale, path):
 # The Markdown
 
 
-def step_cost_section(rust, previous):
-    old_rows = by_key(previous["step_cost"], "name") if previous else {}
+def step_cost_section(rust):
     out = [
         "## 1. Cost of one co-simulation step (native, in process)",
         "",
@@ -155,13 +142,8 @@ def step_cost_section(rust, previous):
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for c in rust["step_cost"]:
-        o = old_rows.get(c["name"])
-
-        def cells(c):
-            return [spread(c["fmu_ns"]), spread(c["direct_ns"]), spread(c["ratio"], 3),
-                    f"{1e9 / c['fmu_ns']['median']:,.0f}", f"{c['evaluations_per_step']:.1f}"]
-
-        changed = [was(n, p) for n, p in zip(cells(c), cells(o) if o else [None] * 5)]
+        changed = [spread(c["fmu_ns"]), spread(c["direct_ns"]), spread(c["ratio"], 3),
+                   f"{1e9 / c['fmu_ns']['median']:,.0f}", f"{c['evaluations_per_step']:.1f}"]
         out.append(
             f"| {c['name']} | {c['calls']} | {c['ratio']['n']} × {c['steps']:.0f} | " + " | ".join(changed)
             + f" | {c['allocations_per_step']:.4g} |"
@@ -177,9 +159,8 @@ def step_cost_section(rust, previous):
     return out
 
 
-def against_c_section(rust, previous):
+def against_c_section(rust):
     rows = rust.get("against_c") or []
-    old_rows = by_key(previous.get("against_c"), "name") if previous else {}
     out = [
         "### Against plain C doing the same job",
         "",
@@ -206,12 +187,7 @@ def against_c_section(rust, previous):
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        o = old_rows.get(r["name"])
-
-        def cells(r):
-            return [spread(r["fmu_ns"]), spread(r["c_ns"]), spread(r["ratio"], 3)]
-
-        changed = [was(n, p) for n, p in zip(cells(r), cells(o) if o else [None] * 3)]
+        changed = [spread(r["fmu_ns"]), spread(r["c_ns"]), spread(r["ratio"], 3)]
         out.append(
             f"| {r['name']}: {r['calls']} | {r['c_side']} | {r['ratio']['n']} × {r['steps']:.0f} | "
             + " | ".join(changed)
@@ -219,33 +195,17 @@ def against_c_section(rust, previous):
         )
     counted = [(r["name"], i) for r in rows for i in r["instructions"]]
     if counted:
-        old_counts = {(name, i["calls"]): i for name, o in old_rows.items() for i in o.get("instructions", [])}
-        out += [""]
-        if old_counts and not any("counted_over" in o for o in old_rows.values()):
-            out += [
-                "The counts the \"was\" figures give are of steps 1000 to 3000 of each run (the earlier method):",
-                "for SegwayController that is its first mode only, where the C FMU costs more per step than over",
-                "the whole scenario.",
-                "",
-            ]
-        out += ["| FMU | calls | FMU instructions | C instructions | ratio |", "|---|---|---|---|---|"]
+        out += ["", "| FMU | calls | FMU instructions | C instructions | ratio |", "|---|---|---|---|---|"]
         for name, i in counted:
-            o = old_counts.get((name, i["calls"]))
-
-            def cells(i):
-                return [f"{i['fmu']:.0f}", f"{i['c']:.0f}", f"{i['fmu'] / i['c']:.2f}"]
-
-            changed = [was(n, p) for n, p in zip(cells(i), cells(o) if o else [None] * 3)]
+            changed = [f"{i['fmu']:.0f}", f"{i['c']:.0f}", f"{i['fmu'] / i['c']:.2f}"]
             out.append(f"| {name} | {i['calls']} | " + " | ".join(changed) + " |")
     else:
         out += ["", "Instruction counts: not measured (valgrind is not installed)."]
     return out + [""]
 
 
-def precision_section(precision, plots, report_dir, previous):
+def precision_section(precision, plots, report_dir):
     one = precision["one_step"]
-    old_one = by_key(previous["precision"]["one_step"]["rows"], "h") if previous else {}
-    old_loop = by_key(previous["precision"]["closed_loop"]["per_communication_step"], "setting") if previous else {}
     out = [
         "## 2. Work against precision",
         "",
@@ -277,10 +237,7 @@ def precision_section(precision, plots, report_dir, previous):
         else:
             need_text = f"{need:.0f} ({need / ours['work']:.2g}×)"
         bar = row["rk4_work_for_bar"]
-        o = old_one.get(row["h"])
-        old_ours = o["stepper"][0] if o else None
-        work = was(f"{ours['work']:.0f}", old_ours and f"{old_ours['work']:.0f}")
-        error = was(sci(ours["error"]), old_ours and sci(old_ours["error"]))
+        work, error = f"{ours['work']:.0f}", sci(ours["error"])
         out.append(
             f"| {row['h']:g} | {work} | {error} | {sci(rk4['error'])} "
             f"({rk4['setting']:.0f} substeps) | {need_text} | {'n/a' if bar is None else f'{bar:.0f}'} | "
@@ -308,9 +265,7 @@ def precision_section(precision, plots, report_dir, previous):
             rk4_text = "not reached by 2^16 steps per second"
         else:
             rk4_text = f"{rk4_work:.0f} evals ({rk4_work / p['work']:.2g}×)"
-        o = old_loop.get(p["setting"])
-        work = was(f"{p['work']:.0f}", o and f"{o['work']:.0f}")
-        out.append(f"| {p['setting']:g} | {work} | {was(sci(p['error']), o and sci(o['error']))} | {rk4_text} |")
+        out.append(f"| {p['setting']:g} | {p['work']:.0f} | {sci(p['error'])} | {rk4_text} |")
 
     def curve_table(title, setting_name, points, setting_format):
         rows = [f"| {title} | " + " | ".join(setting_format(p["setting"]) for p in points) + " |",
@@ -334,14 +289,10 @@ def precision_section(precision, plots, report_dir, previous):
     return out
 
 
-def fmpy_section(rust, fmpy, previous_fmpy):
+def fmpy_section(rust, fmpy):
     free = next(c for c in rust["step_cost"] if c["name"] == "SegwayPlant, free")
-    o = previous_fmpy
-
-    def seconds_and_ratio(f):
-        return [spread(f["rust_seconds"], 3) + " s", spread(f["python_seconds"], 3) + " s", spread(f["ratio"], 1)]
-
-    rust_s, python_s, ratio = (was(n, p) for n, p in zip(seconds_and_ratio(fmpy), seconds_and_ratio(o) if o else [None] * 3))
+    rust_s, python_s = spread(fmpy["rust_seconds"], 3) + " s", spread(fmpy["python_seconds"], 3) + " s"
+    ratio = spread(fmpy["ratio"], 1)
     steps = fmpy["steps"]
     inside = steps * free["fmu_ns"]["median"] * 1e-9
     share = inside / fmpy["rust_seconds"]["median"]
@@ -372,8 +323,7 @@ def fmpy_section(rust, fmpy, previous_fmpy):
     ]
 
 
-def scale_section(scale, plots, report_dir, previous):
-    old_rows = by_key(previous["scale"]["rows"], "instances") if previous else {}
+def scale_section(scale, plots, report_dir):
     threads = f"{scale['threads']:.0f}"
     out = [
         "## 4. Scale",
@@ -388,12 +338,9 @@ def scale_section(scale, plots, report_dir, previous):
         "|---|---|---|---|---|---|",
     ]
     for r in scale["rows"]:
-        o = old_rows.get(r["instances"])
         out.append(
-            f"| {r['instances']:.0f} | "
-            + was(f"{r['heap_bytes_per_instance']:.0f}", o and f"{o['heap_bytes_per_instance']:.0f}")
-            + f" | {r['runs']:.0f} | {was(spread(r['single_ns']), o and spread(o['single_ns']))} | "
-            f"{was(spread(r['parallel_ns']), o and spread(o['parallel_ns']))} | {spread(r['speedup'], 2)} |"
+            f"| {r['instances']:.0f} | {r['heap_bytes_per_instance']:.0f} | {r['runs']:.0f} | {spread(r['single_ns'])} | "
+            f"{spread(r['parallel_ns'])} | {spread(r['speedup'], 2)} |"
         )
     out += ["", f"![scale]({relpath(plots['scale'], report_dir)})", ""]
     return out
@@ -404,15 +351,8 @@ def main():
     parser.add_argument("--results", required=True, help="directory with rust.json and fmpy.json")
     parser.add_argument("--report", required=True)
     parser.add_argument("--plots", required=True)
-    parser.add_argument("--commit", default="")
-    parser.add_argument("--previous", help="directory with an earlier run's rust.json and fmpy.json, shown beside")
+    parser.add_argument("--commit", default="", help="the commit measured (scripts/bench.sh gives HEAD)")
     args = parser.parse_args()
-    previous, previous_fmpy = None, None
-    if args.previous:
-        with open(os.path.join(args.previous, "rust.json")) as f:
-            previous = json.load(f)
-        with open(os.path.join(args.previous, "fmpy.json")) as f:
-            previous_fmpy = json.load(f)
     with open(os.path.join(args.results, "rust.json")) as f:
         rust = json.load(f)
     with open(os.path.join(args.results, "fmpy.json")) as f:
@@ -437,16 +377,11 @@ def main():
         f"{relpath(os.path.join(args.plots, 'rust.json'), report_dir)} and fmpy.json beside it.",
         "",
     ]
-    if previous:
-        lines += [
-            f"Where a figure changed from the previous report's run, the earlier one is given beside it, \"(was …)\".",
-            "",
-        ]
-    lines += step_cost_section(rust, previous)
-    lines += against_c_section(rust, previous)
-    lines += precision_section(rust["precision"], plots, report_dir, previous)
-    lines += fmpy_section(rust, fmpy, previous_fmpy)
-    lines += scale_section(rust["scale"], plots, report_dir, previous)
+    lines += step_cost_section(rust)
+    lines += against_c_section(rust)
+    lines += precision_section(rust["precision"], plots, report_dir)
+    lines += fmpy_section(rust, fmpy)
+    lines += scale_section(rust["scale"], plots, report_dir)
     with open(args.report, "w") as f:
         f.write("\n".join(lines))
     print(f"  wrote {args.report} and {', '.join(plots.values())}")
