@@ -6,7 +6,8 @@
 # The cross toolchains of scripts/platforms.sh and the platform tests: rust-cross (Debian's rustc and cargo with
 # their standard library's source, which -Zbuild-std compiles for each target), mingw-w64 (the Windows linker),
 # aarch64-gcc (the Linux ARM linker and libc), wine (runs the Windows binaries), qemu-aarch64 (runs the ARM ones),
-# llvm-tools (llvm-objdump, llvm-nm and llvm-lipo: the Mach-O checks and the universal darwin64 binary). The
+# llvm-tools (llvm-objdump, llvm-nm and llvm-lipo: the Mach-O checks and the universal darwin64 binary);
+# qt-runtime (the system libraries Qt needs for fmpy's GUI in the tests). The
 # macOS linker (zig, through cargo-zigbuild) comes from PyPI: `ensure_zig` puts it in a virtualenv of the cache.
 #
 # After `require python-venv`, $PYTHON names a Python whose `-m venv` gives a working pip.
@@ -104,6 +105,21 @@ check_valgrind() {
     valgrind -q --error-exitcode=1 true 2>/dev/null || return 1
     valgrind -q --tool=callgrind --callgrind-out-file=/dev/null true 2>/dev/null || return 1
     echo "valgrind: $(valgrind --version)"
+}
+
+# The shared libraries that Qt (PySide6's wheels, for fmpy's GUI under the tests) loads on its offscreen platform
+# and in QtWebEngine, which the wheels do not bundle: each must resolve as the dynamic loader would find it.
+QT_RUNTIME_LIBRARIES=(libEGL.so.1 libGL.so.1 libOpenGL.so.0 libfontconfig.so.1 libfreetype.so.6 libxkbcommon.so.0
+    libxkbfile.so.1 libnss3.so libnssutil3.so libsmime3.so libnspr4.so libasound.so.2 libgbm.so.1 libdrm.so.2
+    libX11.so.6 libxcb.so.1 libXcomposite.so.1 libXdamage.so.1 libXrandr.so.2 libXtst.so.6 libxshmfence.so.1
+    libglib-2.0.so.0 libdbus-1.so.3)
+check_qt_runtime() {
+    local library found
+    found=$(ldconfig -p 2>/dev/null | awk '{print $1}') || return 1
+    for library in "${QT_RUNTIME_LIBRARIES[@]}"; do
+        grep -qxF "$library" <<<"$found" || return 1
+    done
+    echo "Qt's runtime libraries: all ${#QT_RUNTIME_LIBRARIES[@]} found"
 }
 
 # Debian's rustc 1.96 and cargo (rustup's stable toolchain stays the default: these are called by their full
@@ -222,6 +238,9 @@ packages_for() {
         wine) echo wine64 ;;
         qemu-aarch64) echo qemu-user ;;
         llvm-tools) echo llvm ;;
+        qt-runtime) echo libegl1 libgl1 libopengl0 libfontconfig1 libfreetype6 libxkbcommon0 libxkbfile1 libnss3 \
+            libnspr4 libasound2 libgbm1 libdrm2 libx11-6 libxcb1 libxcomposite1 libxdamage1 libxrandr2 libxtst6 \
+            libxshmfence1 libglib2.0-0 libdbus-1-3 ;;
         *) echo "unknown prerequisite $1" >&2; return 1 ;;
     esac
 }

@@ -57,8 +57,9 @@ trap on_exit EXIT
 source scripts/prerequisites.sh
 section "system packages"
 # libclang for bindgen (the `fmi` crate, a native FMI master of the tests, runs it at build time) and a C compiler
-# that links; a Python with venv and pip is checked (and installed) when .venv has to be made.
-require libclang c-compiler
+# that links; the libraries Qt loads (fmpy's GUI, PySide6, in the fmpy tests); a Python with venv and pip is checked
+# (and installed) when .venv has to be made.
+require libclang c-compiler qt-runtime
 PLATFORMS=${SEGWAY_PLATFORMS:-all}
 if [[ $PLATFORMS != host ]]; then
     # The cross toolchains (scripts/platforms.sh checks its own again), and what runs the binaries they make.
