@@ -57,10 +57,10 @@ trap on_exit EXIT
 source scripts/prerequisites.sh
 section "system packages"
 # libclang for bindgen (the `fmi` crate, a native FMI master of the tests, runs it at build time) and a C compiler
-# that links; a Python with venv and pip is checked (and installed) when .venv has to be made. Headless Chromium
-# loads the study report in its test: Debian's, where packages come from apt (the hosted macOS and Windows runners
-# have Google Chrome, which the test takes).
-require libclang c-compiler
+# that links; the libraries Qt loads (fmpy's GUI, PySide6, in the fmpy tests); a Python with venv and pip is checked
+# (and installed) when .venv has to be made. Headless Chromium loads the study report in its test: Debian's, where
+# packages come from apt (the hosted macOS and Windows runners have Google Chrome, which the test takes).
+require libclang c-compiler qt-runtime
 if command -v apt-get >/dev/null; then
     require chromium
 fi

@@ -4,6 +4,7 @@ project's virtualenv). `python -m segway_study grid --help` tells every option."
 from __future__ import annotations
 
 import argparse
+import io
 import os
 import sys
 import time
@@ -268,14 +269,15 @@ def conduct(args, study: spec.Study, scenario: Scenario, on_batch=None) -> clust
 def draw(out: Path, study: spec.Study, tally, job: tasks.Job, found: dict) -> list[str]:
     """The pictures of the study, from its rows as columns; their file names."""
     drawn = []
+    units = plots.parameter_units(read_model_description(io.BytesIO(job.fmu.data)))  # for the axes
     if study.kind == "grid" and len(study.varied) == 2:
-        plots.heatmaps(out / "heatmaps.png", study.varied, found)
+        plots.heatmaps(out / "heatmaps.png", study.varied, found, units)
         drawn.append("heatmaps.png")
     if study.kind == "montecarlo":
         plots.histograms(out / "histograms.png", found)
         drawn.append("histograms.png")
     name = "scatter.png" if study.kind == "montecarlo" or len(study.varied) > 1 else "curves.png"
-    plots.curves(out / name, study.kind, study.varied, found)
+    plots.curves(out / name, study.kind, study.varied, found, units)
     drawn.append(name)
     best, worst = tally.best_and_worst()
     if best is None:
