@@ -21,3 +21,4 @@ pub mod registry;
 pub mod documentation;
 pub mod package;
 pub mod cross_check;
+pub mod provenance;

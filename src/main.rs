@@ -479,10 +479,9 @@ fn main() -> ExitCode {
         },
         Some(Command::Analysis) => analysis().map(|text| print!("{text}")),
         Some(Command::Description { model }) => match registry::entry(&model) {
-            Some(entry) => {
-                print!("{}", (entry.description)());
-                Ok(())
-            }
+            Some(entry) => package::dated_description(&(entry.description)())
+                .map(|text| print!("{text}"))
+                .map_err(|e| e.to_string()),
             None => Err(format!("unknown model '{model}'; the models are {}", registry::known())),
         },
     };

@@ -213,13 +213,30 @@ pub fn fmu3_bytes_for(entry: &ModelEntry, binaries: &Binaries) -> io::Result<Vec
     archive_with(entry, (entry.description3)(), &binaries.fmi3)
 }
 
+/// The licence every archive carries, the repository's `LICENSE`.
+pub const LICENSE_TEXT: &str = include_str!("../LICENSE");
+
+/// Where an archive carries the licence: FMI 3.0 (section 2.5) names `documentation/licenses/` for it, with
+/// `license.{txt,html,spdx}` as the entry point; FMI 2.0.4 keeps `documentation/` free-form, so its archives carry
+/// it at the same place.
+pub const LICENSE_ENTRY: &str = "documentation/licenses/license.txt";
+
+/// `description` as an archive carries it: with the packing's `generationDateAndTime` ([`crate::provenance`]).
+pub fn dated_description(description: &str) -> io::Result<String> {
+    let date = crate::provenance::generation_date().map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))?;
+    crate::core::xml::with_generation_date(description, &date)
+        .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidData, "the description names no generationTool of this crate"))
+}
+
 fn archive_with(entry: &ModelEntry, description: String, binaries: &[(String, Vec<u8>, &'static str)]) -> io::Result<Vec<u8>> {
     let page = documentation_page(entry);
+    let description = dated_description(&description)?;
     let mut files: Vec<(String, &[u8], u32)> = vec![("modelDescription.xml".into(), description.as_bytes(), 0o644)];
     for (folder, bytes, suffix) in binaries {
         files.push((format!("binaries/{folder}/{}{suffix}", entry.identifier), bytes, 0o755));
     }
     files.push(("documentation/index.html".into(), page.as_bytes(), 0o644));
+    files.push((LICENSE_ENTRY.into(), LICENSE_TEXT.as_bytes(), 0o644));
     archive_bytes(&files)
 }
 

@@ -12,6 +12,8 @@ use segway_fmu::fmi2::description::{guid, model_description};
 use segway_fmu::core::model::{Capabilities, Context, DefaultExperiment, ModelInfo};
 use segway_fmu::core::{Causality, FmiResult, Initial, Model, Variable};
 use segway_fmu::registry::{self, MODELS};
+use segway_fmu::core::xml::{iso8601_utc, with_generation_date};
+use segway_fmu::provenance::{generation_date_from, FALLBACK_EPOCH};
 
 // ------------------------------------------------------------------------------------------------------------
 // A small element tree of the parsed XML
@@ -97,7 +99,14 @@ fn parse(xml: &str) -> Element {
 fn committed_root_description_is_the_generated_one() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/modelDescription.xml");
     let committed = std::fs::read_to_string(path).expect("the root modelDescription.xml is committed");
-    let generated = (registry::entry("SegwayPlant").expect("SegwayPlant is registered").description)();
+    // Every byte is compared but the value of generationDateAndTime: that is the time of the commit the file was
+    // generated at (the packer's rule, segway_fmu::provenance), which the commit that adds the file cannot know of
+    // itself; a file that had to carry its own commit's time would differ after every commit. The value is checked
+    // for the form FMI gives it and put back into the generated description, so nothing else can drift.
+    let date = attribute(&committed, "generationDateAndTime").expect("the committed description states its date");
+    assert!(is_utc_date_time(&date), "generationDateAndTime={date:?} is not YYYY-MM-DDThh:mm:ssZ");
+    let undated = (registry::entry("SegwayPlant").expect("SegwayPlant is registered").description)();
+    let generated = with_generation_date(&undated, &date).expect("the description names its generation tool");
     if committed != generated {
         let first = committed.lines().zip(generated.lines()).position(|(a, b)| a != b);
         let where_ = match first {
@@ -117,6 +126,69 @@ fn committed_root_description_is_the_generated_one() {
             "modelDescription.xml differs from SegwayPlant's generated description; {where_}\n\
              regenerate it with `cargo run -q --release -- description SegwayPlant > modelDescription.xml`"
         );
+    }
+}
+
+/// The value of the first `name="..."` attribute in `xml`.
+fn attribute(xml: &str, name: &str) -> Option<String> {
+    let start = xml.find(&format!(" {name}=\""))? + name.len() + 3;
+    Some(xml[start..start + xml[start..].find('"')?].to_string())
+}
+
+/// `YYYY-MM-DDThh:mm:ssZ`, the UTC form of xs:dateTime the archives write.
+fn is_utc_date_time(text: &str) -> bool {
+    let b = text.as_bytes();
+    let digits = [0, 1, 2, 3, 5, 6, 8, 9, 11, 12, 14, 15, 17, 18];
+    b.len() == 20
+        && digits.iter().all(|&i| b[i].is_ascii_digit())
+        && [(4, b'-'), (7, b'-'), (10, b'T'), (13, b':'), (16, b':'), (19, b'Z')].iter().all(|&(i, c)| b[i] == c)
+}
+
+#[test]
+fn generation_dates_by_the_calendar() {
+    // Against GNU date (`date -u -d @N +%Y-%m-%dT%H:%M:%SZ`): the epoch, the zip format's earliest time (the
+    // fallback), a leap day of a century year divisible by 400, and an arbitrary time of day.
+    for (seconds, expected) in [
+        (0, "1970-01-01T00:00:00Z"),
+        (315_532_800, "1980-01-01T00:00:00Z"),
+        (951_782_400, "2000-02-29T00:00:00Z"),
+        (1_700_000_000, "2023-11-14T22:13:20Z"),
+        (1_797_827_710, "2026-12-21T04:35:10Z"),
+    ] {
+        assert_eq!(iso8601_utc(seconds), expected, "{seconds} s");
+    }
+}
+
+#[test]
+fn generation_date_rule_source_date_epoch_then_commit_then_fallback() {
+    let commit = || Some(1_700_000_000);
+    assert_eq!(generation_date_from(Some("0"), commit).unwrap(), "1970-01-01T00:00:00Z", "SOURCE_DATE_EPOCH wins");
+    assert_eq!(generation_date_from(None, commit).unwrap(), "2023-11-14T22:13:20Z", "else the commit's time");
+    assert_eq!(generation_date_from(None, || None).unwrap(), iso8601_utc(FALLBACK_EPOCH), "else the fallback");
+    let refused = generation_date_from(Some("yesterday"), commit).unwrap_err();
+    assert!(refused.contains("SOURCE_DATE_EPOCH") && refused.contains("yesterday"), "{refused}");
+    assert!(generation_date_from(Some("-5"), commit).is_err(), "no date before 1970");
+}
+
+#[test]
+fn descriptions_state_version_copyright_licence_and_date_in_both_standards() {
+    // The crate's version and licence as Cargo.toml states them, read from the file rather than from Cargo's
+    // variables, and the holder as LICENSE states it.
+    let manifest = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/Cargo.toml")).unwrap();
+    let field = |key: &str| attribute(&manifest.replace(&format!("\n{key} = "), &format!("\n {key}=")), key).unwrap();
+    let license_file = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/LICENSE")).unwrap();
+    for entry in registry::MODELS {
+        for undated in [(entry.description)(), (entry.description3)()] {
+            let dated = segway_fmu::package::dated_description(&undated).unwrap();
+            // The root element's attributes (the XML declaration has a `version` of its own).
+            let dated = &dated[dated.find("<fmiModelDescription").unwrap()..];
+            assert_eq!(attribute(dated, "version"), Some(field("version")), "{}", entry.identifier);
+            assert_eq!(attribute(dated, "license"), Some(field("license")), "{}", entry.identifier);
+            let copyright = attribute(dated, "copyright").unwrap();
+            assert!(license_file.contains(&copyright), "{}: {copyright:?} is not LICENSE's line", entry.identifier);
+            assert!(is_utc_date_time(&attribute(dated, "generationDateAndTime").unwrap()));
+            assert_eq!(attribute(&undated, "generationDateAndTime"), None, "the GUID's input has no date");
+        }
     }
 }
 

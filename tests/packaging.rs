@@ -1,6 +1,6 @@
 //! The `.fmu` archives: packing the same sources twice gives the same bytes, and each archive holds exactly the
 //! description, the binary of each platform at hand under the model's identifier (the host's, and the cached
-//! cross-built ones of the same sources only), and the documentation page.
+//! cross-built ones of the same sources only), the documentation page and the licence.
 
 use std::collections::BTreeMap;
 use std::fs;
@@ -8,7 +8,7 @@ use std::io::{Cursor, Read};
 use std::path::{Path, PathBuf};
 
 use segway_fmu::registry::{self, MODELS};
-use segway_fmu::package::{fmu_bytes, pack_all};
+use segway_fmu::package::{dated_description, fmu_bytes, pack_all, LICENSE_ENTRY};
 
 /// A folder of its own under the system's temporary folder, removed when dropped.
 struct TempDir(PathBuf);
@@ -111,12 +111,14 @@ fn archives_hold_exactly_description_binary_and_documentation() {
         let archive = entries(&fmu_bytes(entry, FAKE_BINARY).unwrap());
         let binary_path = format!("binaries/{}/{}{}", platform_folder(), entry.identifier, std::env::consts::DLL_SUFFIX);
         let names: Vec<&str> = archive.keys().map(String::as_str).collect();
-        let mut expected = vec!["documentation/index.html", "modelDescription.xml", binary_path.as_str()];
+        let mut expected = vec!["documentation/index.html", LICENSE_ENTRY, "modelDescription.xml", binary_path.as_str()];
         expected.sort();
         assert_eq!(names, expected, "{}: the archive's entries", entry.identifier);
 
-        assert_eq!(archive["modelDescription.xml"].bytes, (entry.description)().as_bytes());
+        assert_eq!(archive["modelDescription.xml"].bytes, dated_description(&(entry.description)()).unwrap().as_bytes());
         assert_eq!(archive[&binary_path].bytes, FAKE_BINARY);
+        let license = fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/LICENSE")).expect("LICENSE at the root");
+        assert_eq!(archive[LICENSE_ENTRY].bytes, license, "{}: the archive carries the root LICENSE", entry.identifier);
         assert_eq!(archive[&binary_path].unix_mode.map(|m| m & 0o777), Some(0o755), "the binary is executable");
 
         let page = String::from_utf8(archive["documentation/index.html"].bytes.clone()).expect("UTF-8 documentation");
@@ -136,7 +138,7 @@ fn segway_plant_archive_layout() {
     if cfg!(all(target_os = "linux", target_arch = "x86_64")) {
         assert!(archive.contains_key("binaries/linux64/SegwayPlant.so"));
     }
-    assert_eq!(archive.len(), 3);
+    assert_eq!(archive.len(), 4);
 }
 
 /// Every platform's binary, each a distinct fake so that a binary put into the wrong folder shows.
@@ -167,6 +169,7 @@ fn an_all_platforms_archive_holds_each_binary_once_under_its_folder_and_is_repro
             host.clone(),
             format!("binaries/win64/{id}.dll"),
             "documentation/index.html".into(),
+            LICENSE_ENTRY.into(),
             "modelDescription.xml".into(),
         ];
         expected.sort();
@@ -175,7 +178,8 @@ fn an_all_platforms_archive_holds_each_binary_once_under_its_folder_and_is_repro
         assert_eq!(archive[&host].bytes, FAKE_BINARY, "the host's own binary wins over a cached one");
         assert_eq!(archive[&format!("binaries/win64/{id}.dll")].bytes, b"binary of x86_64-windows");
         assert_eq!(archive[&format!("binaries/darwin64/{id}.dylib")].bytes, b"universal binary of both darwin tuples");
-        assert_eq!(archive["modelDescription.xml"].bytes, (entry.description)().as_bytes(), "the same description");
+        let dated = dated_description(&(entry.description)()).unwrap();
+        assert_eq!(archive["modelDescription.xml"].bytes, dated.as_bytes(), "the same description");
 
         let archive = entries(&fmu3_bytes_for(entry, &binaries).unwrap());
         let names: Vec<&str> = archive.keys().map(String::as_str).filter(|n| n.starts_with("binaries/")).collect();
@@ -185,7 +189,8 @@ fn an_all_platforms_archive_holds_each_binary_once_under_its_folder_and_is_repro
             assert!(names.iter().any(|n| n.starts_with(&format!("binaries/{tuple}/{id}."))), "{id}: no {tuple}");
         }
         assert_eq!(archive[&format!("binaries/aarch64-darwin/{id}.dylib")].bytes, b"binary of aarch64-darwin");
-        assert_eq!(archive["modelDescription.xml"].bytes, (entry.description3)().as_bytes());
+        assert_eq!(archive["modelDescription.xml"].bytes, dated_description(&(entry.description3)()).unwrap().as_bytes());
+        assert!(archive.contains_key(LICENSE_ENTRY), "{id}: the FMI 3.0 archive carries the licence");
     }
 }
 

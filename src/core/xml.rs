@@ -87,6 +87,43 @@ impl Xml {
 /// The `generationTool` of every description.
 pub(crate) const GENERATION_TOOL: &str = concat!("segway-fmu ", env!("CARGO_PKG_VERSION"));
 
+/// The `version` of every description: the crate's, so an archive names the release it belongs to.
+pub(crate) const VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// The `copyright` of every description, as `LICENSE` states it.
+pub(crate) const COPYRIGHT: &str = "Copyright (c) 2026 The segway-fmu developers";
+
+/// The `license` of every description: the SPDX identifier of `LICENSE` (and of `Cargo.toml`'s `license`), whose
+/// text every archive carries in `documentation/licenses/`.
+pub(crate) const LICENSE: &str = "MIT";
+
+/// `description` with `generationDateAndTime="date"` after its `generationTool`. The date is the packing's, not
+/// the model's: it stays out of what the GUID and the instantiation token are made of (the binary works those out
+/// from its compiled-in description, which knows no date), so archives of the same model packed from two commits
+/// share their GUID and binary and differ only in this attribute. `None` when `description` has no
+/// `generationTool` of this crate.
+pub fn with_generation_date(description: &str, date: &str) -> Option<String> {
+    let tool = format!("generationTool=\"{GENERATION_TOOL}\"");
+    let at = description.find(&tool)? + tool.len();
+    Some(format!("{} generationDateAndTime=\"{date}\"{}", &description[..at], &description[at..]))
+}
+
+/// `seconds` since 1970-01-01T00:00:00Z as FMI's `generationDateAndTime` (xs:dateTime in UTC, `YYYY-MM-DDThh:mm:ssZ`).
+/// The civil date of a day count by the proleptic Gregorian calendar (eras of 400 years, years from March).
+pub fn iso8601_utc(seconds: u64) -> String {
+    let (days, time) = (seconds / 86_400, seconds % 86_400);
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let day_of_era = z - era * 146_097;
+    let year_of_era = (day_of_era - day_of_era / 1460 + day_of_era / 36_524 - day_of_era / 146_096) / 365;
+    let day_of_year = day_of_era - (365 * year_of_era + year_of_era / 4 - year_of_era / 100);
+    let month_index = (5 * day_of_year + 2) / 153;
+    let day = day_of_year - (153 * month_index + 2) / 5 + 1;
+    let month = if month_index < 10 { month_index + 3 } else { month_index - 9 };
+    let year = year_of_era + era * 400 + i64::from(month <= 2);
+    format!("{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z", time / 3600, time / 60 % 60, time % 60)
+}
+
 /// `<LogCategories>` and `<DefaultExperiment>`, which both standards write alike but for the names of the statuses
 /// (`Standard::prefix`).
 pub(crate) fn write_log_categories_and_experiment<M: Model>(xml: &mut Xml, standard: Standard) {

@@ -2,7 +2,7 @@
 //! description and the binary cannot disagree. The GUID is a name-based UUID of the description itself: stable
 //! across builds, and different as soon as anything a master can see changes.
 
-use crate::core::xml::{name_based_id, real, write_log_categories_and_experiment, write_units, Xml, GENERATION_TOOL};
+use crate::core::xml::{name_based_id, real, write_log_categories_and_experiment, write_units, Xml, COPYRIGHT, GENERATION_TOOL, LICENSE, VERSION};
 use crate::core::{Causality, Model, Standard, Value, Variable};
 
 /// The GUID of model `M`.
@@ -26,6 +26,9 @@ fn render<M: Model>(guid: &str) -> Vec<u8> {
             ("modelName", info.identifier),
             ("guid", guid),
             ("description", info.description),
+            ("version", VERSION),
+            ("copyright", COPYRIGHT),
+            ("license", LICENSE),
             ("generationTool", GENERATION_TOOL),
             ("variableNamingConvention", "flat"),
             ("numberOfEventIndicators", &M::EVENT_INDICATORS.to_string()),

@@ -9,7 +9,7 @@
 //! stable across builds, different as soon as anything a master sees of the FMI 3.0 interface changes, and never
 //! equal to the FMI 2.0 GUID (the two documents differ), so neither standard's instantiate accepts the other's.
 
-use crate::core::xml::{name_based_id, real, write_log_categories_and_experiment, write_units, Xml, GENERATION_TOOL};
+use crate::core::xml::{name_based_id, real, write_log_categories_and_experiment, write_units, Xml, COPYRIGHT, GENERATION_TOOL, LICENSE, VERSION};
 use crate::core::{Causality, Model, Standard, Value, Variable};
 
 use super::CAPABILITIES;
@@ -102,6 +102,9 @@ fn render<M: Model>(token: &str) -> Vec<u8> {
             ("modelName", info.identifier),
             ("instantiationToken", token),
             ("description", info.description),
+            ("version", VERSION),
+            ("copyright", COPYRIGHT),
+            ("license", LICENSE),
             ("generationTool", GENERATION_TOOL),
             ("variableNamingConvention", "flat"),
         ],
