@@ -16,7 +16,21 @@ from . import cluster, plots, results, spec, tasks
 from .runner import Package, Scenario
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_FMU = REPO_ROOT / "target" / "fmu" / "Segway.fmu"
+
+
+def _default_fmu() -> Path:
+    """The Segway.fmu the main command packs in a clone; installed from the release wheel, the one it carries."""
+    packed = REPO_ROOT / "target" / "fmu" / "Segway.fmu"
+    if packed.is_file():
+        return packed
+    try:
+        import segway_fmu
+    except ImportError:
+        return packed
+    return Path(segway_fmu.path("Segway"))
+
+
+DEFAULT_FMU = _default_fmu()
 # The native engine's program: the project's binary, which the README's main command builds.
 DEFAULT_MASTER = REPO_ROOT / "target" / "release" / "segway-fmu"
 
