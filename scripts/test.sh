@@ -84,6 +84,13 @@ if [[ $PLATFORMS != host ]]; then
     bash scripts/platforms.sh
 fi
 
+if [[ $PLATFORMS != host ]]; then
+    # The release bundle of these sources, which tests/python/test_bundle.py unpacks and runs as a user would
+    # (local: the work tree may be dirty while it is tested).
+    section "the release bundle (scripts/release.sh --local)"
+    bash scripts/release.sh --local --out target/release-bundle
+fi
+
 section "pack the FMUs (cargo run --release)"
 cargo run --release --quiet
 ls -l target/fmu/*.fmu
@@ -109,7 +116,7 @@ echo "cargo test passed $rust_count tests (floor: $rust_floor, tests/MIN_RUST_TE
 
 section "pytest tests/python (fmpy)"
 pytest_status=0
-"$VENV/bin/python" -m pytest tests/python -q -p no:cacheprovider "$@" 2>&1 | tee "$LOG_DIR/pytest.log" \
+"$VENV/bin/python" -m pytest tests/python -q -rs -p no:cacheprovider "$@" 2>&1 | tee "$LOG_DIR/pytest.log" \
     || pytest_status=$?
 # A count from pytest's last line ("N passed, N skipped, N xfailed in 1.2s"), 0 when it is not there.
 pytest_count() { tail -n 1 "$LOG_DIR/pytest.log" | grep -Eo "[0-9]+ $1" | grep -Eo '[0-9]+' || echo 0; }
@@ -120,13 +127,9 @@ elif [[ $pytest_status -ne 0 ]]; then
     exit "$pytest_status"
 fi
 if [[ $# -eq 0 ]]; then
-    # Only a full run is held to the floor: `-k plant` selects fewer on purpose.
-    floor=$(grep -v '^#' tests/python/MIN_TESTS | tr -d '[:space:]')
-    if [[ $(pytest_count passed) -lt $floor ]]; then
-        echo "FAILED: pytest passed $(pytest_count passed) tests, fewer than the floor of $floor in tests/python/MIN_TESTS" >&2
-        exit 1
-    fi
-    echo "pytest passed $(pytest_count passed) tests (floor: $floor, tests/python/MIN_TESTS)"
+    # Only a full run is held to the floor: `-k plant` selects fewer on purpose. Host mode's floor leaves out the
+    # tests it skips, counted from pytest's own summary of skip reasons (tests/python/floor.py).
+    "$VENV/bin/python" tests/python/floor.py "$LOG_DIR/pytest.log" tests/python/MIN_TESTS
 fi
 end_section
 section "benchmarks, quick mode (scripts/bench.sh --quick: the benchmark cannot rot; no timing is asserted)"; bash scripts/bench.sh --quick; end_section

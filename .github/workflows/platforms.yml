@@ -4,7 +4,10 @@
 # toolchain: SEGWAY_PLATFORMS=host leaves out the cross builds and their emulated tests, which the x86_64 Linux job
 # runs in full.
 #
-# This workflow has not run yet: it states what to run on hosted runners, not a result.
+# Host mode holds pytest to tests/python/MIN_TESTS less the tests it skips, counted from pytest's own summary of
+# skip reasons (tests/python/floor.py): it passes on this machine, and a vanished suite still fails it.
+#
+# This workflow has not run on hosted runners yet: it states what to run there, not a result.
 name: platforms
 
 on:
@@ -21,6 +24,9 @@ jobs:
     steps:
       - run: apt-get update && apt-get install -y --no-install-recommends git ca-certificates curl gcc libc6-dev
       - uses: actions/checkout@v4
+      # The container's root does not own the checkout; git must still read it (the release bundle names its
+      # commit, and the archives are dated by it).
+      - run: git config --global --add safe.directory "$GITHUB_WORKSPACE"
       - run: curl -sSf https://sh.rustup.rs | sh -s -- -y --profile minimal
       - uses: actions/cache@v4
         with:

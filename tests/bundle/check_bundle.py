@@ -1,6 +1,6 @@
 """The release bundle tested as a user meets it, outside the repository: only the zip is copied into an empty
 folder and unpacked there, SHA256SUMS is checked (a file that differs fails, named), a virtualenv is made with
-PyPI packages only (fmpy and numpy at the pins given, nothing of this project), and in it
+PyPI packages only (fmpy, numpy and scipy at the pins given, nothing of this project), and in it
 tests/bundle/simulate_bundle.py validates and simulates every archive and SSP file of the bundle; then the
 bundle's wheel is installed there and simulated from. Needs only Python's standard library and a network or
 pip cache that has the pinned packages.
@@ -26,9 +26,11 @@ import zipfile
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-#: What the clean virtualenv gets from PyPI: fmpy and numpy for the archives; the study tool's requirements for
-#: the wheel's [study] extra. Each at the version the pins name.
-PACKAGES = ("fmpy", "numpy", "matplotlib", "dask[distributed]", "pyarrow")
+#: What the clean virtualenv gets from PyPI: fmpy, numpy and scipy (fmpy's cross-check validator interpolates
+#: with it) for the archives; the study tool's other requirements for the wheel's [study] extra. Each at the
+#: version the pins name.
+PACKAGES = ("fmpy", "numpy", "scipy", "matplotlib", "dask[distributed]", "pyarrow")
+FOR_THE_ARCHIVES = 3
 
 
 def pins(files: list[Path]) -> list[str]:
@@ -116,14 +118,14 @@ def main(argv: list[str] | None = None) -> int:
         venv.EnvBuilder(with_pip=True, clear=True).create(env_dir)
         python = env_dir / ("Scripts/python.exe" if os.name == "nt" else "bin/python")
         pip = [str(python), "-m", "pip", "install", "--quiet", "--disable-pip-version-check"]
-        subprocess.run([*pip, *wanted[:2]], check=True)
-        print(f"virtualenv: {', '.join(wanted[:2])} from PyPI ({time.monotonic() - start:.0f} s so far)", flush=True)
+        subprocess.run([*pip, *wanted[:FOR_THE_ARCHIVES]], check=True)
+        print(f"virtualenv: {', '.join(wanted[:FOR_THE_ARCHIVES])} from PyPI ({time.monotonic() - start:.0f} s so far)", flush=True)
         checker = shutil.copy(HERE / "simulate_bundle.py", scratch / "simulate_bundle.py")
         wheel = next(tree.glob("segway_fmu-*-py3-none-any.whl"))
         # The checker runs from the scratch folder, with the wheel's install between its two parts.
         counts = [1, 0]  # SHA256SUMS passed
         counted(counts, [str(python), checker, "archives", str(tree)], user)
-        subprocess.run([*pip, f"{wheel}[study]", *wanted[2:]], check=True)
+        subprocess.run([*pip, f"{wheel}[study]", *wanted[FOR_THE_ARCHIVES:]], check=True)
         print(f"virtualenv: + {wheel.name}[study] ({time.monotonic() - start:.0f} s so far)", flush=True)
         counted(counts, [str(python), checker, "wheel", str(tree)], user)
         print(f"bundle test: {time.monotonic() - start:.0f} s")
