@@ -44,6 +44,8 @@ folder=$("$host" cache-folder)
 echo "binaries of these sources: $folder"
 
 export RUSTC_BOOTSTRAP=1 RUSTC=$DEBIAN_RUSTC CARGO_TARGET_DIR=$CACHE/cross-target
+# A host command of this clone, without the cross builds' settings.
+own_target() { env -u RUSTC_BOOTSTRAP -u RUSTC -u CARGO_TARGET_DIR "$@"; }
 export CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_LINKER=aarch64-linux-gnu-gcc
 # The install name of a macOS library is by default the path it was linked at (here, the cache's); an archive
 # must not ship that: it names the library by its own folder instead.
@@ -62,42 +64,63 @@ printf '#!/bin/sh\nexec x86_64-w64-mingw32-gcc "$@" -Wl,--no-insert-timestamp\n'
 chmod +x "$CACHE/tools/rust-objcopy" "$CACHE/tools/mingw-gcc-reproducible"
 export CARGO_TARGET_X86_64_PC_WINDOWS_GNU_LINKER=$CACHE/tools/mingw-gcc-reproducible
 
-start=$(date +%s)
-echo "==> Windows and Linux ARM (Debian's cargo, -Zbuild-std)"
-"$DEBIAN_CARGO" build --release --lib --target x86_64-pc-windows-gnu --target aarch64-unknown-linux-gnu "${BUILD_STD[@]}"
-echo "==> macOS, Intel and Apple silicon (cargo-zigbuild: zig links without Apple's SDK)"
-PATH="$CACHE/tools:$CACHE/zig-venv/bin:$(dirname "$DEBIAN_CARGO"):$PATH" CARGO=$DEBIAN_CARGO \
-    "$CACHE/zig-venv/bin/cargo-zigbuild" build --release --lib --target x86_64-apple-darwin \
-    --target aarch64-apple-darwin "${BUILD_STD[@]}"
-echo "cross builds: $(( $(date +%s) - start ))s"
+# The cross builds' target folder is shared by every clone on the machine, and a cdylib's file there has one
+# name whatever clone built it: cargo can call this clone's build fresh while the file is another clone's. So
+# the binaries of a key are built only when the cache lacks one, one clone at a time, and the crate itself is
+# rebuilt from these sources (std and the dependencies stay built).
+cached=true
+for name in x86_64-windows/segway_fmu.dll aarch64-linux/segway_fmu.so x86_64-darwin/segway_fmu.dylib \
+    aarch64-darwin/segway_fmu.dylib darwin64/segway_fmu.dylib; do
+    [[ -f $folder/$name ]] || cached=false
+done
+exec 9>"$CACHE/cross-build.lock"
+flock 9
+if [[ $cached == true ]]; then
+    echo "every cross-built binary of these sources is cached"
+else
+    start=$(date +%s)
+    for tuple in x86_64-pc-windows-gnu aarch64-unknown-linux-gnu x86_64-apple-darwin aarch64-apple-darwin; do
+        "$DEBIAN_CARGO" clean --quiet --release --target "$tuple" -p segway-fmu
+    done
+    echo "==> Windows and Linux ARM (Debian's cargo, -Zbuild-std)"
+    "$DEBIAN_CARGO" build --release --lib --target x86_64-pc-windows-gnu --target aarch64-unknown-linux-gnu "${BUILD_STD[@]}"
+    echo "==> macOS, Intel and Apple silicon (cargo-zigbuild: zig links without Apple's SDK)"
+    PATH="$CACHE/tools:$CACHE/zig-venv/bin:$(dirname "$DEBIAN_CARGO"):$PATH" CARGO=$DEBIAN_CARGO \
+        "$CACHE/zig-venv/bin/cargo-zigbuild" build --release --lib --target x86_64-apple-darwin \
+        --target aarch64-apple-darwin "${BUILD_STD[@]}"
+    echo "cross builds: $(( $(date +%s) - start ))s"
 
-# The sources must not have changed under the builds: the binaries are filed under the key read before them.
-if [[ $("$host" cache-folder) != "$folder" ]]; then
-    cargo build --release --quiet
-    if [[ $(target/release/segway-fmu cache-folder) != "$folder" ]]; then
-        echo "error: the sources changed during the cross builds; run scripts/platforms.sh again" >&2
-        exit 1
+    # The sources must not have changed under the builds: the binaries are filed under the key read before them.
+    if [[ $("$host" cache-folder) != "$folder" ]]; then
+        own_target cargo build --release --quiet
+        if [[ $(target/release/segway-fmu cache-folder) != "$folder" ]]; then
+            echo "error: the sources changed during the cross builds; run scripts/platforms.sh again" >&2
+            exit 1
+        fi
     fi
-fi
 
-# File each binary (written beside, then renamed: a folder holds a whole binary or none).
-file_binary() {
-    local from=$1 tuple=$2 name=$3
-    mkdir -p "$folder/$tuple"
-    cp "$from" "$folder/$tuple/.$name.partial"
-    mv "$folder/$tuple/.$name.partial" "$folder/$tuple/$name"
-}
-release=$CARGO_TARGET_DIR
-file_binary "$release/x86_64-pc-windows-gnu/release/segway_fmu.dll" x86_64-windows segway_fmu.dll
-file_binary "$release/aarch64-unknown-linux-gnu/release/libsegway_fmu.so" aarch64-linux segway_fmu.so
-file_binary "$release/x86_64-apple-darwin/release/libsegway_fmu.dylib" x86_64-darwin segway_fmu.dylib
-file_binary "$release/aarch64-apple-darwin/release/libsegway_fmu.dylib" aarch64-darwin segway_fmu.dylib
-# FMI 2.0's darwin64 serves Intel and Apple silicon alike: one universal binary of both, each slice as linked (the
-# arm64 slice keeps its ad-hoc code signature).
-"$LLVM_LIPO" -create "$folder/x86_64-darwin/segway_fmu.dylib" "$folder/aarch64-darwin/segway_fmu.dylib" \
-    -output "$folder/.darwin64.partial"
-mkdir -p "$folder/darwin64"
-mv "$folder/.darwin64.partial" "$folder/darwin64/segway_fmu.dylib"
+    # File each binary (written beside, then renamed: a folder holds a whole binary or none).
+    file_binary() {
+        local from=$1 tuple=$2 name=$3
+        mkdir -p "$folder/$tuple"
+        cp "$from" "$folder/$tuple/.$name.partial"
+        mv "$folder/$tuple/.$name.partial" "$folder/$tuple/$name"
+    }
+    release=$CARGO_TARGET_DIR
+    file_binary "$release/x86_64-pc-windows-gnu/release/segway_fmu.dll" x86_64-windows segway_fmu.dll
+    file_binary "$release/aarch64-unknown-linux-gnu/release/libsegway_fmu.so" aarch64-linux segway_fmu.so
+    file_binary "$release/x86_64-apple-darwin/release/libsegway_fmu.dylib" x86_64-darwin segway_fmu.dylib
+    file_binary "$release/aarch64-apple-darwin/release/libsegway_fmu.dylib" aarch64-darwin segway_fmu.dylib
+    # FMI 2.0's darwin64 serves Intel and Apple silicon alike: one universal binary of both, each slice as linked (the
+    # arm64 slice keeps its ad-hoc code signature).
+    "$LLVM_LIPO" -create "$folder/x86_64-darwin/segway_fmu.dylib" "$folder/aarch64-darwin/segway_fmu.dylib" \
+        -output "$folder/.darwin64.partial"
+    mkdir -p "$folder/darwin64"
+    mv "$folder/.darwin64.partial" "$folder/darwin64/segway_fmu.dylib"
+fi
+flock -u 9
 ls -l "$folder"/*/
 
-cargo run --release --quiet -- pack --all-platforms --out "$OUT"
+# The packer is this clone's own host build (its target/, rustup's rustc): in the shared cross-target folder the
+# program and the host binary it packs could be another clone's.
+own_target cargo run --release --quiet -- pack --all-platforms --out "$OUT"
