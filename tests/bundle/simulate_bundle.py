@@ -139,6 +139,9 @@ def archives(tree: Path) -> None:
                 check(f"{where} FMI {fmi} {interface} x(20)", lambda: segway_x20(str(fmu), interface))
         if model == "SegwayPlant":
             check(f"{where} FMI {fmi} x(2.5) with its cross-check inputs", lambda: plant_x25(tree, fmu))
+    # The cross-check tree's archives (one platform each) are validated too; test_cross_check runs them.
+    for fmu in sorted((tree / "cross-check").rglob("*.fmu")):
+        check(f"fmpy validate {fmu.relative_to(tree).as_posix()}", lambda: validated(fmu))
     if not on_linux_arm():
         for name in ("Segway", "SegwayME"):
             check(f"{name}.ssp in fmpy.ssp.simulate_ssp at 10 ms", lambda: ssp(tree, name))

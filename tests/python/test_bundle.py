@@ -53,8 +53,8 @@ def test_the_bundle_as_a_user_meets_it(bundle):
     passed, failed = (int(w) for w in last.replace(",", "").split()[::2])
     assert run.returncode == 0 and failed == 0, f"{last}\n{run.stdout[-3000:]}{run.stderr[-2000:]}"
     # 3 models x 2 standards: validate, 2 interfaces against the references; Segway's x(20) in both; the plant's
-    # x(2.5); 2 SSP files; SHA256SUMS; the wheel's 5.
-    assert passed >= 6 * 3 + 4 + 2 + 2 + 1 + 5, last
+    # x(2.5); the cross-check tree's 18 archives validated; 2 SSP files; SHA256SUMS; the wheel's 5.
+    assert passed >= 6 * 3 + 4 + 2 + 18 + 2 + 1 + 5, last
 
 
 def test_the_zip_holds_the_tree_under_one_folder_with_fixed_stamps(bundle, tree):
