@@ -12,9 +12,9 @@
 //! value a getter answers with fmi2OK (fmi2GetReal, the derivatives, the vectors of Model Exchange) is finite.
 //!
 //! The test counts what was answered fmi2OK (steps, events, restores, serialized states read back, releases of
-//! the rod, calls per phase of the state machine) and asserts a floor on each at the default case count.
-//! `SEGWAY_FUZZ_CASES` sets the number of sequences (default 1500; the floors hold from it on); the counts are
-//! printed.
+//! the rod, calls per phase of the state machine) and asserts a floor on each, given at the default case count
+//! and scaled to the run's (`harness::scaled_floor`). `SEGWAY_FUZZ_CASES` sets the number of sequences (default
+//! 1500); the counts are printed.
 #![allow(clippy::missing_safety_doc)]
 
 mod harness;
@@ -40,7 +40,7 @@ fn random_call_sequences_never_crash_and_always_answer_a_standard_status() {
     let strategy = prop::collection::vec(any::<u8>(), 1..8 * MAX_CALLS);
     runner.run(&strategy, |data| check_sequence(&data).map_err(TestCaseError::fail)).unwrap();
     assert!(count(&SEQUENCES) >= cases as usize);
-    // The floors: about half the least of a dozen runs at the default case count (docs/capabilities.md quotes one run). A
+    // The floors: about half the least of a dozen runs at the default case count (docs/dev/conformance.md quotes one run). A
     // discarded step needs parameters or inputs far from the ordinary ones: it comes from the one call in eight
     // that is any call, a few dozen times at most, and has no floor.
     let per_phase = [

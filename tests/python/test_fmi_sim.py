@@ -40,7 +40,7 @@ TOLERANCE = {"aarch64-linux": 0.0, "x86_64-windows": 1e-13}
 # What fmi-sim is given per model: its stop time, and the input file's columns (None: no input file).
 STOP_TIME = {"Segway": 20.0, "SegwayController": 6.0, "SegwayPlant": 2.5}
 # fmi-sim's communication step, and in Model Exchange its forward Euler's (which steps at the description's 10 ms
-# whatever --step says: docs/interfaces.md).
+# whatever --step says: docs/tools-and-interfaces.md).
 STEP = 0.01
 CASES = [(identifier, standard, interface) for identifier in STOP_TIME for standard in ("fmi2", "fmi3")
          for interface in ("cs", "me")]
@@ -160,7 +160,7 @@ def test_fmi_sim_gives_every_platform_the_answer_of_x86_64_linux(masters, tmp_pa
     if identifier == "Segway":
         x_end = {platform: rows[-1]["x"] for platform, rows in runs.items()}
         # Co-Simulation: the tight integration's x(20); Model Exchange: fmi-sim's forward Euler at 10 ms, within
-        # its first-order error (6.2e-5 at 10 ms in fmpy's Euler too, docs/interfaces.md).
+        # its first-order error (6.2e-5 at 10 ms in fmpy's Euler too, docs/tools-and-interfaces.md).
         bound = 1e-9 if interface == "cs" else 1e-4
         assert abs(float(x_end["x86_64-linux"]) - X_END) < bound, x_end
         report(f"fmi-sim Segway.fmu ({standard}, {interface}) x(20): " +

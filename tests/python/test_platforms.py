@@ -637,7 +637,7 @@ def test_model_exchange_runs_alike_on_every_platform(runners, unpacked, standard
     eulers = [answer(line) for line in transcript if line.startswith("euler")]
     assert len(eulers) == 20 and all(e[1:5] == ["after", "1024", "steps", "event=0"] for e in eulers), eulers
     # The start: the paper's tilt at rest, its derivatives those of the held rod; x(20) within Euler's first-order
-    # error of the tight integration (6.4e-6 at 1 ms, docs/interfaces.md).
+    # error of the tight integration (6.4e-6 at 1 ms, docs/tools-and-interfaces.md).
     start = real_words(answer(next(line for line in transcript if line.startswith("states"))))
     assert start == [0.0, 0.0, 3.141592653589793 / 12, 0.0], start
     x_end = real_words(eulers[-1])[0]

@@ -3,7 +3,7 @@
 //! sets between events.
 
 use super::super::model::{self, number_of_states, EventUpdate, Model};
-use super::super::state::State;
+use super::super::state::{Standard, State};
 use super::super::status::{Fault, FmiResult};
 use super::super::variables::{BaseType, Causality, Value, Variable};
 use super::{time_tolerance, Instance};
@@ -13,6 +13,14 @@ use super::{time_tolerance, Instance};
 /// `Snapshot::indicator_sides`): small beside the indicators' scale (of order one: radians, newton-metres) and
 /// beside any solver's tolerance on the time of a crossing, which it moves by this over the indicator's rate.
 pub const INDICATOR_SHIFT: f64 = 1e-9;
+
+/// Whether a master must call `fmi2CompletedIntegratorStep` / `fmi3CompletedIntegratorStep` after each completed
+/// integrator step: the call refuses an integration past the stop time (FMI 2.0, 2.1.6; FMI 3.0, 2.3.2) in every
+/// model, and asks for the event that takes a discrete input set in Continuous-Time Mode in a model that has one
+/// (the plant's `hold`, [`Instance::discrete_in_continuous_time`]). FMI 3.0, 3.4, of `needsCompletedIntegratorStep`:
+/// "If `false` and the function is called anyway, it has no effect", which this call does not meet. FMI 2.0's
+/// `completedIntegratorStepNotNeeded` is the negation; both descriptions and the documentation page take it from here.
+pub const COMPLETED_INTEGRATOR_STEP_NEEDED: bool = true;
 
 /// The calls of Model Exchange (of both standards).
 pub trait Events {
@@ -61,7 +69,7 @@ impl<M: Model> Instance<M> {
             let var = self.variable(r, ty)?;
             if var.causality != Causality::Input {
                 // Parameters are not set in Continuous-Time Mode at all.
-                var.check_settable(self.now.state, M::VARIABLES).map_err(Fault::error)?;
+                var.check_settable(self.now.state, self.now.standard, M::VARIABLES).map_err(Fault::error)?;
             }
             if ty == BaseType::Integer && !Self::integer_range(var).contains(&v) {
                 return Err(Fault::error(format!("variable '{}': {v} is out of range", var.name)));
@@ -155,13 +163,18 @@ impl<M: Model> Instance<M> {
         }
     }
 
-    /// The length `nx` of a state vector must be the model's number of continuous states.
-    pub(super) fn check_states(nx: usize) -> FmiResult {
+    /// The length of a state vector (FMI 2.0's `nx`, FMI 3.0's `nContinuousStates`) must be the model's number of
+    /// continuous states.
+    pub(super) fn check_states(&self, nx: usize) -> FmiResult {
         let n = number_of_states::<M>();
+        let length = match self.now.standard {
+            Standard::Fmi2 => "nx",
+            Standard::Fmi3 => "nContinuousStates",
+        };
         if nx == n {
             Ok(())
         } else {
-            Err(Fault::error(format!("nx = {nx} but {} has {n} continuous states", M::INFO.identifier)))
+            Err(Fault::error(format!("{length} = {nx} but {} has {n} continuous states", M::INFO.identifier)))
         }
     }
 }
@@ -230,7 +243,7 @@ impl<M: Model> Events for Instance<M> {
     }
 
     fn set_continuous_states(&mut self, x: &[f64]) -> FmiResult {
-        Self::check_states(x.len())?;
+        self.check_states(x.len())?;
         if let Some(i) = x.iter().position(|v| !v.is_finite()) {
             let name = model::state_rows::<M>().nth(i).map_or("?", |v| v.name);
             return Err(Fault::error(format!("state {i} ('{name}') = {} is not a finite number", x[i])));
@@ -241,7 +254,7 @@ impl<M: Model> Events for Instance<M> {
     }
 
     fn get_continuous_states(&mut self, x: &mut [f64]) -> FmiResult {
-        Self::check_states(x.len())?;
+        self.check_states(x.len())?;
         // In Initialization Mode the states may follow parameters just set (the closed loop's tilt from theta_i).
         self.refresh();
         self.now.model.continuous_states(x);
@@ -258,7 +271,7 @@ impl<M: Model> Events for Instance<M> {
     }
 
     fn get_derivatives(&mut self, dx: &mut [f64]) -> FmiResult {
-        Self::check_states(dx.len())?;
+        self.check_states(dx.len())?;
         self.refresh();
         self.now.model.derivatives(&self.context(), dx);
         // FMI 2.0, 2.1.3: fmi2Discard in Model Exchange asks the solver for a smaller step, as when "a function is
@@ -276,8 +289,13 @@ impl<M: Model> Events for Instance<M> {
 
     fn get_event_indicators(&mut self, z: &mut [f64]) -> FmiResult {
         if z.len() != M::EVENT_INDICATORS {
+            // Each standard's name of the length and of what declares the number.
+            let (length, declared) = match self.now.standard {
+                Standard::Fmi2 => ("ni", "numberOfEventIndicators"),
+                Standard::Fmi3 => ("nEventIndicators", "the <EventIndicator> elements of <ModelStructure>"),
+            };
             return Err(Fault::error(format!(
-                "ni = {} but {} has {} event indicators (numberOfEventIndicators)",
+                "{length} = {} but {} has {} event indicators ({declared})",
                 z.len(),
                 M::INFO.identifier,
                 M::EVENT_INDICATORS
@@ -294,7 +312,7 @@ impl<M: Model> Events for Instance<M> {
     }
 
     fn get_nominals_of_continuous_states(&mut self, nominals: &mut [f64]) -> FmiResult {
-        Self::check_states(nominals.len())?;
+        self.check_states(nominals.len())?;
         // The states are of order one in SI units (metres, metres per second, radians): no scaling helps.
         nominals.fill(1.0);
         Ok(())
