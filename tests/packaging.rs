@@ -140,7 +140,7 @@ fn segway_plant_archive_layout() {
     if cfg!(all(target_os = "linux", target_arch = "x86_64")) {
         assert!(archive.contains_key("binaries/linux64/SegwayPlant.so"));
     }
-    assert_eq!(archive.len(), 4);
+    assert_eq!(archive.len(), 5, "the description, the icon, the binary, the documentation page and the licence");
 }
 
 /// Every platform's binary, each a distinct fake so that a binary put into the wrong folder shows.
@@ -312,4 +312,37 @@ fn fmi3_archives_carry_the_icon_and_terminals_that_wire_plant_and_controller_in_
         assert!(of_name.windows(2).all(|w| w[0] == w[1]), "terminal {name}: kinds {of_name:?}");
     }
     assert_eq!(causalities("Segway", "state"), causalities("SegwayPlant", "state"), "the closed loop's state, out");
+}
+
+#[test]
+fn the_fmi2_archives_for_linux_arm_carry_the_arm_binary_in_linux64_alone_and_go_only_where_it_is() {
+    use segway_fmu::package::{pack_platforms, Binaries, FMI2_LINUX_ARM_FOLDER, FMI3_FOLDER};
+    let out = TempDir::new("arm");
+    let written = pack_platforms(MODELS, &every_platform(), &out.0).unwrap();
+    let arm = out.0.join(FMI2_LINUX_ARM_FOLDER);
+    for entry in MODELS {
+        let id = entry.identifier;
+        let path = arm.join(format!("{id}.fmu"));
+        assert!(written.contains(&path), "{id}: {} not among {written:?}", path.display());
+        let archive = entries(&fs::read(&path).unwrap());
+        let names: Vec<String> = archive.keys().cloned().collect();
+        let binary = format!("binaries/linux64/{id}.so");
+        let mut expected = vec![binary.clone(), "documentation/index.html".into(), LICENSE_ENTRY.into(),
+                                "model.png".into(), "modelDescription.xml".into()];
+        expected.sort();
+        assert_eq!(names, expected, "{id}: the ARM archive's entries");
+        assert_eq!(archive[&binary].bytes, b"binary of aarch64-linux", "{id}: linux64 holds the ARM binary");
+        let dated = dated_description(&(entry.description)()).unwrap();
+        assert_eq!(archive["modelDescription.xml"].bytes, dated.as_bytes(), "the same description");
+        // The main FMI 2.0 archive keeps the x86_64 binary in linux64.
+        let main = entries(&fs::read(out.0.join(format!("{id}.fmu"))).unwrap());
+        assert_ne!(main[&binary].bytes, archive[&binary].bytes, "{id}: the main archive's linux64");
+        assert!(out.0.join(FMI3_FOLDER).join(format!("{id}.fmu")).is_file());
+    }
+    // Packed again without the ARM binary (host only): the ARM archives of the earlier packing are removed, not
+    // left beside archives of other sources.
+    let written = pack_platforms(MODELS, &Binaries::host(FAKE_BINARY), &out.0).unwrap();
+    assert_eq!(written.len(), 2 * MODELS.len(), "{written:?}");
+    assert_eq!(fs::read_dir(&arm).unwrap().count(), 0, "stale ARM archives left in {}", arm.display());
+    assert!(Binaries::host(FAKE_BINARY).fmi2_linux_arm().is_none());
 }
