@@ -1,7 +1,10 @@
 //! When an archive was generated, by a rule that gives the same answer for the same sources, so that packing a
 //! commit twice gives the same bytes: `SOURCE_DATE_EPOCH` when it is set (the reproducible-builds convention, which
-//! a release build or a packager sets), else the time of the commit checked out (`git log -1 --format=%ct` in the
-//! folder the packer runs in), else [`FALLBACK_EPOCH`] (a source tree without git).
+//! a release build or a packager sets), else the time of the last commit that changed what an archive is made of
+//! ([`ARCHIVE_SOURCES`], asked of git in the folder the packer runs in), else [`FALLBACK_EPOCH`] (a source tree
+//! without git). Not the time of the commit checked out: a commit that changes only the documentation or the tests
+//! leaves every archive as it was, byte for byte, so a hash recorded beside them (an example study's `study.json`)
+//! stays true.
 
 use std::process::Command;
 
@@ -30,9 +33,13 @@ pub fn generation_date_from(source_date_epoch: Option<&str>, commit_time: impl F
     Ok(iso8601_utc(seconds))
 }
 
-/// The committer's time of the commit checked out in the current folder, when git is there to say it.
+/// What the archives are made of: the crate's sources (the models' documentation pages among them), its manifest
+/// and lock file, and the two files outside `src/` that the archives carry (the licence and the model's drawing).
+pub const ARCHIVE_SOURCES: &[&str] = &["src", "build.rs", "Cargo.toml", "Cargo.lock", "LICENSE", "docs/model.png"];
+
+/// The committer's time of the last commit that changed [`ARCHIVE_SOURCES`], when git is there to say it.
 fn commit_time() -> Option<u64> {
-    let output = Command::new("git").args(["log", "-1", "--format=%ct"]).output().ok()?;
+    let output = Command::new("git").args(["log", "-1", "--format=%ct", "--"]).args(ARCHIVE_SOURCES).output().ok()?;
     if !output.status.success() {
         return None;
     }

@@ -56,7 +56,7 @@ fn replay(target: &str, harness: fn(&[u8])) -> usize {
 
 /// The inputs of fuzz/corpus/deserialize the deserializer accepted when the corpus was last grown on this state
 /// format (version 4): a corpus whose states all went stale (another GUID, another format) falls below it.
-const ACCEPTED_FLOOR: usize = 106;
+const ACCEPTED_FLOOR: usize = 196;
 
 #[test]
 fn the_deserializer_corpus_replays_and_enough_of_it_is_accepted() {
