@@ -71,7 +71,16 @@ fn the_main_command_prints_the_block_the_readme_shows() {
     let (page, documented) = documented_block();
     let out = std::env::temp_dir().join(format!("segway-fmu-main-command-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
-    let run = Command::new(env!("CARGO_BIN_EXE_segway-fmu")).arg("--out").arg(&out).output().expect("the main command runs");
+    // The page shows what a fresh clone prints: the host's binary only. An empty cache folder gives that view on a
+    // machine that has cross-built these sources (scripts/platforms.sh), which would pack more archives.
+    let empty_cache = out.join("empty-cache");
+    std::fs::create_dir_all(&empty_cache).unwrap();
+    let run = Command::new(env!("CARGO_BIN_EXE_segway-fmu"))
+        .arg("--out")
+        .arg(&out)
+        .env("XDG_CACHE_HOME", &empty_cache)
+        .output()
+        .expect("the main command runs");
     let stdout = String::from_utf8(run.stdout).unwrap();
     assert!(run.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&run.stderr));
     std::fs::remove_dir_all(&out).unwrap();
