@@ -293,15 +293,15 @@ def draw(out: Path, study: spec.Study, tally, job: tasks.Job, found: dict) -> li
     name = "scatter.png" if study.kind == "montecarlo" or len(study.varied) > 1 else "curves.png"
     plots.curves(out / name, study.kind, study.varied, found, units)
     drawn.append(name)
-    best, worst = tally.best_and_worst()
-    if best is None:
+    runs = tally.picked()
+    if not runs:
         return drawn
     # Only the figures travel back from the workers: the two trajectories are run again here, through the same
     # engine (the same calls: the same bits).
     picked = []
-    for label, i in (("best", best), ("worst", worst)):
+    for why, i in runs:
         shown = ", ".join(f"{k} = {v:.4g}" for k, v in study.rows[i].items())
-        picked.append((f"{label}: run {i} ({shown})", tasks.trajectory(job, study.runs[i])))
+        picked.append((f"run {i} ({shown}): {why}", tasks.trajectory(job, study.runs[i])))
     plots.trajectories(out / "trajectories.png", picked)
     return [*drawn, "trajectories.png"]
 

@@ -201,7 +201,9 @@ def trajectories(path: Path, picked: list[tuple[str, Trajectory]]):
         ax.set_title(f"{name} ({units[name]})", fontsize=10)
         ax.set_xlabel("t (s)")
         ax.grid(alpha=0.3)
-    axes.flat[0].legend(fontsize=8)
+    # Below the panels, where a label that says why its run was picked has the figure's whole width.
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", fontsize=9)
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
 

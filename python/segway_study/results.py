@@ -180,8 +180,15 @@ class Tally:
             found = [t for t in (getattr(self, name), getattr(other, name)) if t is not None]
             setattr(self, name, pick(found) if found else None)
 
-    def best_and_worst(self) -> tuple[int | None, int | None]:
+    def picked(self) -> list[tuple[str, int]]:
+        """The two runs the trajectories picture shows, each with why it was picked (the study's main figure, the
+        stop error, or the tilt of a run that toppled): the run closest to its target and the worst."""
         best = self.best_resting or self.best_any
         if best is None:
-            return None, None
-        return best[1], -self.worst[1]
+            return []
+        (toppled, figure), worst = self.worst[0], -self.worst[1]
+        if toppled:
+            why = f"toppled, the largest |theta| {figure:.3g} rad"
+        else:
+            why = f"the farthest from its target, |stop error| {figure:.2g} m"
+        return [(f"the closest to its target, |stop error| {best[0]:.2g} m", best[1]), (why, worst)]
