@@ -22,8 +22,7 @@ FMI_SIM_VERSION=0.7.0
 source scripts/prerequisites.sh
 require c-compiler libclang rust-cross mingw-w64 aarch64-gcc >&2
 
-CACHE=${XDG_CACHE_HOME:-$HOME/.cache}
-CACHE=${CACHE:-/tmp}/segway-fmu
+CACHE=$SEGWAY_CACHE
 
 # clang's resource include folder (stddef.h, mm_malloc.h, ...) beside a libclang that bindgen may load: a libclang
 # at <prefix>/lib keeps its headers in <prefix>/lib/clang/<version>/include.

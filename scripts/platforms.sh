@@ -33,8 +33,7 @@ done
 source scripts/prerequisites.sh
 require c-compiler python-venv rust-cross mingw-w64 aarch64-gcc llvm-tools
 
-CACHE=${XDG_CACHE_HOME:-$HOME/.cache}
-CACHE=${CACHE:-/tmp}/segway-fmu
+CACHE=$SEGWAY_CACHE
 ensure_zig "$CACHE/zig-venv"
 
 # The host build gives the key of these sources (and the folder of their cross-built binaries).

@@ -140,6 +140,11 @@ check_qt_runtime() {
     echo "Qt's runtime libraries: all ${#QT_RUNTIME_LIBRARIES[@]} found"
 }
 
+# The cache the cross builds and fmi-sim's builds share, outside every clone: ${XDG_CACHE_HOME:-~/.cache}/segway-fmu
+# (the packer's `segway-fmu cache-folder` reads the same variables).
+SEGWAY_CACHE=${XDG_CACHE_HOME:-${HOME:+$HOME/.cache}}
+SEGWAY_CACHE=${SEGWAY_CACHE:-/tmp}/segway-fmu
+
 # Debian's rustc 1.96 and cargo (rustup's stable toolchain stays the default: these are called by their full
 # path, for the cross builds only) with the standard library's source and its vendored crates, which
 # `-Zbuild-std=std,panic_unwind` compiles for each target.
