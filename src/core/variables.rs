@@ -398,6 +398,11 @@ impl<M> Variable<M> {
     pub fn is_step_known(&self, table: &[Variable<M>]) -> bool {
         self.causality == Causality::Input || self.is_state(table)
     }
+
+    /// A known in Initialization Mode (`initial`) or else at a communication point.
+    pub fn is_known(&self, table: &[Variable<M>], initial: bool) -> bool {
+        if initial { self.is_initial_known() } else { self.is_step_known(table) }
+    }
 }
 
 /// The arrays a model may keep Real variables in, side by side in the order of their rows, so that the hot

@@ -74,7 +74,7 @@ impl<M: Model> Instance<M> {
         let mut known_vars = Vec::with_capacity(knowns.len());
         for &k in knowns {
             let var = self.variable(k, BaseType::Real)?;
-            let is_known = if initializing { var.is_initial_known() } else { var.is_step_known(table) };
+            let is_known = var.is_known(table, initializing);
             if !is_known {
                 return Err(Fault::error(format!(
                     "'{}' (value reference {k}) is not a known {mode}: the knowns are {}",
@@ -157,22 +157,20 @@ impl<M: Model> Derivatives for Instance<M> {
             (var.is_step_unknown(), var.depends_on)
         };
         if !is_unknown {
-            let known = if initial { var.is_initial_known() } else { var.is_step_known(table) };
+            let known = var.is_known(table, initial);
             // A parameter, a calculated parameter past initialization (where it is no unknown) and a constant are
             // fixed: they depend on no known.
             let fixed = matches!(var.causality, Causality::Parameter | Causality::CalculatedParameter)
                 || var.variability == Variability::Constant;
             return (known || fixed).then(Vec::new);
         }
-        let known = |v: &Variable<M>| if initial { v.is_initial_known() } else { v.is_step_known(table) };
-        let rows = table.iter().enumerate().filter(|(_, v)| known(v) && Variable::<M>::may_depend_on(deps, v.name));
+        let rows = table.iter().enumerate().filter(|(_, v)| v.is_known(table, initial) && Variable::<M>::may_depend_on(deps, v.name));
         Some(rows.map(|(r, _)| r as u32).collect())
     }
 
     fn knowns(&self, initial: bool) -> Vec<u32> {
         let table = M::VARIABLES;
-        let known = |v: &Variable<M>| if initial { v.is_initial_known() } else { v.is_step_known(table) };
-        table.iter().enumerate().filter(|(_, v)| known(v)).map(|(r, _)| r as u32).collect()
+        table.iter().enumerate().filter(|(_, v)| v.is_known(table, initial)).map(|(r, _)| r as u32).collect()
     }
 
     fn partial_derivatives(
