@@ -38,7 +38,7 @@ def platforms_of(archive: Path) -> list[str]:
 
 def user_text(tree: Path, name: str, version: str, not_packed: str) -> str:
     """README.txt: what each file is, which to take for what, the first fmpy lines, and which tool gives which
-    answer (the figures of docs/interfaces.md and docs/model.md)."""
+    answer (the figures of docs/tools-and-interfaces.md and docs/model.md)."""
     fmi2 = sorted(tree.glob("*.fmu"))
     fmi3 = sorted(tree.glob("fmi3/*.fmu"))
     other = sorted(p for p in tree.glob("*/*.fmu") if p.parent.name not in ("fmi3",))
@@ -100,11 +100,11 @@ def user_text(tree: Path, name: str, version: str, not_packed: str) -> str:
         "  fmpy, Model Exchange, Euler at 1 ms:                   6.4e-6   (first order)",
         "  fmpy.ssp.simulate_ssp, Segway.ssp at 10 ms / 1 ms:     5.7e-2 / 7.7e-3 (its one-step delay)",
         "  fmusim (Reference-FMUs), Co-Simulation:                3.5e-11; its Model Exchange CVODE integrates",
-        "                                                         across the release: take --solver euler",
+        "                                                         across the rider letting go: take --solver euler",
         "  fmi-sim 0.7.0, Co-Simulation / Model Exchange (Euler): 2.1e-11 / 6.2e-5",
         "  SegwayPlant.fmu with cross-check/.../SegwayPlant_in.csv: x(2.5) = 3.97815 m",
         "",
-        "The project's documentation (docs/interfaces.md, docs/model.md) gives every figure and how it was measured.",
+        "The project's documentation (docs/tools-and-interfaces.md, docs/model.md) gives every figure and how it was measured.",
     ]
     if not_packed:
         lines += ["", f"LOCAL BUNDLE, NOT A RELEASE: {not_packed}"]
